@@ -1,0 +1,206 @@
+"""The one robot time base (monotonic ns) and the lockstep mode that follows the sim.
+
+- ``WallClock``: ``time.monotonic_ns()`` on the robot host. Periodic loops keep an absolute schedule and count
+  overruns.
+- ``LockstepClock``: time is whatever the sim published last on the clock key (``Clock`` messages). A
+  participant gets every tick in order, does its work for the ticks that are due, and acknowledges each tick
+  (``ClockAck``) so the sim can step; the loop is then deterministic however slow the machine is.
+
+Services never read the wall clock directly; they ask the runtime's clock.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections import deque
+from collections.abc import Awaitable, Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+from common.errors import TopicTimeout
+from common.schemas import Clock as ClockMsg
+
+
+@dataclass(frozen=True)
+class Tick:
+    """A periodic loop iteration: scheduled time ``t_ns``, and how late it started (wall mode)."""
+
+    t_ns: int
+    index: int
+    late_ns: int = 0
+    overrun: bool = False
+
+
+class Clock(Protocol):
+    lockstep: bool
+
+    def now_ns(self) -> int: ...
+
+    async def sleep_until(self, t_ns: int) -> None: ...
+
+    def ticker(self, period_ns: int) -> Ticker: ...
+
+
+class Ticker(Protocol):
+    def __aiter__(self) -> Ticker: ...
+
+    async def __anext__(self) -> Tick: ...
+
+
+class WallClock:
+    """Robot clock on a real host: monotonic nanoseconds."""
+
+    lockstep = False
+
+    def __init__(self, now: Callable[[], int] = time.monotonic_ns) -> None:
+        self._now = now
+
+    def now_ns(self) -> int:
+        return self._now()
+
+    async def sleep_until(self, t_ns: int) -> None:
+        dt = (t_ns - self._now()) / 1e9
+        if dt > 0:
+            await asyncio.sleep(dt)
+
+    def ticker(self, period_ns: int) -> WallTicker:
+        return WallTicker(self, period_ns)
+
+
+class WallTicker:
+    """Absolute-schedule ticks; a tick that starts more than one period late is an overrun and the schedule
+    skips ahead instead of bursting."""
+
+    def __init__(self, clock: WallClock, period_ns: int) -> None:
+        if period_ns <= 0:
+            raise ValueError(f"period_ns must be > 0, got {period_ns}")
+        self.clock = clock
+        self.period_ns = period_ns
+        self._next = (clock.now_ns() // period_ns + 1) * period_ns
+        self._index = 0
+        self.overruns = 0
+
+    def __aiter__(self) -> WallTicker:
+        return self
+
+    async def __anext__(self) -> Tick:
+        await self.clock.sleep_until(self._next)
+        now = self.clock.now_ns()
+        late = now - self._next
+        overrun = late > self.period_ns
+        t = self._next
+        if overrun:
+            self.overruns += 1
+            self._next = (now // self.period_ns + 1) * self.period_ns
+        else:
+            self._next += self.period_ns
+        tick = Tick(t, self._index, late, overrun)
+        self._index += 1
+        return tick
+
+
+class LockstepClock:
+    """Follows the sim's ``Clock`` messages (fed by ``on_clock`` from the runtime's subscriber).
+
+    ``ack`` is called with every tick once the participant is done with it; ``catch_up`` waits until the
+    inputs the sim published before the tick have arrived (``Clock.seqs``).
+    """
+
+    lockstep = True
+
+    def __init__(
+        self,
+        ack: Callable[[ClockMsg], None] | None = None,
+        catch_up: Callable[[dict[str, int]], Awaitable[None]] | None = None,
+        timeout_s: float = 10.0,
+    ) -> None:
+        self._t_ns = 0
+        self._started = False
+        self._queue: deque[ClockMsg] = deque()
+        self._event = asyncio.Event()
+        self._ack = ack
+        self._catch_up = catch_up
+        self.timeout_s = timeout_s
+        self._tickers: list[LockstepTicker] = []
+
+    def now_ns(self) -> int:
+        return self._t_ns
+
+    @property
+    def started(self) -> bool:
+        return self._started
+
+    def on_clock(self, msg: ClockMsg) -> None:
+        """Deliver a tick (event-loop thread)."""
+        self._queue.append(msg)
+        self._event.set()
+
+    async def next_msg(self) -> ClockMsg:
+        while not self._queue:
+            self._event.clear()
+            try:
+                await asyncio.wait_for(self._event.wait(), self.timeout_s)
+            except TimeoutError as e:
+                raise TopicTimeout(f"no lockstep clock tick for {self.timeout_s} s") from e
+        msg = self._queue.popleft()
+        if self._catch_up is not None and msg.seqs:
+            await self._catch_up(msg.seqs)
+        self._t_ns = msg.t_ns
+        self._started = True
+        return msg
+
+    def ack(self, msg: ClockMsg) -> None:
+        if self._ack is not None:
+            self._ack(msg)
+
+    async def sleep_until(self, t_ns: int) -> None:
+        # Only valid for a service without its own ticker: consume and ack ticks until time passes t_ns.
+        while self._t_ns < t_ns:
+            msg = await self.next_msg()
+            self.ack(msg)
+
+    def ticker(self, period_ns: int) -> LockstepTicker:
+        t = LockstepTicker(self, period_ns)
+        self._tickers.append(t)
+        if len(self._tickers) > 1:
+            raise RuntimeError("a lockstep participant drives one ticker (it owns the clock acknowledgements)")
+        return t
+
+
+class LockstepTicker:
+    """Yields the ticks whose time reached the next due time; acknowledges every clock message, the ones
+    that were due only once the loop body finished (on the next ``__anext__``)."""
+
+    def __init__(self, clock: LockstepClock, period_ns: int) -> None:
+        if period_ns <= 0:
+            raise ValueError(f"period_ns must be > 0, got {period_ns}")
+        self.clock = clock
+        self.period_ns = period_ns
+        self._next: int | None = None
+        self._pending: ClockMsg | None = None
+        self._index = 0
+        self.overruns = 0
+
+    def __aiter__(self) -> LockstepTicker:
+        return self
+
+    def close(self) -> None:
+        if self._pending is not None:
+            self.clock.ack(self._pending)
+            self._pending = None
+
+    async def __anext__(self) -> Tick:
+        self.close()
+        while True:
+            msg = await self.clock.next_msg()
+            if self._next is None:
+                self._next = -(-msg.t_ns // self.period_ns) * self.period_ns
+            if msg.t_ns >= self._next:
+                t = self._next
+                self._next = (msg.t_ns // self.period_ns + 1) * self.period_ns
+                self._pending = msg
+                tick = Tick(t, self._index, msg.t_ns - t, False)
+                self._index += 1
+                return tick
+            self.clock.ack(msg)

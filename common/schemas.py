@@ -1,0 +1,342 @@
+"""Wire messages (pydantic v2), each with an explicit schema name and version.
+
+Conventions:
+- Times are integer nanoseconds on the one robot clock (``common.clock``): ``*_ns`` fields.
+- Poses are 7-vectors ``(x, y, z, qw, qx, qy, qz)`` (``common.geometry``). Frames are named in the field:
+  ``base_pose`` is the base in odometry, ``T_base_camera`` the camera in the base frame, end-effector
+  poses are tool-centre points (TCP) in odometry.
+- Cameras use the OpenCV convention: x right, y down, z forward (optical axis).
+- Left comes before right everywhere (arrays of two are ``[left, right]``).
+- Depth is float32 metres with 0.0 meaning "no measurement"; a pointmap is float32 (H, W, 3) in the camera
+  frame with (0, 0, 0) meaning "no point". NaN and inf are rejected on the wire.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from common.action_layout import ACTION_DIM
+from common.arrays import Arr, Pose7, Pose7Seq, Vec2, Vec3, VecN
+
+Name = str  # lowercase identifiers used in keys; validated where they enter keys
+
+
+class WireModel(BaseModel):
+    """A nested, unversioned part of a message."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", arbitrary_types_allowed=True)
+
+
+class Message(WireModel):
+    """A top-level wire message. ``SCHEMA``/``VERSION`` go into the envelope (``common.codec``)."""
+
+    SCHEMA: ClassVar[str] = ""
+    VERSION: ClassVar[int] = 1
+
+
+# --------------------------------------------------------------------------------------------- sensors
+
+
+class Intrinsics(WireModel):
+    """Pinhole intrinsics in pixels, at the image's own resolution."""
+
+    width: int = Field(gt=0)
+    height: int = Field(gt=0)
+    fx: float = Field(gt=0)
+    fy: float = Field(gt=0)
+    cx: float
+    cy: float
+    model: Literal["pinhole"] = "pinhole"
+
+    def K(self) -> np.ndarray:  # noqa: N802
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+
+CameraEncoding = Literal["rgb8", "depth32f", "xyz32f"]
+_ENCODING_LAYOUT: dict[str, tuple[str, int]] = {"rgb8": ("uint8", 3), "depth32f": ("float32", 2), "xyz32f": ("float32", 3)}
+
+
+class CameraFrame(Message):
+    """One image of one camera stream.
+
+    ``encoding`` fixes the payload: ``rgb8`` = uint8 (H, W, 3); ``depth32f`` = float32 (H, W) metres;
+    ``xyz32f`` = float32 (H, W, 3) pointmap in the camera frame. H, W equal the intrinsics' height, width.
+    """
+
+    SCHEMA: ClassVar[str] = "CameraFrame"
+
+    camera_id: Name = Field(pattern=r"^[a-z0-9_]+$")
+    seq: int = Field(ge=0)
+    capture_ns: int = Field(ge=0, description="exposure time on the robot clock")
+    receive_ns: int = Field(ge=0, description="time the frame reached the host, robot clock")
+    encoding: CameraEncoding
+    intrinsics: Intrinsics
+    T_base_camera: Pose7 = Field(description="camera pose in the robot base frame at capture time")
+    data: Arr("uint8|float32")  # type: ignore[valid-type]
+
+    @model_validator(mode="after")
+    def _check_payload(self) -> CameraFrame:
+        dtype, ndim = _ENCODING_LAYOUT[self.encoding]
+        a = self.data
+        if a.dtype != np.dtype(dtype) or a.ndim != ndim:
+            raise ValueError(
+                f"data: encoding {self.encoding!r} needs {dtype} with {ndim} dims, got {a.dtype} {a.shape}"
+            )
+        if a.shape[:2] != (self.intrinsics.height, self.intrinsics.width):
+            raise ValueError(
+                f"data: shape {a.shape} does not match intrinsics {self.intrinsics.height}x{self.intrinsics.width}"
+            )
+        if ndim == 3 and a.shape[2] != 3:
+            raise ValueError(f"data: expected 3 channels, got shape {a.shape}")
+        if self.encoding == "depth32f" and a.size and float(a.min()) < 0.0:
+            raise ValueError("data: depth must be >= 0 metres (0 = no measurement)")
+        return self
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return tuple(self.data.shape)
+
+    @property
+    def dtype(self) -> str:
+        return str(self.data.dtype)
+
+
+class RobotState(Message):
+    """Measured robot state; published by the sim and by the driver with the same content."""
+
+    SCHEMA: ClassVar[str] = "RobotState"
+
+    seq: int = Field(ge=0)
+    capture_ns: int = Field(ge=0)
+    joint_names: tuple[str, ...]
+    q: VecN
+    dq: VecN
+    base_pose: Pose7 = Field(description="base in odometry")
+    base_velocity: Vec3 = Field(description="(vx, vy, wz) in the base frame")
+    ee_left: Pose7 = Field(description="left TCP in odometry")
+    ee_right: Pose7 = Field(description="right TCP in odometry")
+    head_pose: Pose7 = Field(description="head frame (neck tilt link) in odometry")
+    gripper_widths: Vec2 = Field(description="[left, right] finger opening in metres")
+    mode: Literal["ok", "hold", "fault"] = "ok"
+
+    @model_validator(mode="after")
+    def _check_lengths(self) -> RobotState:
+        n = len(self.joint_names)
+        for f in ("q", "dq"):
+            if getattr(self, f).shape != (n,):
+                raise ValueError(f"{f}: expected {n} values for {n} joint names, got {getattr(self, f).shape}")
+        return self
+
+
+# --------------------------------------------------------------------------------------------- policy
+
+
+class ObservationWindow(Message):
+    """A synchronised observation window (bridge -> policy server), ``T_o`` steps oldest first.
+
+    Images are keyed by camera id. Pointmaps are in their camera's frame; ``T_odom_camera`` gives the camera
+    pose in odometry at each step so the backend can move points into any frame.
+    """
+
+    SCHEMA: ClassVar[str] = "ObservationWindow"
+
+    client_id: Name = Field(pattern=r"^[a-z0-9_]+$")
+    request_id: int = Field(ge=0)
+    anchor_ns: int = Field(ge=0, description="latest latency-corrected camera time = timestamps_ns[-1]")
+    deadline_ns: int = Field(ge=0, description="earliest time the client can execute an action (robot clock)")
+    dt_ns: int = Field(gt=0)
+    timestamps_ns: Arr("int64", (None,))  # type: ignore[valid-type]
+    rgb: dict[Name, Arr("uint8", (None, None, None, 3))]  # type: ignore[valid-type]
+    pointmaps: dict[Name, Arr("float32", (None, None, None, 3))] = Field(default_factory=dict)  # type: ignore[valid-type]
+    T_odom_camera: dict[Name, Pose7Seq] = Field(default_factory=dict)
+    capture_ns: dict[Name, Arr("int64", (None,))] = Field(default_factory=dict)  # type: ignore[valid-type]
+    ee_left: Pose7Seq
+    ee_right: Pose7Seq
+    gripper_widths: Arr("float64", (None, 2))  # type: ignore[valid-type]
+    base_pose: Pose7Seq
+    head_pose: Pose7Seq
+
+    @model_validator(mode="after")
+    def _check_steps(self) -> ObservationWindow:
+        t = self.timestamps_ns.shape[0]
+        if t < 1:
+            raise ValueError("timestamps_ns: at least one step is required")
+        if np.any(np.diff(self.timestamps_ns) <= 0):
+            raise ValueError("timestamps_ns: must be strictly increasing")
+        if int(self.timestamps_ns[-1]) != self.anchor_ns:
+            raise ValueError("anchor_ns: must equal timestamps_ns[-1]")
+        for name in ("ee_left", "ee_right", "gripper_widths", "base_pose", "head_pose"):
+            if getattr(self, name).shape[0] != t:
+                raise ValueError(f"{name}: expected {t} steps, got {getattr(self, name).shape[0]}")
+        for group in ("rgb", "pointmaps", "T_odom_camera", "capture_ns"):
+            for cam, a in getattr(self, group).items():
+                if a.shape[0] != t:
+                    raise ValueError(f"{group}.{cam}: expected {t} steps, got {a.shape[0]}")
+        for cam in self.pointmaps:
+            if cam not in self.T_odom_camera:
+                raise ValueError(f"T_odom_camera: missing pose for pointmap camera {cam!r}")
+        return self
+
+    @property
+    def steps(self) -> int:
+        return int(self.timestamps_ns.shape[0])
+
+
+class ActionChunk(Message):
+    """Timestamped actions (policy server -> bridge), in the robot's odometry frame.
+
+    ``actions[i]`` is due at ``anchor_ns + (i + 1) * dt_ns`` (``times_ns``); the layout of the last axis is
+    ``common.action_layout``. ``timings_ms`` holds server-side stage timings (queue, decode, infer, encode).
+    """
+
+    SCHEMA: ClassVar[str] = "ActionChunk"
+
+    client_id: Name = Field(pattern=r"^[a-z0-9_]+$")
+    request_id: int = Field(ge=0)
+    model_id: str
+    anchor_ns: int = Field(ge=0)
+    dt_ns: int = Field(gt=0)
+    actions: Arr("float64", (None, ACTION_DIM))  # type: ignore[valid-type]
+    timings_ms: dict[str, float] = Field(default_factory=dict)
+
+    @model_validator(mode="after")
+    def _check_actions(self) -> ActionChunk:
+        if self.actions.shape[0] < 1:
+            raise ValueError("actions: at least one action is required")
+        return self
+
+    def times_ns(self) -> np.ndarray:
+        return self.anchor_ns + (np.arange(1, self.actions.shape[0] + 1, dtype=np.int64) * self.dt_ns)
+
+
+class PolicyMeta(Message):
+    """What a policy server serves."""
+
+    SCHEMA: ClassVar[str] = "PolicyMeta"
+
+    model_id: str
+    backend: str
+    dt_ns: int = Field(gt=0)
+    obs_steps: int = Field(gt=0)
+    action_horizon: int = Field(gt=0)
+    action_dim: int = ACTION_DIM
+    obs_spec: dict[str, list[int]] = Field(default_factory=dict, description="input name -> per-step shape")
+    ready: bool = False
+
+
+# --------------------------------------------------------------------------------------------- control
+
+
+class WbcTarget(Message):
+    """A hand-eye target (bridge -> WBC): reach these poses over ``duration_ns`` from ``start_ns``."""
+
+    SCHEMA: ClassVar[str] = "WbcTarget"
+
+    seq: int = Field(ge=0)
+    start_ns: int = Field(ge=0)
+    duration_ns: int = Field(gt=0)
+    ee_left: Pose7 = Field(description="left TCP target in odometry")
+    ee_right: Pose7 = Field(description="right TCP target in odometry")
+    look_at: Vec3 = Field(description="gaze point in odometry")
+    gripper_widths: Vec2
+    hold: bool = False
+    hold_reason: str = ""
+
+
+class RobotCommand(Message):
+    """A whole-body command (WBC -> sim or driver); the same schema for both."""
+
+    SCHEMA: ClassVar[str] = "RobotCommand"
+
+    seq: int = Field(ge=0)
+    stamp_ns: int = Field(ge=0)
+    joint_names: tuple[str, ...]
+    q: VecN = Field(description="joint position targets (torso, arms, neck)")
+    dq: VecN = Field(description="joint velocity feed-forward (rad/s)")
+    base_velocity: Vec3 = Field(description="(vx, vy, wz) in the base frame")
+    gripper_widths: Vec2
+    mode: Literal["track", "hold"] = "track"
+
+    @model_validator(mode="after")
+    def _check_lengths(self) -> RobotCommand:
+        n = len(self.joint_names)
+        for f in ("q", "dq"):
+            if getattr(self, f).shape != (n,):
+                raise ValueError(f"{f}: expected {n} values for {n} joint names, got {getattr(self, f).shape}")
+        return self
+
+
+# --------------------------------------------------------------------------------------------- runtime
+
+
+class Clock(Message):
+    """Lockstep sim time. ``seqs`` maps each stream key published before this tick to its last seq."""
+
+    SCHEMA: ClassVar[str] = "Clock"
+
+    t_ns: int = Field(ge=0)
+    step: int = Field(ge=0)
+    seqs: dict[str, int] = Field(default_factory=dict)
+
+
+class ClockAck(Message):
+    """A lockstep participant finished its work for tick ``step``."""
+
+    SCHEMA: ClassVar[str] = "ClockAck"
+
+    service: Name
+    t_ns: int = Field(ge=0)
+    step: int = Field(ge=0)
+
+
+class StreamHealth(WireModel):
+    received: int = 0
+    dropped: int = 0
+    rejected: int = 0
+    last_age_ms: float | None = None
+
+
+class Health(Message):
+    """Answer of a service's health queryable."""
+
+    SCHEMA: ClassVar[str] = "Health"
+
+    service: Name
+    state: Literal["starting", "ready", "holding", "fault", "stopping"]
+    uptime_s: float
+    t_ns: int = Field(ge=0)
+    streams: dict[str, StreamHealth] = Field(default_factory=dict)
+    counters: dict[str, int] = Field(default_factory=dict)
+    metrics: dict[str, float] = Field(default_factory=dict)
+    errors: list[str] = Field(default_factory=list)
+
+
+class SceneStatus(Message):
+    """The sim's task scene and its success predicate."""
+
+    SCHEMA: ClassVar[str] = "SceneStatus"
+
+    scene: str
+    seed: int
+    t_ns: int = Field(ge=0)
+    success: bool
+    detail: dict[str, float] = Field(default_factory=dict)
+
+
+ALL_MESSAGES: tuple[type[Message], ...] = (
+    CameraFrame,
+    RobotState,
+    ObservationWindow,
+    ActionChunk,
+    PolicyMeta,
+    WbcTarget,
+    RobotCommand,
+    Clock,
+    ClockAck,
+    Health,
+    SceneStatus,
+)
+SCHEMAS: dict[str, type[Message]] = {m.SCHEMA: m for m in ALL_MESSAGES}

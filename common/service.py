@@ -1,0 +1,442 @@
+"""The base every service runs on.
+
+One zenoh session per process; a liveliness token ``.../live/<service>``; a health queryable
+``.../health/<service>``; typed inboxes that move decoded messages from zenoh's callback threads into asyncio
+(``call_soon_threadsafe``) with drop/reject counters; typed publishers with the QoS of ``common.keys``; the
+clock (wall or lockstep); uvloop; SIGINT/SIGTERM undeclare everything and close the session.
+
+A service is ``async def run(rt: Runtime, cfg: MyConfig) -> None``; ``python -m services.<name>`` only calls
+``main(...)`` here. Never fork after a session is open (zenoh's runtime does not survive it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import logging
+import signal
+import sys
+import threading
+import time
+from collections import deque
+from collections.abc import Awaitable, Callable
+from typing import Any, Generic, TypeVar
+
+import zenoh
+
+from common import codec
+from common.clock import Clock, LockstepClock, WallClock
+from common.config import ServiceConfig, ZenohConfig, load_config
+from common.errors import ConfigError, DecodeError, HommiError, TopicTimeout
+from common.keys import LOCKSTEP_QOS, QOS, Keys, QoS, Stream
+from common.logging import setup_logging
+from common.schemas import ClockAck, Health, Message, StreamHealth
+from common.schemas import Clock as ClockMsg
+
+M = TypeVar("M", bound=Message)
+C = TypeVar("C", bound=ServiceConfig)
+log = logging.getLogger("hommi.service")
+
+_PRIORITY = {
+    "real_time": zenoh.Priority.REAL_TIME,
+    "interactive_high": zenoh.Priority.INTERACTIVE_HIGH,
+    "interactive_low": zenoh.Priority.INTERACTIVE_LOW,
+    "data_high": zenoh.Priority.DATA_HIGH,
+    "data": zenoh.Priority.DATA,
+    "data_low": zenoh.Priority.DATA_LOW,
+}
+_CONGESTION = {"drop": zenoh.CongestionControl.DROP, "block": zenoh.CongestionControl.BLOCK}
+ENCODING = "application/msgpack"
+
+
+def zenoh_config(z: ZenohConfig) -> zenoh.Config:
+    """A zenoh ``Config`` from our typed section (scouting off unless asked)."""
+    import json
+
+    cfg = zenoh.Config()
+    cfg.insert_json5("mode", json.dumps(z.mode))
+    cfg.insert_json5("connect/endpoints", json.dumps(z.connect))
+    if z.listen or z.mode == "router":
+        cfg.insert_json5("listen/endpoints", json.dumps(z.listen))
+    cfg.insert_json5("scouting/multicast/enabled", json.dumps(z.multicast_scouting))
+    cfg.insert_json5("scouting/gossip/enabled", json.dumps(z.mode != "client"))
+    cfg.insert_json5("transport/shared_memory/enabled", json.dumps(z.shared_memory))
+    cfg.insert_json5("transport/link/tx/lease", json.dumps(z.lease_ms))
+    cfg.insert_json5("transport/link/tx/keep_alive", json.dumps(4))
+    for k, v in z.extra.items():
+        cfg.insert_json5(k, json.dumps(v))
+    return cfg
+
+
+class Inbox(Generic[M]):
+    """Decoded messages of one subscribed key, handed to the event loop.
+
+    ``latest``: one slot, a newer message replaces an unread one (counted as dropped).
+    ``fifo``: a queue of ``depth``; overflow drops the oldest (counted).
+    Undecodable or invalid payloads are counted as rejected and never reach the service.
+    """
+
+    def __init__(
+        self,
+        rt: Runtime,
+        name: str,
+        key: str,
+        schema: type[M],
+        qos: QoS,
+        on_message: Callable[[M], None] | None = None,
+        seq_of: Callable[[M], int] | None = None,
+    ) -> None:
+        self.rt = rt
+        self.name = name
+        self.key = key
+        self.schema = schema
+        self.qos = qos
+        self.received = 0
+        self.dropped = 0
+        self.rejected = 0
+        self.last_error = ""
+        self.last_rx_ns: int | None = None
+        self.last_seq = -1
+        self._seq_of = seq_of or (lambda m: int(getattr(m, "seq", -1)))
+        self._items: deque[M] = deque(maxlen=1 if qos.receiver == "latest" else qos.depth)
+        self._event = asyncio.Event()
+        self._on_message = on_message
+        self._latest: M | None = None
+
+    # zenoh callback thread ---------------------------------------------------------------------------
+    def _callback(self, sample: zenoh.Sample) -> None:
+        loop = self.rt.loop
+        if loop.is_closed():
+            return
+        try:
+            msg = codec.decode(sample.payload.to_bytes(), self.schema)
+        except DecodeError as e:
+            loop.call_soon_threadsafe(self._reject, str(e))
+            return
+        except Exception as e:  # a bug in validation must not kill zenoh's thread
+            loop.call_soon_threadsafe(self._reject, f"unexpected {type(e).__name__}: {e}")
+            return
+        with contextlib.suppress(RuntimeError):  # loop closed between the check and the call
+            loop.call_soon_threadsafe(self._deliver, msg)
+
+    # event-loop thread -------------------------------------------------------------------------------
+    def _reject(self, err: str) -> None:
+        self.rejected += 1
+        if self.rejected <= 5 or self.rejected % 100 == 0:
+            log.warning("rejected message", extra={"stream": self.name, "error": err, "count": self.rejected})
+        self.last_error = err
+
+    def _deliver(self, msg: M) -> None:
+        self.received += 1
+        self.last_rx_ns = self.rt.clock.now_ns()
+        if len(self._items) == self._items.maxlen:
+            self.dropped += 1
+        self._items.append(msg)
+        self._latest = msg
+        seq = self._seq_of(msg)
+        if seq > self.last_seq:
+            self.last_seq = seq
+        self._event.set()
+        if self._on_message is not None:
+            self._on_message(msg)
+        self.rt._notify_seq()
+
+    def inject(self, msg: M) -> None:
+        """Deliver a message as if it came off the wire (tests, replay)."""
+        self._deliver(msg)
+
+    @property
+    def latest(self) -> M | None:
+        """The newest message ever received (not consumed by ``get``)."""
+        return self._latest
+
+    def take(self) -> M | None:
+        """The oldest unread message, or None."""
+        return self._items.popleft() if self._items else None
+
+    def drain(self) -> list[M]:
+        out = list(self._items)
+        self._items.clear()
+        return out
+
+    async def get(self, timeout: float | None = None) -> M:
+        while not self._items:
+            self._event.clear()
+            if timeout is None:
+                await self._event.wait()
+            else:
+                try:
+                    await asyncio.wait_for(self._event.wait(), timeout)
+                except TimeoutError as e:
+                    raise TopicTimeout(f"no message on {self.key} for {timeout} s") from e
+        return self._items.popleft()
+
+    def age_ms(self) -> float | None:
+        if self.last_rx_ns is None:
+            return None
+        return (self.rt.clock.now_ns() - self.last_rx_ns) / 1e6
+
+    def health(self) -> StreamHealth:
+        return StreamHealth(
+            received=self.received, dropped=self.dropped, rejected=self.rejected, last_age_ms=self.age_ms()
+        )
+
+
+class Outbox(Generic[M]):
+    """A declared publisher for one key and message type."""
+
+    def __init__(self, rt: Runtime, name: str, key: str, schema: type[M], qos: QoS) -> None:
+        self.rt = rt
+        self.name = name
+        self.key = key
+        self.schema = schema
+        self.qos = qos
+        self.sent = 0
+        self.bytes = 0
+        self._pub = rt.session.declare_publisher(
+            key,
+            encoding=zenoh.Encoding(ENCODING).with_schema(f"{schema.SCHEMA}/{schema.VERSION}"),
+            congestion_control=_CONGESTION[qos.congestion],
+            priority=_PRIORITY[qos.priority],
+            express=qos.express,
+        )
+        self.last_seq = -1
+
+    def put(self, msg: M) -> int:
+        if not isinstance(msg, self.schema):
+            raise TypeError(f"{self.key} carries {self.schema.SCHEMA}, got {type(msg).__name__}")
+        payload = codec.encode(msg)
+        self._pub.put(payload)
+        self.sent += 1
+        self.bytes += len(payload)
+        seq = getattr(msg, "seq", None)
+        if isinstance(seq, int):
+            self.last_seq = seq
+        return len(payload)
+
+    def put_bytes(self, payload: bytes) -> None:
+        """Publish raw bytes (fuzzing, replay of recorded payloads)."""
+        self._pub.put(payload)
+        self.sent += 1
+
+    def undeclare(self) -> None:
+        with contextlib.suppress(Exception):
+            self._pub.undeclare()
+
+
+class Runtime:
+    """Everything a service needs from the process: session, keys, clock, inboxes, health."""
+
+    def __init__(self, name: str, cfg: ServiceConfig, session: zenoh.Session, loop: asyncio.AbstractEventLoop) -> None:
+        self.name = name
+        self.cfg = cfg
+        self.session = session
+        self.loop = loop
+        self.keys = Keys(cfg.robot_id)
+        self.qos = LOCKSTEP_QOS if cfg.clock == "lockstep" else QOS
+        self.started_mono = time.monotonic()
+        self.state: str = "starting"
+        self.counters: dict[str, int] = {}
+        self.metrics: dict[str, float] = {}
+        self.errors: list[str] = []
+        self.inboxes: dict[str, Inbox[Any]] = {}
+        self.outboxes: dict[str, Outbox[Any]] = {}
+        self._subs: list[Any] = []
+        self._token: Any = None
+        self._seq_event = asyncio.Event()
+        self._extra_health: list[Callable[[], dict[str, float]]] = []
+        self.clock: Clock
+        if cfg.clock == "lockstep":
+            self._ack_out = self.publisher("clock_ack", self.keys.clock_ack(name), ClockAck, Stream.CLOCK_ACK)
+            lc = LockstepClock(ack=self._send_ack, catch_up=self.wait_for_seqs, timeout_s=cfg.lockstep_timeout_s)
+            self.clock = lc
+            self.subscribe("clock", self.keys.clock, ClockMsg, Stream.CLOCK, on_message=lc.on_clock)
+        else:
+            self.clock = WallClock()
+        self._health_q = session.declare_queryable(self.keys.health(name), self._on_health_query)
+
+    # ------------------------------------------------------------------------------------------ streams
+    def subscribe(
+        self,
+        name: str,
+        key: str,
+        schema: type[M],
+        stream: Stream,
+        *,
+        on_message: Callable[[M], None] | None = None,
+        seq_of: Callable[[M], int] | None = None,
+        qos: QoS | None = None,
+    ) -> Inbox[M]:
+        if name in self.inboxes:
+            raise ConfigError(f"inbox {name!r} declared twice")
+        inbox: Inbox[M] = Inbox(self, name, key, schema, qos or self.qos[stream], on_message, seq_of)
+        self._subs.append(self.session.declare_subscriber(key, inbox._callback))
+        self.inboxes[name] = inbox
+        return inbox
+
+    def publisher(self, name: str, key: str, schema: type[M], stream: Stream) -> Outbox[M]:
+        if name in self.outboxes:
+            raise ConfigError(f"publisher {name!r} declared twice")
+        out: Outbox[M] = Outbox(self, name, key, schema, self.qos[stream])
+        self.outboxes[name] = out
+        return out
+
+    def _notify_seq(self) -> None:
+        self._seq_event.set()
+
+    async def wait_for_seqs(self, seqs: dict[str, int]) -> None:
+        """Lockstep: wait until every subscribed key listed in ``seqs`` has delivered at least that seq."""
+        wanted = [(ib, seqs[ib.key]) for ib in self.inboxes.values() if ib.key in seqs]
+        deadline = time.monotonic() + self.cfg.lockstep_timeout_s
+        while any(ib.last_seq < s for ib, s in wanted):
+            self._seq_event.clear()
+            left = deadline - time.monotonic()
+            if left <= 0:
+                missing = {ib.key: (ib.last_seq, s) for ib, s in wanted if ib.last_seq < s}
+                raise TopicTimeout(f"lockstep inputs did not arrive: {missing}")
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(self._seq_event.wait(), left)
+
+    def _send_ack(self, msg: ClockMsg) -> None:
+        self._ack_out.put(ClockAck(service=self.name, t_ns=msg.t_ns, step=msg.step))
+
+    # ------------------------------------------------------------------------------------------ health
+    def count(self, name: str, n: int = 1) -> None:
+        self.counters[name] = self.counters.get(name, 0) + n
+
+    def error(self, text: str) -> None:
+        """Record a service error (shows in health, fails ``make up``)."""
+        self.count("errors")
+        if len(self.errors) < 50:
+            self.errors.append(text)
+        log.error(text)
+
+    def add_health_metrics(self, fn: Callable[[], dict[str, float]]) -> None:
+        self._extra_health.append(fn)
+
+    def health(self) -> Health:
+        metrics = dict(self.metrics)
+        for fn in self._extra_health:
+            try:
+                metrics.update(fn())
+            except Exception as e:  # health must answer even if a metric breaks
+                metrics["health_metric_error"] = 1.0
+                log.warning("health metric failed", extra={"error": str(e)})
+        return Health(
+            service=self.name,
+            state=self.state,  # type: ignore[arg-type]
+            uptime_s=time.monotonic() - self.started_mono,
+            t_ns=self.clock.now_ns(),
+            streams={n: ib.health() for n, ib in list(self.inboxes.items())},
+            counters=dict(self.counters),
+            metrics=metrics,
+            errors=list(self.errors),
+        )
+
+    def _on_health_query(self, query: zenoh.Query) -> None:
+        # Runs on a zenoh thread and reads plain counters, so it answers even while the loop is busy.
+        try:
+            payload = codec.encode(self.health())
+            query.reply(query.key_expr, payload, encoding=ENCODING)
+        except Exception as e:
+            with contextlib.suppress(Exception):
+                query.reply_err(f"health failed: {e}")
+        finally:
+            query.drop()
+
+    def declare_live(self) -> None:
+        """Publish this service's liveliness token (idempotent)."""
+        if self._token is None:
+            self._token = self.session.liveliness().declare_token(self.keys.live(self.name))
+
+    def close(self) -> None:
+        if self._token is not None:
+            with contextlib.suppress(Exception):
+                self._token.undeclare()
+            self._token = None
+        for s in self._subs:
+            with contextlib.suppress(Exception):
+                s.undeclare()
+        self._subs.clear()
+        for o in self.outboxes.values():
+            o.undeclare()
+        with contextlib.suppress(Exception):
+            self._health_q.undeclare()
+
+
+def query_health(session: zenoh.Session, keys: Keys, service: str, timeout: float = 2.0) -> Health | None:
+    """Ask one service for its health (blocking; for tools and tests)."""
+    for reply in session.get(keys.health(service), timeout=timeout):
+        if reply.ok is not None:
+            return codec.decode(reply.ok.payload.to_bytes(), Health)
+    return None
+
+
+ServiceMain = Callable[[Runtime, C], Awaitable[None]]
+
+
+async def serve(name: str, cfg: C, main: ServiceMain[C], *, live_on_start: bool = True) -> int:
+    """Open the session, run ``main`` until it returns or SIGINT/SIGTERM, then tear everything down."""
+    loop = asyncio.get_running_loop()
+    stop = asyncio.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        with contextlib.suppress(NotImplementedError, RuntimeError):
+            loop.add_signal_handler(sig, stop.set)
+    session = await asyncio.to_thread(zenoh.open, zenoh_config(cfg.zenoh))
+    rt: Runtime | None = None
+    rc = 0
+    try:
+        rt = Runtime(name, cfg, session, loop)
+        if live_on_start:
+            rt.declare_live()
+        log.info("service started", extra={"robot": cfg.robot_id, "clock": cfg.clock})
+        task = asyncio.create_task(main(rt, cfg), name=f"{name}.main")
+        stopper = asyncio.create_task(stop.wait())
+        done, _ = await asyncio.wait({task, stopper}, return_when=asyncio.FIRST_COMPLETED)
+        rt.state = "stopping"
+        if task in done:
+            exc = task.exception()
+            if exc is not None:
+                log.error("service failed", exc_info=exc)
+                rc = 1
+        else:
+            task.cancel()
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await asyncio.wait_for(task, 0.5)
+        stopper.cancel()
+    finally:
+        if rt is not None:
+            rt.close()
+        session.close()
+        log.info("service stopped", extra={"rc": rc})
+    return rc
+
+
+def main(name: str, cfg_cls: type[C], run: ServiceMain[C], argv: list[str] | None = None, **serve_kw: Any) -> None:
+    """CLI of every service: ``python -m services.<name> --config FILE [--set key=value ...]``."""
+    parser = argparse.ArgumentParser(prog=f"python -m services.{name}", description=(cfg_cls.__doc__ or "").strip())
+    parser.add_argument("--config", help="YAML deployment or service config file")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config field")
+    parser.add_argument("--print-config", action="store_true", help="print the resolved config as JSON and exit")
+    args = parser.parse_args(argv)
+    try:
+        cfg = load_config(cfg_cls, name, args.config, args.set)
+    except HommiError as e:
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(2)
+    if args.print_config:
+        print(cfg.model_dump_json(indent=2))
+        return
+    setup_logging(name, cfg.log_level)
+    import uvloop
+
+    rc = uvloop.run(serve(name, cfg, run, **serve_kw))
+    # zenoh's threads are joined by session.close(); exit promptly.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    sys.exit(rc)
+
+
+def thread_name() -> str:
+    return threading.current_thread().name

@@ -123,6 +123,8 @@ class LockstepClock:
         self._catch_up = catch_up
         self.timeout_s = timeout_s
         self._tickers: list[LockstepTicker] = []
+        self._last_step = -1
+        self._acked_last = False
 
     def now_ns(self) -> int:
         return self._t_ns
@@ -132,7 +134,14 @@ class LockstepClock:
         return self._started
 
     def on_clock(self, msg: ClockMsg) -> None:
-        """Deliver a tick (event-loop thread)."""
+        """Deliver a tick (event-loop thread). The sim re-publishes a tick until it is acknowledged, so
+        ticks at or before the last one seen are acknowledged again and otherwise ignored."""
+        if msg.step <= self._last_step:
+            if msg.step == self._last_step and self._acked_last:
+                self.ack(msg)
+            return
+        self._last_step = msg.step
+        self._acked_last = False
         self._queue.append(msg)
         self._event.set()
 
@@ -151,6 +160,8 @@ class LockstepClock:
         return msg
 
     def ack(self, msg: ClockMsg) -> None:
+        if msg.step == self._last_step:
+            self._acked_last = True
         if self._ack is not None:
             self._ack(msg)
 

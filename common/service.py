@@ -228,7 +228,15 @@ class Outbox(Generic[M]):
 class Runtime:
     """Everything a service needs from the process: session, keys, clock, inboxes, health."""
 
-    def __init__(self, name: str, cfg: ServiceConfig, session: zenoh.Session, loop: asyncio.AbstractEventLoop) -> None:
+    def __init__(
+        self,
+        name: str,
+        cfg: ServiceConfig,
+        session: zenoh.Session,
+        loop: asyncio.AbstractEventLoop,
+        *,
+        clock_master: bool = False,
+    ) -> None:
         self.name = name
         self.cfg = cfg
         self.session = session
@@ -247,7 +255,11 @@ class Runtime:
         self._seq_event = asyncio.Event()
         self._extra_health: list[Callable[[], dict[str, float]]] = []
         self.clock: Clock
-        if cfg.clock == "lockstep":
+        self.clock_master = clock_master
+        if clock_master:
+            # The sim owns time: it replaces this with its own clock and publishes Clock messages itself.
+            self.clock = WallClock()
+        elif cfg.clock == "lockstep":
             self._ack_out = self.publisher("clock_ack", self.keys.clock_ack(name), ClockAck, Stream.CLOCK_ACK)
             lc = LockstepClock(ack=self._send_ack, catch_up=self.wait_for_seqs, timeout_s=cfg.lockstep_timeout_s)
             self.clock = lc
@@ -376,7 +388,9 @@ def query_health(session: zenoh.Session, keys: Keys, service: str, timeout: floa
 ServiceMain = Callable[[Runtime, C], Awaitable[None]]
 
 
-async def serve(name: str, cfg: C, main: ServiceMain[C], *, live_on_start: bool = True) -> int:
+async def serve(
+    name: str, cfg: C, main: ServiceMain[C], *, live_on_start: bool = True, clock_master: bool = False
+) -> int:
     """Open the session, run ``main`` until it returns or SIGINT/SIGTERM, then tear everything down."""
     loop = asyncio.get_running_loop()
     stop = asyncio.Event()
@@ -387,7 +401,7 @@ async def serve(name: str, cfg: C, main: ServiceMain[C], *, live_on_start: bool 
     rt: Runtime | None = None
     rc = 0
     try:
-        rt = Runtime(name, cfg, session, loop)
+        rt = Runtime(name, cfg, session, loop, clock_master=clock_master)
         if live_on_start:
             rt.declare_live()
         log.info("service started", extra={"robot": cfg.robot_id, "clock": cfg.clock})

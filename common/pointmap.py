@@ -1,0 +1,37 @@
+"""Depth, pointmaps and patch downsampling (camera frame, OpenCV convention: x right, y down, z forward)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from common.schemas import Intrinsics
+
+
+def depth_to_pointmap(depth: np.ndarray, K: Intrinsics) -> np.ndarray:
+    """(H, W) float32 depth in metres -> (H, W, 3) float32 points; depth 0 gives the point (0, 0, 0)."""
+    h, w = depth.shape
+    if (h, w) != (K.height, K.width):
+        raise ValueError(f"depth {depth.shape} does not match intrinsics {K.height}x{K.width}")
+    u = np.arange(w, dtype=np.float32)
+    v = np.arange(h, dtype=np.float32)
+    z = depth.astype(np.float32, copy=False)
+    x = (u[None, :] - np.float32(K.cx)) / np.float32(K.fx) * z
+    y = (v[:, None] - np.float32(K.cy)) / np.float32(K.fy) * z
+    return np.stack([x, y, z], axis=-1)
+
+
+def downsample_nearest(a: np.ndarray, out_hw: tuple[int, int]) -> np.ndarray:
+    """Nearest-neighbour downsampling of an (H, W, ...) map to ``out_hw``, taking the centre pixel of each cell
+    (for a 512 -> 32 pointmap: one point per 16x16 patch, the patch's centre pixel (8, 8))."""
+    h, w = a.shape[:2]
+    oh, ow = out_hw
+    if oh > h or ow > w:
+        raise ValueError(f"cannot downsample {h}x{w} to a larger {oh}x{ow}")
+    rows = ((np.arange(oh) + 0.5) * h / oh).astype(np.int64)
+    cols = ((np.arange(ow) + 0.5) * w / ow).astype(np.int64)
+    return a[rows[:, None], cols[None, :]]
+
+
+def valid_points(pm: np.ndarray) -> np.ndarray:
+    """Boolean mask of pointmap entries that hold a point (not the (0, 0, 0) 'no point' marker)."""
+    return np.any(pm != 0.0, axis=-1)

@@ -146,7 +146,11 @@ class ObservationWindow(Message):
     client_id: Name = Field(pattern=r"^[a-z0-9_]+$")
     request_id: int = Field(ge=0)
     anchor_ns: int = Field(ge=0, description="latest latency-corrected camera time = timestamps_ns[-1]")
-    deadline_ns: int = Field(ge=0, description="earliest time the client can execute an action (robot clock)")
+    deadline_ns: int = Field(
+        ge=0,
+        description="after this robot time every action of the reply would be stale; the server only uses "
+        "deadline_ns - anchor_ns as a budget (it never compares clocks)",
+    )
     dt_ns: int = Field(gt=0)
     timestamps_ns: Arr("int64", (None,))  # type: ignore[valid-type]
     rgb: dict[Name, Arr("uint8", (None, None, None, 3))]  # type: ignore[valid-type]
@@ -201,11 +205,13 @@ class ActionChunk(Message):
     dt_ns: int = Field(gt=0)
     actions: Arr("float64", (None, ACTION_DIM))  # type: ignore[valid-type]
     timings_ms: dict[str, float] = Field(default_factory=dict)
+    status: Literal["ok", "error", "expired"] = "ok"
+    error: str = ""
 
     @model_validator(mode="after")
     def _check_actions(self) -> ActionChunk:
-        if self.actions.shape[0] < 1:
-            raise ValueError("actions: at least one action is required")
+        if self.status == "ok" and self.actions.shape[0] < 1:
+            raise ValueError("actions: at least one action is required when status is 'ok'")
         return self
 
     def times_ns(self) -> np.ndarray:

@@ -99,7 +99,9 @@ class Inbox(Generic[M]):
         self.last_rx_ns: int | None = None
         self.last_seq = -1
         self._seq_of = seq_of or (lambda m: int(getattr(m, "seq", -1)))
+        # With a callback the callback consumes every message; nothing is buffered (so nothing is "dropped").
         self._items: deque[M] = deque(maxlen=1 if qos.receiver == "latest" else qos.depth)
+        self._buffer = on_message is None
         self._event = asyncio.Event()
         self._on_message = on_message
         self._latest: M | None = None
@@ -130,9 +132,10 @@ class Inbox(Generic[M]):
     def _deliver(self, msg: M) -> None:
         self.received += 1
         self.last_rx_ns = self.rt.clock.now_ns()
-        if len(self._items) == self._items.maxlen:
-            self.dropped += 1
-        self._items.append(msg)
+        if self._buffer:
+            if len(self._items) == self._items.maxlen:
+                self.dropped += 1
+            self._items.append(msg)
         self._latest = msg
         seq = self._seq_of(msg)
         if seq > self.last_seq:

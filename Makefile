@@ -1,0 +1,83 @@
+# HoMMI runtime. `make up` runs the whole pipeline in simulation; `make test` runs the test suite.
+# Both create and update the virtualenv themselves.
+
+VENV      ?= .venv
+PY        := $(VENV)/bin/python
+STAMP     := $(VENV)/.installed-stamp
+CONFIG    ?= deploy/sim.yaml
+DURATION  ?=
+SET       ?=
+PYTEST_ARGS ?=
+FILE      ?=
+BASE_PYTHON ?= python3
+
+.PHONY: venv up test test-fast lint format bench bench-codec bench-sim bench-wbc bench-bridge bench-policy \
+        bench-record record replay info router clean
+
+$(STAMP): pyproject.toml
+	@test -x $(PY) || $(BASE_PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	# torch/torchvision first, pinned to the builds this machine keeps on disk (no multi-GB download).
+	$(PY) -m pip install -q torch==2.14.1 torchvision==0.29.1
+	$(PY) -m pip install -q -e ".[dev,policy,record,bench]"
+	@touch $(STAMP)
+
+venv: $(STAMP)
+
+## The whole pipeline in simulation: router, sim, wbc, exec_bridge, policy_server (Ctrl-C stops all).
+## `make up DURATION=30` runs 30 s of sim time and prints a JSON summary as the last line.
+up: venv
+	MUJOCO_GL=egl $(PY) -m deploy.launch --config $(CONFIG) $(if $(DURATION),--duration $(DURATION)) \
+		$(foreach s,$(SET),--set $(s))
+
+test: venv
+	MUJOCO_GL=egl $(PY) -m pytest $(PYTEST_ARGS)
+
+test-fast: venv
+	MUJOCO_GL=egl $(PY) -m pytest -m "not integration" $(PYTEST_ARGS)
+
+lint: venv
+	$(PY) -m ruff check .
+	$(PY) -m ruff format --check .
+
+format: venv
+	$(PY) -m ruff check --fix .
+	$(PY) -m ruff format .
+
+## Benchmarks print one JSON object per line on stdout.
+bench: bench-codec bench-sim bench-wbc bench-bridge bench-policy bench-record
+
+bench-codec: venv
+	@$(PY) -m common.bench_codec
+
+bench-sim: venv
+	@MUJOCO_GL=egl $(PY) -m services.sim.bench
+
+bench-wbc: venv
+	@$(PY) -m services.wbc.bench
+
+bench-bridge: venv
+	@$(PY) -m services.exec_bridge.bench
+
+bench-policy: venv
+	@$(PY) -m services.policy_server.hommi.bench
+
+bench-record: venv
+	@$(PY) -m services.recorder.bench
+
+record: venv
+	$(PY) -m services.recorder.record --config $(CONFIG) $(if $(FILE),--out $(FILE))
+
+replay: venv
+	@test -n "$(FILE)" || (echo "usage: make replay FILE=run.mcap" >&2; exit 2)
+	$(PY) -m services.recorder.replay --config $(CONFIG) $(FILE)
+
+info: venv
+	@test -n "$(FILE)" || (echo "usage: make info FILE=run.mcap" >&2; exit 2)
+	$(PY) -m services.recorder.info $(FILE)
+
+router: venv
+	$(PY) -m deploy.router --config $(CONFIG)
+
+clean:
+	rm -rf $(VENV) .pytest_cache .ruff_cache

@@ -1,0 +1,38 @@
+"""Windowed latency statistics (p50/p95/p99 over the last N samples, warm-up excluded)."""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+
+class Window:
+    """Last ``size`` samples after skipping the first ``skip`` (warm-up)."""
+
+    def __init__(self, size: int = 200, skip: int = 0) -> None:
+        self._d: deque[float] = deque(maxlen=size)
+        self._skip = skip
+        self.count = 0
+
+    def add(self, x: float) -> None:
+        self.count += 1
+        if self.count > self._skip:
+            self._d.append(float(x))
+
+    def __len__(self) -> int:
+        return len(self._d)
+
+    def pct(self, q: float) -> float:
+        return float(np.percentile(np.fromiter(self._d, float), q)) if self._d else float("nan")
+
+    def summary(self, prefix: str) -> dict[str, float]:
+        if not self._d:
+            return {}
+        a = np.fromiter(self._d, float)
+        return {
+            f"{prefix}_p50": float(np.percentile(a, 50)),
+            f"{prefix}_p95": float(np.percentile(a, 95)),
+            f"{prefix}_p99": float(np.percentile(a, 99)),
+            f"{prefix}_max": float(a.max()),
+        }

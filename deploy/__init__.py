@@ -1,0 +1,1 @@
+"""Deployment: the single-host router, the process launcher behind ``make up``, and deployment configs."""

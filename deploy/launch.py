@@ -1,0 +1,223 @@
+"""Start the whole pipeline as separate processes (what ``make up`` runs) and stop it cleanly.
+
+    python -m deploy.launch --config deploy/sim.yaml                 # until Ctrl-C
+    python -m deploy.launch --config deploy/sim.yaml --duration 30   # 30 s of sim time, then a JSON summary
+
+Order: router, then sim, wbc, exec_bridge, policy_server. Ctrl-C (or SIGTERM) stops the services, then the
+router, within 2 s (SIGTERM, then SIGKILL for stragglers). With ``--duration`` the launcher follows the robot
+clock on the state stream, collects every service's health, prints one JSON summary as the last stdout line and
+exits non-zero if a service errored or crashed, or the bridge executed a stale action.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+from common import codec
+from common.config import ServiceConfig, ZenohConfig, load_config, read_yaml, section_for
+from common.errors import DecodeError, HommiError
+from common.keys import Keys
+from common.schemas import RobotState
+from common.service import query_health, zenoh_config
+
+SERVICES = ("sim", "wbc", "exec_bridge", "policy_server")
+STOP_GRACE_S = 1.5
+
+
+def _endpoint_port(endpoint: str) -> tuple[str, int]:
+    # tcp/127.0.0.1:7447 -> ("127.0.0.1", 7447)
+    addr = endpoint.split("/", 1)[1]
+    host, _, port = addr.rpartition(":")
+    return host.strip("[]") or "127.0.0.1", int(port)
+
+
+def _wait_port(host: str, port: int, timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            with socket.create_connection((host if host not in ("0.0.0.0", "::") else "127.0.0.1", port), 0.2):
+                return True
+        except OSError:
+            time.sleep(0.05)
+    return False
+
+
+class Launcher:
+    def __init__(self, config: str, services: list[str], overrides: list[str], env: dict[str, str]) -> None:
+        self.config = config
+        self.services = services
+        self.overrides = overrides
+        self.env = env
+        self.procs: dict[str, subprocess.Popen[bytes]] = {}
+        self.stop = threading.Event()
+        self.crashed: dict[str, int] = {}
+
+    def spawn(self, name: str, module: str) -> None:
+        cmd = [sys.executable, "-m", module, "--config", self.config]
+        for o in self.overrides:
+            svc, _, rest = o.partition(":")
+            if svc in (name, "all"):
+                cmd += ["--set", rest]
+        # Children print logs on stderr; their stdout goes to our stderr so the summary stays the last stdout line.
+        self.procs[name] = subprocess.Popen(cmd, stdout=sys.stderr, stderr=None, env=self.env)
+
+    def start(self) -> None:
+        data = section_for(read_yaml(self.config), "router") if self.config else {}
+        listen = data.get("listen", ["tcp/127.0.0.1:7447"])
+        self.spawn("router", "deploy.router")
+        host, port = _endpoint_port(listen[0])
+        if not _wait_port(host, port, 10.0):
+            raise HommiError(f"router did not open {listen[0]} within 10 s")
+        for s in self.services:
+            self.spawn(s, f"services.{s}")
+
+    def poll_crashes(self) -> None:
+        for name, p in self.procs.items():
+            rc = p.poll()
+            if rc is not None and name not in self.crashed:
+                self.crashed[name] = rc
+
+    def shutdown(self) -> dict[str, int | None]:
+        order = [s for s in reversed(self.services) if s in self.procs] + ["router"]
+        for name in order:
+            p = self.procs.get(name)
+            if p is not None and p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+                if name == "router":
+                    break
+        deadline = time.monotonic() + STOP_GRACE_S
+        for name in order:
+            p = self.procs.get(name)
+            if p is None:
+                continue
+            if name == "router" and p.poll() is None:
+                # Services first: the router goes once they are gone (or the grace period ran out).
+                p.send_signal(signal.SIGTERM)
+            try:
+                p.wait(max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+        return {n: p.returncode for n, p in self.procs.items()}
+
+
+def _summary(session: zenoh.Session, keys: Keys, services: list[str], sim_s: float, crashed: dict[str, int]) -> dict[str, Any]:
+    out: dict[str, Any] = {"sim_time_s": round(sim_s, 3), "services": {}, "crashed": crashed}
+    errors = len(crashed)
+    for s in services:
+        h = query_health(session, keys, s, timeout=3.0)
+        if h is None:
+            out["services"][s] = {"health": "no answer"}
+            errors += 1
+            continue
+        errors += h.counters.get("errors", 0) + (1 if h.state == "fault" else 0)
+        out["services"][s] = {
+            "state": h.state,
+            "counters": h.counters,
+            "streams": {k: v.model_dump() for k, v in h.streams.items()},
+            "metrics": {k: round(v, 4) for k, v in h.metrics.items()},
+            "errors": h.errors[:5],
+        }
+    bridge = out["services"].get("exec_bridge", {})
+    out["stale_executed"] = int(bridge.get("counters", {}).get("stale_executed", 0)) if "counters" in bridge else 0
+    wbc = out["services"].get("wbc", {}).get("metrics", {})
+    out["wbc_tracking"] = {k: v for k, v in wbc.items() if k.startswith("track")}
+    out["errors"] = errors
+    return out
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(prog="python -m deploy.launch", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--config", required=True, help="deployment YAML (sections: common, router, sim, ...)")
+    ap.add_argument("--duration", type=float, default=0.0, help="seconds of sim time to run, then summarise")
+    ap.add_argument("--services", default=",".join(SERVICES), help="comma-separated services to start")
+    ap.add_argument("--set", action="append", default=[], metavar="SVC:KEY=VALUE", help="e.g. sim:scene=laundry")
+    ap.add_argument("--startup-timeout", type=float, default=120.0, help="max wall seconds until sim time moves")
+    args = ap.parse_args(argv)
+    services = [s for s in args.services.split(",") if s]
+    unknown = set(services) - set(SERVICES)
+    if unknown:
+        print(f"error: unknown services {sorted(unknown)}; valid: {list(SERVICES)}", file=sys.stderr)
+        sys.exit(2)
+    try:
+        common = load_config(ServiceConfig, "launcher", args.config)
+    except (HommiError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(2)
+    env = dict(os.environ)
+    env.setdefault("MUJOCO_GL", "egl")
+    env.setdefault("PYTHONUNBUFFERED", "1")
+    env.setdefault("HOMMI_RBY1_MJCF", str(Path(__file__).resolve().parents[2] / "shared/models/rby1m/model_v1.2.xml"))
+    launcher = Launcher(args.config, services, args.set, env)
+    stop = threading.Event()
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    keys = Keys(common.robot_id)
+    first_ns: list[int] = []
+    last_ns: list[int] = [0]
+
+    def on_state(sample: zenoh.Sample) -> None:
+        try:
+            st = codec.decode(sample.payload.to_bytes(), RobotState)
+        except DecodeError:
+            return
+        if not first_ns:
+            first_ns.append(st.capture_ns)
+        last_ns[0] = st.capture_ns
+
+    rc = 0
+    summary: dict[str, Any] | None = None
+    session = None
+    try:
+        launcher.start()
+        zc = ZenohConfig(mode="client", connect=common.zenoh.connect)
+        session = zenoh.open(zenoh_config(zc))
+        sub = session.declare_subscriber(keys.robot_state, on_state)
+        t_start = time.monotonic()
+        while not stop.is_set():
+            launcher.poll_crashes()
+            if launcher.crashed:
+                print(f"error: service exited: {launcher.crashed}", file=sys.stderr)
+                rc = 1
+                break
+            if args.duration > 0:
+                if not first_ns and time.monotonic() - t_start > args.startup_timeout:
+                    print("error: no robot state within the startup timeout", file=sys.stderr)
+                    rc = 1
+                    break
+                if first_ns and (last_ns[0] - first_ns[0]) / 1e9 >= args.duration:
+                    break
+            stop.wait(0.05)
+        if args.duration > 0:
+            sim_s = (last_ns[0] - first_ns[0]) / 1e9 if first_ns else 0.0
+            summary = _summary(session, keys, services, sim_s, launcher.crashed)
+            if summary["errors"] or summary["stale_executed"]:
+                rc = 1
+        sub.undeclare()
+    except HommiError as e:
+        print(f"error: {e}", file=sys.stderr)
+        rc = 1
+    finally:
+        codes = launcher.shutdown()
+        if session is not None:
+            session.close()
+    if summary is not None:
+        summary["exit_codes"] = codes
+        print(json.dumps(summary), flush=True)
+    sys.exit(rc)
+
+
+if __name__ == "__main__":
+    main()

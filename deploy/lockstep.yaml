@@ -1,0 +1,29 @@
+# One host, simulation in lockstep: the sim waits for the WBC and the bridge every 10 ms control step, so a
+# run is deterministic however slow the machine is (tests and CI). `make up CONFIG=deploy/lockstep.yaml`.
+common:
+  robot_id: rby1
+  clock: lockstep
+  log_level: info
+  zenoh:
+    mode: client
+    connect: ["tcp/127.0.0.1:7447"]
+
+router:
+  listen: ["tcp/127.0.0.1:7447"]
+
+sim:
+  scene: laundry
+  seed: 0
+  lockstep_participants: [wbc, exec_bridge]
+
+wbc:
+  preset: laundry
+
+exec_bridge:
+  client_id: bridge
+
+policy_server:
+  # The policy server never follows the sim clock: it only answers requests.
+  clock: wall
+  backend:
+    name: scripted

@@ -1,0 +1,25 @@
+# Robot workstation (real RB-Y1): router, driver, WBC and bridge run here; the policy server may run here or on
+# a GPU box (deploy/gpu_box.yaml) as a client of this router. Use zenohd in production:
+#   zenohd -c deploy/zenohd.json5
+common:
+  robot_id: rby1
+  clock: wall
+  zenoh:
+    mode: client
+    connect: ["tcp/127.0.0.1:7447"]
+    lease_ms: 1000          # a dead GPU-box link is noticed within ~1 s
+
+router:
+  listen: ["tcp/0.0.0.0:7447"]
+
+wbc:
+  preset: laundry
+
+exec_bridge:
+  client_id: bridge
+  # measured per-camera latencies of the FLIR GigE streams (calibrate per robot)
+  cameras:
+    head: {timestamp: receive, latency_ms: 35.0}
+    wrist_left: {timestamp: receive, latency_ms: 35.0}
+    wrist_right: {timestamp: receive, latency_ms: 35.0}
+  exec_latency_ms: 50.0

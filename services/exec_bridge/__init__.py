@@ -1,0 +1,1 @@
+"""Execution bridge: aligns sensors into observation windows, schedules action chunks by time, streams WBC targets."""

@@ -1,0 +1,355 @@
+"""The execution bridge's logic, free of zenoh and of any clock: every call gets ``now_ns`` (robot clock).
+
+Per internal tick (``tick_hz``) the service hands in replies and asks ``poll`` for an immediate hold; per target
+tick (``target_hz``) it asks ``target``; per request tick (``request_hz``) it asks ``make_request``.
+
+Holds are explicit states with a reason (``waiting`` before the first chunk, ``buffer_dry``, ``policy_lost``,
+``stale_state``, ``stale_camera``, ``stale_action``); entering one is published at once, and leaving one blends
+from the held target into the plan over ``resume_blend_s`` so nothing jumps.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from common import action_layout as al
+from common.errors import PolicyError
+from common.geometry import T_to_pose7, pose7_to_T, quat_to_mat
+from common.pointmap import downsample_nearest
+from common.schemas import ActionChunk, CameraFrame, ObservationWindow, PolicyMeta, RobotState, WbcTarget
+from common.stats import Window
+from services.exec_bridge.config import ExecBridgeConfig
+from services.exec_bridge.history import FrameHistory, StateHistory
+from services.exec_bridge.schedule import ScheduledBuffer, interp_actions
+
+MS = 1_000_000
+
+
+@dataclass
+class InFlight:
+    request_id: int
+    anchor_ns: int
+    sent_ns: int
+
+
+def _pose7_compose(T_a_b: np.ndarray, pose_b_c: np.ndarray) -> np.ndarray:
+    return T_to_pose7(T_a_b @ pose7_to_T(pose_b_c))
+
+
+def target_from_action(a: np.ndarray, seq: int, start_ns: int, duration_ns: int) -> WbcTarget:
+    T_l, T_r, look, widths = al.unpack(a)
+    return WbcTarget(
+        seq=seq,
+        start_ns=start_ns,
+        duration_ns=duration_ns,
+        ee_left=T_to_pose7(T_l),
+        ee_right=T_to_pose7(T_r),
+        look_at=look,
+        gripper_widths=np.clip(widths, 0.0, None),
+    )
+
+
+def action_from_target(t: WbcTarget) -> np.ndarray:
+    return al.pack(pose7_to_T(t.ee_left), pose7_to_T(t.ee_right), t.look_at, t.gripper_widths)
+
+
+def gaze_of(state: RobotState, distance: float = 1.0) -> np.ndarray:
+    """The point ``distance`` ahead of the head along its forward axis (x of the head frame)."""
+    R = quat_to_mat(state.head_pose[3:7])
+    return state.head_pose[:3] + distance * R[:, 0]
+
+
+class ExecBridge:
+    def __init__(self, cfg: ExecBridgeConfig, count: Callable[[str, int], None]) -> None:
+        self.cfg = cfg
+        self._count = count
+        horizon = int(cfg.history_s * 1e9)
+        self.frames: dict[tuple[str, str], FrameHistory] = {}
+        for name in cfg.inputs:
+            kind, _, cam = name.partition("/")
+            self.frames[(kind, cam)] = FrameHistory(horizon)
+        self.states = StateHistory(horizon, int(cfg.state_latency_ms * MS))
+        self.buffer = ScheduledBuffer(cfg.overlap, int(cfg.crossfade_ms * MS))
+        self.meta: PolicyMeta | None = None
+        self.alive = False
+        self.in_flight: InFlight | None = None
+        self.next_request_id = 0
+        self.seq = 0
+        self.exec_latency_ns = int(cfg.exec_latency_ms * MS)
+        self.duration_ns = int(cfg.target_duration_s * 1e9)
+        self.last_target: WbcTarget | None = None
+        self.hold_reason: str | None = "waiting"
+        self.resume_from: tuple[int, np.ndarray] | None = None  # (start time, held action)
+        self.had_chunk = False
+        # metrics
+        self.rtt_ms = Window(200, 2)
+        self.anchor_age_ms = Window(200, 0)
+        self.slack_ms = Window(200, 0)
+        self.skew_ms = Window(200, 0)
+
+    def count(self, name: str, n: int = 1) -> None:
+        self._count(name, n)
+
+    # -------------------------------------------------------------------------------------------- inputs
+    def frame_time(self, f: CameraFrame) -> int:
+        cam = self.cfg.cameras[f.camera_id]
+        base = f.capture_ns if cam.timestamp == "capture" else f.receive_ns
+        return base - int(cam.latency_ms * MS)
+
+    def on_frame(self, kind: str, f: CameraFrame) -> None:
+        hist = self.frames.get((kind, f.camera_id))
+        if hist is None:
+            return
+        hist.add(self.frame_time(f), f)
+
+    def on_state(self, st: RobotState) -> None:
+        self.states.add(st)
+
+    def set_policy(self, alive: bool, meta: PolicyMeta | None, now_ns: int) -> None:
+        """Liveliness / handshake changes. Any change flushes the plan and the in-flight request."""
+        if alive and meta is not None:
+            for name in meta.obs_spec:
+                if "/" in name and name not in self.cfg.inputs:
+                    raise PolicyError(
+                        f"the policy needs input {name!r} which this bridge does not subscribe to; "
+                        f"inputs are {self.cfg.inputs}"
+                    )
+            if meta.action_dim != al.ACTION_DIM:
+                raise PolicyError(f"policy action_dim {meta.action_dim} != {al.ACTION_DIM}")
+        if (alive, meta) != (self.alive, self.meta):
+            self.buffer.clear()
+            self.in_flight = None
+        if self.alive and not alive:
+            self.count("policy_lost")
+        self.alive = alive
+        self.meta = meta if alive else None
+
+    # -------------------------------------------------------------------------------------------- requests
+    def make_request(self, now_ns: int) -> ObservationWindow | None:
+        """A synchronised observation window, or None (reason counted)."""
+        meta = self.meta
+        if not self.alive or meta is None:
+            self.count("request_no_policy")
+            return None
+        if self.in_flight is not None:
+            if now_ns - self.in_flight.sent_ns < self.cfg.request_timeout_ms * MS:
+                self.count("request_skipped_in_flight")
+                return None
+            self.count("request_timeouts")
+            self.in_flight = None
+        anchor_hist = self.frames[("rgb", self.cfg.anchor_camera)]
+        anchor = anchor_hist.latest_t
+        if anchor is None:
+            self.count("obs_no_frames")
+            return None
+        if now_ns - anchor > self.cfg.max_obs_age_ms * MS:
+            self.count("obs_stale")
+            return None
+        steps = meta.obs_steps
+        obs_dt = int(meta.obs_spec.get("obs_dt_ns", [meta.dt_ns])[0])
+        times = anchor - obs_dt * np.arange(steps - 1, -1, -1, dtype=np.int64)
+        tol = int(self.cfg.max_skew_ms * MS)
+        rgb: dict[str, np.ndarray] = {}
+        pms: dict[str, np.ndarray] = {}
+        T_cam: dict[str, np.ndarray] = {}
+        caps: dict[str, np.ndarray] = {}
+        ext = int(self.cfg.state_extrapolate_ms * MS)
+        for name, shape in meta.obs_spec.items():
+            if "/" not in name:
+                continue
+            kind, _, cam = name.partition("/")
+            hist = self.frames[(kind, cam)]
+            imgs, poses, tcap = [], [], []
+            for tj in times:
+                hit = hist.nearest(int(tj), tol)
+                if hit is None:
+                    self.count("obs_missing_frames")
+                    return None
+                t_f, f = hit
+                self.skew_ms.add(abs(t_f - int(tj)) / MS)
+                data = f.data
+                if kind == "rgb":
+                    h, w = shape[0], shape[1]
+                    if data.shape[:2] != (h, w):
+                        data = cv2.resize(np.ascontiguousarray(data), (w, h), interpolation=cv2.INTER_AREA)
+                else:
+                    if data.shape[:2] != tuple(shape[:2]):
+                        data = downsample_nearest(data, (shape[0], shape[1]))
+                imgs.append(data)
+                pp = self.states.at(t_f, ext)
+                if pp is None:
+                    self.count("obs_state_gap")
+                    return None
+                poses.append(_pose7_compose(pose7_to_T(pp.base_pose), f.T_base_camera))
+                tcap.append(t_f)
+            stack = np.stack(imgs)
+            (rgb if kind == "rgb" else pms)[cam] = stack
+            T_cam.setdefault(cam, np.stack(poses))
+            caps.setdefault(cam, np.array(tcap, dtype=np.int64))
+        props = [self.states.at(int(t), ext) for t in times]
+        if any(p is None for p in props):
+            self.count("obs_state_gap")
+            return None
+        horizon_ns = meta.action_horizon * meta.dt_ns
+        req = ObservationWindow(
+            client_id=self.cfg.client_id,
+            request_id=self.next_request_id,
+            anchor_ns=int(anchor),
+            deadline_ns=int(anchor + horizon_ns - self.exec_latency_ns),
+            dt_ns=obs_dt,
+            timestamps_ns=times,
+            rgb=rgb,
+            pointmaps=pms,
+            T_odom_camera=T_cam,
+            capture_ns=caps,
+            ee_left=np.stack([p.ee_left for p in props]),  # type: ignore[union-attr]
+            ee_right=np.stack([p.ee_right for p in props]),  # type: ignore[union-attr]
+            gripper_widths=np.stack([p.gripper_widths for p in props]),  # type: ignore[union-attr]
+            base_pose=np.stack([p.base_pose for p in props]),  # type: ignore[union-attr]
+            head_pose=np.stack([p.head_pose for p in props]),  # type: ignore[union-attr]
+        )
+        self.anchor_age_ms.add((now_ns - anchor) / MS)
+        return req
+
+    def request_sent(self, req: ObservationWindow, now_ns: int) -> None:
+        self.in_flight = InFlight(req.request_id, req.anchor_ns, now_ns)
+        self.next_request_id += 1
+        self.count("requests")
+
+    def on_reply(self, chunk: ActionChunk, now_ns: int) -> bool:
+        """Merge a reply into the plan if it answers the latest request; False if rejected (counted)."""
+        fl = self.in_flight
+        if fl is None or chunk.request_id != fl.request_id or chunk.client_id != self.cfg.client_id:
+            self.count("replies_late")
+            return False
+        self.in_flight = None
+        if chunk.anchor_ns != fl.anchor_ns or (self.meta is not None and chunk.dt_ns != self.meta.dt_ns):
+            self.count("replies_invalid")
+            return False
+        self.rtt_ms.add((now_ns - fl.sent_ns) / MS)
+        if chunk.status != "ok":
+            self.count(f"replies_{chunk.status}")
+            return False
+        try:
+            al.unpack(chunk.actions)  # rejects degenerate rotations
+        except ValueError:
+            self.count("replies_invalid")
+            return False
+        res = self.buffer.merge(chunk.times_ns(), chunk.actions, now_ns, self.exec_latency_ns)
+        self.count("replies")
+        self.count("stale_dropped", res.dropped_stale)
+        if res.kept == 0:
+            self.count("chunks_all_stale")
+        else:
+            self.had_chunk = True
+        return True
+
+    # -------------------------------------------------------------------------------------------- targets
+    def _hold_reason(self, now_ns: int) -> str | None:
+        if not self.alive:
+            return "policy_lost" if self.had_chunk else "waiting"
+        st = self.states.latest_t
+        if st is None or now_ns - st > self.cfg.max_state_age_ms * MS:
+            return "stale_state"
+        cam = self.frames[("rgb", self.cfg.anchor_camera)].latest_t
+        if cam is None or now_ns - cam > self.cfg.max_obs_age_ms * MS:
+            return "stale_camera" if self.had_chunk else "waiting"
+        return None
+
+    def _hold_target(self, start_ns: int, reason: str) -> WbcTarget | None:
+        base = self.last_target
+        if base is None:
+            st = self.states.latest
+            if st is None:
+                return None  # nothing known yet: no target at all (the WBC keeps holding on its own watchdog)
+            base = WbcTarget(
+                seq=0, start_ns=start_ns, duration_ns=self.duration_ns, ee_left=st.ee_left, ee_right=st.ee_right,
+                look_at=gaze_of(st), gripper_widths=st.gripper_widths,
+            )
+        self.seq += 1
+        return base.model_copy(update={"seq": self.seq, "start_ns": start_ns, "duration_ns": self.duration_ns,
+                                       "hold": True, "hold_reason": reason})
+
+    def _enter_hold(self, reason: str) -> None:
+        if self.hold_reason != reason:
+            self.count(f"hold_{reason}")
+            self.count("holds")
+        self.hold_reason = reason
+        self.resume_from = None
+
+    def poll(self, now_ns: int) -> WbcTarget | None:
+        """Internal tick: a hold target to publish right now if a hold reason appeared (None otherwise)."""
+        reason = self._hold_reason(now_ns)
+        if reason is None or reason == self.hold_reason or reason == "waiting":
+            return None
+        if reason == "policy_lost":
+            self.buffer.clear()
+            self.in_flight = None
+        self._enter_hold(reason)
+        t = self._hold_target(now_ns, reason)
+        if t is not None:
+            self.last_target = t
+        return t
+
+    def target(self, t_ns: int, now_ns: int) -> WbcTarget | None:
+        """The 10 Hz target for tick time ``t_ns``: the plan sampled at ``t_ns + duration``, or a hold."""
+        reason = self._hold_reason(now_ns)
+        sample = None
+        tau = t_ns + self.duration_ns
+        if reason is None:
+            sample = self.buffer.sample(tau)
+            if sample is None:
+                reason = "buffer_dry" if self.had_chunk else "waiting"
+            elif (
+                tau < now_ns + self.exec_latency_ns
+                or sample.t_lo < sample.arrival_lo + self.exec_latency_ns
+                or sample.t_hi < sample.arrival_hi + self.exec_latency_ns
+            ):
+                # Defence in depth: merge already dropped these, so this never fires unless logic is broken.
+                self.count("stale_executed")
+                reason = "stale_action"
+        if reason is not None:
+            if reason == "policy_lost":
+                self.buffer.clear()
+            self._enter_hold(reason)
+            self.count("hold_ticks")
+            t = self._hold_target(t_ns, reason)
+            if t is not None:
+                self.last_target = t
+            return t
+        assert sample is not None
+        action = sample.action
+        if self.hold_reason is not None:
+            # leaving a hold: blend from the held target over resume_blend_s
+            self.count("resumes")
+            held = action_from_target(self.last_target) if self.last_target is not None else None
+            self.resume_from = (t_ns, held) if held is not None and self.cfg.resume_blend_s > 0 else None
+            self.hold_reason = None
+        if self.resume_from is not None:
+            t0, held = self.resume_from
+            w = (tau - t0) / (self.cfg.resume_blend_s * 1e9 + self.duration_ns)
+            if w >= 1.0:
+                self.resume_from = None
+            else:
+                action = interp_actions(held, action, max(0.0, w))
+        self.slack_ms.add((tau - max(sample.arrival_lo, sample.arrival_hi) - self.exec_latency_ns) / MS)
+        self.seq += 1
+        tgt = target_from_action(action, self.seq, t_ns, self.duration_ns)
+        self.last_target = tgt
+        self.count("targets")
+        self.buffer.trim_before(now_ns)
+        return tgt
+
+    def metrics(self) -> dict[str, float]:
+        out: dict[str, float] = {}
+        out |= self.rtt_ms.summary("rtt_ms")
+        out |= self.anchor_age_ms.summary("anchor_age_ms")
+        out |= self.slack_ms.summary("slack_ms")
+        out |= self.skew_ms.summary("skew_ms")
+        out["buffer_len"] = float(len(self.buffer))
+        out["holding"] = 0.0 if self.hold_reason is None else 1.0
+        return out

@@ -1,0 +1,121 @@
+"""The exec_bridge service: wires ``ExecBridge`` to zenoh and the robot clock.
+
+Loop at ``tick_hz`` (100 Hz): take replies, publish an immediate hold if one is needed; every
+``tick_hz/target_hz`` ticks publish the target; every ``target_hz/request_hz`` target ticks send a request.
+Policy liveliness (``live/<policy_service>``) drives the handshake: on appearance the bridge fetches the
+policy's metadata and starts over with an empty plan; on loss it holds within one internal tick.
+
+Lockstep: a reply counts as arrived ``lockstep_policy_latency_ms`` of sim time after its request was sent; at
+that tick the bridge waits for it (the sim waits for the bridge), so the loop stays deterministic.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+
+import zenoh
+
+from common import codec
+from common.errors import DecodeError, PolicyError, TopicTimeout
+from common.keys import Stream
+from common.schemas import ActionChunk, CameraFrame, ObservationWindow, PolicyMeta, RobotState, WbcTarget
+from common.service import Runtime
+from services.exec_bridge.bridge import ExecBridge
+from services.exec_bridge.config import ExecBridgeConfig
+
+log = logging.getLogger("hommi.exec_bridge")
+_KIND_KEY = {"rgb": "rgb", "pointmap": "pointmap"}
+
+
+def fetch_meta(session: zenoh.Session, key: str, timeout: float) -> PolicyMeta | None:
+    for reply in session.get(key, timeout=timeout):
+        if reply.ok is not None:
+            try:
+                return codec.decode(reply.ok.payload.to_bytes(), PolicyMeta)
+            except DecodeError as e:
+                log.warning("bad policy meta", extra={"error": str(e)})
+    return None
+
+
+async def run(rt: Runtime, cfg: ExecBridgeConfig) -> None:
+    bridge = ExecBridge(cfg, rt.count)
+    rt.add_health_metrics(bridge.metrics)
+    loop = asyncio.get_running_loop()
+    for name in cfg.inputs:
+        kind, _, cam = name.partition("/")
+        rt.subscribe(f"{kind}_{cam}", rt.keys.camera(cam, _KIND_KEY[kind]), CameraFrame, Stream.CAMERA,  # type: ignore[arg-type]
+                     on_message=lambda f, k=kind: bridge.on_frame(k, f))
+    rt.subscribe("state", rt.keys.robot_state, RobotState, Stream.STATE, on_message=bridge.on_state)
+    replies = rt.subscribe("actions", rt.keys.policy_actions(cfg.client_id), ActionChunk, Stream.POLICY_ACTIONS,
+                           seq_of=lambda c: c.request_id)
+    req_out = rt.publisher("obs", rt.keys.policy_obs(cfg.client_id), ObservationWindow, Stream.POLICY_OBS)
+    tgt_out = rt.publisher("target", rt.keys.wbc_target, WbcTarget, Stream.TARGET)
+
+    # Liveliness of the policy server -> handshake events, handled on the loop.
+    live_key = rt.keys.live(cfg.policy_service)
+    live_events: asyncio.Queue[bool] = asyncio.Queue()
+
+    def on_live(sample: zenoh.Sample) -> None:
+        alive = sample.kind == zenoh.SampleKind.PUT
+        with contextlib.suppress(RuntimeError):
+            loop.call_soon_threadsafe(live_events.put_nowait, alive)
+
+    live_sub = rt.session.liveliness().declare_subscriber(live_key, on_live, history=True)
+
+    async def handle_live(alive: bool, now: int) -> None:
+        meta = None
+        if alive:
+            meta = await asyncio.to_thread(fetch_meta, rt.session, rt.keys.policy_meta, cfg.meta_timeout_s)
+            if meta is None:
+                rt.error("policy server is live but its metadata query failed")
+                alive = False
+        try:
+            bridge.set_policy(alive, meta, now)
+        except PolicyError as e:
+            rt.error(str(e))
+            bridge.set_policy(False, None, now)
+        log.info("policy server " + ("ready" if bridge.alive else "gone"),
+                 extra={"model_id": meta.model_id if meta else None})
+
+    tick_ns = int(1e9 / cfg.tick_hz)
+    per_target = round(cfg.tick_hz / cfg.target_hz)
+    per_request = round(cfg.target_hz / cfg.request_hz) * per_target
+    lat_ns = int(cfg.lockstep_policy_latency_ms * 1e6)
+    rt.state = "holding"
+    try:
+        async for tick in rt.clock.ticker(tick_ns):
+            now = rt.clock.now_ns()
+            if tick.overrun:
+                rt.count("overruns")
+            while not live_events.empty():
+                await handle_live(live_events.get_nowait(), now)
+            # Lockstep: the reply is due at sent + latency; wait for it so the run is deterministic.
+            fl = bridge.in_flight
+            if rt.clock.lockstep and fl is not None and now >= fl.sent_ns + lat_ns and bridge.alive:
+                try:
+                    chunk = await replies.get(timeout=cfg.request_timeout_ms / 1e3)
+                    bridge.on_reply(chunk, now)
+                except TopicTimeout:
+                    rt.count("lockstep_reply_timeouts")
+            if not rt.clock.lockstep or fl is None or now >= fl.sent_ns + lat_ns:
+                while (chunk := replies.take()) is not None:
+                    bridge.on_reply(chunk, now)
+            hold = bridge.poll(now)
+            if hold is not None:
+                tgt_out.put(hold)
+            idx = tick.t_ns // tick_ns
+            if idx % per_target == 0:
+                tgt = bridge.target(tick.t_ns, now)
+                if tgt is not None:
+                    tgt_out.put(tgt)
+                rt.state = "holding" if bridge.hold_reason else "ready"
+            if idx % per_request == 0:
+                req = bridge.make_request(now)
+                if req is not None:
+                    req_out.put(req)
+                    bridge.request_sent(req, now)
+    finally:
+        with contextlib.suppress(Exception):
+            live_sub.undeclare()

@@ -1,0 +1,1 @@
+"""Detached policy server: observation windows in, timestamped action chunks out (``server.run``)."""

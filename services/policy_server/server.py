@@ -1,0 +1,187 @@
+"""The detached policy server.
+
+- Observation windows arrive on ``policy/obs/<client>``; each client has one pending slot, so a newer request
+  supersedes a queued one (counted). At most one request per client is in flight.
+- Inference runs on one worker thread (the GPU is one device), so the event loop keeps answering the metadata
+  and health queryables while it runs.
+- Replies go to ``policy/actions/<client>`` with the request id, model id, the anchor time echoed, dt and
+  server-side stage timings. Action times are ``anchor + (i+1) dt``: the server never uses its own clock for them.
+- A request whose queue wait already exceeds its budget (``deadline - anchor``) is answered ``expired`` instead of
+  being inferred.
+- The liveliness token appears only after the backend has been built and warmed up.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import contextlib
+import logging
+import time
+
+import numpy as np
+import zenoh
+
+from common import codec
+from common.errors import HommiError
+from common.keys import Stream
+from common.schemas import ActionChunk, ObservationWindow, PolicyMeta
+from common.service import ENCODING, Outbox, Runtime
+from common.stats import Window
+from services.policy_server.backend import PolicyBackend, make_backend
+from services.policy_server.config import PolicyServerConfig
+
+log = logging.getLogger("hommi.policy_server")
+
+
+class _Pending:
+    __slots__ = ("obs", "rx_mono")
+
+    def __init__(self, obs: ObservationWindow, rx_mono: float) -> None:
+        self.obs = obs
+        self.rx_mono = rx_mono
+
+
+class PolicyServer:
+    def __init__(self, rt: Runtime, cfg: PolicyServerConfig, backend: PolicyBackend) -> None:
+        self.rt = rt
+        self.cfg = cfg
+        self.backend = backend
+        self.pending: dict[str, _Pending] = {}
+        self.in_flight: set[str] = set()
+        self.outboxes: dict[str, Outbox[ActionChunk]] = {}
+        self.wake = asyncio.Event()
+        self.pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="policy-infer")
+        self.infer_ms = Window(cfg.stats_window, cfg.stats_skip)
+        self.total_ms = Window(cfg.stats_window, cfg.stats_skip)
+        self.last_request: dict[str, int] = {}
+        rt.add_health_metrics(lambda: {**self.infer_ms.summary("infer_ms"), **self.total_ms.summary("total_ms")})
+
+    # ------------------------------------------------------------------------------------------ requests
+    def on_obs(self, obs: ObservationWindow) -> None:
+        last = self.last_request.get(obs.client_id, -1)
+        if obs.request_id <= last:
+            self.rt.count("requests_out_of_order")
+            return
+        self.last_request[obs.client_id] = obs.request_id
+        if obs.client_id in self.pending:
+            self.rt.count("requests_superseded")
+        self.pending[obs.client_id] = _Pending(obs, time.monotonic())
+        self.rt.count("requests")
+        self.wake.set()
+
+    def _outbox(self, client: str) -> Outbox[ActionChunk]:
+        out = self.outboxes.get(client)
+        if out is None:
+            out = self.rt.publisher(f"actions_{client}", self.rt.keys.policy_actions(client), ActionChunk,
+                                    Stream.POLICY_ACTIONS)
+            self.outboxes[client] = out
+        return out
+
+    def _reply(self, obs: ObservationWindow, actions: np.ndarray, timings: dict[str, float],
+               status: str = "ok", error: str = "") -> None:
+        chunk = ActionChunk(
+            client_id=obs.client_id,
+            request_id=obs.request_id,
+            model_id=self.backend.meta.model_id,
+            anchor_ns=obs.anchor_ns,
+            dt_ns=self.backend.meta.dt_ns,
+            actions=actions,
+            timings_ms=timings,
+            status=status,  # type: ignore[arg-type]
+            error=error,
+        )
+        self._outbox(obs.client_id).put(chunk)
+
+    async def _serve_one(self, client: str, p: _Pending) -> None:
+        obs = p.obs
+        t_start = time.monotonic()
+        queue_ms = (t_start - p.rx_mono) * 1e3
+        budget_ms = (obs.deadline_ns - obs.anchor_ns) / 1e6
+        empty = np.zeros((0, 23))
+        if budget_ms > 0 and queue_ms > budget_ms:
+            self.rt.count("requests_expired")
+            self._reply(obs, empty, {"queue_ms": queue_ms}, "expired", f"waited {queue_ms:.1f} ms > budget")
+            return
+        loop = asyncio.get_running_loop()
+        try:
+            actions = await loop.run_in_executor(self.pool, self.backend.infer, obs)
+            actions = np.asarray(actions, dtype=np.float64)
+            want = (self.backend.meta.action_horizon, 23)
+            if actions.shape != want or not np.isfinite(actions).all():
+                raise HommiError(f"backend returned {actions.shape} (finite={np.isfinite(actions).all()}), want {want}")
+        except Exception as e:  # a failing backend answers with an error, the server stays up
+            self.rt.count("infer_errors")
+            self.rt.error(f"inference failed for request {obs.request_id}: {e}")
+            self._reply(obs, empty, {"queue_ms": queue_ms}, "error", str(e)[:500])
+            return
+        t_done = time.monotonic()
+        infer_ms = (t_done - t_start) * 1e3
+        timings = {"queue_ms": queue_ms, "infer_ms": infer_ms}
+        self._reply(obs, actions, timings | {"total_ms": (time.monotonic() - p.rx_mono) * 1e3})
+        self.infer_ms.add(infer_ms)
+        self.total_ms.add((time.monotonic() - p.rx_mono) * 1e3)
+        self.rt.count("replies")
+
+    async def loop(self) -> None:
+        while True:
+            await self.wake.wait()
+            self.wake.clear()
+            # Serve clients round-robin, one inference at a time, the newest request of each.
+            for client in list(self.pending):
+                if client in self.in_flight:
+                    continue
+                p = self.pending.pop(client, None)
+                if p is None:
+                    continue
+                self.in_flight.add(client)
+                try:
+                    await self._serve_one(client, p)
+                finally:
+                    self.in_flight.discard(client)
+                if self.pending:
+                    self.wake.set()
+
+    # ------------------------------------------------------------------------------------------ metadata
+    def meta(self, ready: bool) -> PolicyMeta:
+        m = self.backend.meta
+        return PolicyMeta(
+            model_id=m.model_id,
+            backend=self.cfg.backend.name,
+            dt_ns=m.dt_ns,
+            obs_steps=m.obs_steps,
+            action_horizon=m.action_horizon,
+            obs_spec={k: list(v) for k, v in m.obs_spec.items()} | {"obs_dt_ns": [m.obs_dt_ns]},
+            ready=ready,
+        )
+
+
+async def run(rt: Runtime, cfg: PolicyServerConfig) -> None:
+    loop = asyncio.get_running_loop()
+    backend = await loop.run_in_executor(None, make_backend, cfg.backend)
+    server = PolicyServer(rt, cfg, backend)
+    ready = False
+
+    def on_meta(query: zenoh.Query) -> None:
+        try:
+            query.reply(query.key_expr, codec.encode(server.meta(ready)), encoding=ENCODING)
+        finally:
+            query.drop()
+
+    queryable = rt.session.declare_queryable(rt.keys.policy_meta, on_meta)
+    try:
+        rt.subscribe("obs", rt.keys.policy_obs_any, ObservationWindow, Stream.POLICY_OBS, on_message=server.on_obs,
+                     seq_of=lambda o: o.request_id)
+        if cfg.warmup:
+            t0 = time.monotonic()
+            await loop.run_in_executor(server.pool, backend.warmup)
+            rt.metrics["warmup_s"] = time.monotonic() - t0
+        ready = True
+        rt.state = "ready"
+        rt.declare_live()
+        log.info("policy server ready", extra={"model_id": backend.meta.model_id, "backend": cfg.backend.name})
+        await server.loop()
+    finally:
+        with contextlib.suppress(Exception):
+            queryable.undeclare()
+        server.pool.shutdown(wait=False, cancel_futures=True)

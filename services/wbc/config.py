@@ -1,0 +1,233 @@
+"""Configuration of the whole-body controller: the paper's IK weights as named presets, limits, safety.
+
+The weights of the paper's Table "Whole-body IK parameters" live in ``services/wbc/presets/<preset>.yaml``.
+``WbcConfig(preset="delivery")`` starts from that file; any field given explicitly (file, ``--set``,
+environment) wins over the preset, e.g. ``--set weights.w_p=5000``.
+
+Units: metres, radians, seconds. Weights are mink task costs (the per-row multiplier of each task residual,
+as in the authors' implementation), not squared weights.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+from common.config import ServiceConfig, deep_merge, read_yaml
+from common.errors import ConfigError, options
+from common.robot_model import BODY_JOINTS
+
+PRESET_DIR = Path(__file__).resolve().parent / "presets"
+PRESETS = ("laundry", "delivery", "tablescape")
+Preset = Literal["laundry", "delivery", "tablescape"]
+
+#: RB-Y1M joint velocity limits in rad/s from the vendor URDF (rby1-sdk ``models/rby1m/urdf/model_v1.2.urdf``):
+#: torso_0..2 120 deg/s, torso_3..5 180 deg/s, arm joints 0..3 180 deg/s, 4..5 360 deg/s, 6 120 deg/s.
+#: The MJCF carries no velocity limits, so they come from here; the IK uses ``velocity_scale`` times these.
+RBY1_JOINT_VELOCITY_LIMITS: dict[str, float] = {
+    **{f"torso_{i}": 2.0943951 for i in range(3)},
+    **{f"torso_{i}": 3.14159265 for i in range(3, 6)},
+    **{
+        f"{side}_arm_{i}": v
+        for side in ("left", "right")
+        for i, v in enumerate((3.14159265, 3.14159265, 3.14159265, 3.14159265, 6.28318531, 6.28318531, 2.0943951))
+    },
+}
+
+
+class IkWeights(BaseModel):
+    """The QP's task weights and the CoM-over-base bound (paper Table "Whole-body IK parameters")."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    w_p: float = Field(ge=0, description="end-effector position tracking cost (both TCPs)")
+    w_o: float = Field(ge=0, description="end-effector orientation tracking cost (both TCPs)")
+    w_nom_torso: float = Field(ge=0, description="nominal-posture cost on the torso joints")
+    w_nom_arm: float = Field(ge=0, description="nominal-posture cost on the arm joints")
+    w_curr: float = Field(ge=0, description="current-posture (velocity damping) cost on torso and arm joints")
+    w_base_pos: float = Field(ge=0, description="current-posture cost on the base translation (x, y)")
+    w_base_ori: float = Field(ge=0, description="current-posture cost on the base rotation (yaw)")
+    w_com: float = Field(ge=0, description="CoM-over-base cost: torso xy minus base xy tracks r*")
+    b_xy: tuple[float, float] = Field(description="CoM-over-base bound (b_x, b_y) in metres, base frame")
+
+    @field_validator("b_xy")
+    @classmethod
+    def _positive_bound(cls, v: tuple[float, float]) -> tuple[float, float]:
+        if min(v) <= 0:
+            raise ValueError(f"b_xy must be > 0 on both axes, got {v}")
+        return v
+
+
+class NeckConfig(BaseModel):
+    """The separate look-at controller of the 2-DoF neck (head_0 yaw, head_1 pitch)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    head_0_range: tuple[float, float] = Field(
+        default=(-0.523, 0.523), description="yaw limits (rad); intersected with the model's joint range"
+    )
+    head_1_range: tuple[float, float] = Field(
+        default=(-0.35, 1.57),
+        description="pitch limits (rad, positive looks down); intersected with the model's range",
+    )
+    max_velocity: tuple[float, float] = Field(
+        default=(3.14, 3.14), description="(yaw, pitch) speed limits (rad/s) before velocity_scale"
+    )
+
+    @field_validator("head_0_range", "head_1_range")
+    @classmethod
+    def _ordered(cls, v: tuple[float, float]) -> tuple[float, float]:
+        if v[0] >= v[1]:
+            raise ValueError(f"range must be (low, high) with low < high, got {v}")
+        return v
+
+    @field_validator("max_velocity")
+    @classmethod
+    def _positive(cls, v: tuple[float, float]) -> tuple[float, float]:
+        if min(v) <= 0:
+            raise ValueError(f"max_velocity must be > 0, got {v}")
+        return v
+
+
+class CollisionConfig(BaseModel):
+    """Self-collision avoidance on the capsule/box proxies (``services.wbc.collision_proxies``)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    enabled: bool = True
+    d_safe: float = Field(default=0.01, ge=0, description="minimum separation kept between proxies (m)")
+    d_inf: float = Field(default=0.02, gt=0, description="influence distance: pairs closer than this are active")
+    gain: float = Field(default=0.85, gt=0, le=1, description="fraction of the gap to d_safe closable per tick")
+
+    @model_validator(mode="after")
+    def _order(self) -> CollisionConfig:
+        if self.d_inf <= self.d_safe:
+            raise ValueError(f"d_inf ({self.d_inf}) must be larger than d_safe ({self.d_safe})")
+        return self
+
+
+class WbcConfig(ServiceConfig):
+    """Whole-body controller: 10 Hz hand-eye targets -> 100 Hz whole-body commands (paper's mink QP)."""
+
+    mjcf: str | None = Field(default=None, description="RB-Y1M MJCF; None = $HOMMI_RBY1_MJCF (common.robot_model)")
+    preset: Preset = Field(default="laundry", description=f"IK weight preset, one of {options(PRESETS)}")
+    weights: IkWeights = Field(description="IK weights; filled from the preset, every field overridable")
+    upright: Literal["sum", "fixed"] = Field(
+        description="'sum': torso_1+torso_2+torso_3 velocities sum to zero; 'fixed': each is zero (delivery)"
+    )
+    rate_hz: float = Field(default=100.0, gt=0, le=2000, description="IK tick rate")
+    solver: Literal["daqp", "proxqp"] = Field(default="daqp", description="QP solver (qpsolvers name)")
+    damping: float = Field(default=1e-6, ge=0, description="lambda: global Levenberg-Marquardt damping of the QP")
+    ee_gain: float = Field(default=1.0, gt=0, le=1, description="FrameTask gain (1 = dead-beat)")
+    posture_gain: float = Field(default=1.0, gt=0, le=1, description="nominal-posture task gain")
+    com_gain: float = Field(default=1.0, gt=0, le=1, description="CoM-over-base task gain")
+    velocity_scale: float = Field(default=0.9, gt=0, le=1, description="safety factor on every velocity limit")
+    joint_velocity_limits: dict[str, float] = Field(
+        default_factory=lambda: dict(RBY1_JOINT_VELOCITY_LIMITS),
+        description="rad/s per torso/arm joint before velocity_scale (RB-Y1M URDF values)",
+    )
+    frozen_torso_joints: tuple[str, ...] = Field(
+        default=("torso_0", "torso_4", "torso_5"), description="torso joints held at zero velocity (exact)"
+    )
+    base_max_linear: float = Field(default=1.0, gt=0, description="base |vx|, |vy| limit (m/s, base frame)")
+    base_max_angular: float = Field(default=1.0, gt=0, description="base |wz| limit (rad/s)")
+    config_limit_gain: float = Field(
+        default=0.95, gt=0, le=1, description="fraction of the distance to a joint limit closable per tick"
+    )
+    com_limit_gain: float = Field(
+        default=0.85, gt=0, le=1, description="fraction of the slack to the CoM bound usable per tick"
+    )
+    com_recovery_fraction: float = Field(
+        default=0.5,
+        ge=0,
+        lt=1,
+        description="outside the CoM bound: required return per tick as a fraction of the reachable step",
+    )
+    com_offset: tuple[float, float] | None = Field(
+        default=None, description="r* (m, base frame); None = the torso offset of the initial pose"
+    )
+    nominal_posture: dict[str, float] | None = Field(
+        default=None, description="q_nom per torso/arm joint (rad); None = the initial pose (paper)"
+    )
+    collision: CollisionConfig = Field(default_factory=CollisionConfig)
+    neck: NeckConfig = Field(default_factory=NeckConfig)
+    target_timeout_s: float = Field(
+        default=0.3, gt=0, description="watchdog: no fresh target for this long -> hold pose, ramp base to zero"
+    )
+    target_duration_s: float = Field(
+        default=0.1, gt=0, description="duration of targets built by tools (bench, tests, rollouts)"
+    )
+    state_timeout_s: float = Field(
+        default=0.1, gt=0, description="a state older than this (capture_ns vs tick) -> hold, base zero"
+    )
+    hold_base_decel_linear: float = Field(
+        default=2.0, gt=0, description="base deceleration while holding after a watchdog / hold target (m/s^2)"
+    )
+    hold_base_decel_angular: float = Field(
+        default=2.0, gt=0, description="base yaw deceleration while holding (rad/s^2)"
+    )
+    output_tolerance: float = Field(
+        default=1e-6, gt=0, description="slack of the output limit check (rad, rad/s, m/s)"
+    )
+    stats_window: int = Field(default=2000, ge=10, description="ticks kept for p50/p99 metrics")
+    health_every_ticks: int = Field(default=50, ge=1, description="metrics are refreshed every this many ticks")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _apply_preset(cls, data: Any) -> Any:
+        if not isinstance(data, dict):
+            return data
+        name = data.get("preset", "laundry")
+        if name not in PRESETS:
+            raise ValueError(f"preset {name!r} is unknown; valid: {options(PRESETS)}")
+        return deep_merge(load_preset(name), data)
+
+    @field_validator("joint_velocity_limits")
+    @classmethod
+    def _joint_limits(cls, v: dict[str, float]) -> dict[str, float]:
+        unknown = sorted(set(v) - set(BODY_JOINTS))
+        if unknown:
+            raise ValueError(f"unknown joints {unknown}; valid: {options(BODY_JOINTS)}")
+        missing = sorted(set(BODY_JOINTS) - set(v))
+        if missing:
+            raise ValueError(f"missing velocity limits for {missing}")
+        bad = {k: x for k, x in v.items() if not x > 0}
+        if bad:
+            raise ValueError(f"velocity limits must be > 0, got {bad}")
+        return v
+
+    @field_validator("frozen_torso_joints")
+    @classmethod
+    def _frozen(cls, v: tuple[str, ...]) -> tuple[str, ...]:
+        torso = [j for j in BODY_JOINTS if j.startswith("torso_")]
+        unknown = [j for j in v if j not in torso]
+        if unknown:
+            raise ValueError(f"unknown torso joints {unknown}; valid: {options(torso)}")
+        return v
+
+    @field_validator("nominal_posture")
+    @classmethod
+    def _nominal(cls, v: dict[str, float] | None) -> dict[str, float] | None:
+        if v is not None:
+            unknown = sorted(set(v) - set(BODY_JOINTS))
+            if unknown:
+                raise ValueError(f"unknown joints {unknown}; valid: {options(BODY_JOINTS)}")
+        return v
+
+    @property
+    def dt(self) -> float:
+        """IK period in seconds."""
+        return 1.0 / self.rate_hz
+
+    @property
+    def period_ns(self) -> int:
+        return round(1e9 / self.rate_hz)
+
+
+def load_preset(name: str) -> dict[str, Any]:
+    """The preset file's content (``weights`` and ``upright``)."""
+    if name not in PRESETS:
+        raise ConfigError(f"preset {name!r} is unknown; valid: {options(PRESETS)}")
+    return read_yaml(PRESET_DIR / f"{name}.yaml")

@@ -1,0 +1,86 @@
+"""Look-at controller of the 2-DoF neck, outside the IK (paper "3D Look-at Point Action Representation").
+
+The target head rotation is built from the *current* head position ``c`` and orientation with the paper's
+construction (``common.geometry.look_at_rotation``), in the head camera convention (x right, y down,
+z forward, as ``common.schemas``): ``R_t = [x_hat, y_hat, d_hat]`` with ``d_hat`` the unit vector from ``c``
+to the look-at point.
+
+The neck is pan-tilt (``services.wbc.ik_model.NeckGeometry``): in the neck-pan body frame ``N`` (the head at
+zero neck angles) the tilt link's forward axis (its x axis, the camera's z) is
+``Rz(head_0) Ry(head_1) e_x = (cos h0 cos h1, sin h0 cos h1, -sin h1)``, so with ``f = R_wN^T R_t e_z``:
+``head_0 = atan2(f_y, f_x)`` and ``head_1 = atan2(-f_z, hypot(f_x, f_y))`` (positive pitch looks down).
+The roll the construction leaves in ``R_t`` is not reachable by a pan-tilt neck and is dropped.
+The result is clamped to the neck's position limits, then rate-limited from the last command.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from common.geometry import look_at_rotation
+
+F64 = NDArray[np.float64]
+
+#: Head camera axes in the neck-tilt link frame (columns: camera x = -y_link, y = -z_link, z = x_link).
+R_LINK_CAMERA: F64 = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+R_LINK_CAMERA.setflags(write=False)
+
+
+def rot_z(a: float) -> F64:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def rot_y(a: float) -> F64:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def head_rotation(R_world_pan: F64, neck_q: F64) -> F64:
+    """World orientation of the head camera frame at neck angles ``(head_0, head_1)``."""
+    return R_world_pan @ rot_z(float(neck_q[0])) @ rot_y(float(neck_q[1])) @ R_LINK_CAMERA
+
+
+def neck_angles_for(R_world_pan: F64, R_target_camera: F64, fallback_yaw: float = 0.0) -> F64:
+    """(head_0, head_1) whose forward axis is the target camera frame's z axis (roll dropped)."""
+    f = R_world_pan.T @ R_target_camera[:, 2]
+    horiz = float(np.hypot(f[0], f[1]))
+    yaw = float(np.arctan2(f[1], f[0])) if horiz > 1e-9 else fallback_yaw
+    pitch = float(np.arctan2(-f[2], horiz))
+    return np.array([yaw, pitch])
+
+
+@dataclass(frozen=True)
+class NeckLimits:
+    lower: F64  # (2,) rad
+    upper: F64  # (2,) rad
+    max_velocity: F64  # (2,) rad/s, already scaled
+
+
+class NeckController:
+    """Look-at point -> neck position command (position and velocity limited)."""
+
+    def __init__(self, limits: NeckLimits, dt: float) -> None:
+        self.limits = limits
+        self.dt = dt
+        self.degenerate = 0  # look-at points that coincided with the head
+
+    def desired(self, head_pos: F64, R_world_pan: F64, neck_q: F64, look_at: F64) -> F64:
+        """Unclamped neck angles that point the head at ``look_at`` (current angles if degenerate)."""
+        R_cur = head_rotation(R_world_pan, neck_q)
+        try:
+            R_t = look_at_rotation(head_pos, look_at, R_cur)
+        except ValueError:
+            self.degenerate += 1
+            return np.array(neck_q, dtype=np.float64)
+        return neck_angles_for(R_world_pan, R_t, fallback_yaw=float(neck_q[0]))
+
+    def step(self, head_pos: F64, R_world_pan: F64, neck_q: F64, look_at: F64, last_cmd: F64) -> tuple[F64, F64]:
+        """(position command, velocity) for this tick, moving from ``last_cmd``."""
+        want = np.clip(self.desired(head_pos, R_world_pan, neck_q, look_at), self.limits.lower, self.limits.upper)
+        step = np.clip(want - last_cmd, -self.limits.max_velocity * self.dt, self.limits.max_velocity * self.dt)
+        q = np.clip(last_cmd + step, self.limits.lower, self.limits.upper)
+        return q, (q - last_cmd) / self.dt

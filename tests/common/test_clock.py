@@ -1,0 +1,85 @@
+"""Clocks: wall ticker schedule and overruns; lockstep ticker acks every tick, works only on due ticks."""
+
+from __future__ import annotations
+
+import asyncio
+
+import pytest
+
+from common.clock import LockstepClock, WallClock
+from common.errors import TopicTimeout
+from common.schemas import Clock as ClockMsg
+
+
+async def test_lockstep_ticker_yields_due_ticks_and_acks_each_tick_after_work() -> None:
+    acked: list[int] = []
+    clock = LockstepClock(ack=lambda m: acked.append(m.step), timeout_s=1.0)
+    ticker = clock.ticker(30_000_000)  # every 3rd 10 ms tick
+    for k in range(10):
+        clock.on_clock(ClockMsg(t_ns=k * 10_000_000, step=k))
+    got = []
+    for _ in range(4):
+        tick = await ticker.__anext__()
+        got.append(tick.t_ns)
+        # the due tick is not acknowledged until the loop body is done
+        assert clock.now_ns() not in [a * 10_000_000 for a in acked]
+    assert got == [0, 30_000_000, 60_000_000, 90_000_000]
+    assert acked == list(range(9))  # tick 9 is still being worked on
+    ticker.close()
+    assert acked == list(range(10))
+
+
+async def test_lockstep_duplicate_ticks_are_reacked_not_reprocessed() -> None:
+    acked: list[int] = []
+    clock = LockstepClock(ack=lambda m: acked.append(m.step), timeout_s=1.0)
+    ticker = clock.ticker(10_000_000)
+    clock.on_clock(ClockMsg(t_ns=0, step=0))
+    await ticker.__anext__()
+    clock.on_clock(ClockMsg(t_ns=0, step=0))  # re-published while the work is pending: ignored
+    ticker.close()
+    clock.on_clock(ClockMsg(t_ns=0, step=0))  # re-published after the ack: acknowledged again
+    assert acked == [0, 0]
+
+
+async def test_lockstep_waits_for_inputs_named_in_seqs() -> None:
+    seen: list[dict[str, int]] = []
+
+    async def catch_up(seqs: dict[str, int]) -> None:
+        seen.append(seqs)
+
+    clock = LockstepClock(catch_up=catch_up, timeout_s=1.0)
+    t = clock.ticker(10_000_000)
+    clock.on_clock(ClockMsg(t_ns=0, step=0, seqs={"k": 4}))
+    await t.__anext__()
+    assert seen == [{"k": 4}]
+
+
+async def test_lockstep_times_out_without_ticks() -> None:
+    clock = LockstepClock(timeout_s=0.05)
+    with pytest.raises(TopicTimeout, match="no lockstep clock tick"):
+        await clock.ticker(10_000_000).__anext__()
+
+
+async def test_wall_ticker_keeps_absolute_schedule_and_counts_overruns() -> None:
+    now = [0]
+    clock = WallClock(now=lambda: now[0])
+
+    async def fake_sleep_until(t: int) -> None:
+        now[0] = max(now[0], t)
+
+    clock.sleep_until = fake_sleep_until  # type: ignore[method-assign]
+    ticker = clock.ticker(10)
+    ticks = [await ticker.__anext__() for _ in range(3)]
+    assert [t.t_ns for t in ticks] == [10, 20, 30]
+    now[0] = 75  # the loop body took long: 30 -> 75 is > one period late for 40
+    tick = await ticker.__anext__()
+    assert tick.overrun and ticker.overruns == 1
+    assert (await ticker.__anext__()).t_ns == 80  # skipped ahead, no burst
+
+
+async def test_wall_clock_sleep_is_real() -> None:
+    c = WallClock()
+    t0 = c.now_ns()
+    await c.sleep_until(t0 + 5_000_000)
+    assert c.now_ns() - t0 >= 5_000_000
+    await asyncio.sleep(0)

@@ -1,0 +1,175 @@
+"""Round trip of every message type and rejection of each kind of bad input, error text checked."""
+
+from __future__ import annotations
+
+import msgpack
+import numpy as np
+import pytest
+from pydantic import BaseModel
+
+from common import codec
+from common.errors import DecodeError
+from common.schemas import ALL_MESSAGES, CameraFrame, RobotCommand, RobotState
+from tests.messages import examples
+
+
+def _equal(a: object, b: object) -> bool:
+    if isinstance(a, np.ndarray):
+        return isinstance(b, np.ndarray) and a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b)
+    if isinstance(a, dict):
+        return isinstance(b, dict) and a.keys() == b.keys() and all(_equal(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)):
+        return len(a) == len(b) and all(_equal(x, y) for x, y in zip(a, b, strict=True))  # type: ignore[arg-type]
+    if isinstance(a, BaseModel):
+        return type(a) is type(b) and all(_equal(getattr(a, k), getattr(b, k)) for k in type(a).model_fields)
+    return a == b
+
+
+@pytest.mark.parametrize("name", sorted(examples()))
+def test_round_trip(name: str) -> None:
+    msg = examples()[name]
+    out = codec.decode(codec.encode(msg), type(msg))
+    assert _equal(msg, out)
+    assert _equal(msg, codec.decode_any(codec.encode(msg)))
+
+
+def test_every_message_type_has_an_example() -> None:
+    covered = {type(m) for m in examples().values()}
+    assert covered == set(ALL_MESSAGES)
+
+
+def test_decoded_arrays_are_zero_copy_read_only_views() -> None:
+    msg = examples()["CameraFrame"]
+    payload = codec.encode(msg)
+    out = codec.decode(payload, CameraFrame)
+    assert not out.data.flags.writeable
+    assert not out.data.flags.owndata  # a view on the received buffer, not a copy
+
+
+def _body(name: str) -> tuple[dict, bytes]:
+    payload = codec.encode(examples()[name])
+    return msgpack.unpackb(payload, raw=False), payload
+
+
+def _repack(env: dict) -> bytes:
+    return msgpack.packb(env, use_bin_type=True)
+
+
+def _nd(a: np.ndarray) -> dict:
+    return {"__nd__": a.dtype.str, "shape": list(a.shape), "data": a.tobytes()}
+
+
+def test_rejects_nan_with_field_name() -> None:
+    env, _ = _body("RobotState")
+    env["msg"]["q"] = _nd(np.full(22, np.nan))
+    with pytest.raises(DecodeError, match=r"^q: contains NaN or inf"):
+        codec.decode(_repack(env), RobotState)
+
+
+def test_rejects_inf_in_nested_pose() -> None:
+    env, _ = _body("RobotState")
+    env["msg"]["ee_left"] = _nd(np.array([np.inf, 0, 0, 1, 0, 0, 0.0]))
+    with pytest.raises(DecodeError, match=r"^ee_left: contains NaN or inf"):
+        codec.decode(_repack(env), RobotState)
+
+
+def test_rejects_wrong_shape() -> None:
+    env, _ = _body("RobotCommand")
+    env["msg"]["base_velocity"] = _nd(np.zeros(4))
+    with pytest.raises(DecodeError, match=r"^base_velocity: expected shape \(3\), got \(4,\)"):
+        codec.decode(_repack(env), RobotCommand)
+
+
+def test_rejects_length_mismatch_against_joint_names() -> None:
+    env, _ = _body("RobotCommand")
+    env["msg"]["q"] = _nd(np.zeros(5))
+    with pytest.raises(DecodeError, match=r"q: expected 22 values for 22 joint names"):
+        codec.decode(_repack(env), RobotCommand)
+
+
+def test_rejects_wrong_dtype_on_the_wire() -> None:
+    env, _ = _body("RobotState")
+    env["msg"]["q"] = _nd(np.zeros(22, np.float32))
+    with pytest.raises(DecodeError, match=r"^q: expected dtype float64, got float32"):
+        codec.decode(_repack(env), RobotState)
+
+
+def test_rejects_payload_not_matching_encoding() -> None:
+    env, _ = _body("CameraFrame")
+    env["msg"]["data"] = _nd(np.zeros((6, 8, 3), np.float32))
+    with pytest.raises(DecodeError, match=r"encoding 'rgb8' needs uint8"):
+        codec.decode(_repack(env), CameraFrame)
+
+
+def test_rejects_unknown_schema_version() -> None:
+    env, _ = _body("RobotState")
+    env["v"] = 99
+    with pytest.raises(DecodeError, match=r"^v: unknown schema version 99 for 'RobotState' \(this build speaks v1\)"):
+        codec.decode(_repack(env), RobotState)
+
+
+def test_rejects_other_schema() -> None:
+    _, payload = _body("RobotCommand")
+    with pytest.raises(DecodeError, match=r"^schema: expected schema 'RobotState', got 'RobotCommand'"):
+        codec.decode(payload, RobotState)
+
+
+def test_rejects_unknown_schema_name() -> None:
+    env, _ = _body("Clock")
+    env["schema"] = "Nope"
+    with pytest.raises(DecodeError, match=r"unknown schema 'Nope'"):
+        codec.decode_any(_repack(env))
+
+
+@pytest.mark.parametrize("cut", [1, 10, 100, 500])
+def test_rejects_truncated_payload(cut: int) -> None:
+    _, payload = _body("CameraFrame")
+    with pytest.raises(DecodeError, match=r"truncated"):
+        codec.decode(payload[:-cut], CameraFrame)
+
+
+def test_rejects_array_with_too_few_bytes() -> None:
+    env, _ = _body("RobotState")
+    env["msg"]["q"] = {"__nd__": "<f8", "shape": [22], "data": b"\x00" * 100}
+    with pytest.raises(DecodeError, match=r"truncated array: shape \(22,\) float64 needs 176 bytes, got 100"):
+        codec.decode(_repack(env), RobotState)
+
+
+def test_rejects_object_and_big_endian_dtypes() -> None:
+    env, _ = _body("RobotState")
+    env["msg"]["q"] = {"__nd__": "|O", "shape": [1], "data": b"\x00" * 8}
+    with pytest.raises(DecodeError, match=r"not allowed on the wire"):
+        codec.decode(_repack(env), RobotState)
+    env["msg"]["q"] = {"__nd__": ">f8", "shape": [22], "data": b"\x00" * 176}
+    with pytest.raises(DecodeError, match=r"not allowed on the wire"):
+        codec.decode(_repack(env), RobotState)
+
+
+def test_rejects_extra_and_missing_fields() -> None:
+    env, _ = _body("Clock")
+    env["msg"]["bogus"] = 1
+    with pytest.raises(DecodeError, match=r"^bogus: Extra inputs are not permitted"):
+        codec.decode_any(_repack(env))
+    env, _ = _body("Clock")
+    del env["msg"]["t_ns"]
+    with pytest.raises(DecodeError, match=r"^t_ns: Field required"):
+        codec.decode_any(_repack(env))
+
+
+def test_rejects_non_unit_quaternion() -> None:
+    env, _ = _body("RobotState")
+    env["msg"]["base_pose"] = _nd(np.array([0, 0, 0, 2.0, 0, 0, 0]))
+    with pytest.raises(DecodeError, match=r"^base_pose: quaternion .* must have unit norm"):
+        codec.decode(_repack(env), RobotState)
+
+
+def test_rejects_garbage_and_non_envelopes() -> None:
+    with pytest.raises(DecodeError):
+        codec.decode(b"\xc1\xff\x00garbage", RobotState)
+    with pytest.raises(DecodeError, match="not a HoMMI envelope"):
+        codec.decode(msgpack.packb([1, 2, 3]), RobotState)
+
+
+def test_encoder_refuses_object_arrays() -> None:
+    with pytest.raises(TypeError, match="cannot go on the wire"):
+        codec.msgpack.packb(np.array([object()]), default=codec._default)

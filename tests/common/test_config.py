@@ -1,0 +1,61 @@
+"""Config loading: file sections, environment and --set overrides, errors naming the field."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from common.config import ServiceConfig, load_config
+from common.errors import ConfigError
+
+
+class DemoConfig(ServiceConfig):
+    rate_hz: float = 100.0
+    name: str = "x"
+
+
+def _write(tmp_path: Path, text: str) -> Path:
+    p = tmp_path / "c.yaml"
+    p.write_text(text)
+    return p
+
+
+def test_common_section_merged_under_service_section(tmp_path: Path) -> None:
+    p = _write(tmp_path, "common:\n  robot_id: r2\n  zenoh: {connect: ['tcp/10.0.0.1:7447']}\ndemo:\n  rate_hz: 50\n")
+    cfg = load_config(DemoConfig, "demo", p, env={})
+    assert cfg.robot_id == "r2" and cfg.rate_hz == 50 and cfg.zenoh.connect == ["tcp/10.0.0.1:7447"]
+
+
+def test_env_overrides_global_then_service_specific(tmp_path: Path) -> None:
+    p = _write(tmp_path, "demo:\n  rate_hz: 50\n")
+    env = {"HOMMI__rate_hz": "10", "HOMMI_DEMO__rate_hz": "20", "HOMMI__zenoh__mode": "peer"}
+    cfg = load_config(DemoConfig, "demo", p, env=env)
+    assert cfg.rate_hz == 20 and cfg.zenoh.mode == "peer"
+
+
+def test_set_overrides_win(tmp_path: Path) -> None:
+    cfg = load_config(DemoConfig, "demo", None, ["rate_hz=5", "zenoh.multicast_scouting=true"], env={"HOMMI__rate_hz": "1"})
+    assert cfg.rate_hz == 5 and cfg.zenoh.multicast_scouting is True
+
+
+def test_errors_name_the_field(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match=r"rate_hz: Input should be a valid number"):
+        load_config(DemoConfig, "demo", None, ["rate_hz=fast"], env={})
+    with pytest.raises(ConfigError, match=r"bogus: Extra inputs are not permitted"):
+        load_config(DemoConfig, "demo", None, ["bogus=1"], env={})
+    with pytest.raises(ConfigError, match=r"robot_id 'Bad-Id' must match"):
+        load_config(DemoConfig, "demo", None, ["robot_id=Bad-Id"], env={})
+    with pytest.raises(ConfigError, match=r"does not exist"):
+        load_config(DemoConfig, "demo", tmp_path / "missing.yaml", env={})
+    with pytest.raises(ConfigError, match=r"must look like key.path=value"):
+        load_config(DemoConfig, "demo", None, ["rate_hz"], env={})
+
+
+def test_deploy_configs_are_valid_for_every_service() -> None:
+    from common.config import read_yaml
+
+    repo = Path(__file__).resolve().parents[2]
+    for f in sorted((repo / "deploy").glob("*.yaml")):
+        data = read_yaml(f)
+        assert "common" in data, f"{f.name} needs a common section"

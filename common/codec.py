@@ -38,7 +38,8 @@ def _default(obj: Any) -> Any:
         if obj.dtype.kind not in _KINDS:
             raise TypeError(f"dtype {obj.dtype} cannot go on the wire (only bool/int/uint/float)")
         a = obj if obj.dtype.byteorder in "=|<" and obj.flags.c_contiguous else np.ascontiguousarray(obj, obj.dtype.newbyteorder("<"))
-        return {_ND: a.dtype.str, "shape": list(a.shape), "data": memoryview(a).cast("B")}
+        data = memoryview(a).cast("B") if a.size else b""
+        return {_ND: a.dtype.str, "shape": list(a.shape), "data": data}
     if isinstance(obj, np.generic):
         return obj.item()
     raise TypeError(f"cannot encode {type(obj).__name__}")

@@ -299,6 +299,8 @@ class ClockAck(Message):
 
 
 class StreamHealth(WireModel):
+    key: str = ""
+    schema_name: str = ""
     received: int = 0
     dropped: int = 0
     rejected: int = 0

@@ -182,6 +182,8 @@ class Inbox(Generic[M]):
 
     def health(self) -> StreamHealth:
         return StreamHealth(
+            key=self.key,
+            schema_name=self.schema.SCHEMA,
             received=self.received, dropped=self.dropped, rejected=self.rejected, last_age_ms=self.age_ms()
         )
 

@@ -137,6 +137,8 @@ class PolicyServer:
                 self.in_flight.add(client)
                 try:
                     await self._serve_one(client, p)
+                except Exception as e:  # one bad request never takes the server down
+                    self.rt.error(f"request {p.obs.request_id} from {client!r} failed: {type(e).__name__}: {e}")
                 finally:
                     self.in_flight.discard(client)
                 if self.pending:

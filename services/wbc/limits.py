@@ -146,7 +146,13 @@ class SelfCollisionLimit(mink.CollisionAvoidanceLimit):
     (``v = dq / dt``), so at 100 Hz that allows closing 85x the gap in one tick and the pair is only stopped
     once inside ``d_safe``. Evaluating it with ``dt = 1`` gives the velocity-damper bound the paper describes:
     at most ``gain`` of the gap to ``d_safe`` closes per tick, so proxies settle at ``d_safe``.
+    Rows of pairs farther apart than ``d_inf`` (``h = inf``) are dropped before they reach the solver.
     """
 
     def compute_qp_inequalities(self, configuration: mink.Configuration, dt: float) -> Constraint:
-        return super().compute_qp_inequalities(configuration, 1.0)
+        c = super().compute_qp_inequalities(configuration, 1.0)
+        assert c.G is not None and c.h is not None
+        active = np.isfinite(c.h)
+        if not active.any():
+            return Constraint()
+        return Constraint(G=c.G[active], h=c.h[active])

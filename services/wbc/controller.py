@@ -1,0 +1,550 @@
+"""The whole-body controller core (no zenoh): ``set_target(WbcTarget)`` and ``step(RobotState, t_ns)``.
+
+One tick (paper "Constraint-Aware Whole-body Controller"):
+
+1. seed the IK from the measured state, clamped into the joint limits;
+2. interpolate the hand-eye target (``services.wbc.interpolation``);
+3. one mink ``solve_ik``: costs = bimanual SE(3) FrameTasks (w_p, w_o) + nominal posture (w_nom) + current
+   posture / damping (w_curr, w_base_pos, w_base_ori) + CoM-over-base (w_com); inequalities = configuration
+   bounds, joint velocity limits x 0.9, base velocity x 0.9 in the base frame, CoM-over-base bound, self-
+   collision (d_safe, d_inf); equalities = torso_0/4/5 frozen, torso_1+2+3 velocity sum zero (or each zero);
+4. the neck points the head at the look-at point outside the IK (``services.wbc.neck``);
+5. the command ``q + v dt`` / ``v`` passes the output check (``services.wbc.output_check``) or is replaced by a
+   hold.
+
+Holds keep the last command (joint velocities zero): no target yet, a ``hold`` target, the target watchdog
+(base ramps to zero), a stale state, an infeasible QP or a failed output check (base zero at once). Leaving a
+hold re-seeds the interpolation from the commanded pose, so tracking resumes without a jump.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Literal
+
+import mink
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from common.errors import HommiError, ModelError, options
+from common.geometry import quat_angle
+from common.robot_model import (
+    BODY_JOINTS,
+    COMMAND_JOINTS,
+    GRIPPER_WIDTH_MAX,
+    HEAD,
+    HEAD_SITE,
+    TCP_LEFT_SITE,
+    TCP_RIGHT_SITE,
+)
+from common.schemas import RobotCommand, RobotState, WbcTarget
+from common.stats import Window
+from services.wbc.config import WbcConfig
+from services.wbc.ik_model import IkModel, build_ik_model
+from services.wbc.interpolation import HandEye, TargetInterpolator
+from services.wbc.limits import (
+    BaseVelocityLimit,
+    FixedVelocityLimit,
+    SelfCollisionLimit,
+    TorsoOverBaseLimit,
+)
+from services.wbc.neck import NeckController, NeckLimits
+from services.wbc.output_check import OutputCheck, OutputLimits
+from services.wbc.tasks import JointSumTask, TorsoOffset, TorsoOverBaseTask
+
+F64 = NDArray[np.float64]
+HoldReason = Literal["no_target", "target_hold", "watchdog", "stale_state", "infeasible", "violation"]
+UPRIGHT_JOINTS = ("torso_1", "torso_2", "torso_3")
+COUNTERS = (
+    "ticks",
+    "track_ticks",
+    "hold_ticks",
+    "holds",
+    "infeasible",
+    "violations",
+    "watchdog",
+    "stale_state",
+    "targets",
+    "stale_targets",
+    "seed_clamped",
+    "lookat_degenerate",
+    "step_overruns",
+)
+
+
+class StateError(HommiError):
+    """A RobotState the controller cannot use (missing joints, non-finite values)."""
+
+
+@dataclass(frozen=True)
+class StepInfo:
+    """What one ``step`` did (for tests, the bench and health)."""
+
+    mode: Literal["track", "hold"]
+    reason: str
+    solve_ms: float
+    step_ms: float
+    pos_err_mm: float  # TCP position error vs the previous tick's interpolated target (nan if none)
+    rot_err_deg: float
+    violations: tuple[str, ...] = ()
+    goal: HandEye | None = None  # the interpolated target of this tick (tracking only)
+    v: F64 | None = None  # the QP's tangent velocity (nv,), tracking only
+
+
+@dataclass
+class _LastCommand:
+    body_q: F64  # (20,) BODY_JOINTS
+    neck_q: F64  # (2,)
+    base_velocity: F64  # (3,) base frame
+    widths: F64  # (2,)
+
+
+@dataclass
+class _StateIndex:
+    body: NDArray[np.int64]
+    neck: NDArray[np.int64] | None
+
+
+@dataclass
+class ControllerStats:
+    solve_ms: Window = field(default_factory=lambda: Window(2000))
+    step_ms: Window = field(default_factory=lambda: Window(2000))
+    pos_err_mm: Window = field(default_factory=lambda: Window(2000))
+    rot_err_deg: Window = field(default_factory=lambda: Window(2000))
+
+
+def _pose7(xpos: F64, xmat: F64) -> F64:
+    quat = np.empty(4)
+    mujoco.mju_mat2Quat(quat, xmat)
+    return np.concatenate([xpos, quat])
+
+
+def _yaw(quat_wxyz: F64) -> float:
+    w, x, y, z = (float(v) for v in quat_wxyz)
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+class WholeBodyController:
+    """The paper's constraint-aware differential IK plus look-at neck, one ``step`` per tick."""
+
+    def __init__(self, cfg: WbcConfig, ik: IkModel | None = None) -> None:
+        self.cfg = cfg
+        self.ik = ik if ik is not None else build_ik_model(cfg.mjcf)
+        self.dt = cfg.dt
+        model = self.ik.model
+        self.model = model
+        self.configuration = mink.Configuration(model)
+        self._scratch = mujoco.MjData(model)
+        self._site_left = int(model.site(TCP_LEFT_SITE).id)
+        self._site_right = int(model.site(TCP_RIGHT_SITE).id)
+        self._site_head = int(model.site(HEAD_SITE).id)
+        w = cfg.weights
+        nv = self.ik.nv
+        body_dofs = self.ik.body_dofadr
+        is_torso = np.array([j.startswith("torso_") for j in BODY_JOINTS])
+
+        # --- costs
+        self.ee_left = mink.FrameTask(TCP_LEFT_SITE, "site", w.w_p, w.w_o, gain=cfg.ee_gain)
+        self.ee_right = mink.FrameTask(TCP_RIGHT_SITE, "site", w.w_p, w.w_o, gain=cfg.ee_gain)
+        nom_cost = np.zeros(nv)
+        nom_cost[body_dofs] = np.where(is_torso, w.w_nom_torso, w.w_nom_arm)
+        self.nominal = mink.PostureTask(model, cost=nom_cost, gain=cfg.posture_gain)
+        cur_cost = np.zeros(nv)
+        cur_cost[body_dofs] = w.w_curr
+        cur_cost[self.ik.base_dofadr[:2]] = w.w_base_pos
+        cur_cost[self.ik.base_dofadr[2]] = w.w_base_ori
+        self.current = mink.DampingTask(model, cost=cur_cost)
+        self.torso_offset = TorsoOffset(self.ik)
+        self.com = TorsoOverBaseTask(self.torso_offset, w.w_com, np.zeros(2), gain=cfg.com_gain)
+        self.tasks: list[mink.Task] = [self.ee_left, self.ee_right, self.nominal, self.current, self.com]
+
+        # --- equalities
+        frozen = list(cfg.frozen_torso_joints)
+        if cfg.upright == "fixed":
+            frozen += [j for j in UPRIGHT_JOINTS if j not in frozen]
+        self.frozen_joints = tuple(frozen)
+        frozen_dofs = [self.ik.dof_of(j) for j in frozen]
+        self.constraints: list[mink.Task] = [mink.DofFreezingTask(model, frozen_dofs)]
+        self.upright_dofs: tuple[int, ...] = ()
+        if cfg.upright == "sum":
+            overlap = [j for j in UPRIGHT_JOINTS if j in frozen]
+            if overlap:
+                raise ModelError(f"upright 'sum' joints {overlap} are also frozen; use upright='fixed' instead")
+            self.upright_dofs = tuple(self.ik.dof_of(j) for j in UPRIGHT_JOINTS)
+            self.constraints.append(JointSumTask(nv, list(self.upright_dofs)))
+
+        # --- inequalities
+        vmax = np.array([cfg.joint_velocity_limits[j] for j in BODY_JOINTS]) * cfg.velocity_scale
+        vmax[[BODY_JOINTS.index(j) for j in frozen]] = 0.0
+        self.body_vmax = vmax  # (20,) what the command may carry
+        self.base_vmax = np.array([cfg.base_max_linear, cfg.base_max_linear, cfg.base_max_angular]) * cfg.velocity_scale
+        qp_vmax = {j: cfg.joint_velocity_limits[j] * cfg.velocity_scale for j in BODY_JOINTS if j not in frozen}
+        lower = np.full(nv, -np.inf)
+        upper = np.full(nv, np.inf)
+        lower[body_dofs] = self.ik.body_lower
+        upper[body_dofs] = self.ik.body_upper
+        qadr_of_dof = np.zeros(nv, dtype=np.int64)
+        qadr_of_dof[body_dofs] = self.ik.body_qadr
+        qadr_of_dof[self.ik.base_dofadr] = self.ik.base_qadr
+        moves, speeds = self._elementary_moves(nv, qp_vmax)
+        self.com_limit = TorsoOverBaseLimit(
+            self.torso_offset,
+            np.zeros(2),
+            w.b_xy,
+            cfg.com_limit_gain,
+            cfg.com_recovery_fraction,
+            moves,
+            speeds,
+            lower,
+            upper,
+            qadr_of_dof,
+            cfg.config_limit_gain,
+        )
+        self.limits: list[mink.Limit] = [
+            mink.ConfigurationLimit(model, gain=cfg.config_limit_gain),
+            FixedVelocityLimit(model, qp_vmax),
+            BaseVelocityLimit(nv, self.ik.base_dofadr, self.base_vmax[0], self.base_vmax[2]),
+            self.com_limit,
+        ]
+        self.collision: SelfCollisionLimit | None = None
+        if cfg.collision.enabled:
+            self.collision = SelfCollisionLimit(
+                model,
+                self.ik.collision_pairs(),
+                gain=cfg.collision.gain,
+                minimum_distance_from_collisions=cfg.collision.d_safe,
+                collision_detection_distance=cfg.collision.d_inf,
+            )
+            if not self.collision.geom_id_pairs:
+                raise ModelError(
+                    "self-collision avoidance has 0 geom pairs (contype/conaffinity filtered them all out)"
+                )
+            self.limits.append(self.collision)
+
+        # --- neck and output gate
+        nr = self.ik.neck.range
+        neck_lo = np.maximum(nr[:, 0], [cfg.neck.head_0_range[0], cfg.neck.head_1_range[0]])
+        neck_hi = np.minimum(nr[:, 1], [cfg.neck.head_0_range[1], cfg.neck.head_1_range[1]])
+        if np.any(neck_lo >= neck_hi):
+            raise ModelError(f"neck limits are empty after intersecting config and model: {neck_lo}..{neck_hi}")
+        neck_vmax = np.array(cfg.neck.max_velocity) * cfg.velocity_scale
+        self.neck = NeckController(NeckLimits(neck_lo, neck_hi, neck_vmax), self.dt)
+        cmd_index = {j: i for i, j in enumerate(COMMAND_JOINTS)}
+        self.check = OutputCheck(
+            OutputLimits(
+                q_lower=np.concatenate([self.ik.body_lower, neck_lo]),
+                q_upper=np.concatenate([self.ik.body_upper, neck_hi]),
+                dq_max=np.concatenate([vmax, neck_vmax]),
+                base_max=self.base_vmax,
+                width_max=GRIPPER_WIDTH_MAX,
+                zero_sum=tuple(cmd_index[j] for j in UPRIGHT_JOINTS) if cfg.upright == "sum" else (),
+            ),
+            cfg.output_tolerance,
+        )
+        self.reset()
+
+    # ------------------------------------------------------------------------------------------ setup
+    def _elementary_moves(self, nv: int, qp_vmax: dict[str, float]) -> tuple[F64, F64]:
+        """Feasible unit directions for the CoM bound's reachable step: single free DoFs, and pairwise
+        differences within the zero-sum group (those respect both equality constraints)."""
+        in_sum = set(UPRIGHT_JOINTS) if self.cfg.upright == "sum" else set()
+        rows: list[F64] = []
+        speeds: list[float] = []
+        for j, v in qp_vmax.items():
+            if j in in_sum:
+                continue
+            u = np.zeros(nv)
+            u[self.ik.dof_of(j)] = 1.0
+            rows.append(u)
+            speeds.append(v)
+        group = [j for j in UPRIGHT_JOINTS if j in in_sum]
+        for a in range(len(group)):
+            for b in range(a + 1, len(group)):
+                u = np.zeros(nv)
+                u[self.ik.dof_of(group[a])] = 1.0
+                u[self.ik.dof_of(group[b])] = -1.0
+                rows.append(u)
+                speeds.append(min(qp_vmax[group[a]], qp_vmax[group[b]]))
+        return np.array(rows), np.array(speeds)
+
+    def reset(self) -> None:
+        """Forget targets and the initial pose (the next ``step`` re-initialises from its state)."""
+        self.interp = TargetInterpolator()
+        self._initialized = False
+        self._last: _LastCommand | None = None
+        self._mode: Literal["track", "hold"] = "hold"
+        self._reason: str = "no_target"
+        self._last_target_seq = -1
+        self._last_target_rx_ns: int | None = None
+        self._hold_target = False
+        self._prev_goal: HandEye | None = None
+        self._seq = 0
+        self._state_index: dict[tuple[str, ...], _StateIndex] = {}
+        self.q_nominal: F64 | None = None
+        self.com_target = np.zeros(2)
+        self.counters: dict[str, int] = dict.fromkeys(COUNTERS, 0)
+        self.stats = ControllerStats(
+            *(Window(self.cfg.stats_window) for _ in range(4))  # solve, step, pos, rot
+        )
+        self.last_info: StepInfo | None = None
+
+    # ------------------------------------------------------------------------------------------ inputs
+    def set_target(self, target: WbcTarget, received_ns: int | None = None) -> bool:
+        """Accept a hand-eye target (``received_ns`` feeds the watchdog; default its ``start_ns``).
+        Targets must arrive in ``seq`` order; older or repeated ones are counted and ignored."""
+        if target.seq <= self._last_target_seq:
+            self.counters["stale_targets"] += 1
+            return False
+        self._last_target_seq = target.seq
+        now = target.start_ns if received_ns is None else received_ns
+        self._last_target_rx_ns = now
+        self.counters["targets"] += 1
+        self._hold_target = target.hold
+        if not target.hold:
+            self.interp.push(target, now)
+        return True
+
+    @property
+    def mode(self) -> str:
+        return self._mode
+
+    @property
+    def hold_reason(self) -> str:
+        return self._reason if self._mode == "hold" else ""
+
+    # ------------------------------------------------------------------------------------------ state
+    def _index_for(self, names: tuple[str, ...]) -> _StateIndex:
+        idx = self._state_index.get(names)
+        if idx is None:
+            pos = {n: i for i, n in enumerate(names)}
+            model_names = [self.ik.names.joint(j) for j in BODY_JOINTS]
+            missing = [j for j in model_names if j not in pos]
+            if missing:
+                raise StateError(f"RobotState lacks joints {missing}; it has {options(names)}")
+            neck_names = [self.ik.names.joint(j) for j in HEAD]
+            neck = np.array([pos[j] for j in neck_names]) if all(j in pos for j in neck_names) else None
+            idx = _StateIndex(np.array([pos[j] for j in model_names]), neck)
+            self._state_index[names] = idx
+        return idx
+
+    def read_state(self, state: RobotState) -> tuple[F64, F64, F64 | None]:
+        """(base x, y, yaw), body joints (BODY_JOINTS order), neck angles or None."""
+        idx = self._index_for(state.joint_names)
+        q = np.asarray(state.q)
+        bp = np.asarray(state.base_pose)
+        base = np.array([bp[0], bp[1], _yaw(bp[3:7])])
+        body = q[idx.body].astype(np.float64)
+        neck = q[idx.neck].astype(np.float64) if idx.neck is not None else None
+        if not (np.all(np.isfinite(body)) and np.all(np.isfinite(base))):
+            raise StateError("RobotState holds non-finite joint positions or base pose")
+        return base, body, neck
+
+    def _initialize(self, body: F64, neck: F64 | None, widths: F64) -> None:
+        cfg = self.cfg
+        q_nom_body = body.copy()
+        if cfg.nominal_posture:
+            for j, v in cfg.nominal_posture.items():
+                q_nom_body[BODY_JOINTS.index(j)] = v
+            q_nom_body = np.clip(q_nom_body, self.ik.body_lower, self.ik.body_upper)
+        self.q_nominal = q_nom_body
+        self.nominal.set_target(self.ik.q_from(np.zeros(3), q_nom_body))
+        if cfg.com_offset is not None:
+            self.com_target = np.array(cfg.com_offset, dtype=np.float64)
+        else:
+            self.com_target = self.torso_offset.value(self.configuration)
+        self.com.set_target(self.com_target)
+        self.com_limit.set_target(self.com_target)
+        lim = self.neck.limits
+        neck0 = np.clip(neck if neck is not None else np.zeros(2), lim.lower, lim.upper)
+        self._last = _LastCommand(body.copy(), neck0, np.zeros(3), np.clip(widths, 0.0, GRIPPER_WIDTH_MAX))
+        self._initialized = True
+
+    # ------------------------------------------------------------------------------------------ tick
+    def step(self, state: RobotState, t_ns: int) -> RobotCommand:
+        """One control tick at robot time ``t_ns``: the command to publish (always checked)."""
+        t_start = time.perf_counter()
+        self.counters["ticks"] += 1
+        base, body_meas, neck_meas = self.read_state(state)
+        seed = np.clip(body_meas, self.ik.body_lower, self.ik.body_upper)
+        if np.any(np.abs(seed - body_meas) > self.cfg.output_tolerance):
+            self.counters["seed_clamped"] += 1
+        self.configuration.update(self.ik.q_from(base, seed))
+        if not self._initialized:
+            self._initialize(seed, neck_meas, np.asarray(state.gripper_widths))
+        assert self._last is not None
+
+        pos_err, rot_err = self._tracking_error()
+        reason = self._hold_reason(state, t_ns)
+        solve_ms = 0.0
+        info_goal: HandEye | None = None
+        v: F64 | None = None
+        violations: tuple[str, ...] = ()
+        if reason is None:
+            if self._mode != "track":
+                self.interp.reseed(self._commanded_hand_eye(base), t_ns)
+            goal = self.interp.sample(t_ns)
+            t_qp = time.perf_counter()
+            v = self._solve(goal)
+            solve_ms = (time.perf_counter() - t_qp) * 1e3
+            if v is None:
+                self.counters["infeasible"] += 1
+                reason = "infeasible"
+            else:
+                cmd_parts = self._track_command(base, seed, neck_meas, goal, v)
+                violations = self.check.violations(*cmd_parts)
+                if violations:
+                    self.counters["violations"] += 1
+                    reason = "violation"
+                else:
+                    info_goal = goal
+                    cmd = self._emit(t_ns, "track", *cmd_parts)
+        if reason is not None:
+            cmd = self._hold(t_ns, reason, seed)
+        self._prev_goal = info_goal
+        step_ms = (time.perf_counter() - t_start) * 1e3
+        if step_ms > self.dt * 1e3:
+            self.counters["step_overruns"] += 1
+        self.stats.step_ms.add(step_ms)
+        if reason is None:
+            self.stats.solve_ms.add(solve_ms)
+        self.last_info = StepInfo(
+            self._mode, reason or "", solve_ms, step_ms, pos_err, rot_err, violations, info_goal, v
+        )
+        return cmd
+
+    def _hold_reason(self, state: RobotState, t_ns: int) -> HoldReason | None:
+        if t_ns - state.capture_ns > self.cfg.state_timeout_s * 1e9:
+            return "stale_state"
+        if self._last_target_rx_ns is None or not self.interp.active and not self._hold_target:
+            return "no_target"
+        if t_ns - self._last_target_rx_ns > self.cfg.target_timeout_s * 1e9:
+            return "watchdog"
+        if self._hold_target:
+            return "target_hold"
+        return None
+
+    def _solve(self, goal: HandEye) -> F64 | None:
+        self.ee_left.set_target(mink.SE3(wxyz_xyz=np.concatenate([goal.ee_left[3:7], goal.ee_left[:3]])))
+        self.ee_right.set_target(mink.SE3(wxyz_xyz=np.concatenate([goal.ee_right[3:7], goal.ee_right[:3]])))
+        try:
+            v = mink.solve_ik(
+                self.configuration,
+                self.tasks,
+                self.dt,
+                self.cfg.solver,
+                damping=self.cfg.damping,
+                limits=self.limits,
+                constraints=self.constraints,
+            )
+        except mink.NoSolutionFound:
+            return None
+        return v if np.all(np.isfinite(v)) else None
+
+    def _track_command(
+        self, base: F64, seed: F64, neck_meas: F64 | None, goal: HandEye, v: F64
+    ) -> tuple[F64, F64, F64, F64]:
+        assert self._last is not None
+        v_body = v[self.ik.body_dofadr]
+        q_body = seed + v_body * self.dt
+        vx, vy, wz = v[self.ik.base_dofadr]
+        c, s = math.cos(base[2]), math.sin(base[2])
+        base_velocity = np.array([c * vx + s * vy, -s * vx + c * vy, wz])
+        data = self.configuration.data
+        neck_now = neck_meas if neck_meas is not None else self._last.neck_q
+        deg_before = self.neck.degenerate
+        neck_q, neck_dq = self.neck.step(
+            data.site_xpos[self._site_head],
+            data.xmat[self.ik.pan_body_id].reshape(3, 3),
+            neck_now,
+            goal.look_at,
+            self._last.neck_q,
+        )
+        self.counters["lookat_degenerate"] += self.neck.degenerate - deg_before
+        widths = np.clip(goal.gripper_widths, 0.0, GRIPPER_WIDTH_MAX)
+        return np.concatenate([q_body, neck_q]), np.concatenate([v_body, neck_dq]), base_velocity, widths
+
+    def _hold(self, t_ns: int, reason: HoldReason, seed: F64) -> RobotCommand:
+        assert self._last is not None
+        last = self._last
+        if reason in ("infeasible", "violation", "stale_state"):
+            base_velocity = np.zeros(3)
+        else:
+            dec = np.array([self.cfg.hold_base_decel_linear] * 2 + [self.cfg.hold_base_decel_angular]) * self.dt
+            base_velocity = np.sign(last.base_velocity) * np.maximum(np.abs(last.base_velocity) - dec, 0.0)
+        q = np.concatenate([last.body_q, last.neck_q])
+        dq = np.zeros(len(COMMAND_JOINTS))
+        if self.check.violations(q, dq, base_velocity, last.widths):
+            # The held command itself fails the gate (cannot happen unless limits changed): hold the seed.
+            q = np.concatenate([seed, np.clip(last.neck_q, self.neck.limits.lower, self.neck.limits.upper)])
+        if self._mode != "hold" or self._reason != reason:
+            if self._mode != "hold":
+                self.counters["holds"] += 1
+            if reason in ("watchdog", "stale_state"):
+                self.counters[reason] += 1
+        self._reason = reason
+        return self._emit(t_ns, "hold", q, dq, base_velocity, last.widths)
+
+    def _emit(self, t_ns: int, mode: Literal["track", "hold"], q: F64, dq: F64, bv: F64, widths: F64) -> RobotCommand:
+        n_body = len(BODY_JOINTS)
+        self._last = _LastCommand(q[:n_body].copy(), q[n_body:].copy(), bv.copy(), widths.copy())
+        self._mode = mode
+        self.counters["track_ticks" if mode == "track" else "hold_ticks"] += 1
+        self._seq += 1
+        return RobotCommand(
+            seq=self._seq,
+            stamp_ns=t_ns,
+            joint_names=COMMAND_JOINTS,
+            q=q,
+            dq=dq,
+            base_velocity=bv,
+            gripper_widths=widths,
+            mode=mode,
+        )
+
+    # ------------------------------------------------------------------------------------------ kinematics
+    def tcp_poses(self, data: mujoco.MjData | None = None) -> tuple[F64, F64]:
+        """Left and right TCP poses (7-vectors) of ``data`` (default: the current seed)."""
+        d = self.configuration.data if data is None else data
+        return (
+            _pose7(d.site_xpos[self._site_left], d.site_xmat[self._site_left]),
+            _pose7(d.site_xpos[self._site_right], d.site_xmat[self._site_right]),
+        )
+
+    def _commanded_hand_eye(self, base: F64) -> HandEye:
+        """The hand-eye command of the last commanded joints (measured base): resume point after a hold."""
+        assert self._last is not None
+        self._scratch.qpos[:] = self.ik.q_from(base, self._last.body_q)
+        mujoco.mj_kinematics(self.model, self._scratch)
+        left, right = self.tcp_poses(self._scratch)
+        goal = self.interp.goal
+        look = goal.look_at if goal is not None else self._scratch.site_xpos[self._site_head] + [1.0, 0.0, 0.0]
+        return HandEye(left, right, np.array(look), self._last.widths.copy())
+
+    def _tracking_error(self) -> tuple[float, float]:
+        """TCP error now vs the target the previous tick commanded (mm, deg; max over both hands)."""
+        goal = self._prev_goal
+        if goal is None:
+            return math.nan, math.nan
+        left, right = self.tcp_poses()
+        pos = max(float(np.linalg.norm(left[:3] - goal.ee_left[:3])), float(np.linalg.norm(right[:3] - goal.ee_right[:3])))
+        rot = max(quat_angle(left[3:7], goal.ee_left[3:7]), quat_angle(right[3:7], goal.ee_right[3:7]))
+        pos_mm, rot_deg = pos * 1e3, math.degrees(rot)
+        self.stats.pos_err_mm.add(pos_mm)
+        self.stats.rot_err_deg.add(rot_deg)
+        return pos_mm, rot_deg
+
+    # ------------------------------------------------------------------------------------------ health
+    def metrics(self) -> dict[str, float]:
+        """Windowed metrics for Health (ms, mm, deg)."""
+        out: dict[str, float] = {}
+        out.update(self.stats.solve_ms.summary("solve_ms"))
+        out.update(self.stats.step_ms.summary("step_ms"))
+        out.update(self.stats.pos_err_mm.summary("ee_pos_err_mm"))
+        out.update(self.stats.rot_err_deg.summary("ee_rot_err_deg"))
+        if self.last_info is not None and not math.isnan(self.last_info.pos_err_mm):
+            out["ee_pos_err_mm_last"] = self.last_info.pos_err_mm
+            out["ee_rot_err_deg_last"] = self.last_info.rot_err_deg
+        return out

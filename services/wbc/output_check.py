@@ -1,0 +1,77 @@
+"""The last gate before a command leaves the controller: position and velocity limits of every output.
+
+Nothing is forwarded unchecked: ``OutputCheck.violations`` returns an empty tuple for a good command and a
+description of each bad value otherwise (the controller then holds instead and counts it).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from common.robot_model import COMMAND_JOINTS
+
+F64 = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class OutputLimits:
+    """Limits of one command, in ``COMMAND_JOINTS`` order (velocity 0 = the joint must not move)."""
+
+    q_lower: F64  # (22,)
+    q_upper: F64  # (22,)
+    dq_max: F64  # (22,)
+    base_max: F64  # (3,) |vx|, |vy| m/s, |wz| rad/s in the base frame
+    width_max: float
+    zero_sum: tuple[int, ...] = ()  # indices whose velocities must sum to zero (upright)
+
+
+class OutputCheck:
+    def __init__(self, limits: OutputLimits, tolerance: float) -> None:
+        self.limits = limits
+        self.tol = float(tolerance)
+
+    def violations(self, q: F64, dq: F64, base_velocity: F64, widths: F64) -> tuple[str, ...]:
+        lim, tol = self.limits, self.tol
+        ok = (
+            np.all(np.isfinite(q))
+            and np.all(np.isfinite(dq))
+            and np.all(np.isfinite(base_velocity))
+            and np.all(np.isfinite(widths))
+            and np.all(q >= lim.q_lower - tol)
+            and np.all(q <= lim.q_upper + tol)
+            and np.all(np.abs(dq) <= lim.dq_max + tol)
+            and np.all(np.abs(base_velocity) <= lim.base_max + tol)
+            and np.all(widths >= -tol)
+            and np.all(widths <= lim.width_max + tol)
+            and (not lim.zero_sum or abs(float(dq[list(lim.zero_sum)].sum())) <= tol)
+        )
+        if ok:
+            return ()
+        return self._describe(q, dq, base_velocity, widths)
+
+    def _describe(self, q: F64, dq: F64, base_velocity: F64, widths: F64) -> tuple[str, ...]:
+        lim, tol = self.limits, self.tol
+        out: list[str] = []
+        for name, arr in (("q", q), ("dq", dq), ("base_velocity", base_velocity), ("gripper_widths", widths)):
+            if not np.all(np.isfinite(arr)):
+                out.append(f"{name} is not finite: {arr}")
+        for i, j in enumerate(COMMAND_JOINTS):
+            if q[i] < lim.q_lower[i] - tol or q[i] > lim.q_upper[i] + tol:
+                out.append(f"{j}: position {q[i]:.6f} outside [{lim.q_lower[i]:.6f}, {lim.q_upper[i]:.6f}]")
+            if abs(dq[i]) > lim.dq_max[i] + tol:
+                out.append(f"{j}: velocity {dq[i]:.6f} exceeds {lim.dq_max[i]:.6f}")
+        for i, axis in enumerate(("vx", "vy", "wz")):
+            if abs(base_velocity[i]) > lim.base_max[i] + tol:
+                out.append(f"base {axis}: {base_velocity[i]:.6f} exceeds {lim.base_max[i]:.6f}")
+        for i, side in enumerate(("left", "right")):
+            if widths[i] < -tol or widths[i] > lim.width_max + tol:
+                out.append(f"gripper {side}: width {widths[i]:.6f} outside [0, {lim.width_max}]")
+        if lim.zero_sum:
+            s = float(dq[list(lim.zero_sum)].sum())
+            if abs(s) > tol:
+                names = ", ".join(COMMAND_JOINTS[i] for i in lim.zero_sum)
+                out.append(f"velocities of {names} sum to {s:.3e}, not 0")
+        return tuple(out) or ("non-finite value",)

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from typing import Any, TypeVar
 
+import struct
+
 import msgpack
 import numpy as np
 from pydantic import BaseModel, ValidationError
@@ -66,17 +68,148 @@ def _object_hook(d: dict[str, Any]) -> Any:
     return np.frombuffer(data, dtype=dtype).reshape(shape)
 
 
+_PACKER = msgpack.Packer(use_bin_type=True, autoreset=True)
+_ND_KEY = _PACKER.pack(_ND)
+_SHAPE_KEY = _PACKER.pack("shape")
+_DATA_KEY = _PACKER.pack("data")
+_MAP3 = _PACKER.pack_map_header(3)
+
+
+def _bin_header(n: int) -> bytes:
+    if n < 1 << 8:
+        return b"\xc4" + n.to_bytes(1, "big")
+    if n < 1 << 16:
+        return b"\xc5" + n.to_bytes(2, "big")
+    if n < 1 << 32:
+        return b"\xc6" + n.to_bytes(4, "big")
+    raise ValueError(f"array of {n} bytes is too large for msgpack bin32")
+
+
+def _write(obj: Any, out: list[Any], packer: msgpack.Packer) -> None:
+    """Append the msgpack encoding of ``obj`` to ``out``; array buffers are appended without copying."""
+    if isinstance(obj, BaseModel):
+        fields = type(obj).model_fields
+        out.append(packer.pack_map_header(len(fields)))
+        for k in fields:
+            out.append(packer.pack(k))
+            _write(getattr(obj, k), out, packer)
+    elif isinstance(obj, dict):
+        out.append(packer.pack_map_header(len(obj)))
+        for k, v in obj.items():
+            out.append(packer.pack(k))
+            _write(v, out, packer)
+    elif isinstance(obj, (list, tuple)):
+        out.append(packer.pack_array_header(len(obj)))
+        for v in obj:
+            _write(v, out, packer)
+    elif isinstance(obj, np.ndarray):
+        nd = _default(obj)
+        data = nd["data"]
+        out += [_MAP3, _ND_KEY, packer.pack(nd[_ND]), _SHAPE_KEY, packer.pack(nd["shape"]), _DATA_KEY,
+                _bin_header(len(data)), data]
+    elif isinstance(obj, np.generic):
+        out.append(packer.pack(obj.item()))
+    else:
+        out.append(packer.pack(obj))
+
+
 def encode(msg: Message) -> bytes:
-    """Serialise a message with its schema envelope."""
-    return msgpack.packb(
-        {"schema": msg.SCHEMA, "v": msg.VERSION, "msg": _to_wire(msg)}, default=_default, use_bin_type=True
-    )
+    """Serialise a message with its schema envelope (standard msgpack; the big buffers are copied once)."""
+    packer = msgpack.Packer(use_bin_type=True, autoreset=True)
+    out: list[Any] = [packer.pack_map_header(3), packer.pack("schema"), packer.pack(msg.SCHEMA), packer.pack("v"),
+                      packer.pack(msg.VERSION), packer.pack("msg")]
+    _write(msg, out, packer)
+    return b"".join(out)
+
+
+_ZERO_COPY_MIN = 64 * 1024  # above this, bins are sliced out of the payload instead of copied
+
+
+class _Reader:
+    """A small msgpack reader over a memoryview whose ``bin`` values are zero-copy slices (for big payloads;
+    msgpack's C unpacker copies every bin). Supports the subset ``encode`` produces plus all scalar types."""
+
+    __slots__ = ("buf", "pos")
+
+    def __init__(self, buf: memoryview) -> None:
+        self.buf = buf
+        self.pos = 0
+
+    def _take(self, n: int) -> memoryview:
+        p = self.pos
+        if p + n > len(self.buf):
+            raise DecodeError(f"truncated or malformed msgpack: needs {n} bytes at offset {p}")
+        self.pos = p + n
+        return self.buf[p : p + n]
+
+    def _uint(self, n: int) -> int:
+        return int.from_bytes(self._take(n), "big")
+
+    def read(self, depth: int = 0) -> Any:
+        if depth > 32:
+            raise DecodeError("malformed msgpack: nesting too deep")
+        b = self._take(1)[0]
+        if b <= 0x7F:
+            return b
+        if b >= 0xE0:
+            return b - 0x100
+        if 0x80 <= b <= 0x8F:
+            return self._map(b & 0x0F, depth)
+        if 0x90 <= b <= 0x9F:
+            return [self.read(depth + 1) for _ in range(b & 0x0F)]
+        if 0xA0 <= b <= 0xBF:
+            return self._str(b & 0x1F)
+        if b == 0xC0:
+            return None
+        if b in (0xC2, 0xC3):
+            return b == 0xC3
+        if b in (0xC4, 0xC5, 0xC6):
+            return self._take(self._uint(1 << (b - 0xC4)))
+        if b in (0xCA, 0xCB):
+            return struct.unpack(">f" if b == 0xCA else ">d", self._take(4 if b == 0xCA else 8))[0]
+        if 0xCC <= b <= 0xCF:
+            return self._uint(1 << (b - 0xCC))
+        if 0xD0 <= b <= 0xD3:
+            n = 1 << (b - 0xD0)
+            return int.from_bytes(self._take(n), "big", signed=True)
+        if b in (0xD9, 0xDA, 0xDB):
+            return self._str(self._uint(1 << (b - 0xD9)))
+        if b in (0xDC, 0xDD):
+            return [self.read(depth + 1) for _ in range(self._uint(2 if b == 0xDC else 4))]
+        if b in (0xDE, 0xDF):
+            return self._map(self._uint(2 if b == 0xDE else 4), depth)
+        raise DecodeError(f"truncated or malformed msgpack: unsupported type byte 0x{b:02x} at {self.pos - 1}")
+
+    def _str(self, n: int) -> str:
+        try:
+            return str(self._take(n), "utf-8")
+        except UnicodeDecodeError as e:
+            raise DecodeError(f"malformed msgpack: invalid utf-8 string: {e}") from e
+
+    def _map(self, n: int, depth: int) -> Any:
+        d: dict[Any, Any] = {}
+        for _ in range(n):
+            k = self.read(depth + 1)
+            if not isinstance(k, (str, int)):
+                raise DecodeError("malformed msgpack: map keys must be str or int")
+            d[k] = self.read(depth + 1)
+        return _object_hook(d)
+
+
+def _unpack(payload: bytes | bytearray | memoryview) -> Any:
+    if len(payload) < _ZERO_COPY_MIN:
+        return msgpack.unpackb(payload, object_hook=_object_hook, raw=False, strict_map_key=True)
+    r = _Reader(memoryview(payload).cast("B") if isinstance(payload, memoryview) else memoryview(payload))
+    out = r.read()
+    if r.pos != len(r.buf):
+        raise msgpack.ExtraData(out, b"")
+    return out
 
 
 def unpack_envelope(payload: bytes | bytearray | memoryview) -> tuple[str, int, dict[str, Any]]:
     """Parse the envelope without validating the message body."""
     try:
-        env = msgpack.unpackb(payload, object_hook=_object_hook, raw=False, strict_map_key=True)
+        env = _unpack(payload)
     except DecodeError:
         raise
     except msgpack.ExtraData as e:

@@ -93,35 +93,41 @@ class PolicyServer:
         )
         self._outbox(obs.client_id).put(chunk)
 
-    async def _serve_one(self, client: str, p: _Pending) -> None:
+    def _infer_and_reply(self, p: _Pending, queue_ms: float) -> float:
+        """Worker thread: infer, check, encode and publish (zenoh publishers are thread-safe), so the reply
+        leaves without another hop through the event loop. Returns the inference time in ms."""
         obs = p.obs
         t_start = time.monotonic()
-        queue_ms = (t_start - p.rx_mono) * 1e3
-        budget_ms = (obs.deadline_ns - obs.anchor_ns) / 1e6
         empty = np.zeros((0, 23))
-        if budget_ms > 0 and queue_ms > budget_ms:
-            self.rt.count("requests_expired")
-            self._reply(obs, empty, {"queue_ms": queue_ms}, "expired", f"waited {queue_ms:.1f} ms > budget")
-            return
-        loop = asyncio.get_running_loop()
         try:
-            actions = await loop.run_in_executor(self.pool, self.backend.infer, obs)
-            actions = np.asarray(actions, dtype=np.float64)
+            actions = np.asarray(self.backend.infer(obs), dtype=np.float64)
             want = (self.backend.meta.action_horizon, 23)
             if actions.shape != want or not np.isfinite(actions).all():
                 raise HommiError(f"backend returned {actions.shape} (finite={np.isfinite(actions).all()}), want {want}")
         except Exception as e:  # a failing backend answers with an error, the server stays up
-            self.rt.count("infer_errors")
-            self.rt.error(f"inference failed for request {obs.request_id}: {e}")
+            self.rt.loop.call_soon_threadsafe(self.rt.count, "infer_errors")
+            self.rt.loop.call_soon_threadsafe(self.rt.error, f"inference failed for request {obs.request_id}: {e}")
             self._reply(obs, empty, {"queue_ms": queue_ms}, "error", str(e)[:500])
+            return -1.0
+        infer_ms = (time.monotonic() - t_start) * 1e3
+        total_ms = (time.monotonic() - p.rx_mono) * 1e3
+        self._reply(obs, actions, {"queue_ms": queue_ms, "infer_ms": infer_ms, "total_ms": total_ms})
+        return infer_ms
+
+    async def _serve_one(self, client: str, p: _Pending) -> None:
+        obs = p.obs
+        queue_ms = (time.monotonic() - p.rx_mono) * 1e3
+        budget_ms = (obs.deadline_ns - obs.anchor_ns) / 1e6
+        if budget_ms > 0 and queue_ms > budget_ms:
+            self.rt.count("requests_expired")
+            self._reply(obs, np.zeros((0, 23)), {"queue_ms": queue_ms}, "expired", f"waited {queue_ms:.1f} ms > budget")
             return
-        t_done = time.monotonic()
-        infer_ms = (t_done - t_start) * 1e3
-        timings = {"queue_ms": queue_ms, "infer_ms": infer_ms}
-        self._reply(obs, actions, timings | {"total_ms": (time.monotonic() - p.rx_mono) * 1e3})
-        self.infer_ms.add(infer_ms)
-        self.total_ms.add((time.monotonic() - p.rx_mono) * 1e3)
-        self.rt.count("replies")
+        self._outbox(obs.client_id)  # declared on the loop thread, used by the worker
+        infer_ms = await asyncio.get_running_loop().run_in_executor(self.pool, self._infer_and_reply, p, queue_ms)
+        if infer_ms >= 0:
+            self.infer_ms.add(infer_ms)
+            self.total_ms.add((time.monotonic() - p.rx_mono) * 1e3)
+            self.rt.count("replies")
 
     async def loop(self) -> None:
         while True:

@@ -30,7 +30,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from common.errors import HommiError, ModelError, options
-from common.geometry import quat_angle
 from common.robot_model import (
     BODY_JOINTS,
     COMMAND_JOINTS,
@@ -122,6 +121,16 @@ def _pose7(xpos: F64, xmat: F64) -> F64:
     return np.concatenate([xpos, quat])
 
 
+def _dist(a: F64, b: F64) -> float:
+    d = a - b
+    return math.sqrt(float(d @ d))
+
+
+def _angle(qa: F64, qb: F64) -> float:
+    """Rotation angle between two unit quaternions (rad)."""
+    return 2.0 * math.acos(min(1.0, abs(float(qa @ qb))))
+
+
 def _yaw(quat_wxyz: F64) -> float:
     w, x, y, z = (float(v) for v in quat_wxyz)
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
@@ -167,6 +176,7 @@ class WholeBodyController:
             frozen += [j for j in UPRIGHT_JOINTS if j not in frozen]
         self.frozen_joints = tuple(frozen)
         frozen_dofs = [self.ik.dof_of(j) for j in frozen]
+        self._frozen_dofs = np.array(frozen_dofs, dtype=np.int64)
         self.constraints: list[mink.Task] = [mink.DofFreezingTask(model, frozen_dofs)]
         self.upright_dofs: tuple[int, ...] = ()
         if cfg.upright == "sum":
@@ -441,7 +451,14 @@ class WholeBodyController:
             )
         except mink.NoSolutionFound:
             return None
-        return v if np.all(np.isfinite(v)) else None
+        if not np.all(np.isfinite(v)):
+            return None
+        # The equality rows hold frozen DoFs at 0 up to the solver's round-off; make that exact. A larger
+        # value is left for the output check to reject.
+        fv = v[self._frozen_dofs]
+        if np.all(np.abs(fv) <= self.cfg.output_tolerance * 1e-3):
+            v[self._frozen_dofs] = 0.0
+        return v
 
     def _track_command(
         self, base: F64, seed: F64, neck_meas: F64 | None, goal: HandEye, v: F64
@@ -529,8 +546,8 @@ class WholeBodyController:
         if goal is None:
             return math.nan, math.nan
         left, right = self.tcp_poses()
-        pos = max(float(np.linalg.norm(left[:3] - goal.ee_left[:3])), float(np.linalg.norm(right[:3] - goal.ee_right[:3])))
-        rot = max(quat_angle(left[3:7], goal.ee_left[3:7]), quat_angle(right[3:7], goal.ee_right[3:7]))
+        pos = max(_dist(left[:3], goal.ee_left[:3]), _dist(right[:3], goal.ee_right[:3]))
+        rot = max(_angle(left[3:7], goal.ee_left[3:7]), _angle(right[3:7], goal.ee_right[3:7]))
         pos_mm, rot_deg = pos * 1e3, math.degrees(rot)
         self.stats.pos_err_mm.add(pos_mm)
         self.stats.rot_err_deg.add(rot_deg)

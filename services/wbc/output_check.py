@@ -32,22 +32,22 @@ class OutputCheck:
     def __init__(self, limits: OutputLimits, tolerance: float) -> None:
         self.limits = limits
         self.tol = float(tolerance)
+        tol = self.tol
+        # One stacked bound vector [q, dq, base_velocity, widths]; NaN compares false, so it fails too.
+        self._lo = np.concatenate(
+            [limits.q_lower - tol, -limits.dq_max - tol, -limits.base_max - tol, np.full(2, -tol)]
+        )
+        self._hi = np.concatenate(
+            [limits.q_upper + tol, limits.dq_max + tol, limits.base_max + tol, np.full(2, limits.width_max + tol)]
+        )
+        self._zero_sum = np.array(limits.zero_sum, dtype=np.int64)
 
     def violations(self, q: F64, dq: F64, base_velocity: F64, widths: F64) -> tuple[str, ...]:
-        lim, tol = self.limits, self.tol
-        ok = (
-            np.all(np.isfinite(q))
-            and np.all(np.isfinite(dq))
-            and np.all(np.isfinite(base_velocity))
-            and np.all(np.isfinite(widths))
-            and np.all(q >= lim.q_lower - tol)
-            and np.all(q <= lim.q_upper + tol)
-            and np.all(np.abs(dq) <= lim.dq_max + tol)
-            and np.all(np.abs(base_velocity) <= lim.base_max + tol)
-            and np.all(widths >= -tol)
-            and np.all(widths <= lim.width_max + tol)
-            and (not lim.zero_sum or abs(float(dq[list(lim.zero_sum)].sum())) <= tol)
-        )
+        """() if the command is within every limit, else one description per violated limit."""
+        x = np.concatenate([q, dq, base_velocity, widths])
+        ok = bool(np.all((x >= self._lo) & (x <= self._hi)))
+        if ok and self._zero_sum.size:
+            ok = abs(float(dq[self._zero_sum].sum())) <= self.tol
         if ok:
             return ()
         return self._describe(q, dq, base_velocity, widths)

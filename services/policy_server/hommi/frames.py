@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from common.geometry import T_inv, mat_from_rot6d, rot6d_from_mat
+from common.geometry import T_inv, rot6d_from_mat
+
+DEGENERATE_EPS = 1e-6
 
 
 def reference_frame(T_odom_left: np.ndarray) -> np.ndarray:
@@ -39,14 +41,41 @@ def pose_to_vec9(T: np.ndarray) -> np.ndarray:
     return np.concatenate([T[..., :3, 3], rot6d_from_mat(T[..., :3, :3])], axis=-1)
 
 
+def mat_from_rot6d_robust(d6: np.ndarray) -> tuple[np.ndarray, int]:
+    """Rotation matrices (..., 3, 3) from 6D (..., 6) by Gram-Schmidt on the two columns (as
+    ``common.geometry.mat_from_rot6d``), and how many inputs were degenerate.
+
+    Model outputs can be degenerate (e.g. a random-init network, whose clipped DDIM output is a sign vector):
+    a first column of (near) zero norm is replaced by e_x; a second column (nearly) parallel to the first is
+    replaced by the basis vector least aligned with it. The result is always a proper rotation.
+    """
+    d6 = np.asarray(d6, dtype=np.float64)
+    a1 = d6[..., :3].reshape(-1, 3).copy()
+    a2 = d6[..., 3:6].reshape(-1, 3).copy()
+    n1 = np.linalg.norm(a1, axis=-1)
+    bad1 = n1 < DEGENERATE_EPS
+    a1[bad1] = (1.0, 0.0, 0.0)
+    b1 = a1 / np.linalg.norm(a1, axis=-1, keepdims=True)
+    a2p = a2 - np.sum(b1 * a2, axis=-1, keepdims=True) * b1
+    bad2 = np.linalg.norm(a2p, axis=-1) < DEGENERATE_EPS
+    if np.any(bad2):
+        e = np.eye(3)[np.argmin(np.abs(b1[bad2]), axis=-1)]
+        a2p[bad2] = e - np.sum(b1[bad2] * e, axis=-1, keepdims=True) * b1[bad2]
+    b2 = a2p / np.linalg.norm(a2p, axis=-1, keepdims=True)
+    R = np.stack([b1, b2, np.cross(b1, b2)], axis=-1)
+    return R.reshape(*d6.shape[:-1], 3, 3), int(np.count_nonzero(bad1 | bad2))
+
+
 def vec9_to_pose(v: np.ndarray) -> np.ndarray:
-    """(..., 9) -> (..., 4, 4); the rotation is re-orthonormalised by Gram-Schmidt."""
+    """(..., 9) -> (..., 4, 4); the rotation is re-orthonormalised by (degeneracy-safe) Gram-Schmidt."""
     v = np.asarray(v, dtype=np.float64)
     T = np.zeros((*v.shape[:-1], 4, 4))
-    T[..., :3, :3] = mat_from_rot6d(v[..., 3:9])
+    T[..., :3, :3] = mat_from_rot6d_robust(v[..., 3:9])[0]
     T[..., :3, 3] = v[..., :3]
     T[..., 3, 3] = 1.0
     return T
 
 
-__all__ = ["change_frame", "odom_to_ref", "points_to_frame", "pose_to_vec9", "reference_frame", "vec9_to_pose"]
+__all__ = [
+    "mat_from_rot6d_robust",
+    "change_frame", "odom_to_ref", "points_to_frame", "pose_to_vec9", "reference_frame", "vec9_to_pose"]

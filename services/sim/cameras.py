@@ -1,0 +1,115 @@
+"""Simulated cameras: pinhole intrinsics, OpenCV-convention extrinsics, and headless rendering.
+
+Conventions. MuJoCo cameras look along their -z axis with +y up; ``CameraFrame`` uses OpenCV (x right, y down,
+z forward), so ``R_cv = R_mujoco @ diag(1, -1, -1)``. MuJoCo renders a symmetric frustum with square pixels:
+``fy = fx = (H / 2) / tan(fovy / 2)``; pixel ``(u, v)`` covers ``[u, u + 1)`` so its centre, the integer coordinate
+that ``common.pointmap`` uses, puts the principal point at ``((W - 1) / 2, (H - 1) / 2)``.
+
+Rendering uses ``mujoco.Renderer`` (``MUJOCO_GL=egl`` headless), one renderer per resolution, always from the
+thread that created it (the GL context belongs to that thread).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from common.geometry import T_inv, T_to_pose7, make_T
+from common.schemas import Intrinsics
+from services.sim.render_profile import Profile, scene_flags
+
+R_MJ_TO_CV = np.diag([1.0, -1.0, -1.0])
+R_MJ_TO_CV.setflags(write=False)
+
+
+def pinhole_intrinsics(width: int, height: int, fovy_deg: float) -> Intrinsics:
+    """Intrinsics of a MuJoCo camera rendered at ``width`` x ``height``."""
+    f = 0.5 * height / np.tan(np.deg2rad(fovy_deg) / 2.0)
+    return Intrinsics(width=width, height=height, fx=f, fy=f, cx=(width - 1) / 2.0, cy=(height - 1) / 2.0)
+
+
+def T_world_camera_cv(data: mujoco.MjData, cam_id: int) -> np.ndarray:
+    """4x4 pose of the camera's OpenCV optical frame in the world (odometry) frame."""
+    R = data.cam_xmat[cam_id].reshape(3, 3) @ R_MJ_TO_CV
+    return make_T(R, data.cam_xpos[cam_id].copy())
+
+
+def T_world_body(data: mujoco.MjData, body_id: int) -> np.ndarray:
+    return make_T(data.xmat[body_id].reshape(3, 3).copy(), data.xpos[body_id].copy())
+
+
+def T_base_camera_pose7(data: mujoco.MjData, cam_id: int, base_body: int) -> np.ndarray:
+    """The camera's optical frame in the robot base frame, as a 7-vector (what ``CameraFrame`` carries)."""
+    return T_to_pose7(T_inv(T_world_body(data, base_body)) @ T_world_camera_cv(data, cam_id))
+
+
+@dataclass
+class RenderResult:
+    rgb: np.ndarray | None  # (H, W, 3) uint8
+    depth: np.ndarray | None  # (H, W) float32 metres, 0 = no measurement
+    ms: float  # wall time spent rendering
+
+
+class CameraRenderer:
+    """Renders named model cameras (RGB and/or metric z-depth) with the profile's scene flags."""
+
+    def __init__(self, model: mujoco.MjModel, profile: Profile) -> None:
+        self.model = model
+        self.profile = profile
+        self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
+
+    def _renderer(self, width: int, height: int) -> mujoco.Renderer:
+        key = (width, height)
+        r = self._renderers.get(key)
+        if r is None:
+            r = mujoco.Renderer(self.model, height=height, width=width)
+            for flag, on in scene_flags(self.profile).items():
+                r.scene.flags[flag] = on
+            self._renderers[key] = r
+        return r
+
+    def render(
+        self,
+        data: mujoco.MjData,
+        camera: str,
+        width: int,
+        height: int,
+        *,
+        rgb: bool = True,
+        depth: bool = False,
+        max_depth_m: float = np.inf,
+    ) -> RenderResult:
+        t0 = time.perf_counter()
+        r = self._renderer(width, height)
+        r.update_scene(data, camera=camera)
+        img = None
+        dep = None
+        if rgb:
+            r.disable_depth_rendering()
+            img = r.render()
+        if depth:
+            r.enable_depth_rendering()
+            dep = r.render()
+            r.disable_depth_rendering()
+            far = self.model.vis.map.zfar * self.model.stat.extent
+            dep[(dep >= far * 0.999) | (dep > max_depth_m) | ~np.isfinite(dep)] = 0.0
+        return RenderResult(img, dep, (time.perf_counter() - t0) * 1e3)
+
+    def close(self) -> None:
+        for r in self._renderers.values():
+            r.close()
+        self._renderers.clear()
+
+
+def add_depth_noise(depth: np.ndarray, std_m: float, rng: np.random.Generator) -> np.ndarray:
+    """Gaussian noise on valid pixels; a pixel pushed to <= 0 becomes 'no measurement' (0)."""
+    if std_m <= 0:
+        return depth
+    out = depth.copy()
+    valid = out > 0
+    out[valid] += rng.normal(0.0, std_m, int(valid.sum())).astype(np.float32)
+    out[out < 0] = 0.0
+    return out

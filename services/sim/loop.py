@@ -1,0 +1,94 @@
+"""``SimLoop``: the deterministic control-step sequence, shared by both service modes and in-process users.
+
+One control step ``k`` at sim time ``t_k``:
+
+1. ``tick()``: the RobotState at ``t_k`` (every ``state_every`` steps), a capture of every camera whose schedule
+   is due at ``t_k`` (rendered now, queued for delivery), every queued frame whose delivery time is ``<= t_k``
+   (``receive_ns = t_k``), and a SceneStatus every ``1 / scene_status_hz`` of sim time;
+2. ``advance(command)``: apply the newest command (or none) and step physics to ``t_{k+1}``.
+
+The service publishes what ``tick`` returns (plus, in lockstep, the Clock for step ``k``) before it calls
+``advance``. Nothing here reads a wall clock.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from common.schemas import CameraFrame, RobotCommand, RobotState, SceneStatus
+from services.sim.frames import CameraSchedule, to_messages
+from services.sim.plant import CAPTURE_CAMERAS, SimPlant
+
+
+@dataclass
+class TickOutput:
+    """Everything the sim emits at one control step."""
+
+    step: int
+    t_ns: int
+    state: RobotState | None
+    frames: list[tuple[str, CameraFrame]] = field(default_factory=list)  # (kind, frame), delivery order
+    status: SceneStatus | None = None
+    status_changed: bool = False
+    render_ms: dict[str, float] = field(default_factory=dict)  # per captured camera at this step
+
+
+class SimLoop:
+    """Steps a ``SimPlant`` at the control rate and schedules its sensors."""
+
+    def __init__(self, plant: SimPlant) -> None:
+        self.plant = plant
+        self.cfg = plant.cfg
+        self.step = 0
+        self.state_seq = 0
+        self._status_every_ns = round(1e9 / self.cfg.scene_status_hz)
+        self._next_status_ns = plant.t_ns
+        self.last_success: bool | None = None
+        self.render_history: dict[str, deque[float]] = {}
+        self.schedules: dict[str, CameraSchedule] = {}
+        for i, cam in enumerate(CAPTURE_CAMERAS):
+            c = getattr(self.cfg.cameras, cam)
+            if c.enabled:
+                rng = np.random.default_rng([plant.seed, 2 + i])
+                self.schedules[cam] = CameraSchedule(cam, c, plant.t_ns, rng)
+                self.render_history[cam] = deque(maxlen=200)
+
+    @property
+    def t_ns(self) -> int:
+        return self.plant.t_ns
+
+    def tick(self) -> TickOutput:
+        p = self.plant
+        t = p.t_ns
+        state = None
+        if self.step % self.cfg.state_every == 0:
+            state = p.state(seq=self.state_seq)
+            self.state_seq += 1
+        out = TickOutput(self.step, t, state)
+        for cam, sch in self.schedules.items():
+            if sch.due(t):
+                images = p.capture(cam)
+                sch.push(t, images, p.capture_kinds(cam))
+                ms = sum(i.render_ms for i in images)
+                out.render_ms[cam] = ms
+                self.render_history[cam].append(ms)
+        for sch in self.schedules.values():
+            for pending in sch.pop_due(t):
+                out.frames.extend(to_messages(pending, receive_ns=t))
+        if t >= self._next_status_ns:
+            self._next_status_ns = t + self._status_every_ns
+            ev = p.evaluate()
+            out.status = SceneStatus(scene=p.scene.name, seed=p.seed, t_ns=t, success=ev.success, detail=ev.detail)
+            out.status_changed = ev.success != self.last_success
+            self.last_success = ev.success
+        return out
+
+    def advance(self, command: RobotCommand | None) -> None:
+        self.plant.step(command)
+        self.step += 1
+
+    def render_p50_ms(self) -> dict[str, float]:
+        return {cam: float(np.median(h)) for cam, h in self.render_history.items() if h}

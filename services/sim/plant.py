@@ -1,0 +1,405 @@
+"""``SimPlant``: the simulated robot with no transport attached (physics, command handling, state, cameras).
+
+The service wires it to zenoh; tests and closed-loop WBC tests use it in-process::
+
+    plant = SimPlant(SimConfig(scene="laundry", seed=3))
+    state = plant.state()                     # RobotState at plant.t_ns
+    plant.step(command)                       # validate + apply a RobotCommand, advance one control step
+    images = plant.capture("head")            # rendered images (+ "head_right" when stereo output is on)
+
+Determinism: everything advances from ``reset(seed)`` on integer sim time; physics is single-threaded MuJoCo;
+rendering never touches physics state; noise generators are seeded from the seed. The same seed and command
+sequence give bit-identical states.
+
+Commands (see ``commands``): joint targets go to position servos (with ``kv * dq`` velocity feed-forward),
+the base-frame velocity goes through an acceleration-limited reference that is rotated into the world by the
+current yaw at every physics step, and gripper widths go to the finger servos. Watchdog: when no valid command
+arrived for ``watchdog_s`` of sim time, joint and gripper targets are held and the base reference ramps to zero
+under the acceleration limit; the next valid command ends the hold. A ``mode="hold"`` command applies its joint
+and gripper targets but zeroes the base velocity and feed-forward.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from common.errors import ModelError
+from common.robot_model import COMMAND_JOINTS, NameMap
+from common.schemas import RobotCommand, RobotState
+from services.sim.cameras import CameraRenderer, T_base_camera_pose7, add_depth_noise, pinhole_intrinsics
+from services.sim.commands import CheckedCommand, CommandLimits, CommandRejected, check_command
+from services.sim.config import SimConfig
+from services.sim.frames import CameraImages
+from services.sim.model import HEAD_LEFT_CAM, HEAD_RIGHT_CAM, RobotIndex, build_robot_spec, tune_gains
+from services.sim.render_profile import DecimationReport, apply_render_profile
+from services.sim.scenes import Evaluation, Scene, StartPose, make_scene
+from services.sim.stereo import StereoDepth
+
+log = logging.getLogger("hommi.sim.plant")
+
+CAPTURE_CAMERAS = ("head", "wrist_left", "wrist_right")
+_NEAR_M = 0.01
+_FAR_M = 60.0
+
+
+@dataclass(frozen=True)
+class BaseReference:
+    """The base's velocity reference (base frame) after the acceleration limit."""
+
+    vx: float
+    vy: float
+    wz: float
+
+
+class SimPlant:
+    """The simulated RB-Y1M in its scene. Not thread-safe: use it from one thread."""
+
+    def __init__(self, cfg: SimConfig, *, scene: Scene | None = None) -> None:
+        self.cfg = cfg
+        spec, self.names = build_robot_spec(cfg)
+        self.scene = scene if scene is not None else make_scene(cfg.scene)
+        self.scene.build(spec)
+        self.decimation: DecimationReport = apply_render_profile(spec, cfg.render_profile, cfg.cache_dir)
+        try:
+            self.model = spec.compile()
+        except Exception as e:
+            raise ModelError(f"cannot compile the sim model (scene {self.scene.name!r}): {e}") from e
+        self.spec = spec
+        extent = float(self.model.stat.extent)
+        self.model.vis.map.znear = _NEAR_M / extent
+        self.model.vis.map.zfar = _FAR_M / extent
+        self.data = mujoco.MjData(self.model)
+        self.idx = RobotIndex.build(self.model, self.names)
+        self.scene.bind(self.model)
+        self.limits = self._limits(cfg)
+        self.physics_dt_ns = round(cfg.physics_dt * 1e9)
+        self.control_dt_ns = cfg.substeps * self.physics_dt_ns
+        self.counters: dict[str, int] = {}
+        self.last_reject = ""
+        self._renderer: CameraRenderer | None = None
+        self._stereo: StereoDepth | None = None
+        self._q0 = self._initial_q()
+        self.reset()
+        tune_gains(self.model, self.data, self.idx, cfg)
+        self._kv = -self.model.actuator_biasprm[self.idx.joint_act, 2] + self.model.dof_damping[self.idx.dof]
+
+    # ------------------------------------------------------------------------------------------ set-up
+    def _limits(self, cfg: SimConfig) -> CommandLimits:
+        lo = self.idx.q_lo.copy()
+        hi = self.idx.q_hi.copy()
+        for name, (a, b) in cfg.joints.limits.items():
+            i = COMMAND_JOINTS.index(name)
+            lo[i] = max(lo[i], a)
+            hi[i] = min(hi[i], b)
+            if lo[i] > hi[i]:
+                raise ModelError(f"joint limit override for {name!r} ({a}, {b}) leaves no range inside the model's")
+        return CommandLimits(
+            q_lo=lo,
+            q_hi=hi,
+            dq_max=cfg.joints.max_velocity,
+            lin_vel_max=cfg.base.max_lin_vel,
+            ang_vel_max=cfg.base.max_ang_vel,
+            width_min=cfg.gripper.width_min,
+            width_max=cfg.gripper.width_max,
+        )
+
+    def _initial_q(self) -> np.ndarray:
+        q = np.zeros(len(COMMAND_JOINTS))
+        for name, deg in self.cfg.joints.initial_deg.items():
+            q[COMMAND_JOINTS.index(name)] = math.radians(deg)
+        return np.clip(q, self.limits.q_lo, self.limits.q_hi)
+
+    def reset(self, seed: int | None = None) -> StartPose:
+        """Back to the start: posture, gripper widths, a fresh seeded scene layout, time ``start_time_s``."""
+        self.seed = self.cfg.seed if seed is None else seed
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        d.qpos[self.idx.qpos] = self._q0
+        self._set_finger_qpos(np.full(2, self.cfg.gripper.initial_width))
+        start = self.scene.randomize(m, d, np.random.default_rng([self.seed, 0]))
+        d.qpos[self.idx.base_qpos] = (start.x, start.y, start.yaw)
+        mujoco.mj_forward(m, d)
+        self.start_pose = start
+        self._noise_rng = np.random.default_rng([self.seed, 1])
+        self.t_ns = round(self.cfg.start_time_s * 1e9)
+        self.steps = 0
+        self._q_target = self._q0.copy()
+        self._dq_ff = np.zeros(len(COMMAND_JOINTS))
+        self._v_target = np.zeros(3)
+        self._v_ref = np.zeros(3)
+        self._w_target = np.full(2, self.cfg.gripper.initial_width)
+        self._last_cmd_ns = self.t_ns
+        self._watchdog = False
+        self._hold_cmd = False
+        self.last_command: CheckedCommand | None = None
+        self._write_ctrl()
+        return start
+
+    def _set_finger_qpos(self, widths: np.ndarray) -> None:
+        for side in range(2):
+            q1, q2 = self.idx.finger_qpos[side]
+            half = 0.5 * widths[side]
+            for adr in (q1, q2):
+                j = int(np.flatnonzero(self.model.jnt_qposadr == adr)[0])
+                sign = 1.0 if self.model.jnt_range[j].sum() > 0 else -1.0
+                self.data.qpos[adr] = sign * half
+
+    # ------------------------------------------------------------------------------------------ commands
+    def count(self, name: str, n: int = 1) -> None:
+        self.counters[name] = self.counters.get(name, 0) + n
+
+    def apply_command(self, cmd: RobotCommand) -> CheckedCommand | None:
+        """Validate, clamp and take over a command; ``None`` (counted) if its layout is refused."""
+        try:
+            c = check_command(cmd, self.limits)
+        except CommandRejected as e:
+            self.count("command_rejected_layout")
+            self.last_reject = str(e)
+            if self.counters["command_rejected_layout"] <= 5:
+                log.warning("command rejected", extra={"error": str(e)})
+            return None
+        for name in c.clamped:
+            self.count(name)
+        self.count("commands_applied")
+        self._q_target = c.q
+        self._w_target = c.gripper_widths
+        self._hold_cmd = c.hold
+        self._dq_ff = np.zeros_like(c.dq) if c.hold else c.dq
+        self._v_target = np.zeros(3) if c.hold else c.base_velocity
+        self._last_cmd_ns = self.t_ns
+        self._watchdog = False
+        self.last_command = c
+        return c
+
+    @property
+    def holding(self) -> bool:
+        """Watchdog hold or a commanded hold is in effect."""
+        return self._watchdog or self._hold_cmd
+
+    @property
+    def watchdog_active(self) -> bool:
+        return self._watchdog
+
+    def _check_watchdog(self) -> None:
+        if not self._watchdog and self.t_ns - self._last_cmd_ns > round(self.cfg.watchdog_s * 1e9):
+            self._watchdog = True
+            self._v_target = np.zeros(3)
+            self._dq_ff = np.zeros(len(COMMAND_JOINTS))
+            self.count("watchdog_holds")
+            log.info("watchdog hold", extra={"t_ns": self.t_ns, "since_ns": self._last_cmd_ns})
+
+    def _write_ctrl(self) -> None:
+        d, idx = self.data, self.idx
+        d.ctrl[idx.joint_act] = self._q_target
+        d.ctrl[idx.finger_act] = idx.finger_sign * 0.5 * self._w_target
+
+    def _ramp_base(self, dt: float) -> None:
+        """Move the base reference toward the target under the acceleration limits."""
+        dv = self._v_target[:2] - self._v_ref[:2]
+        n = float(np.hypot(dv[0], dv[1]))
+        step = self.cfg.base.max_lin_acc * dt
+        self._v_ref[:2] = self._v_target[:2] if n <= step else self._v_ref[:2] + dv * (step / n)
+        dw = self._v_target[2] - self._v_ref[2]
+        wstep = self.cfg.base.max_ang_acc * dt
+        self._v_ref[2] = self._v_target[2] if abs(dw) <= wstep else self._v_ref[2] + math.copysign(wstep, dw)
+
+    # ------------------------------------------------------------------------------------------ stepping
+    def step(self, command: RobotCommand | None = None, dt: float | None = None) -> None:
+        """Apply ``command`` (if any), then advance ``dt`` seconds (default ``control_dt``) of physics."""
+        if command is not None:
+            self.apply_command(command)
+        n = self.cfg.substeps if dt is None else round(dt / self.cfg.physics_dt)
+        if n < 1 or (dt is not None and abs(n * self.cfg.physics_dt - dt) > 1e-9):
+            raise ValueError(f"dt {dt} must be a positive multiple of physics_dt {self.cfg.physics_dt}")
+        self._check_watchdog()
+        self._write_ctrl()
+        m, d, idx = self.model, self.data, self.idx
+        d.qfrc_applied[idx.dof] = self._kv * self._dq_ff
+        h = self.cfg.physics_dt
+        for _ in range(n):
+            self._ramp_base(h)
+            yaw = d.qpos[idx.base_qpos[2]]
+            c, s = math.cos(yaw), math.sin(yaw)
+            vx, vy, wz = self._v_ref
+            d.ctrl[idx.base_act] = (c * vx - s * vy, s * vx + c * vy, wz)
+            mujoco.mj_step(m, d)
+        self.t_ns += n * self.physics_dt_ns
+        self.steps += 1
+
+    def set_time(self, t_ns: int) -> None:
+        """Re-anchor sim time (wall mode: start at the host clock, or skip ahead after falling behind).
+
+        The jump is invisible to the watchdog, which counts sim time only."""
+        self._last_cmd_ns += t_ns - self.t_ns
+        self.t_ns = t_ns
+
+    # ------------------------------------------------------------------------------------------ state
+    @property
+    def base_reference(self) -> BaseReference:
+        return BaseReference(*map(float, self._v_ref))
+
+    def _site_pose(self, site: int) -> np.ndarray:
+        q = np.empty(4)
+        mujoco.mju_mat2Quat(q, self.data.site_xmat[site])
+        if q[0] < 0:
+            q = -q
+        return np.concatenate([self.data.site_xpos[site], q])
+
+    def base_pose(self) -> np.ndarray:
+        d = self.data
+        b = self.idx.base_body
+        q = d.xquat[b].copy()
+        if q[0] < 0:
+            q = -q
+        return np.concatenate([d.xpos[b], q / np.linalg.norm(q)])
+
+    def base_velocity(self) -> np.ndarray:
+        """(vx, vy, wz) in the base frame."""
+        d, idx = self.data, self.idx
+        yaw = d.qpos[idx.base_qpos[2]]
+        vxw, vyw, wz = d.qvel[idx.base_dof]
+        c, s = math.cos(yaw), math.sin(yaw)
+        return np.array([c * vxw + s * vyw, -s * vxw + c * vyw, wz])
+
+    def gripper_widths(self) -> np.ndarray:
+        q = self.data.qpos[self.idx.finger_qpos]
+        return np.abs(q).sum(axis=1)
+
+    def q(self) -> np.ndarray:
+        return self.data.qpos[self.idx.qpos].copy()
+
+    def state(self, seq: int = 0, capture_ns: int | None = None) -> RobotState:
+        """The measured state at ``plant.t_ns`` (or stamped ``capture_ns``), joints in COMMAND_JOINTS order."""
+        d, idx = self.data, self.idx
+        return RobotState(
+            seq=seq,
+            capture_ns=self.t_ns if capture_ns is None else capture_ns,
+            joint_names=COMMAND_JOINTS,
+            q=d.qpos[idx.qpos].copy(),
+            dq=d.qvel[idx.dof].copy(),
+            base_pose=self.base_pose(),
+            base_velocity=self.base_velocity(),
+            ee_left=self._site_pose(idx.tcp_sites[0]),
+            ee_right=self._site_pose(idx.tcp_sites[1]),
+            head_pose=self._site_pose(idx.head_site),
+            gripper_widths=self.gripper_widths(),
+            mode="hold" if self.holding else "ok",
+        )
+
+    def evaluate(self) -> Evaluation:
+        return self.scene.evaluate(self.model, self.data)
+
+    # ------------------------------------------------------------------------------------------ cameras
+    @property
+    def renderer(self) -> CameraRenderer:
+        if self._renderer is None:
+            self._renderer = CameraRenderer(self.model, self.cfg.render_profile)
+        return self._renderer
+
+    def stereo(self) -> StereoDepth:
+        if self._stereo is None:
+            h = self.cfg.cameras.head
+            K = pinhole_intrinsics(h.width, h.height, h.fovy_deg)
+            s = self.cfg.stereo
+            self._stereo = StereoDepth(
+                K.fx, s.baseline_m, num_disparities=s.num_disparities, block_size=s.block_size, max_depth_m=h.max_depth_m
+            )
+        return self._stereo
+
+    def capture_kinds(self, camera: str) -> dict[str, tuple[str, ...]]:
+        """Published streams per camera id of one capture of ``camera``."""
+        c = getattr(self.cfg.cameras, camera)
+        out = {camera: tuple(c.streams)}
+        if camera == HEAD_LEFT_CAM and self.cfg.stereo.publish_right:
+            out[HEAD_RIGHT_CAM] = ("rgb",)
+        return out
+
+    def capture(self, camera: str) -> list[CameraImages]:
+        """Render one capture of ``camera`` ('head', 'wrist_left', 'wrist_right') at the current state.
+
+        The head capture also yields 'head_right' when ``stereo.publish_right`` is on; with
+        ``stereo.depth_source == 'sgbm'`` the head depth comes from matching the pair.
+        """
+        if camera not in CAPTURE_CAMERAS:
+            raise ValueError(f"unknown camera {camera!r}; valid: {', '.join(CAPTURE_CAMERAS)}")
+        c = getattr(self.cfg.cameras, camera)
+        want = set(c.streams)
+        need_depth = bool(want & {"depth", "pointmap"})
+        is_head = camera == HEAD_LEFT_CAM
+        sgbm = is_head and need_depth and self.cfg.stereo.depth_source == "sgbm"
+        right = is_head and (sgbm or self.cfg.stereo.publish_right)
+        r = self.renderer
+        left = r.render(
+            self.data, camera, c.width, c.height, rgb=("rgb" in want) or sgbm, depth=need_depth and not sgbm,
+            max_depth_m=c.max_depth_m,
+        )
+        ms = left.ms
+        K = pinhole_intrinsics(c.width, c.height, c.fovy_deg)
+        out = []
+        depth = left.depth
+        right_img = None
+        if right:
+            rr = r.render(self.data, HEAD_RIGHT_CAM, c.width, c.height, rgb=True, depth=False)
+            ms += rr.ms
+            right_img = rr.rgb
+        if sgbm:
+            assert left.rgb is not None and right_img is not None
+            depth = self.stereo().depth(left.rgb, right_img)
+        if depth is not None:
+            depth = add_depth_noise(depth, c.depth_noise_std_m, self._noise_rng)
+        pointmap = None
+        if "pointmap" in want and depth is not None:
+            from common.pointmap import depth_to_pointmap
+
+            pointmap = depth_to_pointmap(depth, K)
+        base = self.idx.base_body
+        out.append(
+            CameraImages(
+                camera_id=camera,
+                intrinsics=K,
+                T_base_camera=T_base_camera_pose7(self.data, self.idx.cameras[camera], base),
+                rgb=left.rgb if "rgb" in want else None,
+                depth=depth if "depth" in want else None,
+                pointmap=pointmap,
+                render_ms=ms,
+            )
+        )
+        if right_img is not None and self.cfg.stereo.publish_right:
+            out.append(
+                CameraImages(
+                    camera_id=HEAD_RIGHT_CAM,
+                    intrinsics=K,
+                    T_base_camera=T_base_camera_pose7(self.data, self.idx.cameras[HEAD_RIGHT_CAM], base),
+                    rgb=right_img,
+                )
+            )
+        return out
+
+    # ------------------------------------------------------------------------------------------ scripting
+    def set_joint_positions(self, q: dict[str, float]) -> None:
+        """Teleport joints (tests, scripted states) and make them the current targets."""
+        for name, v in q.items():
+            i = COMMAND_JOINTS.index(name)
+            self.data.qpos[self.idx.qpos[i]] = v
+            self._q_target[i] = v
+        self.data.qvel[self.idx.dof] = 0.0
+        mujoco.mj_forward(self.model, self.data)
+
+    def set_base_pose(self, x: float, y: float, yaw: float) -> None:
+        self.data.qpos[self.idx.base_qpos] = (x, y, yaw)
+        self.data.qvel[self.idx.base_dof] = 0.0
+        mujoco.mj_forward(self.model, self.data)
+
+    @property
+    def name_map(self) -> NameMap:
+        return self.names
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

@@ -38,11 +38,15 @@ class ArraySpec:
             else:
                 if wire or len(allowed) > 1:
                     raise PydanticCustomError(
-                        "array_dtype", "expected dtype {want}, got {got}", {"want": self.dtype, "got": str(value.dtype)}
+                        "array_dtype",
+                        "expected dtype {want}, got {got}",
+                        {"want": self.dtype, "got": str(value.dtype)},
                     )
                 if not np.can_cast(value.dtype, want, casting="same_kind"):
                     raise PydanticCustomError(
-                        "array_dtype", "cannot cast dtype {got} to {want}", {"want": str(want), "got": str(value.dtype)}
+                        "array_dtype",
+                        "cannot cast dtype {got} to {want}",
+                        {"want": str(want), "got": str(value.dtype)},
                     )
                 value = value.astype(want)
         else:
@@ -59,7 +63,9 @@ class ArraySpec:
             if not ok:
                 want_shape = "(" + ", ".join("N" if s is None else str(s) for s in self.shape) + ")"
                 raise PydanticCustomError(
-                    "array_shape", "expected shape {want}, got {got}", {"want": want_shape, "got": str(value.shape)}
+                    "array_shape",
+                    "expected shape {want}, got {got}",
+                    {"want": want_shape, "got": str(value.shape)},
                 )
         if self.finite and want.kind == "f" and value.size and not np.isfinite(value).all():
             raise PydanticCustomError("array_finite", "contains NaN or inf", {})
@@ -67,12 +73,14 @@ class ArraySpec:
             n = np.linalg.norm(value[..., 3:7], axis=-1)
             if value.size and np.any(np.abs(n - 1.0) > 1e-3):
                 raise PydanticCustomError(
-                    "pose_quat", "quaternion (qw qx qy qz) must have unit norm, got norm {n}", {"n": float(np.max(n))}
+                    "pose_quat",
+                    "quaternion (qw qx qy qz) must have unit norm, got norm {n}",
+                    {"n": float(np.max(n))},
                 )
         return value
 
 
-def Arr(dtype: str, shape: tuple[int | None, ...] | None = None, *, finite: bool = True) -> Any:  # noqa: N802
+def Arr(dtype: str, shape: tuple[int | None, ...] | None = None, *, finite: bool = True) -> Any:
     return Annotated[np.ndarray, ArraySpec(dtype, shape, finite)]
 
 

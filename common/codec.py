@@ -8,9 +8,8 @@ Only bool, integer and float dtypes are accepted (no object, void or complex).
 
 from __future__ import annotations
 
-from typing import Any, TypeVar
-
 import struct
+from typing import Any, TypeVar
 
 import msgpack
 import numpy as np
@@ -39,7 +38,11 @@ def _default(obj: Any) -> Any:
     if isinstance(obj, np.ndarray):
         if obj.dtype.kind not in _KINDS:
             raise TypeError(f"dtype {obj.dtype} cannot go on the wire (only bool/int/uint/float)")
-        a = obj if obj.dtype.byteorder in "=|<" and obj.flags.c_contiguous else np.ascontiguousarray(obj, obj.dtype.newbyteorder("<"))
+        a = (
+            obj
+            if obj.dtype.byteorder in "=|<" and obj.flags.c_contiguous
+            else np.ascontiguousarray(obj, obj.dtype.newbyteorder("<"))
+        )
         data = memoryview(a).cast("B") if a.size else b""
         return {_ND: a.dtype.str, "shape": list(a.shape), "data": data}
     if isinstance(obj, np.generic):
@@ -105,8 +108,16 @@ def _write(obj: Any, out: list[Any], packer: msgpack.Packer) -> None:
     elif isinstance(obj, np.ndarray):
         nd = _default(obj)
         data = nd["data"]
-        out += [_MAP3, _ND_KEY, packer.pack(nd[_ND]), _SHAPE_KEY, packer.pack(nd["shape"]), _DATA_KEY,
-                _bin_header(len(data)), data]
+        out += [
+            _MAP3,
+            _ND_KEY,
+            packer.pack(nd[_ND]),
+            _SHAPE_KEY,
+            packer.pack(nd["shape"]),
+            _DATA_KEY,
+            _bin_header(len(data)),
+            data,
+        ]
     elif isinstance(obj, np.generic):
         out.append(packer.pack(obj.item()))
     else:
@@ -116,8 +127,14 @@ def _write(obj: Any, out: list[Any], packer: msgpack.Packer) -> None:
 def encode(msg: Message) -> bytes:
     """Serialise a message with its schema envelope (standard msgpack; the big buffers are copied once)."""
     packer = msgpack.Packer(use_bin_type=True, autoreset=True)
-    out: list[Any] = [packer.pack_map_header(3), packer.pack("schema"), packer.pack(msg.SCHEMA), packer.pack("v"),
-                      packer.pack(msg.VERSION), packer.pack("msg")]
+    out: list[Any] = [
+        packer.pack_map_header(3),
+        packer.pack("schema"),
+        packer.pack(msg.SCHEMA),
+        packer.pack("v"),
+        packer.pack(msg.VERSION),
+        packer.pack("msg"),
+    ]
     _write(msg, out, packer)
     return b"".join(out)
 
@@ -244,7 +261,8 @@ def decode_any(payload: bytes | bytearray | memoryview) -> Message:
 def _validate(cls: type[M], version: int, body: dict[str, Any]) -> M:
     if version != cls.VERSION:
         raise DecodeError(
-            f"unknown schema version {version} for {cls.SCHEMA!r} (this build speaks v{cls.VERSION})", field="v"
+            f"unknown schema version {version} for {cls.SCHEMA!r} (this build speaks v{cls.VERSION})",
+            field="v",
         )
     try:
         return cls.model_validate(body, context={"wire": True})

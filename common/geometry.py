@@ -184,9 +184,7 @@ def T_interp(T0: F64, T1: F64, alpha: float) -> F64:
     return pose7_to_T(pose7_interp(T_to_pose7(T0), T_to_pose7(T1), alpha))
 
 
-def look_at_rotation(
-    head_pos: F64, target: F64, R_current: F64, world_up: F64 = WORLD_UP, eps: float = 1e-6
-) -> F64:
+def look_at_rotation(head_pos: F64, target: F64, R_current: F64, world_up: F64 = WORLD_UP, eps: float = 1e-6) -> F64:
     """The paper's look-at construction.
 
     ``d = (target - c) / |target - c|``; project the current x-axis on the plane orthogonal to ``d``;

@@ -3,7 +3,7 @@
 Layout (``<robot>`` is the robot id, ``<cam>`` a camera id, ``<svc>`` a service name)::
 
     hommi/@v1/<robot>/sensors/camera/<cam>/{rgb,depth,pointmap}   CameraFrame     sim | drivers -> bridge
-    hommi/@v1/<robot>/state/robot                                 RobotState      sim | drivers -> wbc, bridge (>= 100 Hz)
+    hommi/@v1/<robot>/state/robot                                 RobotState      sim|drivers -> wbc, bridge, >=100 Hz
     hommi/@v1/<robot>/robot/command                               RobotCommand    wbc -> sim | drivers (100 Hz)
     hommi/@v1/<robot>/bridge/target                               WbcTarget       bridge -> wbc (10 Hz)
     hommi/@v1/<robot>/policy/obs/<client>                         ObservationWindow  bridge -> policy_server

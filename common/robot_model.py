@@ -101,7 +101,9 @@ def missing_names(spec: mujoco.MjSpec, nm: NameMap) -> list[str]:
     joints = {j.name for j in spec.joints}
     want_bodies = [nm.base_body, nm.torso_top_body, nm.head_body, nm.left_ee_body, nm.right_ee_body]
     want_joints = [*nm.joints.values(), *nm.wheels, *nm.left_fingers, *nm.right_fingers]
-    return [f"body {b}" for b in want_bodies if b not in bodies] + [f"joint {j}" for j in want_joints if j not in joints]
+    return [f"body {b}" for b in want_bodies if b not in bodies] + [
+        f"joint {j}" for j in want_joints if j not in joints
+    ]
 
 
 def load_spec(path: str | os.PathLike[str] | None = None) -> tuple[mujoco.MjSpec, NameMap]:

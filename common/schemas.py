@@ -51,12 +51,16 @@ class Intrinsics(WireModel):
     cy: float
     model: Literal["pinhole"] = "pinhole"
 
-    def K(self) -> np.ndarray:  # noqa: N802
+    def K(self) -> np.ndarray:
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
 
 CameraEncoding = Literal["rgb8", "depth32f", "xyz32f"]
-_ENCODING_LAYOUT: dict[str, tuple[str, int]] = {"rgb8": ("uint8", 3), "depth32f": ("float32", 2), "xyz32f": ("float32", 3)}
+_ENCODING_LAYOUT: dict[str, tuple[str, int]] = {
+    "rgb8": ("uint8", 3),
+    "depth32f": ("float32", 2),
+    "xyz32f": ("float32", 3),
+}
 
 
 class CameraFrame(Message):

@@ -31,8 +31,8 @@ from common.config import ServiceConfig, ZenohConfig, load_config
 from common.errors import ConfigError, DecodeError, HommiError, TopicTimeout
 from common.keys import LOCKSTEP_QOS, QOS, Keys, QoS, Stream
 from common.logging import setup_logging
-from common.schemas import ClockAck, Health, Message, StreamHealth
 from common.schemas import Clock as ClockMsg
+from common.schemas import ClockAck, Health, Message, StreamHealth
 
 M = TypeVar("M", bound=Message)
 C = TypeVar("C", bound=ServiceConfig)
@@ -138,8 +138,7 @@ class Inbox(Generic[M]):
             self._items.append(msg)
         self._latest = msg
         seq = self._seq_of(msg)
-        if seq > self.last_seq:
-            self.last_seq = seq
+        self.last_seq = max(self.last_seq, seq)
         self._event.set()
         if self._on_message is not None:
             self._on_message(msg)
@@ -184,7 +183,10 @@ class Inbox(Generic[M]):
         return StreamHealth(
             key=self.key,
             schema_name=self.schema.SCHEMA,
-            received=self.received, dropped=self.dropped, rejected=self.rejected, last_age_ms=self.age_ms()
+            received=self.received,
+            dropped=self.dropped,
+            rejected=self.rejected,
+            last_age_ms=self.age_ms(),
         )
 
 

@@ -113,7 +113,9 @@ class Launcher:
         return {n: p.returncode for n, p in self.procs.items()}
 
 
-def _summary(session: zenoh.Session, keys: Keys, services: list[str], sim_s: float, crashed: dict[str, int]) -> dict[str, Any]:
+def _summary(
+    session: zenoh.Session, keys: Keys, services: list[str], sim_s: float, crashed: dict[str, int]
+) -> dict[str, Any]:
     out: dict[str, Any] = {"sim_time_s": round(sim_s, 3), "services": {}, "crashed": crashed}
     errors = len(crashed)
     for s in services:

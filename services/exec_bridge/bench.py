@@ -35,7 +35,11 @@ def full_obs(request_id: int) -> ObservationWindow:
     T = 2
     poses = np.tile(POSE, (T, 1))
     return ObservationWindow(
-        client_id="bench", request_id=request_id, anchor_ns=10**9 + request_id, deadline_ns=10**10, dt_ns=50_000_000,
+        client_id="bench",
+        request_id=request_id,
+        anchor_ns=10**9 + request_id,
+        deadline_ns=10**10,
+        dt_ns=50_000_000,
         timestamps_ns=np.array([10**9 + request_id - 50_000_000, 10**9 + request_id]),
         rgb={
             "wrist_left": rng.integers(0, 255, (T, 224, 224, 3), dtype=np.uint8),
@@ -43,8 +47,13 @@ def full_obs(request_id: int) -> ObservationWindow:
             "head": rng.integers(0, 255, (T, 512, 512, 3), dtype=np.uint8),
         },
         pointmaps={"head": rng.random((T, 32, 32, 3), dtype=np.float32)},
-        T_odom_camera={"head": poses}, capture_ns={"head": np.array([1, 2])},
-        ee_left=poses, ee_right=poses, gripper_widths=np.full((T, 2), 0.05), base_pose=poses, head_pose=poses,
+        T_odom_camera={"head": poses},
+        capture_ns={"head": np.array([1, 2])},
+        ee_left=poses,
+        ee_right=poses,
+        gripper_widths=np.full((T, 2), 0.05),
+        base_pose=poses,
+        head_pose=poses,
     )
 
 
@@ -55,10 +64,26 @@ def _pct(a: list[float]) -> tuple[float, float]:
 def bench_ours(n: int, warmup: int, port: int) -> tuple[list[float], int]:
     import zenoh
 
-    env_sets = ["--set", f"zenoh.connect=['tcp/127.0.0.1:{port}']", "--set", "backend.name=hold",
-                "--set", "log_level=warning"]
-    router = subprocess.Popen([sys.executable, "-m", "deploy.router", "--set", f"listen=tcp/127.0.0.1:{port}",
-                               "--set", "log_level=warning"], cwd=REPO)
+    env_sets = [
+        "--set",
+        f"zenoh.connect=['tcp/127.0.0.1:{port}']",
+        "--set",
+        "backend.name=hold",
+        "--set",
+        "log_level=warning",
+    ]
+    router = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "deploy.router",
+            "--set",
+            f"listen=tcp/127.0.0.1:{port}",
+            "--set",
+            "log_level=warning",
+        ],
+        cwd=REPO,
+    )
     server = None
     try:
         time.sleep(0.5)
@@ -73,8 +98,11 @@ def bench_ours(n: int, warmup: int, port: int) -> tuple[list[float], int]:
             got.set()
 
         sub = s.declare_subscriber(keys.policy_actions("bench"), on_reply)
-        pub = s.declare_publisher(keys.policy_obs("bench"), congestion_control=zenoh.CongestionControl.BLOCK,
-                                  priority=zenoh.Priority.INTERACTIVE_HIGH)
+        pub = s.declare_publisher(
+            keys.policy_obs("bench"),
+            congestion_control=zenoh.CongestionControl.BLOCK,
+            priority=zenoh.Priority.INTERACTIVE_HIGH,
+        )
         deadline = time.monotonic() + 60
         while not any(r.ok for r in s.liveliness().get(keys.live("policy_server"), timeout=1.0)):
             if time.monotonic() > deadline:
@@ -124,10 +152,17 @@ with serve(handler, "127.0.0.1", int(sys.argv[1]), max_size=None, compression=No
 
 def _obs_dict(m: ObservationWindow) -> dict[str, object]:
     return {
-        "request_id": m.request_id, "anchor_ns": m.anchor_ns,
-        "images": dict(m.rgb), "pointmaps": dict(m.pointmaps),
-        "state": {"ee_left": m.ee_left, "ee_right": m.ee_right, "gripper_widths": m.gripper_widths,
-                  "base_pose": m.base_pose, "head_pose": m.head_pose},
+        "request_id": m.request_id,
+        "anchor_ns": m.anchor_ns,
+        "images": dict(m.rgb),
+        "pointmaps": dict(m.pointmaps),
+        "state": {
+            "ee_left": m.ee_left,
+            "ee_right": m.ee_right,
+            "gripper_widths": m.gripper_widths,
+            "base_pose": m.base_pose,
+            "head_pose": m.head_pose,
+        },
     }
 
 
@@ -169,30 +204,60 @@ def bench_tick(n: int) -> dict[str, float]:
     cfg = ExecBridgeConfig()
     counts: dict[str, int] = {}
     b = ExecBridge(cfg, lambda k, v=1: counts.__setitem__(k, counts.get(k, 0) + v))
-    spec = {"rgb/head": [512, 512, 3], "rgb/wrist_left": [224, 224, 3], "rgb/wrist_right": [224, 224, 3],
-            "pointmap/head": [32, 32, 3], "obs_dt_ns": [50 * ms]}
-    b.set_policy(True, PolicyMeta(model_id="b", backend="b", dt_ns=50 * ms, obs_steps=2, action_horizon=32,
-                                  obs_spec=spec), 0)
+    spec = {
+        "rgb/head": [512, 512, 3],
+        "rgb/wrist_left": [224, 224, 3],
+        "rgb/wrist_right": [224, 224, 3],
+        "pointmap/head": [32, 32, 3],
+        "obs_dt_ns": [50 * ms],
+    }
+    b.set_policy(
+        True,
+        PolicyMeta(model_id="b", backend="b", dt_ns=50 * ms, obs_steps=2, action_horizon=32, obs_spec=spec),
+        0,
+    )
     rng = np.random.default_rng(0)
     nj = len(COMMAND_JOINTS)
-    imgs = {512: rng.integers(0, 255, (512, 512, 3), dtype=np.uint8), 224: rng.integers(0, 255, (224, 224, 3), dtype=np.uint8)}
+    imgs = {
+        512: rng.integers(0, 255, (512, 512, 3), dtype=np.uint8),
+        224: rng.integers(0, 255, (224, 224, 3), dtype=np.uint8),
+    }
     pm = rng.random((512, 512, 3), dtype=np.float32)
 
     def frame(cam: str, kind: str, t: int, seq: int) -> CameraFrame:
         size = 512 if cam == "head" else 224
         K = Intrinsics(width=size, height=size, fx=300.0, fy=300.0, cx=size / 2, cy=size / 2)
-        return CameraFrame(camera_id=cam, seq=seq, capture_ns=t, receive_ns=t + 30 * ms,
-                           encoding="rgb8" if kind == "rgb" else "xyz32f", intrinsics=K, T_base_camera=POSE,
-                           data=imgs[size] if kind == "rgb" else pm)
+        return CameraFrame(
+            camera_id=cam,
+            seq=seq,
+            capture_ns=t,
+            receive_ns=t + 30 * ms,
+            encoding="rgb8" if kind == "rgb" else "xyz32f",
+            intrinsics=K,
+            T_base_camera=POSE,
+            data=imgs[size] if kind == "rgb" else pm,
+        )
 
     req_ms, tgt_ms = [], []
     t = 0
     for k in range(n):
         for j in range(10):  # 100 Hz state
             ts = t + j * 10 * ms
-            b.on_state(RobotState(seq=k * 10 + j, capture_ns=ts, joint_names=COMMAND_JOINTS, q=np.zeros(nj),
-                                  dq=np.zeros(nj), base_pose=POSE, base_velocity=np.zeros(3), ee_left=POSE,
-                                  ee_right=POSE, head_pose=POSE, gripper_widths=np.zeros(2)))
+            b.on_state(
+                RobotState(
+                    seq=k * 10 + j,
+                    capture_ns=ts,
+                    joint_names=COMMAND_JOINTS,
+                    q=np.zeros(nj),
+                    dq=np.zeros(nj),
+                    base_pose=POSE,
+                    base_velocity=np.zeros(3),
+                    ee_left=POSE,
+                    ee_right=POSE,
+                    head_pose=POSE,
+                    gripper_widths=np.zeros(2),
+                )
+            )
         for j in range(2):  # 20 Hz frames
             tf = t + j * 50 * ms
             for name in cfg.inputs:
@@ -207,15 +272,28 @@ def bench_tick(n: int) -> dict[str, float]:
         b.request_sent(req, now)
         acts = np.zeros((32, 23))
         acts[:, 3] = acts[:, 7] = acts[:, 12] = acts[:, 16] = 1.0
-        b.on_reply(ActionChunk(client_id="bridge", request_id=req.request_id, model_id="b", anchor_ns=req.anchor_ns,
-                               dt_ns=50 * ms, actions=acts), now)
+        b.on_reply(
+            ActionChunk(
+                client_id="bridge",
+                request_id=req.request_id,
+                model_id="b",
+                anchor_ns=req.anchor_ns,
+                dt_ns=50 * ms,
+                actions=acts,
+            ),
+            now,
+        )
         t0 = time.perf_counter()
         b.target(now, now)
         tgt_ms.append((time.perf_counter() - t0) * 1e3)
     r50, r99 = _pct(req_ms[5:])
     t50, t99 = _pct(tgt_ms[5:])
-    return {"window_p50_ms": round(r50, 3), "window_p99_ms": round(r99, 3), "target_p50_ms": round(t50, 3),
-            "target_p99_ms": round(t99, 3)}
+    return {
+        "window_p50_ms": round(r50, 3),
+        "window_p99_ms": round(r99, 3),
+        "target_p50_ms": round(t50, 3),
+        "target_p99_ms": round(t99, 3),
+    }
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -228,13 +306,25 @@ def main(argv: list[str] | None = None) -> None:
     base, bsize = bench_baseline(args.n, args.warmup, args.port + 1)
     o50, o99 = _pct(ours)
     b50, b99 = _pct(base)
-    print(json.dumps({
-        "bench": "bridge_transport", "n": args.n, "payload_bytes": size, "baseline_payload_bytes": bsize,
-        "ours_p50_ms": round(o50, 3), "ours_p99_ms": round(o99, 3),
-        "baseline_p50_ms": round(b50, 3), "baseline_p99_ms": round(b99, 3),
-        "ratio_p50": round(b50 / o50, 2), "ratio_p99": round(b99 / o99, 2),
-        "ours": "zenoh pub/sub via deploy.router -> policy_server(hold)", "baseline": "websocket + msgpack-numpy",
-    }), flush=True)
+    print(
+        json.dumps(
+            {
+                "bench": "bridge_transport",
+                "n": args.n,
+                "payload_bytes": size,
+                "baseline_payload_bytes": bsize,
+                "ours_p50_ms": round(o50, 3),
+                "ours_p99_ms": round(o99, 3),
+                "baseline_p50_ms": round(b50, 3),
+                "baseline_p99_ms": round(b99, 3),
+                "ratio_p50": round(b50 / o50, 2),
+                "ratio_p99": round(b99 / o99, 2),
+                "ours": "zenoh pub/sub via deploy.router -> policy_server(hold)",
+                "baseline": "websocket + msgpack-numpy",
+            }
+        ),
+        flush=True,
+    )
     print(json.dumps({"bench": "bridge_tick", "n": 200, **bench_tick(200)}), flush=True)
 
 

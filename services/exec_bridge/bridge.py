@@ -176,9 +176,8 @@ class ExecBridge:
                     h, w = shape[0], shape[1]
                     if data.shape[:2] != (h, w):
                         data = cv2.resize(np.ascontiguousarray(data), (w, h), interpolation=cv2.INTER_AREA)
-                else:
-                    if data.shape[:2] != tuple(shape[:2]):
-                        data = downsample_nearest(data, (shape[0], shape[1]))
+                elif data.shape[:2] != tuple(shape[:2]):
+                    data = downsample_nearest(data, (shape[0], shape[1]))
                 imgs.append(data)
                 pp = self.states.at(t_f, ext)
                 if pp is None:
@@ -267,12 +266,24 @@ class ExecBridge:
             if st is None:
                 return None  # nothing known yet: no target at all (the WBC keeps holding on its own watchdog)
             base = WbcTarget(
-                seq=0, start_ns=start_ns, duration_ns=self.duration_ns, ee_left=st.ee_left, ee_right=st.ee_right,
-                look_at=gaze_of(st), gripper_widths=st.gripper_widths,
+                seq=0,
+                start_ns=start_ns,
+                duration_ns=self.duration_ns,
+                ee_left=st.ee_left,
+                ee_right=st.ee_right,
+                look_at=gaze_of(st),
+                gripper_widths=st.gripper_widths,
             )
         self.seq += 1
-        return base.model_copy(update={"seq": self.seq, "start_ns": start_ns, "duration_ns": self.duration_ns,
-                                       "hold": True, "hold_reason": reason})
+        return base.model_copy(
+            update={
+                "seq": self.seq,
+                "start_ns": start_ns,
+                "duration_ns": self.duration_ns,
+                "hold": True,
+                "hold_reason": reason,
+            }
+        )
 
     def _enter_hold(self, reason: str) -> None:
         if self.hold_reason != reason:
@@ -284,7 +295,7 @@ class ExecBridge:
     def poll(self, now_ns: int) -> WbcTarget | None:
         """Internal tick: a hold target to publish right now if a hold reason appeared (None otherwise)."""
         reason = self._hold_reason(now_ns)
-        if reason is None or reason == self.hold_reason or reason == "waiting":
+        if reason is None or reason in (self.hold_reason, "waiting"):
             return None
         if reason == "policy_lost":
             self.buffer.clear()

@@ -53,7 +53,9 @@ class ExecBridgeConfig(ServiceConfig):
     resume_blend_s: float = Field(default=0.3, ge=0, description="after a hold, blend from the held target")
     history_s: float = Field(default=2.0, gt=0.2, description="how much sensor history is kept")
     lockstep_policy_latency_ms: float = Field(
-        default=100.0, ge=0, description="lockstep only: a reply counts as arrived this much sim time after sending"
+        default=100.0,
+        ge=0,
+        description="lockstep only: a reply counts as arrived this much sim time after sending",
     )
     meta_timeout_s: float = Field(default=5.0, gt=0)
 

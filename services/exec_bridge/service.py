@@ -45,11 +45,21 @@ async def run(rt: Runtime, cfg: ExecBridgeConfig) -> None:
     loop = asyncio.get_running_loop()
     for name in cfg.inputs:
         kind, _, cam = name.partition("/")
-        rt.subscribe(f"{kind}_{cam}", rt.keys.camera(cam, _KIND_KEY[kind]), CameraFrame, Stream.CAMERA,  # type: ignore[arg-type]
-                     on_message=lambda f, k=kind: bridge.on_frame(k, f))
+        rt.subscribe(
+            f"{kind}_{cam}",
+            rt.keys.camera(cam, _KIND_KEY[kind]),
+            CameraFrame,
+            Stream.CAMERA,  # type: ignore[arg-type]
+            on_message=lambda f, k=kind: bridge.on_frame(k, f),
+        )
     rt.subscribe("state", rt.keys.robot_state, RobotState, Stream.STATE, on_message=bridge.on_state)
-    replies = rt.subscribe("actions", rt.keys.policy_actions(cfg.client_id), ActionChunk, Stream.POLICY_ACTIONS,
-                           seq_of=lambda c: c.request_id)
+    replies = rt.subscribe(
+        "actions",
+        rt.keys.policy_actions(cfg.client_id),
+        ActionChunk,
+        Stream.POLICY_ACTIONS,
+        seq_of=lambda c: c.request_id,
+    )
     req_out = rt.publisher("obs", rt.keys.policy_obs(cfg.client_id), ObservationWindow, Stream.POLICY_OBS)
     tgt_out = rt.publisher("target", rt.keys.wbc_target, WbcTarget, Stream.TARGET)
 
@@ -76,8 +86,10 @@ async def run(rt: Runtime, cfg: ExecBridgeConfig) -> None:
         except PolicyError as e:
             rt.error(str(e))
             bridge.set_policy(False, None, now)
-        log.info("policy server " + ("ready" if bridge.alive else "gone"),
-                 extra={"model_id": meta.model_id if meta else None})
+        log.info(
+            "policy server " + ("ready" if bridge.alive else "gone"),
+            extra={"model_id": meta.model_id if meta else None},
+        )
 
     tick_ns = int(1e9 / cfg.tick_hz)
     per_target = round(cfg.tick_hz / cfg.target_hz)

@@ -25,8 +25,12 @@ class HoldOptions(BaseModel):
 class HoldBackend:
     def __init__(self, opts: HoldOptions) -> None:
         self.opts = opts
-        self._meta = BackendMeta(model_id=opts.model_id, dt_ns=int(opts.dt_ms * 1e6), action_horizon=opts.horizon,
-                                 obs_spec=dict(opts.obs_spec))
+        self._meta = BackendMeta(
+            model_id=opts.model_id,
+            dt_ns=int(opts.dt_ms * 1e6),
+            action_horizon=opts.horizon,
+            obs_spec=dict(opts.obs_spec),
+        )
 
     @property
     def meta(self) -> BackendMeta:

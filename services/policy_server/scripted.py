@@ -52,8 +52,15 @@ class ScriptedOptions(BaseModel):
 class ScriptedTrajectory:
     """The scripted hand-eye motion as a function of robot time (ns)."""
 
-    def __init__(self, opts: ScriptedOptions, t0_ns: int, T_left0: np.ndarray, T_right0: np.ndarray,
-                 head0: np.ndarray, base_yaw0: float) -> None:
+    def __init__(
+        self,
+        opts: ScriptedOptions,
+        t0_ns: int,
+        T_left0: np.ndarray,
+        T_right0: np.ndarray,
+        head0: np.ndarray,
+        base_yaw0: float,
+    ) -> None:
         self.opts = opts
         self.t0_ns = t0_ns
         self.T_left0 = T_left0
@@ -118,7 +125,9 @@ class ScriptedBackend:
             kind, _, cam = name.partition("/")
             group = obs.rgb if kind == "rgb" else obs.pointmaps
             if cam not in group:
-                raise PolicyError(f"observation lacks {name}; it has rgb {sorted(obs.rgb)} pointmaps {sorted(obs.pointmaps)}")
+                raise PolicyError(
+                    f"observation lacks {name}; it has rgb {sorted(obs.rgb)} pointmaps {sorted(obs.pointmaps)}"
+                )
             if tuple(group[cam].shape[1:]) != tuple(shape):
                 raise PolicyError(f"{name}: expected per-step shape {tuple(shape)}, got {group[cam].shape[1:]}")
         if self.trajectory is None:

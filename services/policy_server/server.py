@@ -73,13 +73,20 @@ class PolicyServer:
     def _outbox(self, client: str) -> Outbox[ActionChunk]:
         out = self.outboxes.get(client)
         if out is None:
-            out = self.rt.publisher(f"actions_{client}", self.rt.keys.policy_actions(client), ActionChunk,
-                                    Stream.POLICY_ACTIONS)
+            out = self.rt.publisher(
+                f"actions_{client}", self.rt.keys.policy_actions(client), ActionChunk, Stream.POLICY_ACTIONS
+            )
             self.outboxes[client] = out
         return out
 
-    def _reply(self, obs: ObservationWindow, actions: np.ndarray, timings: dict[str, float],
-               status: str = "ok", error: str = "") -> None:
+    def _reply(
+        self,
+        obs: ObservationWindow,
+        actions: np.ndarray,
+        timings: dict[str, float],
+        status: str = "ok",
+        error: str = "",
+    ) -> None:
         chunk = ActionChunk(
             client_id=obs.client_id,
             request_id=obs.request_id,
@@ -120,7 +127,13 @@ class PolicyServer:
         budget_ms = (obs.deadline_ns - obs.anchor_ns) / 1e6
         if budget_ms > 0 and queue_ms > budget_ms:
             self.rt.count("requests_expired")
-            self._reply(obs, np.zeros((0, 23)), {"queue_ms": queue_ms}, "expired", f"waited {queue_ms:.1f} ms > budget")
+            self._reply(
+                obs,
+                np.zeros((0, 23)),
+                {"queue_ms": queue_ms},
+                "expired",
+                f"waited {queue_ms:.1f} ms > budget",
+            )
             return
         self._outbox(obs.client_id)  # declared on the loop thread, used by the worker
         infer_ms = await asyncio.get_running_loop().run_in_executor(self.pool, self._infer_and_reply, p, queue_ms)
@@ -178,8 +191,14 @@ async def run(rt: Runtime, cfg: PolicyServerConfig) -> None:
 
     queryable = rt.session.declare_queryable(rt.keys.policy_meta, on_meta)
     try:
-        rt.subscribe("obs", rt.keys.policy_obs_any, ObservationWindow, Stream.POLICY_OBS, on_message=server.on_obs,
-                     seq_of=lambda o: o.request_id)
+        rt.subscribe(
+            "obs",
+            rt.keys.policy_obs_any,
+            ObservationWindow,
+            Stream.POLICY_OBS,
+            on_message=server.on_obs,
+            seq_of=lambda o: o.request_id,
+        )
         if cfg.warmup:
             t0 = time.monotonic()
             await loop.run_in_executor(server.pool, backend.warmup)

@@ -178,7 +178,15 @@ def test_encoder_refuses_object_arrays() -> None:
 def test_empty_arrays_round_trip() -> None:
     from common.schemas import ActionChunk
 
-    msg = ActionChunk(client_id="b", request_id=1, model_id="m", anchor_ns=1, dt_ns=1, actions=np.zeros((0, 23)),
-                      status="error", error="boom")
+    msg = ActionChunk(
+        client_id="b",
+        request_id=1,
+        model_id="m",
+        anchor_ns=1,
+        dt_ns=1,
+        actions=np.zeros((0, 23)),
+        status="error",
+        error="boom",
+    )
     out = codec.decode(codec.encode(msg), ActionChunk)
     assert out.actions.shape == (0, 23) and out.status == "error" and out.error == "boom"

@@ -35,7 +35,9 @@ def test_env_overrides_global_then_service_specific(tmp_path: Path) -> None:
 
 
 def test_set_overrides_win(tmp_path: Path) -> None:
-    cfg = load_config(DemoConfig, "demo", None, ["rate_hz=5", "zenoh.multicast_scouting=true"], env={"HOMMI__rate_hz": "1"})
+    cfg = load_config(
+        DemoConfig, "demo", None, ["rate_hz=5", "zenoh.multicast_scouting=true"], env={"HOMMI__rate_hz": "1"}
+    )
     assert cfg.rate_hz == 5 and cfg.zenoh.multicast_scouting is True
 
 

@@ -32,8 +32,14 @@ def make_bridge(**kw: object) -> tuple[ExecBridge, Counters]:
     return b, c
 
 
-def feed(b: ExecBridge, t_end_ns: int, *, frame_period: int = DT, state_period: int = 10 * MS,
-         state_end_ns: int | None = None) -> None:
+def feed(
+    b: ExecBridge,
+    t_end_ns: int,
+    *,
+    frame_period: int = DT,
+    state_period: int = 10 * MS,
+    state_end_ns: int | None = None,
+) -> None:
     """States every 10 ms (until ``state_end_ns``), head frames (rgb + pointmap) every 50 ms captured at
     multiples of 50 ms and delivered 30 ms later (only those delivered by ``t_end_ns``)."""
     for i, t in enumerate(range(0, (state_end_ns or t_end_ns) + 1, state_period)):
@@ -264,7 +270,7 @@ def test_policy_loss_holds_immediately_and_flushes() -> None:
 
 
 def test_stale_state_holds() -> None:
-    b, c = make_bridge(max_state_age_ms=100.0)
+    b, _ = make_bridge(max_state_age_ms=100.0)
     now = 1_000 * MS
     feed(b, now)
     r = b.make_request(now)

@@ -44,8 +44,7 @@ def env() -> dict[str, str]:
 
 @contextlib.contextmanager
 def proc(args: list[str]) -> Iterator[subprocess.Popen[bytes]]:
-    p = subprocess.Popen([sys.executable, *args], cwd=REPO, env=env(), stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE)
+    p = subprocess.Popen([sys.executable, *args], cwd=REPO, env=env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
         yield p
     finally:

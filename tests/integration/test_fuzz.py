@@ -74,7 +74,7 @@ def test_garbage_on_every_subscribed_key_is_rejected_and_counted(name: str) -> N
             for _ in range(N_MUTATED):
                 m = _mutate(valid, rng)
                 try:
-                    codec.decode(m, type(next(e for e in examples().values() if type(e).SCHEMA == st.schema_name)))
+                    codec.decode(m, type(next(e for e in examples().values() if st.schema_name == type(e).SCHEMA)))
                 except Exception:
                     count += 1
                 pubs[n].put(m)

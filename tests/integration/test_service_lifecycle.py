@@ -42,12 +42,19 @@ def test_two_services_exchange_liveliness_health_and_sigterm() -> None:
                 live[str(sample.key_expr).rsplit("/", 1)[1]] = sample.kind == zenoh.SampleKind.PUT
 
         sub = s.liveliness().declare_subscriber(keys.live_any, on_live, history=True)
-        with proc(service_args("services.policy_server", port, *POLICY_SETS)) as policy, \
-                proc(service_args("services.exec_bridge", port, *BRIDGE_SETS)) as bridge, FakeRobot(s, keys):
+        with (
+            proc(service_args("services.policy_server", port, *POLICY_SETS)) as policy,
+            proc(service_args("services.exec_bridge", port, *BRIDGE_SETS)) as bridge,
+            FakeRobot(s, keys),
+        ):
             _wait(lambda: live.get("policy_server") and live.get("exec_bridge"))
             # the bridge sends observation windows, the server answers with chunks: counters prove it
-            _wait(lambda: ((query_health(s, keys, "exec_bridge") or object()).__dict__.get("counters", {})
-                           .get("replies", 0) >= 3))
+            _wait(
+                lambda: (
+                    (query_health(s, keys, "exec_bridge") or object()).__dict__.get("counters", {}).get("replies", 0)
+                    >= 3
+                )
+            )
             hp = query_health(s, keys, "policy_server")
             assert hp is not None and hp.state == "ready" and hp.counters["replies"] >= 3
             assert hp.streams["obs"].received >= 3 and hp.streams["obs"].rejected == 0
@@ -58,7 +65,7 @@ def test_two_services_exchange_liveliness_health_and_sigterm() -> None:
             policy.send_signal(signal.SIGKILL)
             policy.wait(5)
             _wait(lambda: live.get("policy_server") is False, 5.0)
-            _wait(lambda: (query_health(s, keys, "exec_bridge").counters.get("policy_lost", 0) == 1), 5.0)  # type: ignore[union-attr]
+            _wait(lambda: query_health(s, keys, "exec_bridge").counters.get("policy_lost", 0) == 1, 5.0)  # type: ignore[union-attr]
             hb = query_health(s, keys, "exec_bridge")
             assert hb is not None and hb.counters.get("hold_policy_lost", 0) == 1
             # SIGTERM: clean exit within 1 s, token removed

@@ -5,14 +5,14 @@ from __future__ import annotations
 import asyncio
 import threading
 import time
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import pytest
 import zenoh
 
 from common import action_layout as al
-from common.keys import Keys, Stream
+from common.keys import Keys
 from common.schemas import ActionChunk, ObservationWindow, PolicyMeta
 from common.service import query_health
 from services.policy_server import backend as backend_mod
@@ -29,7 +29,7 @@ pytestmark = pytest.mark.integration
 class GatedBackend:
     """A test backend whose inference blocks until released (named fake; no model)."""
 
-    instances: list[GatedBackend] = []
+    instances: ClassVar[list[GatedBackend]] = []
 
     def __init__(self, options: dict[str, Any]) -> None:
         self._meta = BackendMeta(model_id="gated", obs_spec={"rgb/head": (6, 8, 3)})
@@ -71,8 +71,14 @@ def _register(monkeypatch: pytest.MonkeyPatch) -> None:
 
 def _obs(request_id: int, anchor: int = 150) -> ObservationWindow:
     o = examples()["ObservationWindow"]
-    return o.model_copy(update={"request_id": request_id, "anchor_ns": anchor,
-                                "timestamps_ns": np.array([anchor - 50, anchor]), "deadline_ns": anchor + 10**9})
+    return o.model_copy(
+        update={
+            "request_id": request_id,
+            "anchor_ns": anchor,
+            "timestamps_ns": np.array([anchor - 50, anchor]),
+            "deadline_ns": anchor + 10**9,
+        }
+    )
 
 
 class Client:
@@ -133,15 +139,24 @@ async def test_newer_request_supersedes_queued_one_and_health_answers_during_inf
                 c.send(_obs(rid))
             # health and metadata are answered while inference runs (it is off the event loop)
             t0 = time.monotonic()
-            await wait_for(lambda: (h := query_health(rs, keys, "policy_server", 1.0)) is not None
-                           and h.counters.get("requests", 0) == 4)
+            await wait_for(
+                lambda: (
+                    (h := query_health(rs, keys, "policy_server", 1.0)) is not None
+                    and h.counters.get("requests", 0) == 4
+                )
+            )
             h = await asyncio.to_thread(query_health, rs, keys, "policy_server", 1.0)
             assert h is not None and h.counters["requests_superseded"] == 2
             assert time.monotonic() - t0 < 5
             from common import codec
 
-            metas = await asyncio.to_thread(lambda: [codec.decode(r.ok.payload.to_bytes(), PolicyMeta)
-                                                     for r in rs.get(keys.policy_meta, timeout=1.0) if r.ok])
+            metas = await asyncio.to_thread(
+                lambda: [
+                    codec.decode(r.ok.payload.to_bytes(), PolicyMeta)
+                    for r in rs.get(keys.policy_meta, timeout=1.0)
+                    if r.ok
+                ]
+            )
             assert metas and metas[0].ready and metas[0].obs_spec["rgb/head"] == [6, 8, 3]
             b.gate.set()
             await wait_for(lambda: len(c.replies) == 2)
@@ -215,7 +230,7 @@ def test_scripted_backend_is_smooth_and_time_consistent() -> None:
     assert a1.shape == (32, 23) and np.isfinite(a1).all()
     # overlapping chunks agree exactly: the motion is a function of robot time
     np.testing.assert_allclose(a1[2:], a2[:-2], atol=1e-12)
-    T_l, _, look, w = al.unpack(a1)
+    T_l, _, _look, _w = al.unpack(a1)
     assert np.all(np.linalg.norm(np.diff(T_l[:, :3, 3], axis=0), axis=1) < 0.05)  # < 1 m/s at 20 Hz
     with pytest.raises(Exception, match="observation lacks rgb/wrist_left"):
         backend_mod.make_backend(BackendConfig(name="scripted")).infer(o1)

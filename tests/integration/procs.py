@@ -85,10 +85,21 @@ def terminate(p: subprocess.Popen[bytes], sig: int = signal.SIGTERM) -> float:
 
 class FakeRobot:
     """Publishes RobotState at 100 Hz and head RGB at 20 Hz on the robot clock (host monotonic) — a stand-in for
-    the sim/driver with analytically known values (tests.exec_bridge.synth)."""
+    the sim/driver with analytically known values (tests.exec_bridge.synth). With ``follow_targets`` its TCPs sit
+    at the latest WbcTarget's poses (a perfectly tracking fake robot), so a hold really holds it."""
 
-    def __init__(self, s: zenoh.Session, keys: Keys, cams: tuple[str, ...] = ("head",), latency_ns: int = 0) -> None:
+    def __init__(self, s: zenoh.Session, keys: Keys, cams: tuple[str, ...] = ("head",), latency_ns: int = 0,
+                 follow_targets: bool = False) -> None:
         self.s = s
+        self.follow: tuple[np.ndarray, np.ndarray] | None = None
+        if follow_targets:
+            from common.schemas import WbcTarget
+
+            def on_target(sample: zenoh.Sample) -> None:
+                t = codec.decode(sample.payload.to_bytes(), WbcTarget)
+                self.follow = (np.array(t.ee_left), np.array(t.ee_right))
+
+            self._tsub = s.declare_subscriber(keys.wbc_target, on_target)
         self.keys = keys
         self.cams = cams
         self.latency_ns = latency_ns
@@ -111,7 +122,10 @@ class FakeRobot:
         t_start = time.monotonic_ns()
         while not self.stop.is_set():
             now = time.monotonic_ns()
-            pub_state.put(codec.encode(state_at(now - t_start, k).model_copy(update={"capture_ns": now})))
+            upd: dict[str, object] = {"capture_ns": now}
+            if self.follow is not None:
+                upd |= {"ee_left": self.follow[0], "ee_right": self.follow[1]}
+            pub_state.put(codec.encode(state_at(now - t_start, k).model_copy(update=upd)))
             if k % 5 == 0:
                 for c, p in pubs.items():
                     f = frame_at(c, "rgb", now - self.latency_ns, self.latency_ns, k // 5)

@@ -88,8 +88,14 @@ class FakeRobot:
     the sim/driver with analytically known values (tests.exec_bridge.synth). With ``follow_targets`` its TCPs sit
     at the latest WbcTarget's poses (a perfectly tracking fake robot), so a hold really holds it."""
 
-    def __init__(self, s: zenoh.Session, keys: Keys, cams: tuple[str, ...] = ("head",), latency_ns: int = 0,
-                 follow_targets: bool = False) -> None:
+    def __init__(
+        self,
+        s: zenoh.Session,
+        keys: Keys,
+        cams: tuple[str, ...] = ("head",),
+        latency_ns: int = 0,
+        follow_targets: bool = False,
+    ) -> None:
         self.s = s
         self.follow: tuple[np.ndarray, np.ndarray] | None = None
         if follow_targets:

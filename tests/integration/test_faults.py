@@ -79,8 +79,11 @@ def test_slow_backend_300ms_drops_stale_actions_and_never_executes_them() -> Non
     keys = Keys("rby1")
     with router_proc(port), session(port) as s:
         log = TargetLog(s, keys)
-        with proc(service_args("services.policy_server", port, *policy_sets(0.3))), \
-                proc(service_args("services.exec_bridge", port, *BRIDGE_SETS)), FakeRobot(s, keys):
+        with (
+            proc(service_args("services.policy_server", port, *policy_sets(0.3))),
+            proc(service_args("services.exec_bridge", port, *BRIDGE_SETS)),
+            FakeRobot(s, keys),
+        ):
             _wait(lambda: _counter(s, keys, "exec_bridge", "replies") >= 5, 30)
             h = query_health(s, keys, "exec_bridge")
             assert h is not None
@@ -125,15 +128,19 @@ def test_server_dies_then_restarts_hold_within_100ms_and_resume_smoothly() -> No
 def test_malformed_replies_are_rejected_and_counted() -> None:
     port = free_port()
     keys = Keys("rby1")
-    with router_proc(port), session(port) as s:
-        with proc(service_args("services.policy_server", port, *policy_sets())), \
-                proc(service_args("services.exec_bridge", port, *BRIDGE_SETS)), FakeRobot(s, keys):
-            _wait(lambda: _counter(s, keys, "exec_bridge", "replies") >= 2, 30)
-            pub = s.declare_publisher(keys.policy_actions("bridge"))
-            for i in range(20):
-                pub.put(b"\x93\x01\x02" + bytes([i]) * 40)
-            _wait(lambda: (query_health(s, keys, "exec_bridge").streams["actions"].rejected >= 20), 10)  # type: ignore[union-attr]
-            # still serving afterwards
-            n = _counter(s, keys, "exec_bridge", "replies")
-            _wait(lambda: _counter(s, keys, "exec_bridge", "replies") > n + 2, 10)
-            assert _counter(s, keys, "exec_bridge", "stale_executed") == 0
+    with (
+        router_proc(port),
+        session(port) as s,
+        proc(service_args("services.policy_server", port, *policy_sets())),
+        proc(service_args("services.exec_bridge", port, *BRIDGE_SETS)),
+        FakeRobot(s, keys),
+    ):
+        _wait(lambda: _counter(s, keys, "exec_bridge", "replies") >= 2, 30)
+        pub = s.declare_publisher(keys.policy_actions("bridge"))
+        for i in range(20):
+            pub.put(b"\x93\x01\x02" + bytes([i]) * 40)
+        _wait(lambda: query_health(s, keys, "exec_bridge").streams["actions"].rejected >= 20, 10)  # type: ignore[union-attr]
+        # still serving afterwards
+        n = _counter(s, keys, "exec_bridge", "replies")
+        _wait(lambda: _counter(s, keys, "exec_bridge", "replies") > n + 2, 10)
+        assert _counter(s, keys, "exec_bridge", "stale_executed") == 0

@@ -5,7 +5,13 @@ from __future__ import annotations
 import pytest
 
 from common.errors import ConfigError
-from services.policy_server.hommi.config import PRESETS, ModelConfig, PolicyConfig, config_from_json, get_config
+from services.policy_server.hommi.config import (
+    PRESETS,
+    ModelConfig,
+    PolicyConfig,
+    config_from_json,
+    get_config,
+)
 from services.policy_server.hommi.model_layout import action_layout, proprio_layout
 
 
@@ -31,7 +37,9 @@ def test_paper_preset_matches_the_appendix() -> None:
         ("no_active_neck", ("wrist_left", "wrist_right", "head"), 23, 20),
     ],
 )
-def test_baselines_inputs_and_outputs(name: str, cameras: tuple[str, ...], action_dim: int, proprio_dim: int) -> None:
+def test_baselines_inputs_and_outputs(
+    name: str, cameras: tuple[str, ...], action_dim: int, proprio_dim: int
+) -> None:
     for cfg in (get_config(name), get_config("tiny" if name == "hommi" else f"tiny_{name}")):
         assert cfg.model.cameras == cameras
         assert action_layout(cfg.model.action_space).dim == action_dim
@@ -62,7 +70,7 @@ def test_architecture_ignores_init_and_inference_only_fields() -> None:
 
 
 def test_unknown_preset_lists_the_valid_ones() -> None:
-    with pytest.raises(ConfigError, match="'hommi'.*'tiny'|valid"):
+    with pytest.raises(ConfigError, match=r"unknown HoMMI policy config 'hommy'; valid: .*'hommi'.*'tiny'"):
         get_config("hommy")
 
 

@@ -89,10 +89,16 @@ def save_checkpoint(
 ) -> Path:
     """Write a checkpoint directory (created if needed; existing files are replaced)."""
     if policy.cfg != cfg.model:
-        raise CheckpointError("save_checkpoint: the policy was built from a different model config than cfg.model")
+        raise CheckpointError(
+            "save_checkpoint: the policy was built from a different model config than cfg.model"
+        )
     out = Path(path)
     out.mkdir(parents=True, exist_ok=True)
-    meta = {"format": FORMAT, "format_version": str(FORMAT_VERSION), "architecture_sha256": architecture_sha256(cfg)}
+    meta = {
+        "format": FORMAT,
+        "format_version": str(FORMAT_VERSION),
+        "architecture_sha256": architecture_sha256(cfg),
+    }
     for fname, module in ((MODEL_FILE, policy), (EMA_FILE, ema)):
         if module is None:
             continue
@@ -104,7 +110,12 @@ def save_checkpoint(
     _write_json(out / NORMALIZER_FILE, policy.normalizer.stats.to_json())
     _write_json(
         out / CONFIG_FILE,
-        {"format": FORMAT, "format_version": FORMAT_VERSION, "config": cfg.model_dump(mode="json"), "info": info or {}},
+        {
+            "format": FORMAT,
+            "format_version": FORMAT_VERSION,
+            "config": cfg.model_dump(mode="json"),
+            "info": info or {},
+        },
     )
     return out
 
@@ -168,7 +179,11 @@ def _load_weights(policy: nn.Module, file: Path, cfg: PolicyConfig) -> None:
         with safe_open(str(file), framework="pt") as f:
             meta = f.metadata() or {}
         state = load_file(str(file), device="cpu")
-    except (OSError, RuntimeError, ValueError) as e:  # safetensors raises SafetensorError (a RuntimeError) / OSError
+    except (
+        OSError,
+        RuntimeError,
+        ValueError,
+    ) as e:  # safetensors raises SafetensorError (a RuntimeError) / OSError
         raise CheckpointError(f"cannot read weights {str(file)!r}: {e}") from e
     if meta.get("format") != FORMAT:
         raise CheckpointError(f"{str(file)!r} is not a {FORMAT!r} weights file (metadata {meta})")
@@ -179,10 +194,15 @@ def _load_weights(policy: nn.Module, file: Path, cfg: PolicyConfig) -> None:
     unexpected = sorted(set(state) - set(own))
     bad = sorted(k for k in set(own) & set(state) if tuple(own[k].shape) != tuple(state[k].shape))
     if missing or unexpected or bad:
+
         def few(keys: list[str]) -> str:
             return ", ".join(keys[:5]) + (f" (+{len(keys) - 5} more)" if len(keys) > 5 else "")
 
-        parts = [f"{n}: {few(k)}" for n, k in (("missing", missing), ("unexpected", unexpected), ("wrong shape", bad)) if k]
+        parts = [
+            f"{n}: {few(k)}"
+            for n, k in (("missing", missing), ("unexpected", unexpected), ("wrong shape", bad))
+            if k
+        ]
         raise CheckpointError(f"weights {str(file)!r} do not fit the model: " + "; ".join(parts))
     policy.load_state_dict(state, strict=True)
 
@@ -219,7 +239,9 @@ def load_checkpoint(
     has_ema = (root / EMA_FILE).is_file()
     if weights == "ema" and not has_ema:
         raise CheckpointError(f"weights='ema' requested but {str(root / EMA_FILE)!r} does not exist")
-    chosen: Literal["ema", "model"] = "ema" if weights == "ema" or (weights == "auto" and has_ema) else "model"
+    chosen: Literal["ema", "model"] = (
+        "ema" if weights == "ema" or (weights == "auto" and has_ema) else "model"
+    )
     file = root / (EMA_FILE if chosen == "ema" else MODEL_FILE)
     if not file.is_file():
         raise CheckpointError(f"checkpoint weights {str(file)!r} are missing")

@@ -2,8 +2,9 @@
 
 A ``PolicyConfig`` has four parts:
 
-- ``model``: everything that shapes the network and its inputs / outputs. A checkpoint is refused when its
-  ``model`` part differs from the one the backend was configured with (``architecture_dict`` lists what counts).
+- - ``model``: everything that shapes the network and its inputs / outputs. A checkpoint is refused when its
+  ``model`` part differs from the one the backend was configured with (``architecture_dict`` lists what
+  counts).
 - ``train``: options the training loop reads (input perturbation, noise samples per observation, optimiser).
 - ``inference``: options that only change how a trained model is served (neck mode, gaze-hold geometry).
 - ``name``: the preset it came from.
@@ -53,11 +54,13 @@ class EncoderConfig(_Frozen):
     )
     overrides: dict[str, int | float] = Field(
         default_factory=dict,
-        description="extra timm constructor kwargs that change the architecture (tiny: embed_dim, depth, num_heads)",
+        description="extra timm constructor kwargs that change the architecture "
+        "(tiny: embed_dim, depth, num_heads)",
     )
     weights: str | None = Field(
         default=None,
-        description="local DINOv3 file loaded when a policy is first built (training start): Meta's .pth layout "
+        description="local DINOv3 file loaded when a policy is first built (training start): "
+        "Meta's .pth layout "
         "or timm's .safetensors. Policy checkpoints carry the fine-tuned encoder, so serving never reads it.",
     )
     rope_rescale_coords: float | None = Field(
@@ -65,7 +68,9 @@ class EncoderConfig(_Frozen):
         description="timm's train-time RoPE coordinate rescale augmentation (Meta fine-tunes with 2); off: "
         "deterministic training forward passes",
     )
-    grad_checkpointing: bool = Field(default=False, description="activation checkpointing of the ViT (training)")
+    grad_checkpointing: bool = Field(
+        default=False, description="activation checkpointing of the ViT (training)"
+    )
     mean: Vec3 = Field(default=(0.485, 0.456, 0.406), description="RGB mean of the LVD-1689M weights")
     std: Vec3 = Field(default=(0.229, 0.224, 0.225), description="RGB std of the LVD-1689M weights")
 
@@ -91,7 +96,9 @@ class HeadConfig(_Frozen):
     mode: Literal["points3d", "rgb2d", "none"] = "points3d"
     camera: str = "head"
     image_size: int = Field(default=512, gt=0, description="square input size (pixels)")
-    num_tokens: int = Field(default=512, gt=0, description="tokens kept by farthest point sampling (points3d)")
+    num_tokens: int = Field(
+        default=512, gt=0, description="tokens kept by farthest point sampling (points3d)"
+    )
     pe_octaves: int = Field(default=10, gt=0, description="3D encoding: frequencies base * 2^k, k < octaves")
     pe_base_frequency: float = Field(default=1.0, gt=0, description="lowest frequency (rad per metre)")
     pool_queries: int = Field(default=4, gt=0, description="learned queries of the attention pooling")
@@ -100,8 +107,9 @@ class HeadConfig(_Frozen):
     arm_mask: bool = Field(default=True, description="mask points behind either gripper")
     gripper_forward_axis: Vec3 = Field(
         default=(0.0, 0.0, -1.0),
-        description="the grippers' approach direction in their TCP frame. A point p (in a gripper's frame) is "
-        "behind that gripper when p . axis < 0. The paper's gripper frame has +z forward; this robot's TCP site "
+        description="the grippers' approach direction in their TCP frame. A point p (in a gripper's frame) "
+        "is behind that gripper when p . axis < 0. The paper's gripper frame has +z forward; this robot's "
+        "TCP site "
         "(common.robot_model) keeps the arm on +z, so forward is -z.",
     )
 
@@ -129,7 +137,9 @@ class DiTConfig(_Frozen):
     depth: int = Field(default=10, gt=0)
     num_heads: int = Field(default=12, gt=0)
     mlp_ratio: float = Field(default=4.0, gt=0)
-    timestep_embed_dim: int = Field(default=256, gt=0, description="sinusoidal timestep features before the MLP")
+    timestep_embed_dim: int = Field(
+        default=256, gt=0, description="sinusoidal timestep features before the MLP"
+    )
     norm_eps: float = Field(default=1e-6, gt=0)
 
     @model_validator(mode="after")
@@ -196,13 +206,19 @@ class ModelConfig(_Frozen):
     @model_validator(mode="after")
     def _consistent(self) -> ModelConfig:
         if not self.wrist.enabled and self.head.mode == "none":
-            raise ValueError("the model needs at least one camera: wrist.enabled is false and head.mode is 'none'")
-        for name, size in (("wrist.image_size", self.wrist.image_size), ("head.image_size", self.head.image_size)):
+            raise ValueError(
+                "the model needs at least one camera: wrist.enabled is false and head.mode is 'none'"
+            )
+        for name, size in (
+            ("wrist.image_size", self.wrist.image_size),
+            ("head.image_size", self.head.image_size),
+        ):
             if size % PATCH_SIZE:
                 raise ValueError(f"{name} {size} is not a multiple of the patch size {PATCH_SIZE}")
         if self.head.mode == "points3d" and self.head.num_tokens > self.head.grid**2:
             raise ValueError(
-                f"head.num_tokens {self.head.num_tokens} exceeds the {self.head.grid}x{self.head.grid} patch grid"
+                f"head.num_tokens {self.head.num_tokens} exceeds the "
+                f"{self.head.grid}x{self.head.grid} patch grid"
             )
         if self.head.mode == "points3d" and self.head.arm_mask:
             ax = self.head.gripper_forward_axis
@@ -238,15 +254,17 @@ class ModelConfig(_Frozen):
         return d
 
 
-# --------------------------------------------------------------------------------------------- train / inference
+# --------------------------------------------------------------------------------------------- train / infere
 
 
 class TrainConfig(_Frozen):
     """Options of the training loop (the paper's appendix, UMI's knobs)."""
 
     input_perturbation: float = Field(
-        default=0.1, ge=0, description="DDPM-IP: the network input is noised with noise + p * randn, the target "
-        "stays the un-perturbed noise"
+        default=0.1,
+        ge=0,
+        description="DDPM-IP: the network input is noised with noise + p * randn, the target "
+        "stays the un-perturbed noise",
     )
     n_noise_samples: int = Field(
         default=8, gt=0, description="diffusion noise samples per observation (the encoder runs once)"
@@ -265,18 +283,22 @@ class TrainConfig(_Frozen):
 class GazeConfig(_Frozen):
     """How the backend produces the wire's look-at point when the model does not predict one.
 
-    Held gaze (``wrist_only``, ``no_active_neck``): the point ``hold_distance_m`` along the head camera's
-    optical axis (+z, OpenCV) at the latest step, from ``T_odom_camera[head]`` when the window has it
-    (``prefer_head_camera``), else along ``head_forward_axis`` of ``head_pose``. A 6-DoF head pose action
-    (``rgb_only``) becomes the point ``hold_distance_m`` along ``head_forward_axis`` of each predicted pose.
+    Held gaze (``wrist_only``, ``no_active_neck``): the point ``hold_distance_m`` along ``head_forward_axis``
+    of the latest ``head_pose``. The WBC's neck controller (``services/wbc/neck.py``) turns the neck-tilt
+    link so that its +x axis points from the link origin (= ``head_pose``) at the look-at point, so this point
+    holds the neck exactly. ``prefer_head_camera`` uses the head camera's optical axis (+z of
+    ``T_odom_camera[head]``) instead when the window has it (off by default: the camera sits off the link
+    origin, which adds parallax). A 6-DoF head pose action (``rgb_only``) becomes the point
+    ``hold_distance_m`` along ``head_forward_axis`` of each predicted pose.
     """
 
     hold_distance_m: float = Field(default=1.0, gt=0)
     head_forward_axis: Vec3 = Field(
         default=(1.0, 0.0, 0.0),
-        description="viewing direction in the head_pose frame (the neck-tilt link: x forward, z up on the RB-Y1M)",
+        description="viewing direction in the head_pose frame "
+        "(the neck-tilt link: x forward, z up on the RB-Y1M)",
     )
-    prefer_head_camera: bool = True
+    prefer_head_camera: bool = False
 
     @model_validator(mode="after")
     def _axis(self) -> GazeConfig:
@@ -290,7 +312,8 @@ class InferenceConfig(_Frozen):
 
     neck: Literal["policy", "hold"] = Field(
         default="policy",
-        description="'policy': the predicted look-at point goes to the wire; 'hold': it is ignored and the wire "
+        description="'policy': the predicted look-at point goes to the wire; 'hold': it is ignored and the "
+        "wire "
         "gets a look-at point that keeps the current gaze (the w/o Active Neck ablation)",
     )
     gaze: GazeConfig = Field(default_factory=GazeConfig)
@@ -336,9 +359,13 @@ def shrink(cfg: PolicyConfig, name: str | None = None) -> PolicyConfig:
 
 def _presets() -> dict[str, PolicyConfig]:
     hommi = PolicyConfig(name="hommi")
-    wrist_only = _update(hommi, name="wrist_only", model={"head": {"mode": "none"}, "action_space": "grippers"})
+    wrist_only = _update(
+        hommi, name="wrist_only", model={"head": {"mode": "none"}, "action_space": "grippers"}
+    )
     rgb_only = _update(
-        hommi, name="rgb_only", model={"head": {"mode": "rgb2d", "image_size": 224}, "action_space": "head_pose"}
+        hommi,
+        name="rgb_only",
+        model={"head": {"mode": "rgb2d", "image_size": 224}, "action_space": "head_pose"},
     )
     head_only = _update(hommi, name="head_only", model={"wrist": {"enabled": False}})
     no_active_neck = _update(hommi, name="no_active_neck", inference={"neck": "hold"})

@@ -1,10 +1,11 @@
 """DDPM noising for training and deterministic DDIM (eta = 0) sampling, epsilon prediction.
 
-Matches diffusers' ``DDIMScheduler(num_train_timesteps=100, beta_schedule='squaredcos_cap_v2', clip_sample=True,
-set_alpha_to_one=True, steps_offset=0, prediction_type='epsilon')`` with its default 'leading' spacing: betas
-and cumulative alphas in float32 exactly as diffusers builds them, timesteps ``[90, 84, ..., 6, 0]`` for 16
-steps (t = 99 is never visited), x0 clipped to [-1, 1] and the un-clipped epsilon reused (diffusers'
-``use_clipped_model_output=False``). ``tests/policy/test_ddim.py`` checks parity against diffusers.
+Matches diffusers' ``DDIMScheduler(num_train_timesteps=100, beta_schedule='squaredcos_cap_v2',
+clip_sample=True, set_alpha_to_one=True, steps_offset=0, prediction_type='epsilon')`` with its default
+'leading' spacing: betas and cumulative alphas in float32 exactly as diffusers builds them, timesteps ``[90,
+84, ..., 6, 0]`` for 16 steps (t = 99 is never visited), x0 clipped to [-1, 1] and the un-clipped epsilon
+reused (diffusers' ``use_clipped_model_output=False``). ``tests/policy/test_ddim.py`` checks parity against
+diffusers.
 
 The per-step coefficients are Python floats fixed at construction, so a sampling loop is a static sequence of
 tensor ops (CUDA-graph capturable); all scheduler math runs in float32.
@@ -27,7 +28,9 @@ def cosine_betas(num_steps: int, max_beta: float = 0.999) -> torch.Tensor:
     def alpha_bar(t: float) -> float:
         return math.cos((t + 0.008) / 1.008 * math.pi / 2) ** 2
 
-    betas = [min(1 - alpha_bar((i + 1) / num_steps) / alpha_bar(i / num_steps), max_beta) for i in range(num_steps)]
+    betas = [
+        min(1 - alpha_bar((i + 1) / num_steps) / alpha_bar(i / num_steps), max_beta) for i in range(num_steps)
+    ]
     return torch.tensor(betas, dtype=torch.float32, device="cpu")
 
 
@@ -70,18 +73,26 @@ class DDIMSchedule:
         for t in self.timesteps(n):
             prev = t - ratio
             a = ac[t]
-            a_prev = ac[prev] if prev >= 0 else torch.tensor(self.final_alpha_cumprod, dtype=torch.float32, device="cpu")
+            a_prev = (
+                ac[prev]
+                if prev >= 0
+                else torch.tensor(self.final_alpha_cumprod, dtype=torch.float32, device="cpu")
+            )
             out.append(
                 DDIMStep(
-                    t=t, prev_t=prev,
-                    sqrt_alpha=float(a.sqrt()), sqrt_one_minus_alpha=float((1 - a).sqrt()),
-                    sqrt_alpha_prev=float(a_prev.sqrt()), sqrt_one_minus_alpha_prev=float((1 - a_prev).sqrt()),
+                    t=t,
+                    prev_t=prev,
+                    sqrt_alpha=float(a.sqrt()),
+                    sqrt_one_minus_alpha=float((1 - a).sqrt()),
+                    sqrt_alpha_prev=float(a_prev.sqrt()),
+                    sqrt_one_minus_alpha_prev=float((1 - a_prev).sqrt()),
                 )
             )
         return out
 
     def add_noise(self, x0: torch.Tensor, noise: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
-        """``sqrt(a_t) x0 + sqrt(1 - a_t) noise`` for integer timesteps ``t`` (B,), broadcast over (B, ...)."""
+        """``sqrt(a_t) x0 + sqrt(1 - a_t) noise`` for integer timesteps ``t`` (B,), broadcast over (B,
+        ...)."""
         ac = self.alphas_cumprod.to(device=x0.device)[t.long()].to(torch.float32)
         shape = (-1,) + (1,) * (x0.dim() - 1)
         return ac.sqrt().view(shape) * x0.float() + (1 - ac).sqrt().view(shape) * noise.float()

@@ -2,9 +2,9 @@
 
 Accepted files:
 
-- Meta's layout (``facebookresearch/dinov3`` ``.pth``, keys such as ``storage_tokens``, ``blocks.N.ls1.gamma``,
-  ``blocks.N.attn.qkv.bias`` + ``bias_mask``, ``rope_embed.periods``, ``mask_token``): read with
-  ``torch.load(weights_only=True)`` and converted by timm's ``eva.checkpoint_filter_fn``;
+- Meta's layout (``facebookresearch/dinov3`` ``.pth``, keys such as ``storage_tokens``,
+  ``blocks.N.ls1.gamma``, ``blocks.N.attn.qkv.bias`` + ``bias_mask``, ``rope_embed.periods``, ``mask_token``):
+  read with ``torch.load(weights_only=True)`` and converted by timm's ``eva.checkpoint_filter_fn``;
 - timm's layout (the hub's ``model.safetensors``, or a ``.pth`` with timm keys): loaded as is.
 
 Either format may be ``.safetensors`` or ``.pth``; the layout is detected from the keys. Loading is strict: a
@@ -68,11 +68,15 @@ def load_dinov3_weights(vit: nn.Module, path: Path) -> None:
     unexpected = sorted(set(sd) - set(own))
     shape_bad = sorted(k for k in set(sd) & set(own) if tuple(sd[k].shape) != tuple(own[k].shape))
     if missing or unexpected or shape_bad:
+
         def few(keys: list[str]) -> str:
             return ", ".join(keys[:6]) + (f" (+{len(keys) - 6} more)" if len(keys) > 6 else "")
 
-        parts = [f"{name}: {few(keys)}" for name, keys in
-                 (("missing", missing), ("unexpected", unexpected), ("wrong shape", shape_bad)) if keys]
+        parts = [
+            f"{name}: {few(keys)}"
+            for name, keys in (("missing", missing), ("unexpected", unexpected), ("wrong shape", shape_bad))
+            if keys
+        ]
         raise ConfigError(f"DINOv3 weights {str(path)!r} do not fit the encoder: " + "; ".join(parts))
     vit.load_state_dict(sd, strict=True)
 
@@ -89,16 +93,30 @@ def meta_state_dict_from_timm(vit: nn.Module) -> dict[str, torch.Tensor]:
             prefix = k[: -len("q_bias")]
             vb = sd[prefix + "v_bias"]
             out[prefix + "qkv.bias"] = torch.cat([v, torch.zeros_like(v), vb])
-            out[prefix + "qkv.bias_mask"] = torch.cat([torch.ones_like(v), torch.zeros_like(v), torch.ones_like(vb)])
+            out[prefix + "qkv.bias_mask"] = torch.cat(
+                [torch.ones_like(v), torch.zeros_like(v), torch.ones_like(vb)]
+            )
             continue
         if k.endswith(".attn.v_bias"):
             continue
-        k2 = k.replace("reg_token", "storage_tokens").replace(".gamma_1", ".ls1.gamma").replace(".gamma_2", ".ls2.gamma")
+        k2 = (
+            k.replace("reg_token", "storage_tokens")
+            .replace(".gamma_1", ".ls1.gamma")
+            .replace(".gamma_2", ".ls2.gamma")
+        )
         out[k2] = v
     out["mask_token"] = torch.zeros(1, dim)
     head_dim = dim // heads
-    out["rope_embed.periods"] = 100.0 ** (2 * torch.arange(head_dim // 4, dtype=torch.float32) / (head_dim // 2))
+    out["rope_embed.periods"] = 100.0 ** (
+        2 * torch.arange(head_dim // 4, dtype=torch.float32) / (head_dim // 2)
+    )
     return out
 
 
-__all__ = ["is_meta_layout", "load_dinov3_weights", "meta_state_dict_from_timm", "read_state_dict", "to_timm_layout"]
+__all__ = [
+    "is_meta_layout",
+    "load_dinov3_weights",
+    "meta_state_dict_from_timm",
+    "read_state_dict",
+    "to_timm_layout",
+]

@@ -1,10 +1,10 @@
 """The DiT noise-prediction network (Peebles & Xie's adaLN-Zero blocks, RMSNorm, as in Dasari et al. 2024).
 
 Tokens are the T_p noisy action steps (Linear D_a -> dim, plus a learned position embedding). The condition
-``c = MLP(timestep features) + MLP(global observation embedding)`` modulates every block: ``SiLU -> Linear(c ->
-6 dim)`` gives shift / scale / gate for attention and MLP, zero-initialised so each block starts as identity.
-Norms are ``torch.nn.RMSNorm`` without affine parameters; attention is non-causal SDPA. The final layer is
-RMSNorm, adaLN shift / scale, and a zero-initialised Linear(dim -> D_a).
+``c = MLP(timestep features) + MLP(global observation embedding)`` modulates every block: ``SiLU -> Linear(c
+-> 6 dim)`` gives shift / scale / gate for attention and MLP, zero-initialised so each block starts as
+identity. Norms are ``torch.nn.RMSNorm`` without affine parameters; attention is non-causal SDPA. The final
+layer is RMSNorm, adaLN shift / scale, and a zero-initialised Linear(dim -> D_a).
 """
 
 from __future__ import annotations

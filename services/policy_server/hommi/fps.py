@@ -1,8 +1,8 @@
 """Deterministic farthest point sampling (numpy).
 
 Start at the first candidate (raster order), then repeatedly take the candidate farthest from everything taken
-so far (ties: the lowest index, ``argmax``). Distances are rigid-motion invariant, so the result does not depend
-on the frame the points are expressed in (up to floating-point ties).
+so far (ties: the lowest index, ``argmax``). Distances are rigid-motion invariant, so the result does not
+depend on the frame the points are expressed in (up to floating-point ties).
 """
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
 """Look-at points for the wire when the model does not predict one (numpy, odometry frame).
 
 The wire's look-at point is a gaze target: the WBC turns the head so that it looks at it from where it is
-(``common.geometry.look_at_rotation``). A point on the current viewing ray therefore keeps the gaze; its distance
-only matters through the small offset between the frame the WBC rotates and the camera.
+(``common.geometry.look_at_rotation``). A point on the current viewing ray therefore keeps the gaze; its
+distance only matters through the small offset between the frame the WBC rotates and the camera.
 """
 
 from __future__ import annotations
@@ -31,7 +31,9 @@ def held_gaze(
     ``T_odom_head`` / ``T_odom_head_camera``: (T, 4, 4) head_pose / head camera poses (camera may be None).
     """
     if gaze.prefer_head_camera and T_odom_head_camera is not None:
-        return point_ahead(T_odom_head_camera[-1], np.array([0.0, 0.0, 1.0]), gaze.hold_distance_m), "head_camera"
+        return point_ahead(
+            T_odom_head_camera[-1], np.array([0.0, 0.0, 1.0]), gaze.hold_distance_m
+        ), "head_camera"
     return point_ahead(T_odom_head[-1], np.asarray(gaze.head_forward_axis), gaze.hold_distance_m), "head_pose"
 
 

@@ -7,8 +7,9 @@ nearest-neighbour downsampling, ``common.pointmap.downsample_nearest``) is
 2. checked for points: ``(0, 0, 0)`` means "no point" (``common.pointmap.valid_points``);
 3. arm-masked: a point is dropped when it is behind either gripper (``p . forward < 0`` in that gripper's
    frame at the same step), since the arms originate behind the grippers (the paper's ``z < 0`` rule);
-4. reduced to ``k`` tokens: farthest point sampling over the kept points when more than ``k`` remain, otherwise
-   all kept points followed by the lowest-index dropped ones as padding, which carry ``keep = False``;
+4. reduced to ``k`` tokens: farthest point sampling over the kept points when more than ``k`` remain,
+   otherwise all kept points followed by the lowest-index dropped ones as padding, which carry ``keep =
+   False``;
 5. moved into the reference frame (latest left gripper) for the 3D encoding.
 
 Selection (4) runs on the camera-frame points, so it depends only on the step's own data and can be cached.
@@ -29,7 +30,8 @@ from services.policy_server.hommi.frames import change_frame, points_to_frame
 
 @dataclass(frozen=True)
 class HeadTokens:
-    """One step's selected tokens: patch indices (k,), reference-frame points (k, 3) float32, keep mask (k,)."""
+    """One step's selected tokens: patch indices (k,), reference-frame points (k, 3) float32, keep mask
+    (k,)."""
 
     patch_index: np.ndarray
     points: np.ndarray
@@ -43,8 +45,8 @@ def arm_keep_mask(
     axis = np.asarray(forward_axis, dtype=np.float64)
     axis = axis / np.linalg.norm(axis)
     keep = np.ones(points_odom.shape[0], dtype=bool)
-    for T in (T_odom_left, T_odom_right):
-        T = np.asarray(T, dtype=np.float64)
+    for T_odom_gripper in (T_odom_left, T_odom_right):
+        T = np.asarray(T_odom_gripper, dtype=np.float64)
         # p_gripper = R^T (p - t); p_gripper . axis = (p - t) . (R axis)
         fwd_odom = T[:3, :3] @ axis
         keep &= (points_odom - T[:3, 3]) @ fwd_odom >= 0.0
@@ -80,8 +82,8 @@ class TokenSelectionCache:
     @staticmethod
     def key(*arrays: np.ndarray, k: int, extra: bytes = b"") -> bytes:
         h = hashlib.blake2b(digest_size=16)
-        for a in arrays:
-            a = np.ascontiguousarray(a)
+        for arr in arrays:
+            a = np.ascontiguousarray(arr)
             h.update(str(a.dtype).encode() + str(a.shape).encode())
             h.update(a.tobytes())
         h.update(str(k).encode() + extra)
@@ -124,7 +126,9 @@ def head_tokens(
     selection = None
     if cache is not None:
         extra = b"arm" if arm_mask else b"noarm"
-        key = cache.key(pm, T_odom_camera, T_odom_left, T_odom_right, np.asarray(forward_axis), k=k, extra=extra)
+        key = cache.key(
+            pm, T_odom_camera, T_odom_left, T_odom_right, np.asarray(forward_axis), k=k, extra=extra
+        )
         selection = cache.get(key)
     if selection is None:
         keep = valid_points(pm)

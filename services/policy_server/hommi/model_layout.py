@@ -1,7 +1,7 @@
 """Model-frame vector layouts: which field sits where in the model's action and proprioception vectors.
 
-Every field is in the latest left-gripper frame. Poses are 9 values (position, then the 6D rotation = first two
-columns of R, ``common.geometry``). ``kind`` is the normalisation: ``range`` maps the fitted [min, max] to
+Every field is in the latest left-gripper frame. Poses are 9 values (position, then the 6D rotation = first
+two columns of R, ``common.geometry``). ``kind`` is the normalisation: ``range`` maps the fitted [min, max] to
 [-1, 1], ``identity`` leaves the value alone (6D rotations are already in [-1, 1]).
 
 ==============  ==========================================================================================

@@ -1,9 +1,10 @@
 """The action / proprioception normalizer: fitted on training data, stored as JSON with the checkpoint.
 
-Per column (``model_layout``): ``range`` columns map the fitted [min, max] to [-1, 1] (positions, look-at points,
-widths), ``identity`` columns are left alone (6D rotations). A column whose fitted range is below ``RANGE_EPS``
-is only centred (scale 1), as in Diffusion Policy's ``LinearNormalizer``. Stats are over every sample and
-every time step (not per time step). Look-at points must be normalised: DDIM clips the predicted x0 to [-1, 1].
+Per column (``model_layout``): ``range`` columns map the fitted [min, max] to [-1, 1] (positions, look-at
+points, widths), ``identity`` columns are left alone (6D rotations). A column whose fitted range is below
+``RANGE_EPS`` is only centred (scale 1), as in Diffusion Policy's ``LinearNormalizer``. Stats are over every
+sample and every time step (not per time step). Look-at points must be normalised: DDIM clips the predicted x0
+to [-1, 1].
 """
 
 from __future__ import annotations
@@ -87,6 +88,20 @@ class NormalizerStats:
         )
 
     @classmethod
+    def unit(cls, cfg: ModelConfig) -> NormalizerStats:
+        """Stats that map [-1, 1] to itself in every column (shape checks, tests; not for training)."""
+
+        def one(lay: VectorLayout) -> ColumnStats:
+            return ColumnStats(
+                min=-np.ones(lay.dim), max=np.ones(lay.dim), kinds=tuple(str(k) for k in lay.kinds())
+            )
+
+        return cls(
+            action=one(action_layout(cfg.action_space)),
+            proprio=one(proprio_layout(cfg.proprio_has_head_pose)),
+        )
+
+    @classmethod
     def fit_samples(cls, samples: Mapping[str, np.ndarray], cfg: ModelConfig) -> NormalizerStats:
         """From a collated batch of training samples (``representation.collate``)."""
         return cls.fit(samples["action"], samples["proprio"], cfg)
@@ -102,12 +117,18 @@ class NormalizerStats:
                 raise ValueError(f"normalizer {name}: columns {stats.kinds} do not match the layout {want}")
 
     def to_json(self) -> dict[str, Any]:
-        return {"format_version": FORMAT_VERSION, "action": self.action.to_json(), "proprio": self.proprio.to_json()}
+        return {
+            "format_version": FORMAT_VERSION,
+            "action": self.action.to_json(),
+            "proprio": self.proprio.to_json(),
+        }
 
     @classmethod
     def from_json(cls, d: Mapping[str, Any]) -> NormalizerStats:
         if d.get("format_version") != FORMAT_VERSION:
-            raise ValueError(f"normalizer format_version {d.get('format_version')!r}, expected {FORMAT_VERSION}")
+            raise ValueError(
+                f"normalizer format_version {d.get('format_version')!r}, expected {FORMAT_VERSION}"
+            )
         return cls(action=ColumnStats.from_json(d["action"]), proprio=ColumnStats.from_json(d["proprio"]))
 
 

@@ -1,9 +1,9 @@
 """Observation encoder: one embedding per observation step, the T_o steps concatenated (the global condition).
 
 Per step, in this order: ``F_wrist`` of the left and right wrist (CLS tokens at 224x224), the head feature
-(``points3d``: ``F_ego`` from masked attention pooling of the FPS-selected 3D tokens; ``rgb2d``: the head image's
-CLS token), and the proprioception embedding (MLP of the normalised proprio vector). One encoder call per
-image resolution covers every camera and step of the batch (the encoder is shared).
+(``points3d``: ``F_ego`` from masked attention pooling of the FPS-selected 3D tokens; ``rgb2d``: the head
+image's CLS token), and the proprioception embedding (MLP of the normalised proprio vector). One encoder call
+per image resolution covers every camera and step of the batch (the encoder is shared).
 """
 
 from __future__ import annotations
@@ -29,10 +29,14 @@ class ObservationEncoder(nn.Module):
         head = cfg.head
         self.head_pool: MaskedAttentionPool | None = None
         if head.mode == "points3d":
-            self.head_pool = MaskedAttentionPool(d + head.pe_dim, head.pool_dim, head.pool_queries, head.embed_dim)
+            self.head_pool = MaskedAttentionPool(
+                d + head.pe_dim, head.pool_dim, head.pool_queries, head.embed_dim
+            )
         p = proprio_layout(cfg.proprio_has_head_pose).dim
         self.proprio_mlp = nn.Sequential(
-            nn.Linear(p, cfg.proprio.hidden_dim), nn.GELU(), nn.Linear(cfg.proprio.hidden_dim, cfg.proprio.embed_dim)
+            nn.Linear(p, cfg.proprio.hidden_dim),
+            nn.GELU(),
+            nn.Linear(cfg.proprio.hidden_dim, cfg.proprio.embed_dim),
         )
         head_dim = {"points3d": head.embed_dim, "rgb2d": d, "none": 0}[head.mode]
         self.step_dim = (2 * d if cfg.wrist.enabled else 0) + head_dim + cfg.proprio.embed_dim
@@ -45,7 +49,9 @@ class ObservationEncoder(nn.Module):
             cams.append(self.cfg.head.camera)
         return tuple(cams)
 
-    def encode_images(self, obs: Mapping[str, torch.Tensor], cameras: tuple[str, ...]) -> dict[str, torch.Tensor]:
+    def encode_images(
+        self, obs: Mapping[str, torch.Tensor], cameras: tuple[str, ...]
+    ) -> dict[str, torch.Tensor]:
         """Encoder tokens per camera, (B * T, 5 + N, D), batching cameras of equal resolution."""
         by_size: dict[tuple[int, ...], list[str]] = {}
         for cam in cameras:
@@ -64,11 +70,15 @@ class ObservationEncoder(nn.Module):
         patches = tokens[:, self.image_encoder.num_prefix_tokens :]
         idx = obs["head_patch_index"].flatten(0, 1).long()  # (BT, k)
         picked = patches.gather(1, idx.unsqueeze(-1).expand(-1, -1, patches.shape[-1]))
-        pe = point_encoding(obs["head_points"].flatten(0, 1), self.cfg.head.pe_octaves, self.cfg.head.pe_base_frequency)
-        return self.head_pool(torch.cat([picked, pe.to(picked.dtype)], dim=-1), obs["head_keep"].flatten(0, 1))
+        pe = point_encoding(
+            obs["head_points"].flatten(0, 1), self.cfg.head.pe_octaves, self.cfg.head.pe_base_frequency
+        )
+        return self.head_pool(
+            torch.cat([picked, pe.to(picked.dtype)], dim=-1), obs["head_keep"].flatten(0, 1)
+        )
 
     def forward(self, obs: Mapping[str, torch.Tensor], proprio_normalized: torch.Tensor) -> torch.Tensor:
-        """Global condition (B, T_o * step_dim) from batched model inputs and the normalised proprio (B, T_o, P)."""
+        """Global condition (B, T_o * step_dim); ``proprio_normalized`` is (B, T_o, P)."""
         b, t = proprio_normalized.shape[:2]
         head = self.cfg.head
         cameras = self.cls_cameras + ((head.camera,) if head.mode == "points3d" else ())
@@ -76,8 +86,7 @@ class ObservationEncoder(nn.Module):
         feats = [tokens[cam][:, 0].reshape(b, t, -1) for cam in self.cls_cameras]
         if head.mode == "points3d":
             feats.append(self.head_feature(tokens[head.camera], obs).reshape(b, t, -1))
-        proprio = self.proprio_mlp(proprio_normalized.to(feats[0].dtype if feats else proprio_normalized.dtype))
-        feats.append(proprio)
+        feats.append(self.proprio_mlp(proprio_normalized.to(self.proprio_mlp[0].weight.dtype)))
         dtype = feats[0].dtype
         return torch.cat([f.to(dtype) for f in feats], dim=-1).flatten(1)
 

@@ -28,7 +28,9 @@ from services.policy_server.hommi.normalizer import Normalizer, NormalizerStats
 from services.policy_server.hommi.obs_encoder import ObservationEncoder
 
 
-def batch_to_tensors(batch: Mapping[str, np.ndarray], device: torch.device | str = "cpu") -> dict[str, torch.Tensor]:
+def batch_to_tensors(
+    batch: Mapping[str, np.ndarray], device: torch.device | str = "cpu"
+) -> dict[str, torch.Tensor]:
     """numpy batch -> tensors on ``device`` (uint8 images stay uint8; float64 becomes float32)."""
     out = {}
     for k, v in batch.items():
@@ -94,15 +96,17 @@ class HommiPolicy(nn.Module):
             cond = cond.repeat_interleave(k, dim=0)
         dev = x0.device
         noise = torch.randn(x0.shape, generator=generator, device=dev)
-        t = torch.randint(0, self.schedule.num_train_timesteps, (x0.shape[0],), generator=generator, device=dev)
+        t = torch.randint(
+            0, self.schedule.num_train_timesteps, (x0.shape[0],), generator=generator, device=dev
+        )
         noise_in = noise + p * torch.randn(x0.shape, generator=generator, device=dev) if p > 0 else noise
         x_t = self.schedule.add_noise(x0, noise_in, t)
         pred = self.denoiser(x_t, t.float(), cond)
         return F.mse_loss(pred.float(), noise)
 
     def optimizer_groups(self) -> list[dict[str, Any]]:
-        """AdamW parameter groups: the vision backbone at ``encoder_lr``, the rest at ``lr``; no weight decay on
-        biases, norms, embeddings and learned tokens (1-D parameters and position / register tokens)."""
+        """AdamW parameter groups: the vision backbone at ``encoder_lr``, the rest at ``lr``; no weight decay
+        on biases, norms, embeddings and learned tokens (1-D parameters and position / register tokens)."""
         tc = self.train_cfg
         groups: dict[tuple[bool, bool], list[nn.Parameter]] = {}
         for name, prm in self.named_parameters():
@@ -112,13 +116,19 @@ class HommiPolicy(nn.Module):
             no_decay = prm.ndim <= 1 or name.endswith(("pos_embed", "cls_token", "reg_token", "queries"))
             groups.setdefault((backbone, no_decay), []).append(prm)
         return [
-            {"params": ps, "lr": tc.encoder_lr if bb else tc.lr, "weight_decay": 0.0 if nd else tc.weight_decay}
+            {
+                "params": ps,
+                "lr": tc.encoder_lr if bb else tc.lr,
+                "weight_decay": 0.0 if nd else tc.weight_decay,
+            }
             for (bb, nd), ps in sorted(groups.items())
         ]
 
     # ------------------------------------------------------------------------------------------ inference
 
-    def denoise(self, cond: torch.Tensor, noise: torch.Tensor, num_inference_steps: int | None = None) -> torch.Tensor:
+    def denoise(
+        self, cond: torch.Tensor, noise: torch.Tensor, num_inference_steps: int | None = None
+    ) -> torch.Tensor:
         """Normalised actions (B, T_p, D_a) by DDIM from ``noise`` given the condition."""
         return self.schedule.sample(lambda x, t: self.denoiser(x, t, cond), noise, num_inference_steps)
 

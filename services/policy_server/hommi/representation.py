@@ -3,18 +3,19 @@
 The one place where the policy's representation is defined; the backend (inference) and the later training
 data pipeline both call it, so they cannot drift apart.
 
-Model inputs of one sample (``observation_to_model``), ``T = T_o`` steps oldest first, ``k = head.num_tokens``:
+Model inputs of one sample (``observation_to_model``), ``T = T_o`` steps oldest first,
+``k = head.num_tokens`` ("raw" = not normalised; the policy normalises):
 
-=========================  ==================  =====================================================================
+=========================  ==================  ==============================================================
 key                        dtype, shape        meaning
-=========================  ==================  =====================================================================
+=========================  ==================  ==============================================================
 ``rgb/<camera>``           uint8 (T, H, W, 3)  every camera of ``ModelConfig.cameras``, at its configured size
 ``head_patch_index``       int64 (T, k)        points3d: selected patch of the g x g grid (raster order)
 ``head_points``            float32 (T, k, 3)   points3d: the patch's 3D point in the reference frame (m)
 ``head_keep``              bool (T, k)         points3d: False = masked (no point, arm point, or padding)
-``proprio``                float32 (T, P)      ``model_layout.proprio_layout``, reference frame, not normalised
-``action`` (training)      float32 (T_p, D)    ``model_layout.action_layout``, reference frame, not normalised
-=========================  ==================  =====================================================================
+``proprio``                float32 (T, P)      ``model_layout.proprio_layout``, reference frame, raw
+``action`` (training)      float32 (T_p, D)    ``model_layout.action_layout``, reference frame, raw
+=========================  ==================  ==============================================================
 
 The reference frame is the left TCP frame at the latest step. ``collate`` stacks samples into a batch with a
 leading batch axis, which is what ``HommiPolicy.compute_loss`` takes (after ``policy.batch_to_tensors``).
@@ -171,14 +172,19 @@ def actions_from_model(a: np.ndarray, T_odom_ref: np.ndarray, cfg: ModelConfig) 
     a = np.asarray(a, dtype=np.float64)
 
     def pose(prefix: str) -> np.ndarray:
-        v = np.concatenate([a[..., lay.slice(f"{prefix}_pos")], a[..., lay.slice(f"{prefix}_rot6d")]], axis=-1)
+        v = np.concatenate(
+            [a[..., lay.slice(f"{prefix}_pos")], a[..., lay.slice(f"{prefix}_rot6d")]], axis=-1
+        )
         return change_frame(T_odom_ref, vec9_to_pose(v))
 
     look_at = points_to_frame(T_odom_ref, a[..., lay.slice("look_at")]) if lay.has("look_at") else None
     T_head = pose("head") if lay.has("head_pos") else None
     return OdomActions(
-        T_left=pose("left"), T_right=pose("right"), widths=a[..., lay.slice("widths")].copy(),
-        look_at=look_at, T_head=T_head,
+        T_left=pose("left"),
+        T_right=pose("right"),
+        widths=a[..., lay.slice("widths")].copy(),
+        look_at=look_at,
+        T_head=T_head,
     )
 
 
@@ -195,8 +201,8 @@ def model_actions_to_wire(
 ) -> WireActions:
     """Model-frame vectors (T_p, D) -> odometry-frame wire rows (T_p, 23) float64.
 
-    Look-at column: the prediction (``look_at`` models, ``neck='policy'``); the held gaze (``grippers`` models,
-    or ``neck='hold'``); or a point ahead of each predicted head pose (``head_pose`` models).
+    Look-at column: the prediction (``look_at`` models, ``neck='policy'``); the held gaze (``grippers``
+    models, or ``neck='hold'``); or a point ahead of each predicted head pose (``head_pose`` models).
     """
     T_odom_ref = reference_frame(obs.T_odom_left)
     dec = actions_from_model(a, T_odom_ref, cfg)
@@ -214,10 +220,12 @@ def model_actions_to_wire(
     return WireActions(wire.pack(dec.T_left, dec.T_right, look_at, dec.widths), source)
 
 
-# --------------------------------------------------------------------------------------------- training samples
+# --------------------------------------------------------------------------------------------- training sampl
 
 
-def make_training_sample(obs: OdomObservation, actions: OdomActions, cfg: ModelConfig) -> dict[str, np.ndarray]:
+def make_training_sample(
+    obs: OdomObservation, actions: OdomActions, cfg: ModelConfig
+) -> dict[str, np.ndarray]:
     """Model inputs plus the ``action`` target of one sample (both in the sample's reference frame)."""
     sample = observation_to_model(obs, cfg)
     sample["action"] = actions_to_model(actions, reference_frame(obs.T_odom_left), cfg)

@@ -70,7 +70,9 @@ class InferenceRunner:
             yield
             return
         # cache_enabled=False: autocast's weight-cast cache must not outlive a CUDA-graph capture
-        with torch.autocast(device_type=self.opts.device.type, dtype=dt, cache_enabled=not self.opts.cuda_graphs):
+        with torch.autocast(
+            device_type=self.opts.device.type, dtype=dt, cache_enabled=not self.opts.cuda_graphs
+        ):
             yield
 
     def _sample(self, obs: Mapping[str, torch.Tensor], noise: torch.Tensor) -> torch.Tensor:
@@ -89,7 +91,8 @@ class InferenceRunner:
         if not self.opts.cuda_graphs:
             out = self._sample(self._to_device(obs), noise.to(self.opts.device))
             return out.float().cpu()
-        key = tuple(sorted((k, tuple(v.shape), v.dtype) for k, v in obs.items())) + (
+        key = (
+            *sorted((k, tuple(v.shape), v.dtype) for k, v in obs.items()),
             ("__noise__", tuple(noise.shape), noise.dtype),
         )
         if self._graph is None or key != self._graph_key:
@@ -116,7 +119,9 @@ class InferenceRunner:
                 self._static_out = self._sample(self._static_in, self._static_noise)
         except RuntimeError as e:
             self._graph = None
-            raise PolicyError(f"CUDA-graph capture of the HoMMI inference failed (set cuda_graphs=false): {e}") from e
+            raise PolicyError(
+                f"CUDA-graph capture of the HoMMI inference failed (set cuda_graphs=false): {e}"
+            ) from e
         torch.cuda.synchronize()
         self._graph = graph
         self._graph_key = key

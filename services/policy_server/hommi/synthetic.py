@@ -25,11 +25,13 @@ MAX_RANGE_M = 6.0
 R_GRIPPER_FORWARD = np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
 
 
-def camera_looking_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray = np.array([0.0, 0.0, 1.0])) -> np.ndarray:
+def camera_looking_at(
+    eye: np.ndarray, target: np.ndarray, up: tuple[float, float, float] = (0.0, 0.0, 1.0)
+) -> np.ndarray:
     """``T_odom_camera`` (OpenCV: x right, y down, z forward) at ``eye`` looking at ``target``."""
     z = np.asarray(target, dtype=np.float64) - np.asarray(eye, dtype=np.float64)
     z /= np.linalg.norm(z)
-    x = np.cross(z, up)
+    x = np.cross(z, np.asarray(up, dtype=np.float64))
     x /= np.linalg.norm(x)
     y = np.cross(z, x)
     return make_T(np.stack([x, y, z], axis=1), np.asarray(eye, dtype=np.float64))
@@ -78,11 +80,16 @@ def synthetic_odom_observation(
     drift = np.array([0.01, 0.0, -0.005])  # per step, towards the table
     ks = np.arange(t_o) - (t_o - 1)
     left = [make_T(R_GRIPPER_FORWARD, np.array([0.55, 0.22, 0.92]) + jitter + k * drift) for k in ks]
-    right = [make_T(R_GRIPPER_FORWARD, np.array([0.55, -0.22, 0.92]) + jitter * [1, -1, 1] + k * drift) for k in ks]
+    right = [
+        make_T(R_GRIPPER_FORWARD, np.array([0.55, -0.22, 0.92]) + jitter * [1, -1, 1] + k * drift) for k in ks
+    ]
     head_pos = np.array([0.05, 0.0, 1.45])
     T_head = [make_T(np.eye(3), head_pos) for _ in ks]
     target = np.array([0.75, 0.0, TABLE_Z]) + rng.uniform(-0.1, 0.1, size=3) * [1, 1, 0]
-    T_cam = [camera_looking_at(head_pos + [0.05, 0.0, 0.05], target + k * np.array([0.01, 0.0, 0.0])) for k in ks]
+    T_cam = [
+        camera_looking_at(head_pos + np.array([0.05, 0.0, 0.05]), target + k * np.array([0.01, 0.0, 0.0]))
+        for k in ks
+    ]
     rgb = {cam: _image(rng, cfg.image_size(cam), t_o) for cam in cfg.cameras}
     pointmaps: dict[str, np.ndarray] = {}
     cams: dict[str, np.ndarray] = {}
@@ -97,8 +104,13 @@ def synthetic_odom_observation(
         ).astype(np.float32)
     widths = np.stack([np.array([0.06, 0.05]) + 0.002 * k for k in ks])
     return OdomObservation(
-        rgb=rgb, T_odom_left=np.stack(left), T_odom_right=np.stack(right), T_odom_head=np.stack(T_head),
-        widths=widths, pointmaps=pointmaps, T_odom_camera=cams,
+        rgb=rgb,
+        T_odom_left=np.stack(left),
+        T_odom_right=np.stack(right),
+        T_odom_head=np.stack(T_head),
+        widths=widths,
+        pointmaps=pointmaps,
+        T_odom_camera=cams,
     )
 
 
@@ -129,7 +141,9 @@ def window_from_odom(
 
 
 def synthetic_window(cfg: ModelConfig, *, seed: int = 0, request_id: int = 0) -> ObservationWindow:
-    return window_from_odom(synthetic_odom_observation(cfg, seed=seed), request_id=request_id, dt_ns=cfg.obs_dt_ns)
+    return window_from_odom(
+        synthetic_odom_observation(cfg, seed=seed), request_id=request_id, dt_ns=cfg.obs_dt_ns
+    )
 
 
 def synthetic_actions(obs: OdomObservation, horizon: int, *, seed: int = 0) -> OdomActions:

@@ -14,8 +14,8 @@ from services.policy_server.hommi.config import ModelConfig
 
 
 def obs_spec(cfg: ModelConfig) -> dict[str, tuple[int, ...]]:
-    """Per-step shapes the bridge must send: ``rgb/<camera>`` (S, S, 3) uint8 for every camera the model reads,
-    and for ``points3d`` the head pointmap ``pointmap/<head>`` (g, g, 3) float32 in the camera frame,
+    """Per-step shapes the bridge must send: ``rgb/<camera>`` (S, S, 3) uint8 for every camera the model
+    reads, and for ``points3d`` the head pointmap ``pointmap/<head>`` (g, g, 3) float32 in the camera frame,
     nearest-downsampled to one point per 16x16 patch (``common.pointmap.downsample_nearest``; with its pose in
     ``T_odom_camera``)."""
     spec: dict[str, tuple[int, ...]] = {}
@@ -56,7 +56,9 @@ def validate_window(obs: ObservationWindow, cfg: ModelConfig, *, obs_dt_toleranc
             continue
         a = group[cam]
         if a.shape[1:] != shape or a.dtype != dtype:
-            problems.append(f"{name}: expected per-step {shape} {np.dtype(dtype)}, got {a.shape[1:]} {a.dtype}")
+            problems.append(
+                f"{name}: expected per-step {shape} {np.dtype(dtype)}, got {a.shape[1:]} {a.dtype}"
+            )
         if kind == "pointmap" and cam not in obs.T_odom_camera:
             problems.append(f"T_odom_camera.{cam}: missing (needed to place the pointmap)")
     if problems:

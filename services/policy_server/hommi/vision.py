@@ -19,9 +19,42 @@ from services.policy_server.hommi.config import PATCH_SIZE, EncoderConfig
 DINOV3_PREFIX_TOKENS = 5  # CLS + 4 registers
 
 
+class RopeTableCache:
+    """Memoises the encoder's RoPE table per grid shape, device, dtype and inference mode.
+
+    A dynamic-size timm ``Eva`` rebuilds its DINOv3 RoPE table on the CPU and copies it to the device on
+    every forward pass: host work and a pageable host-to-device copy inside every inference, which a CUDA
+    graph cannot capture. Installed as the rope module's ``get_embed``; augmented tables (train mode with
+    ``rope_rescale_coords``) are never cached, so training behaves exactly as timm's.
+    """
+
+    def __init__(self, rope: nn.Module) -> None:
+        self.rope = rope
+        self.tables: dict[tuple[object, ...], torch.Tensor] = {}
+
+    @torch.compiler.disable  # a dict lookup with Python-side effects: keep it out of compiled graphs
+    def __call__(
+        self, shape: list[int] | tuple[int, ...] | None = None, dtype: torch.dtype | None = None
+    ) -> torch.Tensor:
+        compute = type(self.rope).get_embed
+        if shape is None or (self.rope.training and getattr(self.rope, "aug_active", False)):
+            return compute(self.rope, shape=shape, dtype=dtype)
+        periods = self.rope.periods
+        key = (tuple(shape), dtype, periods.device, periods.dtype, torch.is_inference_mode_enabled())
+        table = self.tables.get(key)
+        if table is None:
+            table = self.tables[key] = compute(self.rope, shape=shape, dtype=dtype)
+        return table
+
+
 def create_vit(cfg: EncoderConfig) -> nn.Module:
     """The timm model with random weights; never touches a hub."""
-    kwargs: dict[str, object] = {"pretrained": False, "global_pool": "token", "num_classes": 0, **cfg.overrides}
+    kwargs: dict[str, object] = {
+        "pretrained": False,
+        "global_pool": "token",
+        "num_classes": 0,
+        **cfg.overrides,
+    }
     if cfg.rope_rescale_coords is not None:
         kwargs["rope_rescale_coords"] = cfg.rope_rescale_coords
     if "dinov3" not in cfg.timm_name:
@@ -38,6 +71,9 @@ def create_vit(cfg: EncoderConfig) -> nn.Module:
             f"encoder {cfg.timm_name!r} has {getattr(vit, 'num_prefix_tokens', None)} prefix tokens, "
             f"expected {DINOV3_PREFIX_TOKENS} (CLS + 4 registers)"
         )
+    rope = getattr(vit, "rope", None)
+    if rope is not None and hasattr(rope, "get_embed"):
+        rope.get_embed = RopeTableCache(rope)
     return vit
 
 
@@ -54,7 +90,9 @@ class ImageEncoder(nn.Module):
         if cfg.grad_checkpointing:
             self.vit.set_grad_checkpointing(True)
         self.register_buffer("mean", torch.tensor(cfg.mean).view(1, 3, 1, 1) * 255.0, persistent=False)
-        self.register_buffer("inv_std", 1.0 / (torch.tensor(cfg.std).view(1, 3, 1, 1) * 255.0), persistent=False)
+        self.register_buffer(
+            "inv_std", 1.0 / (torch.tensor(cfg.std).view(1, 3, 1, 1) * 255.0), persistent=False
+        )
 
     @property
     def dim(self) -> int:
@@ -73,4 +111,4 @@ class ImageEncoder(nn.Module):
         return self.vit.forward_features(self.preprocess(images))
 
 
-__all__ = ["DINOV3_PREFIX_TOKENS", "ImageEncoder", "create_vit"]
+__all__ = ["DINOV3_PREFIX_TOKENS", "ImageEncoder", "RopeTableCache", "create_vit"]

@@ -26,7 +26,7 @@ from typing import Any
 import zenoh
 
 from common import codec
-from common.config import ServiceConfig, ZenohConfig, load_config, read_yaml, section_for
+from common.config import ServiceConfig, ZenohConfig, load_config, read_yaml
 from common.errors import DecodeError, HommiError
 from common.keys import Keys
 from common.schemas import RobotState
@@ -73,10 +73,11 @@ class Launcher:
         # Children print logs on stderr; their stdout goes to our stderr so the summary stays the last stdout line.
         self.procs[name] = subprocess.Popen(cmd, stdout=sys.stderr, stderr=None, env=self.env)
 
-    def start(self) -> None:
-        data = section_for(read_yaml(self.config), "router") if self.config else {}
-        listen = data.get("listen", ["tcp/127.0.0.1:7447"])
-        self.spawn("router", "deploy.router")
+    def start(self, router: bool = True) -> None:
+        raw = read_yaml(self.config)
+        listen = (raw.get("router") or {}).get("listen", ["tcp/127.0.0.1:7447"])
+        if router:
+            self.spawn("router", "deploy.router")
         host, port = _endpoint_port(listen[0])
         if not _wait_port(host, port, 10.0):
             raise HommiError(f"router did not open {listen[0]} within 10 s")
@@ -90,7 +91,7 @@ class Launcher:
                 self.crashed[name] = rc
 
     def shutdown(self) -> dict[str, int | None]:
-        order = [s for s in reversed(self.services) if s in self.procs] + ["router"]
+        order = [s for s in reversed(self.services) if s in self.procs] + (["router"] if "router" in self.procs else [])
         for name in order:
             p = self.procs.get(name)
             if p is not None and p.poll() is None:
@@ -147,6 +148,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--services", default=",".join(SERVICES), help="comma-separated services to start")
     ap.add_argument("--set", action="append", default=[], metavar="SVC:KEY=VALUE", help="e.g. sim:scene=laundry")
     ap.add_argument("--startup-timeout", type=float, default=120.0, help="max wall seconds until sim time moves")
+    ap.add_argument("--external-router", action="store_true", help="do not start a router (one is already up)")
     args = ap.parse_args(argv)
     services = [s for s in args.services.split(",") if s]
     unknown = set(services) - set(SERVICES)
@@ -183,7 +185,7 @@ def main(argv: list[str] | None = None) -> None:
     summary: dict[str, Any] | None = None
     session = None
     try:
-        launcher.start()
+        launcher.start(router=not args.external_router)
         zc = ZenohConfig(mode="client", connect=common.zenoh.connect)
         session = zenoh.open(zenoh_config(zc))
         sub = session.declare_subscriber(keys.robot_state, on_state)

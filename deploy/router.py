@@ -17,7 +17,7 @@ import threading
 import zenoh
 from pydantic import BaseModel, ConfigDict, Field
 
-from common.config import ZenohConfig, read_yaml, section_for
+from common.config import ZenohConfig, read_yaml
 from common.errors import HommiError
 from common.logging import setup_logging
 from common.service import zenoh_config
@@ -35,7 +35,11 @@ class RouterConfig(BaseModel):
 
 
 def load(path: str | None, overrides: list[str]) -> RouterConfig:
-    data = section_for(read_yaml(path), "router") if path else {}
+    data: dict[str, object] = {}
+    if path:
+        raw = read_yaml(path)
+        # Only the router's own section: the 'common' section holds service fields the router has not.
+        data = dict(raw.get("router") or {}) if ("router" in raw or "common" in raw) else raw
     for item in overrides:
         k, _, v = item.partition("=")
         data[k] = [x for x in v.split(",") if x] if k in ("listen", "connect") else v

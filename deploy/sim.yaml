@@ -21,6 +21,11 @@ wbc:
 
 exec_bridge:
   client_id: bridge
+  # the sim delivers every camera 40 ms after capture (sim.cameras.*.latency_ms): correct by the same amount
+  cameras:
+    head: {timestamp: receive, latency_ms: 40.0}
+    wrist_left: {timestamp: receive, latency_ms: 40.0}
+    wrist_right: {timestamp: receive, latency_ms: 40.0}
 
 policy_server:
   backend:

@@ -58,6 +58,12 @@ class ExecBridgeConfig(ServiceConfig):
         description="lockstep only: a reply counts as arrived this much sim time after sending",
     )
     meta_timeout_s: float = Field(default=5.0, gt=0)
+    lockstep_policy_startup_s: float = Field(
+        default=120.0,
+        ge=0,
+        description="lockstep only: before the first tick, wait this long for the policy server "
+        "(the sim waits for the bridge), so a run starts the same way however long the model takes to load",
+    )
 
     @model_validator(mode="after")
     def _check_timing(self) -> ExecBridgeConfig:

@@ -96,6 +96,14 @@ async def run(rt: Runtime, cfg: ExecBridgeConfig) -> None:
     per_request = round(cfg.target_hz / cfg.request_hz) * per_target
     lat_ns = int(cfg.lockstep_policy_latency_ms * 1e6)
     rt.state = "holding"
+    if rt.clock.lockstep and cfg.lockstep_policy_startup_s > 0:
+        # Hold the sim at its first tick until the policy is ready: a deterministic start.
+        try:
+            async with asyncio.timeout(cfg.lockstep_policy_startup_s):
+                while not bridge.alive:
+                    await handle_live(await live_events.get(), rt.clock.now_ns())
+        except TimeoutError:
+            rt.error(f"policy server not ready within {cfg.lockstep_policy_startup_s} s; starting without it")
     try:
         async for tick in rt.clock.ticker(tick_ns):
             now = rt.clock.now_ns()

@@ -58,7 +58,7 @@ async def running(
     finally:
         failed = task.done() and not task.cancelled() and task.exception() is not None
         task.cancel()
-        with contextlib.suppress(asyncio.CancelledError):
+        with contextlib.suppress(asyncio.CancelledError, Exception):
             await task
         rt.close()
         session.close()

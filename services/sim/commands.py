@@ -67,7 +67,9 @@ def permutation(joint_names: tuple[str, ...]) -> np.ndarray:
             parts.append(f"missing joints {missing}")
         if dupes:
             parts.append(f"duplicate joints {dupes}")
-        raise CommandRejected(f"RobotCommand joint layout refused: {'; '.join(parts)}; expected {options(COMMAND_JOINTS)}")
+        raise CommandRejected(
+            f"RobotCommand joint layout refused: {'; '.join(parts)}; expected {options(COMMAND_JOINTS)}"
+        )
     perm = np.empty(len(COMMAND_JOINTS), dtype=np.int64)
     for i, n in enumerate(joint_names):
         perm[_ORDER[n]] = i

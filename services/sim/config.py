@@ -10,14 +10,15 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from common.config import ServiceConfig
-from common.robot_model import COMMAND_JOINTS, GRIPPER_WIDTH_MAX
 from common.errors import options
+from common.robot_model import COMMAND_JOINTS, GRIPPER_WIDTH_MAX
 
 CameraId = Literal["head", "wrist_left", "wrist_right"]
 StreamKind = Literal["rgb", "depth", "pointmap"]
 SCENES = ("empty", "laundry", "delivery", "tablescape")
 
-#: The RB-Y1 SDK's "ready" posture (torso pitch sum 0, arms forward, grippers ~0.5 m in front at 0.84 m).
+#: The RB-Y1 SDK's "ready" posture (torso pitch sum 0, arms forward, grippers ~0.5 m in front at 0.84 m),
+#: neck tilted 30 deg down so the head camera sees the workspace.
 READY_POSE_DEG: dict[str, float] = {
     "torso_1": 45.0,
     "torso_2": -90.0,
@@ -28,6 +29,7 @@ READY_POSE_DEG: dict[str, float] = {
     "right_arm_1": -5.0,
     "right_arm_3": -120.0,
     "right_arm_5": 70.0,
+    "head_1": 30.0,
 }
 
 
@@ -49,7 +51,9 @@ class CameraConfig(_Section):
     )
     phase_ms: float = Field(default=0.0, ge=0, description="offset of the capture schedule from the sim start")
     streams: list[StreamKind] = Field(
-        default_factory=lambda: ["rgb"], min_length=1, description="published streams: rgb, depth, pointmap"
+        default_factory=lambda: list[StreamKind](["rgb"]),
+        min_length=1,
+        description="published streams: rgb, depth, pointmap",
     )
     depth_noise_std_m: float = Field(
         default=0.0, ge=0, description="gaussian noise added to valid depth (the paper tests 0.002, 0.01, 0.02)"
@@ -113,10 +117,12 @@ class MountConfig(_Section):
     )
     head_pitch_deg: float = Field(default=0.0, ge=-60, le=60, description="downward tilt of the pair on the neck")
     wrist_pos: tuple[float, float, float] = Field(
-        default=(0.0, 0.08, -0.13),
+        default=(0.0, 0.09, -0.15),
         description="wrist camera in the last arm link's frame (fingers point along -z, open along x)",
     )
-    wrist_pitch_deg: float = Field(default=10.0, ge=-60, le=60, description="tilt of the wrist camera toward the fingers")
+    wrist_pitch_deg: float = Field(
+        default=20.0, ge=-60, le=60, description="tilt of the wrist camera toward the fingers"
+    )
 
 
 class BaseConfig(_Section):
@@ -134,7 +140,12 @@ class JointServoConfig(_Section):
 
     bandwidth_hz: float = Field(default=10.0, gt=0, le=40, description="closed-loop natural frequency")
     damping_ratio: float = Field(default=1.0, gt=0, le=3, description="closed-loop damping ratio")
-    max_velocity: float = Field(default=3.0, gt=0, description="velocity feed-forward clamp (rad/s)")
+    interpolate: bool = Field(
+        default=True,
+        description="move the servo reference linearly to each new target over the control step (RB-Y1 streaming "
+        "with minimum_time = period); False = step the reference at once",
+    )
+    max_velocity: float = Field(default=6.3, gt=0, description="velocity feed-forward clamp (rad/s; arm max 360 deg/s)")
     gravity_compensation: bool = Field(default=True, description="compensate gravity on the robot's links")
     limits: dict[str, tuple[float, float]] = Field(
         default_factory=dict, description="tighter joint limits (rad) than the model's, by joint name"
@@ -217,9 +228,7 @@ class SimConfig(ServiceConfig):
     def _timing(self) -> SimConfig:
         ratio = self.control_dt / self.physics_dt
         if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
-            raise ValueError(
-                f"control_dt {self.control_dt} must be a whole multiple of physics_dt {self.physics_dt}"
-            )
+            raise ValueError(f"control_dt {self.control_dt} must be a whole multiple of physics_dt {self.physics_dt}")
         if self.state_every * self.control_dt > 0.01 + 1e-12:
             raise ValueError(
                 f"state rate {1 / (self.state_every * self.control_dt):.1f} Hz is below 100 Hz "

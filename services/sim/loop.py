@@ -91,4 +91,5 @@ class SimLoop:
         self.step += 1
 
     def render_p50_ms(self) -> dict[str, float]:
-        return {cam: float(np.median(h)) for cam, h in self.render_history.items() if h}
+        hist = {cam: list(h) for cam, h in list(self.render_history.items())}
+        return {cam: float(np.median(h)) for cam, h in hist.items() if h}

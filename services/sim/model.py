@@ -2,8 +2,9 @@
 
 Edits on top of ``common.robot_model`` (planar base, TCP/head sites):
 - wheels are frozen (their joints removed: the base is driven as a planar x/y/yaw body);
-- the model's torque motors are replaced by velocity servos on ``base_x``/``base_y``/``base_yaw`` (world axes,
-  the plant rotates base-frame commands by the current yaw), position servos on torso, arms and neck, and one
+- the model's torque motors are replaced by base-frame velocity servos (site transmissions on a ``base_drive``
+  site: force along the base's own x and y, torque about its z, so a base-frame command is rotated into the
+  world by the current yaw at every physics step), position servos on torso, arms and neck, and one
   force-limited position servo per gripper on the finger with the positive range (the model's equality couples
   the other finger);
 - gravity compensation on the robot's links (the real arms run gravity-compensated joint impedance control);
@@ -41,6 +42,13 @@ HEAD_LEFT_CAM = "head"
 HEAD_RIGHT_CAM = "head_right"
 WRIST_CAMS = {"wrist_left": "left", "wrist_right": "right"}
 ALL_CAMERAS = (HEAD_LEFT_CAM, HEAD_RIGHT_CAM, *WRIST_CAMS)
+BASE_DRIVE_SITE = "base_drive"
+#: Base servos: name -> 6D gear in the base_drive site frame (force x, y, z, torque x, y, z).
+BASE_SERVOS = {
+    "servo_base_vx": (1.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+    "servo_base_vy": (0.0, 1.0, 0.0, 0.0, 0.0, 0.0),
+    "servo_base_wz": (0.0, 0.0, 0.0, 0.0, 0.0, 1.0),
+}
 
 #: Collision bits: robot geoms keep the model's contype 1 / conaffinity 0 (no self-collision); the floor uses
 #: bit 2 only, so it never touches the robot; scene objects use both bits and touch robot, floor and each other.
@@ -62,7 +70,7 @@ class RobotIndex:
     q_hi: np.ndarray
     base_qpos: np.ndarray  # (3,) x, y, yaw
     base_dof: np.ndarray
-    base_act: np.ndarray  # (3,) velocity servos x, y, yaw
+    base_act: np.ndarray  # (3,) base-frame velocity servos vx, vy, wz
     finger_qpos: np.ndarray  # (2, 2) [left, right] x [finger 1, finger 2]
     finger_act: np.ndarray  # (2,) [left, right] gripper servos
     finger_sign: np.ndarray  # (2,) +1 if the driven finger's range is positive
@@ -111,7 +119,7 @@ class RobotIndex:
             q_hi=np.array([model.jnt_range[j, 1] for j in joints]),
             base_qpos=np.array([model.jnt_qposadr[j] for j in base]),
             base_dof=np.array([model.jnt_dofadr[j] for j in base]),
-            base_act=np.array([aid(f"servo_{j}") for j in PLANAR_BASE]),
+            base_act=np.array([aid(n) for n in BASE_SERVOS]),
             finger_qpos=np.array([[model.jnt_qposadr[j] for j in side] for side in fingers]),
             finger_act=np.array([aid("servo_gripper_left"), aid("servo_gripper_right")]),
             finger_sign=np.array([_driven_finger(model, side)[1] for side in fingers], dtype=float),
@@ -202,11 +210,15 @@ def _add_servos(spec: mujoco.MjSpec, nm: NameMap, cfg: SimConfig) -> None:
     """Replace every actuator of the model by our servos (placeholder gains; ``tune_gains`` sets them)."""
     for a in list(spec.actuators):
         spec.delete(a)
-    for j in PLANAR_BASE:
+    site = spec.body(nm.base_body).add_site()
+    site.name = BASE_DRIVE_SITE
+    site.group = 5
+    for name, gear in BASE_SERVOS.items():
         a = spec.add_actuator()
-        a.name = f"servo_{j}"
-        a.target = j
-        a.trntype = mujoco.mjtTrn.mjTRN_JOINT
+        a.name = name
+        a.target = BASE_DRIVE_SITE
+        a.trntype = mujoco.mjtTrn.mjTRN_SITE
+        a.gear = np.array(gear)
         a.set_to_velocity(kv=1.0)
     for ours in COMMAND_JOINTS:
         a = spec.add_actuator()
@@ -271,8 +283,9 @@ def build_robot_spec(cfg: SimConfig) -> tuple[mujoco.MjSpec, NameMap]:
     return spec, nm
 
 
-def tune_gains(model: mujoco.MjModel, data: mujoco.MjData, idx: RobotIndex, cfg: SimConfig) -> None:
-    """Set servo gains from the joint-space inertia at the current configuration (call after ``mj_forward``)."""
+def tune_gains(model: mujoco.MjModel, data: mujoco.MjData, idx: RobotIndex, cfg: SimConfig) -> np.ndarray:
+    """Set servo gains from the joint-space inertia at the current configuration (call after ``mj_forward``);
+    returns that inertia's diagonal (nv,)."""
     M = np.zeros((model.nv, model.nv))
     mujoco.mj_fullM(model, data, M)
 
@@ -299,6 +312,7 @@ def tune_gains(model: mujoco.MjModel, data: mujoco.MjData, idx: RobotIndex, cfg:
     for act, dof in zip(idx.base_act, idx.base_dof, strict=True):
         model.actuator_gainprm[act, 0] = M[dof, dof] * wb
         model.actuator_biasprm[act, 2] = -M[dof, dof] * wb
+    return np.diag(M).copy()
 
 
 def _joint_of_qpos(model: mujoco.MjModel, qadr: int) -> int:

@@ -5,15 +5,19 @@ The service wires it to zenoh; tests and closed-loop WBC tests use it in-process
     plant = SimPlant(SimConfig(scene="laundry", seed=3))
     state = plant.state()                     # RobotState at plant.t_ns
     plant.step(command)                       # validate + apply a RobotCommand, advance one control step
+    plant.apply(command, 0.01)                # the same, as services.wbc.plant.Plant (with .state(t_ns))
     images = plant.capture("head")            # rendered images (+ "head_right" when stereo output is on)
 
 Determinism: everything advances from ``reset(seed)`` on integer sim time; physics is single-threaded MuJoCo;
 rendering never touches physics state; noise generators are seeded from the seed. The same seed and command
 sequence give bit-identical states.
 
-Commands (see ``commands``): joint targets go to position servos (with ``kv * dq`` velocity feed-forward),
-the base-frame velocity goes through an acceleration-limited reference that is rotated into the world by the
-current yaw at every physics step, and gripper widths go to the finger servos. Watchdog: when no valid command
+Commands (see ``commands``): joint targets go to position servos (with ``kv * dq`` velocity feed-forward); the
+servo reference moves linearly from the previous target to the new one over the control step, so a target is
+reached at the end of the step as the RB-Y1's streamed joint commands do with ``minimum_time`` = the period;
+the base-frame velocity goes through an acceleration-limited reference that drives base-frame velocity servos
+(their forces act along the base's current axes, i.e. the command is rotated into the world by the current yaw
+at every physics step), and gripper widths go to the finger servos. Watchdog: when no valid command
 arrived for ``watchdog_s`` of sim time, joint and gripper targets are held and the base reference ramps to zero
 under the acceleration limit; the next valid command ends the hold. A ``mode="hold"`` command applies its joint
 and gripper targets but zeroes the base velocity and feed-forward.
@@ -23,12 +27,14 @@ from __future__ import annotations
 
 import logging
 import math
+import time
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
 from common.errors import ModelError
+from common.pointmap import depth_to_pointmap
 from common.robot_model import COMMAND_JOINTS, NameMap
 from common.schemas import RobotCommand, RobotState
 from services.sim.cameras import CameraRenderer, T_base_camera_pose7, add_depth_noise, pinhole_intrinsics
@@ -85,8 +91,9 @@ class SimPlant:
         self._stereo: StereoDepth | None = None
         self._q0 = self._initial_q()
         self.reset()
-        tune_gains(self.model, self.data, self.idx, cfg)
+        inertia = tune_gains(self.model, self.data, self.idx, cfg)
         self._kv = -self.model.actuator_biasprm[self.idx.joint_act, 2] + self.model.dof_damping[self.idx.dof]
+        self._base_mass = float(inertia[self.idx.base_dof[0]])
 
     # ------------------------------------------------------------------------------------------ set-up
     def _limits(self, cfg: SimConfig) -> CommandLimits:
@@ -107,6 +114,11 @@ class SimPlant:
             width_min=cfg.gripper.width_min,
             width_max=cfg.gripper.width_max,
         )
+
+    @property
+    def initial_q(self) -> np.ndarray:
+        """The start posture (COMMAND_JOINTS order, within limits)."""
+        return self._q0.copy()
 
     def _initial_q(self) -> np.ndarray:
         q = np.zeros(len(COMMAND_JOINTS))
@@ -129,6 +141,7 @@ class SimPlant:
         self.t_ns = round(self.cfg.start_time_s * 1e9)
         self.steps = 0
         self._q_target = self._q0.copy()
+        self._q_ref = self._q0.copy()
         self._dq_ff = np.zeros(len(COMMAND_JOINTS))
         self._v_target = np.zeros(3)
         self._v_ref = np.zeros(3)
@@ -137,6 +150,7 @@ class SimPlant:
         self._watchdog = False
         self._hold_cmd = False
         self.last_command: CheckedCommand | None = None
+        self.counters.clear()
         self._write_ctrl()
         return start
 
@@ -195,7 +209,7 @@ class SimPlant:
 
     def _write_ctrl(self) -> None:
         d, idx = self.data, self.idx
-        d.ctrl[idx.joint_act] = self._q_target
+        d.ctrl[idx.joint_act] = self._q_ref
         d.ctrl[idx.finger_act] = idx.finger_sign * 0.5 * self._w_target
 
     def _ramp_base(self, dt: float) -> None:
@@ -207,6 +221,19 @@ class SimPlant:
         dw = self._v_target[2] - self._v_ref[2]
         wstep = self.cfg.base.max_ang_acc * dt
         self._v_ref[2] = self._v_target[2] if abs(dw) <= wstep else self._v_ref[2] + math.copysign(wstep, dw)
+
+    def _base_feed_forward(self) -> None:
+        """Centripetal force of the reference motion, ``m (w x v)`` in the base frame: like a wheeled base's
+        kinematic velocity control, turning while translating needs no tracking error (no drift on arcs).
+        (Feeding the ramp's acceleration forward too would overshoot: the compliant arms lag the base.)"""
+        vx, vy, wz = self._v_ref
+        fx = -self._base_mass * wz * vy
+        fy = self._base_mass * wz * vx
+        yaw = self.data.qpos[self.idx.base_qpos[2]]
+        c, s = math.cos(yaw), math.sin(yaw)
+        dof = self.idx.base_dof
+        self.data.qfrc_applied[dof[0]] = c * fx - s * fy
+        self.data.qfrc_applied[dof[1]] = s * fx + c * fy
 
     # ------------------------------------------------------------------------------------------ stepping
     def step(self, command: RobotCommand | None = None, dt: float | None = None) -> None:
@@ -221,15 +248,23 @@ class SimPlant:
         m, d, idx = self.model, self.data, self.idx
         d.qfrc_applied[idx.dof] = self._kv * self._dq_ff
         h = self.cfg.physics_dt
-        for _ in range(n):
+        q_start = self._q_ref
+        step_q = self._q_target - q_start if self.cfg.joints.interpolate else None
+        for i in range(n):
+            if step_q is not None:  # reach the target at the end of the step (RB-Y1: minimum_time = period)
+                d.ctrl[idx.joint_act] = q_start + step_q * ((i + 1) / n)
             self._ramp_base(h)
-            yaw = d.qpos[idx.base_qpos[2]]
-            c, s = math.cos(yaw), math.sin(yaw)
-            vx, vy, wz = self._v_ref
-            d.ctrl[idx.base_act] = (c * vx - s * vy, s * vx + c * vy, wz)
+            self._base_feed_forward()
+            d.ctrl[idx.base_act] = self._v_ref  # base-frame servos (site transmission on the base)
             mujoco.mj_step(m, d)
+        self._q_ref = self._q_target.copy()
+        d.ctrl[idx.joint_act] = self._q_ref
         self.t_ns += n * self.physics_dt_ns
         self.steps += 1
+
+    def apply(self, command: RobotCommand, dt_s: float) -> None:
+        """``services.wbc.plant.Plant`` protocol: apply ``command`` and advance ``dt_s`` seconds."""
+        self.step(command, dt_s)
 
     def set_time(self, t_ns: int) -> None:
         """Re-anchor sim time (wall mode: start at the host clock, or skip ahead after falling behind).
@@ -273,12 +308,13 @@ class SimPlant:
     def q(self) -> np.ndarray:
         return self.data.qpos[self.idx.qpos].copy()
 
-    def state(self, seq: int = 0, capture_ns: int | None = None) -> RobotState:
-        """The measured state at ``plant.t_ns`` (or stamped ``capture_ns``), joints in COMMAND_JOINTS order."""
+    def state(self, t_ns: int | None = None, *, seq: int = 0) -> RobotState:
+        """The measured state now (at ``plant.t_ns``), joints in COMMAND_JOINTS order; ``t_ns`` only overrides
+        the stamp. ``state(t_ns)`` + ``apply(command, dt_s)`` is ``services.wbc.plant.Plant``'s protocol."""
         d, idx = self.data, self.idx
         return RobotState(
             seq=seq,
-            capture_ns=self.t_ns if capture_ns is None else capture_ns,
+            capture_ns=self.t_ns if t_ns is None else t_ns,
             joint_names=COMMAND_JOINTS,
             q=d.qpos[idx.qpos].copy(),
             dq=d.qvel[idx.dof].copy(),
@@ -307,9 +343,25 @@ class SimPlant:
             K = pinhole_intrinsics(h.width, h.height, h.fovy_deg)
             s = self.cfg.stereo
             self._stereo = StereoDepth(
-                K.fx, s.baseline_m, num_disparities=s.num_disparities, block_size=s.block_size, max_depth_m=h.max_depth_m
+                K.fx,
+                s.baseline_m,
+                num_disparities=s.num_disparities,
+                block_size=s.block_size,
+                max_depth_m=h.max_depth_m,
             )
         return self._stereo
+
+    def warm_up(self) -> None:
+        """Create every renderer (GL context, texture upload: up to ~2 s) and the stereo matcher now, without
+        touching state or seeded noise, so the first real capture is as fast as the others."""
+        for cam in CAPTURE_CAMERAS:
+            c = getattr(self.cfg.cameras, cam)
+            if c.enabled:
+                self.renderer.render(self.data, cam, c.width, c.height, rgb=True, depth=True)
+        if self.cfg.stereo.depth_source == "sgbm" or self.cfg.stereo.publish_right:
+            h = self.cfg.cameras.head
+            self.renderer.render(self.data, HEAD_RIGHT_CAM, h.width, h.height, rgb=True)
+            self.stereo()
 
     def capture_kinds(self, camera: str) -> dict[str, tuple[str, ...]]:
         """Published streams per camera id of one capture of ``camera``."""
@@ -327,6 +379,7 @@ class SimPlant:
         """
         if camera not in CAPTURE_CAMERAS:
             raise ValueError(f"unknown camera {camera!r}; valid: {', '.join(CAPTURE_CAMERAS)}")
+        t0 = time.perf_counter()
         c = getattr(self.cfg.cameras, camera)
         want = set(c.streams)
         need_depth = bool(want & {"depth", "pointmap"})
@@ -335,27 +388,28 @@ class SimPlant:
         right = is_head and (sgbm or self.cfg.stereo.publish_right)
         r = self.renderer
         left = r.render(
-            self.data, camera, c.width, c.height, rgb=("rgb" in want) or sgbm, depth=need_depth and not sgbm,
+            self.data,
+            camera,
+            c.width,
+            c.height,
+            rgb=("rgb" in want) or sgbm,
+            depth=need_depth and not sgbm,
             max_depth_m=c.max_depth_m,
         )
-        ms = left.ms
         K = pinhole_intrinsics(c.width, c.height, c.fovy_deg)
         out = []
         depth = left.depth
         right_img = None
         if right:
-            rr = r.render(self.data, HEAD_RIGHT_CAM, c.width, c.height, rgb=True, depth=False)
-            ms += rr.ms
-            right_img = rr.rgb
+            right_img = r.render(self.data, HEAD_RIGHT_CAM, c.width, c.height, rgb=True, depth=False).rgb
         if sgbm:
-            assert left.rgb is not None and right_img is not None
+            if left.rgb is None or right_img is None:
+                raise RuntimeError("SGBM needs both head images")
             depth = self.stereo().depth(left.rgb, right_img)
         if depth is not None:
             depth = add_depth_noise(depth, c.depth_noise_std_m, self._noise_rng)
         pointmap = None
         if "pointmap" in want and depth is not None:
-            from common.pointmap import depth_to_pointmap
-
             pointmap = depth_to_pointmap(depth, K)
         base = self.idx.base_body
         out.append(
@@ -366,7 +420,7 @@ class SimPlant:
                 rgb=left.rgb if "rgb" in want else None,
                 depth=depth if "depth" in want else None,
                 pointmap=pointmap,
-                render_ms=ms,
+                render_ms=(time.perf_counter() - t0) * 1e3,  # the whole capture: renders, matching, noise
             )
         )
         if right_img is not None and self.cfg.stereo.publish_right:
@@ -387,6 +441,7 @@ class SimPlant:
             i = COMMAND_JOINTS.index(name)
             self.data.qpos[self.idx.qpos[i]] = v
             self._q_target[i] = v
+            self._q_ref[i] = v
         self.data.qvel[self.idx.dof] = 0.0
         mujoco.mj_forward(self.model, self.data)
 

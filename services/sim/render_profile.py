@@ -4,7 +4,10 @@ Light profile (see ../shared/docs/notes-sim.md for the measurements behind it):
 - every purely visual mesh is decimated once (``fast-simplification``: vertices welded, then the strongest of
   90 / 80 / 60 % reduction whose bounding box stays within 5 mm of the original) and cached as ``.npz`` files
   under ``cache_dir`` (default ``<tmp>/hommi-sim-cache``); collision meshes are untouched, so physics is identical;
-- no MSAA, no shadows, no reflections, no skybox, no fog/haze.
+- no MSAA, no shadows, no reflections, no skybox, no fog/haze;
+- infinite floor planes are hidden from the cameras (group 3; they still collide) and drawn instead by a purely
+  visual 40 x 40 m box with the same material: Mesa's software rasteriser spends most of a frame on MuJoCo's
+  infinite-plane grid (measured: 512x512 RGB 14.7 -> 4.6 ms, 224x224 6.6 -> 2.7 ms, depth 6.6 -> 3.2 ms).
 
 Decimated vertices are given back in the mesh asset's own frame (MuJoCo re-centres meshes at compile time; the
 compiled vertices are mapped back through ``mesh_quat``/``mesh_pos``), so geoms keep their poses untouched.
@@ -13,6 +16,7 @@ compiled vertices are mapped back through ``mesh_quat``/``mesh_pos``), so geoms 
 from __future__ import annotations
 
 import hashlib
+import importlib.util
 import logging
 import os
 import tempfile
@@ -58,15 +62,39 @@ def scene_flags(profile: Profile) -> dict[mujoco.mjtRndFlag, bool]:
 def apply_render_profile(spec: mujoco.MjSpec, profile: Profile, cache_dir: str | None = None) -> DecimationReport:
     """Edit ``spec`` for the profile (before compiling)."""
     if profile == "full":
-        for light in spec.lights:
-            light.castshadow = True
         return DecimationReport(0, 0, 0, 0)
     spec.visual.quality.offsamples = 0
     for light in spec.lights:
         light.castshadow = False
     for mat in spec.materials:
         mat.reflectance = 0.0
+    _replace_floor_visual(spec)
     return decimate_visual_meshes(spec, _cache_path(cache_dir))
+
+
+_FLOOR_VISUAL_HALF = 20.0
+_HIDDEN_GROUP = 3
+
+
+def _replace_floor_visual(spec: mujoco.MjSpec) -> None:
+    """Hide world planes from rendering and draw each as a thin visual box (top face at the plane)."""
+    for g in list(spec.worldbody.geoms):
+        if g.type != mujoco.mjtGeom.mjGEOM_PLANE:
+            continue
+        half_x = g.size[0] if g.size[0] > 0 else _FLOOR_VISUAL_HALF
+        half_y = g.size[1] if g.size[1] > 0 else _FLOOR_VISUAL_HALF
+        v = spec.worldbody.add_geom()
+        v.name = f"{g.name or 'plane'}_visual"
+        v.type = mujoco.mjtGeom.mjGEOM_BOX
+        v.size = np.array([half_x, half_y, 0.005])
+        v.pos = np.asarray(g.pos) - np.array([0.0, 0.0, 0.005])
+        v.quat = np.asarray(g.quat)
+        v.material = g.material
+        v.rgba = np.asarray(g.rgba)
+        v.contype = 0
+        v.conaffinity = 0
+        v.group = 0
+        g.group = _HIDDEN_GROUP
 
 
 def _cache_path(cache_dir: str | None) -> Path:
@@ -120,6 +148,12 @@ def decimate_visual_meshes(spec: mujoco.MjSpec, cache: Path) -> DecimationReport
             _MEMO[key] = got
             hits += 1
     missing = {n: t for n, t in todo.items() if n not in loaded}
+    if missing and importlib.util.find_spec("fast_simplification") is None:
+        log.warning(
+            "fast-simplification is not installed: visual meshes stay at full detail",
+            extra={"meshes": len(missing), "fix": "pip install fast-simplification==0.2.0"},
+        )
+        missing = {}
     if missing:
         for name, got in _decimate_from_source(spec, {n: t[0] for n, t in missing.items()}).items():
             key = missing[name][2]

@@ -30,7 +30,7 @@ class StereoDepth:
         self.max_depth_m = max_depth_m
         self.num_disparities = num_disparities
         bs = block_size
-        self._sgbm = cv2.StereoSGBM_create(
+        self._sgbm = cv2.StereoSGBM_create(  # type: ignore[attr-defined]
             minDisparity=0,
             numDisparities=num_disparities,
             blockSize=bs,

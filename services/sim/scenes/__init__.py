@@ -9,9 +9,7 @@ from services.sim.scenes.empty import EmptyScene
 from services.sim.scenes.laundry import LaundryScene
 from services.sim.scenes.tablescape import TablescapeScene
 
-SCENES: dict[str, type[Scene]] = {
-    s.name: s for s in (EmptyScene, LaundryScene, DeliveryScene, TablescapeScene)
-}
+SCENES: dict[str, type[Scene]] = {s.name: s for s in (EmptyScene, LaundryScene, DeliveryScene, TablescapeScene)}
 
 
 def make_scene(name: str) -> Scene:
@@ -22,5 +20,14 @@ def make_scene(name: str) -> Scene:
     return cls()
 
 
-__all__ = ["SCENES", "DeliveryScene", "EmptyScene", "Evaluation", "LaundryScene", "Scene", "StartPose",
-           "TablescapeScene", "make_scene"]
+__all__ = [
+    "SCENES",
+    "DeliveryScene",
+    "EmptyScene",
+    "Evaluation",
+    "LaundryScene",
+    "Scene",
+    "StartPose",
+    "TablescapeScene",
+    "make_scene",
+]

@@ -63,9 +63,7 @@ def yaw_quat(yaw: float) -> np.ndarray:
     return np.array([np.cos(yaw / 2.0), 0.0, 0.0, np.sin(yaw / 2.0)])
 
 
-def material(
-    spec: mujoco.MjSpec, name: str, rgba: tuple[float, float, float, float], *, checker: bool = False
-) -> str:
+def material(spec: mujoco.MjSpec, name: str, rgba: tuple[float, float, float, float], *, checker: bool = False) -> str:
     """A named material; ``checker`` adds a fine 2-tone texture (gives stereo matching something to match)."""
     mat = spec.add_material()
     mat.name = name
@@ -129,7 +127,13 @@ def add_table(spec: mujoco.MjSpec, name: str, half_top: tuple[float, float], hei
     add_box(b, f"{name}_top", (hx, hy, t), (0.0, 0.0, height - t), mat)
     leg = 0.025
     for i, (sx, sy) in enumerate(((1, 1), (1, -1), (-1, 1), (-1, -1))):
-        add_box(b, f"{name}_leg{i}", (leg, leg, (height - 2 * t) / 2), (sx * (hx - leg), sy * (hy - leg), (height - 2 * t) / 2), mat)
+        add_box(
+            b,
+            f"{name}_leg{i}",
+            (leg, leg, (height - 2 * t) / 2),
+            (sx * (hx - leg), sy * (hy - leg), (height - 2 * t) / 2),
+            mat,
+        )
 
 
 def body_id(model: mujoco.MjModel, name: str) -> int:

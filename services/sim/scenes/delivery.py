@@ -20,7 +20,6 @@ from services.sim.scenes.base import (
     Scene,
     StartPose,
     add_box,
-    add_mocap,
     add_table,
     free_qpos,
     material,
@@ -38,8 +37,9 @@ STAND_H = 0.62
 TROLLEY_HALF = (0.3, 0.225)
 TROLLEY_H = 0.65
 LIP = 0.03
-START_MARGIN = 0.8
-MIN_TROLLEY_DIST = 1.5
+START_MARGIN = 1.1  # keeps the box stand (0.9 m ahead of the robot) inside the room
+MIN_TROLLEY_DIST = 1.5  # from the robot's start
+MIN_STAND_DIST = 1.0  # from the box stand
 
 
 class DeliveryScene(Scene):
@@ -51,12 +51,13 @@ class DeliveryScene(Scene):
         card = material(spec, "delivery_box", (0.72, 0.55, 0.35, 1.0), checker=True)
         stand = material(spec, "delivery_stand", (0.4, 0.4, 0.45, 1.0))
         t = 0.05
-        for name, pos, half in (
+        walls: tuple[tuple[str, tuple[float, float, float], tuple[float, float, float]], ...] = (
             ("wall_px", (ROOM_HALF + t, 0, WALL_H / 2), (t, ROOM_HALF + 2 * t, WALL_H / 2)),
             ("wall_nx", (-ROOM_HALF - t, 0, WALL_H / 2), (t, ROOM_HALF + 2 * t, WALL_H / 2)),
             ("wall_py", (0, ROOM_HALF + t, WALL_H / 2), (ROOM_HALF, t, WALL_H / 2)),
             ("wall_ny", (0, -ROOM_HALF - t, WALL_H / 2), (ROOM_HALF, t, WALL_H / 2)),
-        ):
+        )
+        for name, pos, half in walls:
             add_box(spec.worldbody, name, half, pos, wall)
         add_table(spec, "trolley", TROLLEY_HALF, TROLLEY_H, metal)
         trolley = spec.body("trolley")
@@ -85,13 +86,16 @@ class DeliveryScene(Scene):
     def randomize(self, model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator) -> StartPose:
         lim = ROOM_HALF - START_MARGIN
         start = StartPose(rng.uniform(-lim, lim), rng.uniform(-lim, lim), rng.uniform(-np.pi, np.pi))
-        for _ in range(1000):
-            tx, ty = rng.uniform(-ROOM_HALF + 0.6, ROOM_HALF - 0.6, size=2)
-            if np.hypot(tx - start.x, ty - start.y) >= MIN_TROLLEY_DIST:
-                break
-        set_mocap(data, self._trolley, (tx, ty, 0.0), rng.uniform(-np.pi, np.pi))
         fwd = np.array([np.cos(start.yaw), np.sin(start.yaw)])
         sx, sy = np.array([start.x, start.y]) + 0.75 * fwd
+        for _ in range(1000):
+            tx, ty = rng.uniform(-ROOM_HALF + 0.6, ROOM_HALF - 0.6, size=2)
+            if (
+                np.hypot(tx - start.x, ty - start.y) >= MIN_TROLLEY_DIST
+                and np.hypot(tx - sx, ty - sy) >= MIN_STAND_DIST
+            ):
+                break
+        set_mocap(data, self._trolley, (tx, ty, 0.0), rng.uniform(-np.pi, np.pi))
         set_mocap(data, self._stand, (sx, sy, 0.0), start.yaw)
         set_free(data, self._box, (sx, sy, STAND_H + BOX_HALF[2] + 0.001), start.yaw + rng.uniform(-0.2, 0.2))
         return start
@@ -104,5 +108,10 @@ class DeliveryScene(Scene):
         on_top = abs(local[0]) < TROLLEY_HALF[0] and abs(local[1]) < TROLLEY_HALF[1] and -0.01 < gap < 0.03
         return Evaluation(
             bool(on_top and speed < 0.05),
-            {"box_trolley_dx": float(local[0]), "box_trolley_dy": float(local[1]), "box_gap": float(gap), "box_speed": speed},
+            {
+                "box_trolley_dx": float(local[0]),
+                "box_trolley_dy": float(local[1]),
+                "box_gap": float(gap),
+                "box_speed": speed,
+            },
         )

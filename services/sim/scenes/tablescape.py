@@ -49,7 +49,7 @@ class TablescapeScene(Scene):
         wood = material(spec, "tablescape_wood", (0.6, 0.45, 0.3, 1.0), checker=True)
         mat_a = material(spec, "tablescape_mat", (0.75, 0.15, 0.15, 1.0), checker=True)
         add_table(spec, "table", TABLE_HALF, TABLE_H, wood)
-        hx, hy, t = PANEL_HALF
+        hx, _, t = PANEL_HALF
         a = spec.worldbody.add_body()
         a.name = "mat"
         a.add_freejoint().name = "mat_free"

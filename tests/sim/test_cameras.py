@@ -1,0 +1,205 @@
+"""Camera intrinsics and extrinsics agree with the rendered images: a known plane seen by the head camera is
+recovered exactly (rendered depth) or within a stated tolerance (SGBM stereo); conventions are OpenCV."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import mujoco
+import numpy as np
+import pytest
+
+from common.geometry import T_inv, make_T, pose7_to_T
+from common.pointmap import valid_points
+from services.sim.cameras import T_base_camera_pose7, add_depth_noise, pinhole_intrinsics
+from services.sim.config import StereoConfig
+from services.sim.frames import CameraImages
+from services.sim.plant import SimPlant
+from services.sim.scenes import Evaluation, Scene, StartPose
+from tests.sim.conftest import sim_config, small_cameras
+
+WALL_NORMAL = np.array([-0.94, 0.2, 0.28])  # faces the robot, tilted in yaw and pitch
+WALL_POINT = np.array([1.1, 0.0, 1.3])  # on the wall's front face
+LEVEL_NECK = {"head_1": 0.0}  # look straight ahead: the arms stay out of the head camera's view
+DEPTH_EXACT_M = 1e-5  # rendered depth vs ray-plane intersection (float32 depth, reverse-Z; measured 4e-7)
+SGBM_MEDIAN_REL = 0.01  # SGBM: median |error| / depth
+SGBM_P90_REL = 0.03
+SGBM_MIN_VALID = 0.6  # fraction of pixels with a depth (the left border the search cannot cover is empty)
+
+
+class WallScene(Scene):
+    """A large planar wall with random texture in front of the robot (test fixture, not a task)."""
+
+    name = "wall"
+
+    def build(self, spec: mujoco.MjSpec) -> None:
+        rng = np.random.default_rng(7)
+        tex = spec.add_texture()
+        tex.name = "wall_noise"
+        tex.type = mujoco.mjtTexture.mjTEXTURE_2D
+        tex.width = tex.height = 256
+        tex.nchannel = 3
+        tex.data = np.repeat(rng.integers(0, 256, (256, 256, 1), dtype=np.uint8), 3, axis=2).tobytes()
+        mat = spec.add_material()
+        mat.name = "wall_noise"
+        mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = tex.name
+        n = WALL_NORMAL / np.linalg.norm(WALL_NORMAL)
+        x = np.cross([0.0, 0.0, 1.0], n)
+        x /= np.linalg.norm(x)
+        R = np.stack([x, np.cross(n, x), n], axis=1)  # box z = wall normal
+        q = np.empty(4)
+        mujoco.mju_mat2Quat(q, R.ravel())
+        g = spec.worldbody.add_geom()
+        g.type = mujoco.mjtGeom.mjGEOM_BOX
+        g.size = np.array([3.0, 3.0, 0.01])
+        g.pos = WALL_POINT - 0.01 * n
+        g.quat = q
+        g.material = mat.name
+        g.contype = g.conaffinity = 0
+
+    def randomize(self, model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator) -> StartPose:
+        return StartPose()
+
+    def evaluate(self, model: mujoco.MjModel, data: mujoco.MjData) -> Evaluation:
+        return Evaluation(False)
+
+
+def _wall_plant(**kw: object) -> SimPlant:
+    cfg = sim_config(**kw)
+    cfg.joints.initial_deg.update(LEVEL_NECK)
+    return SimPlant(cfg, scene=WallScene())
+
+
+@pytest.fixture(scope="module")
+def wall_plant() -> Iterator[SimPlant]:
+    p = _wall_plant(cameras=small_cameras(width=96, height=64, fovy_deg=80.0))
+    yield p
+    p.close()
+
+
+def _T_world_camera(plant: SimPlant, img: CameraImages) -> np.ndarray:
+    return pose7_to_T(plant.base_pose()) @ pose7_to_T(img.T_base_camera)
+
+
+def _expected_depth(plant: SimPlant, img: CameraImages) -> np.ndarray:
+    """Ray-plane intersection per pixel centre, from the published intrinsics and extrinsics."""
+    T = _T_world_camera(plant, img)
+    n = WALL_NORMAL / np.linalg.norm(WALL_NORMAL)
+    n_c = T[:3, :3].T @ n
+    d_c = float(n @ (WALL_POINT - T[:3, 3]))
+    K = img.intrinsics
+    u, v = np.meshgrid(np.arange(K.width), np.arange(K.height))
+    rays = np.stack([(u - K.cx) / K.fx, (v - K.cy) / K.fy, np.ones_like(u, dtype=float)], axis=-1)
+    return d_c / (rays @ n_c)
+
+
+def test_intrinsics_match_mujoco_projection() -> None:
+    K = pinhole_intrinsics(640, 480, 90.0)
+    assert K.fy == pytest.approx(240.0) and K.fx == K.fy
+    assert (K.cx, K.cy) == (319.5, 239.5)
+
+
+def test_rendered_depth_of_a_known_plane_is_exact(wall_plant: SimPlant) -> None:
+    """Every pixel's depth equals the ray-plane intersection computed from intrinsics + T_base_camera."""
+    img = wall_plant.capture("head")[0]
+    assert img.depth is not None and img.depth.shape == (64, 96)
+    want = _expected_depth(wall_plant, img)
+    assert (img.depth > 0).all()
+    assert np.abs(img.depth - want).max() < DEPTH_EXACT_M
+    # Not a trivial fronto-parallel plane: depth varies by decimetres across the image.
+    assert want.max() - want.min() > 0.2
+
+
+def test_pointmap_lies_on_the_plane_in_the_world(wall_plant: SimPlant) -> None:
+    """Pointmap (camera frame) -> base (T_base_camera) -> world (base_pose): every point is on the wall."""
+    img = wall_plant.capture("head")[0]
+    assert img.pointmap is not None and img.pointmap.dtype == np.float32
+    assert valid_points(img.pointmap).all()
+    T = _T_world_camera(wall_plant, img)
+    pts = img.pointmap.reshape(-1, 3).astype(np.float64) @ T[:3, :3].T + T[:3, 3]
+    n = WALL_NORMAL / np.linalg.norm(WALL_NORMAL)
+    assert np.abs((pts - WALL_POINT) @ n).max() < 1e-4
+
+
+def test_head_camera_axes_follow_opencv(plant: SimPlant) -> None:
+    """At the start posture (neck tilted 30 deg down) the head camera's z looks forward and down, x points to
+    the robot's right, y down; the right camera sits one baseline along the left camera's +x."""
+    T_left = _T_base_cam(plant, "head")
+    z, x, y = T_left[:3, 2], T_left[:3, 0], T_left[:3, 1]
+    tilt = np.deg2rad(plant.cfg.joints.initial_deg["head_1"] + plant.cfg.mounts.head_pitch_deg)
+    np.testing.assert_allclose(z, (np.cos(tilt), 0.0, -np.sin(tilt)), atol=0.02)
+    np.testing.assert_allclose(x, (0.0, -1.0, 0.0), atol=0.02)
+    assert y[2] < -0.8
+    rel = T_inv(T_left) @ _T_base_cam(plant, "head_right")
+    np.testing.assert_allclose(rel[:3, 3], (plant.cfg.stereo.baseline_m, 0.0, 0.0), atol=1e-9)
+    np.testing.assert_allclose(rel[:3, :3], np.eye(3), atol=1e-9)
+
+
+def _T_base_cam(plant: SimPlant, cam: str) -> np.ndarray:
+    return pose7_to_T(T_base_camera_pose7(plant.data, plant.idx.cameras[cam], plant.idx.base_body))
+
+
+@pytest.mark.parametrize(("cam", "tcp"), [("wrist_left", 0), ("wrist_right", 1)])
+def test_wrist_camera_looks_along_the_fingers(plant: SimPlant, cam: str, tcp: int) -> None:
+    """The TCP (between the fingertips) is in front of the wrist camera, centred left-right, below the centre."""
+    img = plant.capture(cam)[0]
+    d = plant.data
+    T_world_base = make_T(d.xmat[plant.idx.base_body].reshape(3, 3), d.xpos[plant.idx.base_body])
+    T_world_cam = T_world_base @ pose7_to_T(img.T_base_camera)
+    p = T_inv(T_world_cam) @ np.append(d.site_xpos[plant.idx.tcp_sites[tcp]], 1.0)
+    K = img.intrinsics
+    u, v = K.fx * p[0] / p[2] + K.cx, K.fy * p[1] / p[2] + K.cy
+    assert 0.05 < p[2] < 0.2
+    assert abs(u - K.cx) < 0.05 * K.width
+    assert K.cy < v < K.height
+
+
+def test_sgbm_depth_recovers_the_plane() -> None:
+    """The stereo path (render the pair, OpenCV SGBM, depth = f B / d) finds the wall within SGBM_* limits."""
+    p = _wall_plant(
+        cameras=small_cameras(width=320, height=240, fovy_deg=80.0),
+        stereo=StereoConfig(depth_source="sgbm", baseline_m=0.12, num_disparities=48, publish_right=True),
+    )
+    try:
+        imgs = p.capture("head")
+        left, right = imgs
+        assert right.camera_id == "head_right" and right.rgb is not None
+        assert left.depth is not None
+        want = _expected_depth(p, left)
+        ok = left.depth > 0
+        assert ok.mean() > SGBM_MIN_VALID
+        rel = np.abs(left.depth[ok] - want[ok]) / want[ok]
+        assert np.median(rel) < SGBM_MEDIAN_REL
+        assert np.percentile(rel, 90) < SGBM_P90_REL
+        assert left.pointmap is not None
+        np.testing.assert_array_equal(valid_points(left.pointmap), ok)
+    finally:
+        p.close()
+
+
+def test_depth_noise_has_the_configured_spread() -> None:
+    rng = np.random.default_rng(0)
+    depth = np.full((200, 200), 1.5, dtype=np.float32)
+    depth[:10] = 0.0  # no measurement stays no measurement
+    noisy = add_depth_noise(depth, 0.01, rng)
+    assert noisy.dtype == np.float32
+    assert (noisy[:10] == 0).all()
+    err = noisy[10:] - 1.5
+    assert abs(err.std() - 0.01) < 0.0005 and abs(err.mean()) < 0.0005
+    assert add_depth_noise(depth, 0.0, rng) is depth
+
+
+def test_plant_applies_depth_noise() -> None:
+    """The configured std (the paper's 10 mm) shows up in the published depth, seeded."""
+    p = _wall_plant(cameras=small_cameras(width=96, height=64, fovy_deg=80.0, depth_noise_std_m=0.01))
+    try:
+        img = p.capture("head")[0]
+        assert img.depth is not None
+        err = img.depth - _expected_depth(p, img)
+        assert 0.008 < err.std() < 0.012
+        p.reset()
+        again = p.capture("head")[0]
+        assert again.depth is not None
+        np.testing.assert_array_equal(again.depth, img.depth)  # same seed, same noise
+    finally:
+        p.close()

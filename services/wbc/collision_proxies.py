@@ -2,9 +2,10 @@
 
 The link capsules are the vendor's own collision model (rby1-sdk ``models/rby1m/urdf/model_v1.2.urdf``
 ``<collision>`` capsules; the MJCF carries them untyped in class ``in-model-collision``). Added here: a box
-for the mobile base (bounds of its collision meshes), a sphere for the head with its camera bracket and a
-capsule across each gripper's fingers. Sizes follow MuJoCo: capsule ``(radius, half-length)`` along the
-geom's z axis, box half-extents, sphere radius. ``quat`` is wxyz in the body frame.
+for the mobile base (bounds of its collision meshes), a sphere on the neck pivot for the head (valid at any
+neck angle; enlarge it for a bigger camera bracket) and a capsule across each gripper's fingers.
+Sizes follow MuJoCo: capsule ``(radius, half-length)`` along the geom's z axis, box half-extents, sphere
+radius. ``quat`` is wxyz in the body frame.
 
 Pairs (paper): (base + torso + head) vs each arm, and left arm vs right arm.
 """
@@ -59,7 +60,9 @@ PROXIES: tuple[Proxy, ...] = (
     Proxy("torso_upper", "link_torso_2", "capsule", (0.095, 0.08), (0.025, 0.0, 0.23)),
     Proxy("torso_waist", "link_torso_4", "capsule", (0.105, 0.1), (-0.07, 0.0, 0.0385), Z_TO_X),
     Proxy("chest", "link_torso_5", "capsule", (0.155, 0.0675), (0.0, 0.0, 0.0075)),
-    Proxy("head", "link_head_2", "sphere", (0.09,), (0.03, 0.0, 0.03)),
+    # Centred on the pan/tilt pivot, so it is right at every neck angle (the IK model welds the neck at zero);
+    # r = 0.09 covers the neck links' meshes (farthest vertex 0.084 m from the pivot).
+    Proxy("head", "link_head_2", "sphere", (0.09,)),
     *_arm("left"),
     *_arm("right"),
 )

@@ -113,9 +113,14 @@ class WbcConfig(ServiceConfig):
 
     mjcf: str | None = Field(default=None, description="RB-Y1M MJCF; None = $HOMMI_RBY1_MJCF (common.robot_model)")
     preset: Preset = Field(default="laundry", description=f"IK weight preset, one of {options(PRESETS)}")
-    weights: IkWeights = Field(description="IK weights; filled from the preset, every field overridable")
+    weights: IkWeights = Field(
+        default_factory=lambda: IkWeights(**load_preset("laundry")["weights"]),
+        description="IK weights; filled from the preset, every field overridable",
+    )
     upright: Literal["sum", "fixed"] = Field(
-        description="'sum': torso_1+torso_2+torso_3 velocities sum to zero; 'fixed': each is zero (delivery)"
+        default="sum",
+        description="'sum': torso_1+torso_2+torso_3 velocities sum to zero; 'fixed': each is zero (delivery); "
+        "filled from the preset",
     )
     rate_hz: float = Field(default=100.0, gt=0, le=2000, description="IK tick rate")
     solver: Literal["daqp", "proxqp"] = Field(default="daqp", description="QP solver (qpsolvers name)")
@@ -131,7 +136,12 @@ class WbcConfig(ServiceConfig):
     frozen_torso_joints: tuple[str, ...] = Field(
         default=("torso_0", "torso_4", "torso_5"), description="torso joints held at zero velocity (exact)"
     )
-    base_max_linear: float = Field(default=1.0, gt=0, description="base |vx|, |vy| limit (m/s, base frame)")
+    base_max_linear: float = Field(default=1.0, gt=0, description="base translation speed limit (m/s, base frame)")
+    base_linear_shape: Literal["disc", "box"] = Field(
+        default="disc",
+        description="'disc': |(vx, vy)| <= limit (16-gon inside the disc; what the robot interface clamps); "
+        "'box': |vx|, |vy| <= limit each",
+    )
     base_max_angular: float = Field(default=1.0, gt=0, description="base |wz| limit (rad/s)")
     config_limit_gain: float = Field(
         default=0.95, gt=0, le=1, description="fraction of the distance to a joint limit closable per tick"
@@ -168,9 +178,7 @@ class WbcConfig(ServiceConfig):
     hold_base_decel_angular: float = Field(
         default=2.0, gt=0, description="base yaw deceleration while holding (rad/s^2)"
     )
-    output_tolerance: float = Field(
-        default=1e-6, gt=0, description="slack of the output limit check (rad, rad/s, m/s)"
-    )
+    output_tolerance: float = Field(default=1e-6, gt=0, description="slack of the output limit check (rad, rad/s, m/s)")
     stats_window: int = Field(default=2000, ge=10, description="ticks kept for p50/p99 metrics")
     health_every_ticks: int = Field(default=50, ge=1, description="metrics are refreshed every this many ticks")
 

@@ -8,8 +8,10 @@ One tick (paper "Constraint-Aware Whole-body Controller"):
    posture / damping (w_curr, w_base_pos, w_base_ori) + CoM-over-base (w_com); inequalities = configuration
    bounds, joint velocity limits x 0.9, base velocity x 0.9 in the base frame, CoM-over-base bound, self-
    collision (d_safe, d_inf); equalities = torso_0/4/5 frozen, torso_1+2+3 velocity sum zero (or each zero);
-4. the neck points the head at the look-at point outside the IK (``services.wbc.neck``);
-5. the command ``q + v dt`` / ``v`` passes the output check (``services.wbc.output_check``) or is replaced by a
+4. the collision guard checks the exact proxy distances at ``q + v dt`` and scales the step down if the
+   linearised collision rows were overrun (``services.wbc.limits.CollisionGuard``);
+5. the neck points the head at the look-at point outside the IK (``services.wbc.neck``);
+6. the command ``q + v dt`` / ``v`` passes the output check (``services.wbc.output_check``) or is replaced by a
    hold.
 
 Holds keep the last command (joint velocities zero): no target yet, a ``hold`` target, the target watchdog
@@ -21,7 +23,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Literal
 
 import mink
@@ -46,13 +48,20 @@ from services.wbc.ik_model import IkModel, build_ik_model
 from services.wbc.interpolation import HandEye, TargetInterpolator
 from services.wbc.limits import (
     BaseVelocityLimit,
-    FixedVelocityLimit,
+    CollisionGuard,
+    JointBoxLimit,
     SelfCollisionLimit,
     TorsoOverBaseLimit,
 )
 from services.wbc.neck import NeckController, NeckLimits
 from services.wbc.output_check import OutputCheck, OutputLimits
-from services.wbc.tasks import JointSumTask, TorsoOffset, TorsoOverBaseTask
+from services.wbc.tasks import (
+    CurrentPostureTask,
+    JointSumTask,
+    NominalPostureTask,
+    TorsoOffset,
+    TorsoOverBaseTask,
+)
 
 F64 = NDArray[np.float64]
 HoldReason = Literal["no_target", "target_hold", "watchdog", "stale_state", "infeasible", "violation"]
@@ -71,7 +80,11 @@ COUNTERS = (
     "seed_clamped",
     "lookat_degenerate",
     "step_overruns",
+    "collision_scaled",
+    "collision_stop",
 )
+#: Step scales the collision guard tries before it stops the body for a tick.
+GUARD_SCALES = (0.5, 0.25, 0.125)
 
 
 class StateError(HommiError):
@@ -93,6 +106,18 @@ class StepInfo:
     v: F64 | None = None  # the QP's tangent velocity (nv,), tracking only
 
 
+@dataclass(frozen=True)
+class _Tracked:
+    """Outcome of the tracking path of one tick."""
+
+    command: RobotCommand | None = None
+    reason: HoldReason | None = None
+    solve_ms: float = 0.0
+    goal: HandEye | None = None
+    v: F64 | None = None
+    violations: tuple[str, ...] = ()
+
+
 @dataclass
 class _LastCommand:
     body_q: F64  # (20,) BODY_JOINTS
@@ -107,12 +132,18 @@ class _StateIndex:
     neck: NDArray[np.int64] | None
 
 
-@dataclass
+@dataclass(frozen=True)
 class ControllerStats:
-    solve_ms: Window = field(default_factory=lambda: Window(2000))
-    step_ms: Window = field(default_factory=lambda: Window(2000))
-    pos_err_mm: Window = field(default_factory=lambda: Window(2000))
-    rot_err_deg: Window = field(default_factory=lambda: Window(2000))
+    """Windows over the last ticks (``WbcConfig.stats_window``)."""
+
+    solve_ms: Window
+    step_ms: Window
+    pos_err_mm: Window
+    rot_err_deg: Window
+
+    @staticmethod
+    def create(size: int) -> ControllerStats:
+        return ControllerStats(Window(size), Window(size), Window(size), Window(size))
 
 
 def _pose7(xpos: F64, xmat: F64) -> F64:
@@ -150,43 +181,57 @@ class WholeBodyController:
         self._site_left = int(model.site(TCP_LEFT_SITE).id)
         self._site_right = int(model.site(TCP_RIGHT_SITE).id)
         self._site_head = int(model.site(HEAD_SITE).id)
-        w = cfg.weights
-        nv = self.ik.nv
+        self.tasks = self._build_costs()
+        self.constraints = self._build_equalities()
+        self.limits = self._build_inequalities()
+        self._build_neck_and_gate()
+        self.reset()
+
+    # ------------------------------------------------------------------------------------------ setup
+    def _build_costs(self) -> list[mink.Task]:
+        """C_ee (two FrameTasks), C_nominal, C_current and C_com."""
+        cfg, w, model, nv = self.cfg, self.cfg.weights, self.model, self.ik.nv
         body_dofs = self.ik.body_dofadr
         is_torso = np.array([j.startswith("torso_") for j in BODY_JOINTS])
-
-        # --- costs
         self.ee_left = mink.FrameTask(TCP_LEFT_SITE, "site", w.w_p, w.w_o, gain=cfg.ee_gain)
         self.ee_right = mink.FrameTask(TCP_RIGHT_SITE, "site", w.w_p, w.w_o, gain=cfg.ee_gain)
         nom_cost = np.zeros(nv)
         nom_cost[body_dofs] = np.where(is_torso, w.w_nom_torso, w.w_nom_arm)
-        self.nominal = mink.PostureTask(model, cost=nom_cost, gain=cfg.posture_gain)
+        self.nominal = NominalPostureTask(model, cost=nom_cost, gain=cfg.posture_gain)
         cur_cost = np.zeros(nv)
         cur_cost[body_dofs] = w.w_curr
         cur_cost[self.ik.base_dofadr[:2]] = w.w_base_pos
         cur_cost[self.ik.base_dofadr[2]] = w.w_base_ori
-        self.current = mink.DampingTask(model, cost=cur_cost)
+        self.current = CurrentPostureTask(model, cost=cur_cost)
         self.torso_offset = TorsoOffset(self.ik)
         self.com = TorsoOverBaseTask(self.torso_offset, w.w_com, np.zeros(2), gain=cfg.com_gain)
-        self.tasks: list[mink.Task] = [self.ee_left, self.ee_right, self.nominal, self.current, self.com]
+        return [self.ee_left, self.ee_right, self.nominal, self.current, self.com]
 
-        # --- equalities
+    def _build_equalities(self) -> list[mink.Task]:
+        """Frozen torso joints (DofFreezingTask) and the upright zero-sum row, both exact."""
+        cfg = self.cfg
         frozen = list(cfg.frozen_torso_joints)
         if cfg.upright == "fixed":
             frozen += [j for j in UPRIGHT_JOINTS if j not in frozen]
         self.frozen_joints = tuple(frozen)
         frozen_dofs = [self.ik.dof_of(j) for j in frozen]
         self._frozen_dofs = np.array(frozen_dofs, dtype=np.int64)
-        self.constraints: list[mink.Task] = [mink.DofFreezingTask(model, frozen_dofs)]
+        self._frozen_body = np.array([BODY_JOINTS.index(j) for j in frozen], dtype=np.int64)
+        constraints: list[mink.Task] = [mink.DofFreezingTask(self.model, frozen_dofs)]
         self.upright_dofs: tuple[int, ...] = ()
         if cfg.upright == "sum":
             overlap = [j for j in UPRIGHT_JOINTS if j in frozen]
             if overlap:
                 raise ModelError(f"upright 'sum' joints {overlap} are also frozen; use upright='fixed' instead")
             self.upright_dofs = tuple(self.ik.dof_of(j) for j in UPRIGHT_JOINTS)
-            self.constraints.append(JointSumTask(nv, list(self.upright_dofs)))
+            constraints.append(JointSumTask(self.ik.nv, list(self.upright_dofs)))
+        return constraints
 
-        # --- inequalities
+    def _build_inequalities(self) -> list[mink.Limit]:
+        """Configuration bounds, joint and base velocity limits, the CoM bound and self-collision."""
+        cfg, model, nv = self.cfg, self.model, self.ik.nv
+        body_dofs = self.ik.body_dofadr
+        frozen = self.frozen_joints
         vmax = np.array([cfg.joint_velocity_limits[j] for j in BODY_JOINTS]) * cfg.velocity_scale
         vmax[[BODY_JOINTS.index(j) for j in frozen]] = 0.0
         self.body_vmax = vmax  # (20,) what the command may carry
@@ -203,7 +248,7 @@ class WholeBodyController:
         self.com_limit = TorsoOverBaseLimit(
             self.torso_offset,
             np.zeros(2),
-            w.b_xy,
+            cfg.weights.b_xy,
             cfg.com_limit_gain,
             cfg.com_recovery_fraction,
             moves,
@@ -213,13 +258,24 @@ class WholeBodyController:
             qadr_of_dof,
             cfg.config_limit_gain,
         )
-        self.limits: list[mink.Limit] = [
-            mink.ConfigurationLimit(model, gain=cfg.config_limit_gain),
-            FixedVelocityLimit(model, qp_vmax),
-            BaseVelocityLimit(nv, self.ik.base_dofadr, self.base_vmax[0], self.base_vmax[2]),
+        free = np.array([k for k, j in enumerate(BODY_JOINTS) if j not in frozen], dtype=np.int64)
+        limits: list[mink.Limit] = [
+            JointBoxLimit(
+                nv,
+                body_dofs[free],
+                self.ik.body_qadr[free],
+                self.ik.body_lower[free],
+                self.ik.body_upper[free],
+                vmax[free],
+                cfg.config_limit_gain,
+            ),
+            BaseVelocityLimit(
+                nv, self.ik.base_dofadr, self.base_vmax[0], self.base_vmax[2], shape=cfg.base_linear_shape
+            ),
             self.com_limit,
         ]
         self.collision: SelfCollisionLimit | None = None
+        self.guard: CollisionGuard | None = None
         if cfg.collision.enabled:
             self.collision = SelfCollisionLimit(
                 model,
@@ -232,9 +288,13 @@ class WholeBodyController:
                 raise ModelError(
                     "self-collision avoidance has 0 geom pairs (contype/conaffinity filtered them all out)"
                 )
-            self.limits.append(self.collision)
+            limits.append(self.collision)
+            self.guard = CollisionGuard(model, self.collision.geom_id_pairs, cfg.collision.d_safe)
+        return limits
 
-        # --- neck and output gate
+    def _build_neck_and_gate(self) -> None:
+        """The look-at neck controller and the output check over every commanded value."""
+        cfg = self.cfg
         nr = self.ik.neck.range
         neck_lo = np.maximum(nr[:, 0], [cfg.neck.head_0_range[0], cfg.neck.head_1_range[0]])
         neck_hi = np.minimum(nr[:, 1], [cfg.neck.head_0_range[1], cfg.neck.head_1_range[1]])
@@ -247,16 +307,15 @@ class WholeBodyController:
             OutputLimits(
                 q_lower=np.concatenate([self.ik.body_lower, neck_lo]),
                 q_upper=np.concatenate([self.ik.body_upper, neck_hi]),
-                dq_max=np.concatenate([vmax, neck_vmax]),
+                dq_max=np.concatenate([self.body_vmax, neck_vmax]),
                 base_max=self.base_vmax,
+                base_speed_max=self.base_vmax[0] if cfg.base_linear_shape == "disc" else None,
                 width_max=GRIPPER_WIDTH_MAX,
                 zero_sum=tuple(cmd_index[j] for j in UPRIGHT_JOINTS) if cfg.upright == "sum" else (),
             ),
             cfg.output_tolerance,
         )
-        self.reset()
 
-    # ------------------------------------------------------------------------------------------ setup
     def _elementary_moves(self, nv: int, qp_vmax: dict[str, float]) -> tuple[F64, F64]:
         """Feasible unit directions for the CoM bound's reachable step: single free DoFs, and pairwise
         differences within the zero-sum group (those respect both equality constraints)."""
@@ -288,27 +347,30 @@ class WholeBodyController:
         self._mode: Literal["track", "hold"] = "hold"
         self._reason: str = "no_target"
         self._last_target_seq = -1
+        self._last_target_start_ns = -1
         self._last_target_rx_ns: int | None = None
         self._hold_target = False
         self._prev_goal: HandEye | None = None
         self._seq = 0
         self._state_index: dict[tuple[str, ...], _StateIndex] = {}
         self.q_nominal: F64 | None = None
+        self._frozen_q0 = np.zeros(len(self._frozen_body))
         self.com_target = np.zeros(2)
         self.counters: dict[str, int] = dict.fromkeys(COUNTERS, 0)
-        self.stats = ControllerStats(
-            *(Window(self.cfg.stats_window) for _ in range(4))  # solve, step, pos, rot
-        )
+        self.stats = ControllerStats.create(self.cfg.stats_window)
         self.last_info: StepInfo | None = None
 
     # ------------------------------------------------------------------------------------------ inputs
     def set_target(self, target: WbcTarget, received_ns: int | None = None) -> bool:
         """Accept a hand-eye target (``received_ns`` feeds the watchdog; default its ``start_ns``).
-        Targets must arrive in ``seq`` order; older or repeated ones are counted and ignored."""
-        if target.seq <= self._last_target_seq:
+        A target must be newer than the last accepted one in ``seq`` or in ``start_ns``: repeated and
+        reordered older targets are counted (``stale_targets``) and ignored, while a restarted sender (``seq``
+        starting over, times moving on) is accepted."""
+        if target.seq <= self._last_target_seq and target.start_ns <= self._last_target_start_ns:
             self.counters["stale_targets"] += 1
             return False
         self._last_target_seq = target.seq
+        self._last_target_start_ns = target.start_ns
         now = target.start_ns if received_ns is None else received_ns
         self._last_target_rx_ns = now
         self.counters["targets"] += 1
@@ -370,6 +432,7 @@ class WholeBodyController:
         lim = self.neck.limits
         neck0 = np.clip(neck if neck is not None else np.zeros(2), lim.lower, lim.upper)
         self._last = _LastCommand(body.copy(), neck0, np.zeros(3), np.clip(widths, 0.0, GRIPPER_WIDTH_MAX))
+        self._frozen_q0 = body[self._frozen_body].copy()
         self._initialized = True
 
     # ------------------------------------------------------------------------------------------ tick
@@ -377,6 +440,38 @@ class WholeBodyController:
         """One control tick at robot time ``t_ns``: the command to publish (always checked)."""
         t_start = time.perf_counter()
         self.counters["ticks"] += 1
+        base, seed, neck_meas = self._seed(state)
+        pos_err, rot_err = self._tracking_error()
+        reason = self._hold_reason(state, t_ns)
+        tracked = self._track(t_ns, base, seed, neck_meas) if reason is None else _Tracked(reason=reason)
+        if tracked.command is not None:
+            cmd = tracked.command
+            self._prev_goal = tracked.goal
+        else:
+            assert tracked.reason is not None
+            cmd = self._hold(t_ns, tracked.reason, seed)
+            self._prev_goal = None
+        step_ms = (time.perf_counter() - t_start) * 1e3
+        if step_ms > self.dt * 1e3:
+            self.counters["step_overruns"] += 1
+        self.stats.step_ms.add(step_ms)
+        if tracked.solve_ms:
+            self.stats.solve_ms.add(tracked.solve_ms)
+        self.last_info = StepInfo(
+            mode=self._mode,
+            reason=self._reason if self._mode == "hold" else "",
+            solve_ms=tracked.solve_ms,
+            step_ms=step_ms,
+            pos_err_mm=pos_err,
+            rot_err_deg=rot_err,
+            violations=tracked.violations,
+            goal=self._prev_goal,
+            v=tracked.v,
+        )
+        return cmd
+
+    def _seed(self, state: RobotState) -> tuple[F64, F64, F64 | None]:
+        """Read the state, clamp the body joints into their limits, run FK; initialise on the first call."""
         base, body_meas, neck_meas = self.read_state(state)
         seed = np.clip(body_meas, self.ik.body_lower, self.ik.body_upper)
         if np.any(np.abs(seed - body_meas) > self.cfg.output_tolerance):
@@ -384,51 +479,31 @@ class WholeBodyController:
         self.configuration.update(self.ik.q_from(base, seed))
         if not self._initialized:
             self._initialize(seed, neck_meas, np.asarray(state.gripper_widths))
-        assert self._last is not None
+        return base, seed, neck_meas
 
-        pos_err, rot_err = self._tracking_error()
-        reason = self._hold_reason(state, t_ns)
-        solve_ms = 0.0
-        info_goal: HandEye | None = None
-        v: F64 | None = None
-        violations: tuple[str, ...] = ()
-        if reason is None:
-            if self._mode != "track":
-                self.interp.reseed(self._commanded_hand_eye(base), t_ns)
-            goal = self.interp.sample(t_ns)
-            t_qp = time.perf_counter()
-            v = self._solve(goal)
-            solve_ms = (time.perf_counter() - t_qp) * 1e3
-            if v is None:
-                self.counters["infeasible"] += 1
-                reason = "infeasible"
-            else:
-                cmd_parts = self._track_command(base, seed, neck_meas, goal, v)
-                violations = self.check.violations(*cmd_parts)
-                if violations:
-                    self.counters["violations"] += 1
-                    reason = "violation"
-                else:
-                    info_goal = goal
-                    cmd = self._emit(t_ns, "track", *cmd_parts)
-        if reason is not None:
-            cmd = self._hold(t_ns, reason, seed)
-        self._prev_goal = info_goal
-        step_ms = (time.perf_counter() - t_start) * 1e3
-        if step_ms > self.dt * 1e3:
-            self.counters["step_overruns"] += 1
-        self.stats.step_ms.add(step_ms)
-        if reason is None:
-            self.stats.solve_ms.add(solve_ms)
-        self.last_info = StepInfo(
-            self._mode, reason or "", solve_ms, step_ms, pos_err, rot_err, violations, info_goal, v
-        )
-        return cmd
+    def _track(self, t_ns: int, base: F64, seed: F64, neck_meas: F64 | None) -> _Tracked:
+        """Interpolate, solve, guard, add the neck, check. ``command`` is None when the tick must hold."""
+        if self._mode != "track":
+            self.interp.reseed(self._commanded_hand_eye(base), t_ns)
+        goal = self.interp.sample(t_ns)
+        t_qp = time.perf_counter()
+        v = self._solve(goal)
+        solve_ms = (time.perf_counter() - t_qp) * 1e3
+        if v is None:
+            self.counters["infeasible"] += 1
+            return _Tracked(reason="infeasible", solve_ms=solve_ms, goal=goal)
+        v = self._guard_step(v)
+        parts = self._track_command(base, seed, neck_meas, goal, v)
+        violations = self.check.violations(*parts)
+        if violations:
+            self.counters["violations"] += 1
+            return _Tracked(reason="violation", solve_ms=solve_ms, goal=goal, v=v, violations=violations)
+        return _Tracked(self._emit(t_ns, "track", *parts), None, solve_ms, goal, v)
 
     def _hold_reason(self, state: RobotState, t_ns: int) -> HoldReason | None:
         if t_ns - state.capture_ns > self.cfg.state_timeout_s * 1e9:
             return "stale_state"
-        if self._last_target_rx_ns is None or not self.interp.active and not self._hold_target:
+        if self._last_target_rx_ns is None or (not self.interp.active and not self._hold_target):
             return "no_target"
         if t_ns - self._last_target_rx_ns > self.cfg.target_timeout_s * 1e9:
             return "watchdog"
@@ -453,12 +528,39 @@ class WholeBodyController:
             return None
         if not np.all(np.isfinite(v)):
             return None
-        # The equality rows hold frozen DoFs at 0 up to the solver's round-off; make that exact. A larger
-        # value is left for the output check to reject.
+        return self._exact_equalities(v)
+
+    def _exact_equalities(self, v: F64) -> F64:
+        """Remove the solver's round-off from the equality rows (daqp ~1e-15, proxqp up to its tolerance):
+        frozen DoFs exactly 0, the upright sum exactly 0. Residuals beyond ``output_tolerance`` (rad/s, the
+        output check's slack) are left for the output check to reject."""
+        tol = self.cfg.output_tolerance
         fv = v[self._frozen_dofs]
-        if np.all(np.abs(fv) <= self.cfg.output_tolerance * 1e-3):
+        if np.all(np.abs(fv) <= tol):
             v[self._frozen_dofs] = 0.0
+        if self.upright_dofs:
+            idx = list(self.upright_dofs)
+            s = float(v[idx].sum())
+            if abs(s) <= tol:
+                v[idx] -= s / len(idx)
         return v
+
+    def _guard_step(self, v: F64) -> F64:
+        """Scale the step down until the exact proxy distances at ``q + s v dt`` are acceptable
+        (``CollisionGuard``); scaling keeps every equality and every ``h >= 0`` inequality satisfied."""
+        if self.guard is None:
+            return v
+        q = self.configuration.data.qpos
+        now = self.configuration.data
+        for s in (1.0, *GUARD_SCALES):
+            self._scratch.qpos[:] = q + (s * self.dt) * v
+            mujoco.mj_kinematics(self.model, self._scratch)
+            if not self.guard.worsened(self.model, now, self._scratch):
+                if s < 1.0:
+                    self.counters["collision_scaled"] += 1
+                return v if s == 1.0 else s * v
+        self.counters["collision_stop"] += 1
+        return np.zeros_like(v)
 
     def _track_command(
         self, base: F64, seed: F64, neck_meas: F64 | None, goal: HandEye, v: F64
@@ -466,6 +568,9 @@ class WholeBodyController:
         assert self._last is not None
         v_body = v[self.ik.body_dofadr]
         q_body = seed + v_body * self.dt
+        # Frozen joints are commanded at their initial position, not at the measurement: a joint that sags
+        # (physics, a real robot) is pulled back instead of the target following it.
+        q_body[self._frozen_body] = self._frozen_q0
         vx, vy, wz = v[self.ik.base_dofadr]
         c, s = math.cos(base[2]), math.sin(base[2])
         base_velocity = np.array([c * vx + s * vy, -s * vx + c * vy, wz])
@@ -510,14 +615,16 @@ class WholeBodyController:
         self._mode = mode
         self.counters["track_ticks" if mode == "track" else "hold_ticks"] += 1
         self._seq += 1
-        return RobotCommand(
+        # Every field is built here with the schema's dtype and shape, and OutputCheck has verified the values
+        # (finite, within limits), so pydantic's re-validation is skipped; receivers validate on decode.
+        return RobotCommand.model_construct(
             seq=self._seq,
             stamp_ns=t_ns,
             joint_names=COMMAND_JOINTS,
-            q=q,
-            dq=dq,
-            base_velocity=bv,
-            gripper_widths=widths,
+            q=np.ascontiguousarray(q, dtype=np.float64),
+            dq=np.ascontiguousarray(dq, dtype=np.float64),
+            base_velocity=np.ascontiguousarray(bv, dtype=np.float64),
+            gripper_widths=np.ascontiguousarray(widths, dtype=np.float64),
             mode=mode,
         )
 
@@ -555,13 +662,14 @@ class WholeBodyController:
 
     # ------------------------------------------------------------------------------------------ health
     def metrics(self) -> dict[str, float]:
-        """Windowed metrics for Health (ms, mm, deg)."""
+        """Windowed metrics for Health: solve/step times (ms) and TCP tracking errors (``track_*``, mm and deg,
+        the worse hand against the previous tick's interpolated target)."""
         out: dict[str, float] = {}
         out.update(self.stats.solve_ms.summary("solve_ms"))
         out.update(self.stats.step_ms.summary("step_ms"))
-        out.update(self.stats.pos_err_mm.summary("ee_pos_err_mm"))
-        out.update(self.stats.rot_err_deg.summary("ee_rot_err_deg"))
+        out.update(self.stats.pos_err_mm.summary("track_pos_err_mm"))
+        out.update(self.stats.rot_err_deg.summary("track_rot_err_deg"))
         if self.last_info is not None and not math.isnan(self.last_info.pos_err_mm):
-            out["ee_pos_err_mm_last"] = self.last_info.pos_err_mm
-            out["ee_rot_err_deg_last"] = self.last_info.rot_err_deg
+            out["track_pos_err_mm_last"] = self.last_info.pos_err_mm
+            out["track_rot_err_deg_last"] = self.last_info.rot_err_deg
         return out

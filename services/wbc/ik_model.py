@@ -35,7 +35,6 @@ from services.wbc.collision_proxies import (
     PAIRS,
     PROXIES,
     PROXY_COLLISION_BIT,
-    Group,
     Proxy,
     geom_name,
 )

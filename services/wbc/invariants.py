@@ -30,6 +30,7 @@ class InvariantReport:
     examples: list[str] = field(default_factory=list)
     max_speed_ratio: float = 0.0  # max |dq| / limit over moving joints
     max_base_velocity: F64 = field(default_factory=lambda: np.zeros(3))  # max |vx|, |vy|, |wz|
+    max_base_speed: float = 0.0  # max |(vx, vy)| m/s
     torso_sum_drift: float = 0.0  # rad
     frozen_motion: float = 0.0  # rad
     com_excess: float = -math.inf  # max(|offset - r*| - b) in m; <= 0 inside the bound
@@ -49,7 +50,7 @@ class InvariantMonitor:
         *,
         tol: float = 1e-6,
         sum_tol: float = 1e-9,
-        collision_tol: float = 1e-4,
+        collision_tol: float = 1e-6,
         check_collision: bool = True,
         check_com: bool = True,
     ) -> None:
@@ -64,6 +65,7 @@ class InvariantMonitor:
         self._dq_max = lim.dq_max
         self._q_lo, self._q_hi = lim.q_lower, lim.q_upper
         self._base_max = lim.base_max
+        self._base_speed = lim.base_speed_max
         ik = controller.ik
         self._sum_q = np.array([ik.body_qadr[BODY_JOINTS.index(j)] for j in UPRIGHT_JOINTS])
         self._frozen_q = np.array([ik.body_qadr[BODY_JOINTS.index(j)] for j in controller.frozen_joints])
@@ -94,6 +96,10 @@ class InvariantMonitor:
         r.max_base_velocity = np.maximum(r.max_base_velocity, bv)
         if np.any(bv > self._base_max + self.tol):
             self._flag("base_velocity", f"{bv} > {self._base_max}")
+        speed = float(np.hypot(bv[0], bv[1]))
+        r.max_base_speed = max(r.max_base_speed, speed)
+        if self._base_speed is not None and speed > self._base_speed + self.tol:
+            self._flag("base_speed", f"{speed:.6f} > {self._base_speed}")
         s = float(q[self._sum_q].sum())
         frozen = q[self._frozen_q].copy()
         if self._sum0 is None or self._frozen0 is None:

@@ -9,8 +9,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import mink
+import mujoco
 import numpy as np
 from mink.limits import Constraint, Limit
+from mink.limits.collision_avoidance_limit import compute_contact_normal_jacobian
 from numpy.typing import NDArray
 
 from services.wbc.tasks import TorsoOffset
@@ -18,49 +20,100 @@ from services.wbc.tasks import TorsoOffset
 F64 = NDArray[np.float64]
 
 
-class FixedVelocityLimit(mink.VelocityLimit):
-    """``mink.VelocityLimit`` (|dq_i| <= vmax_i dt) with the constraint built once per ``dt``."""
+class JointBoxLimit(Limit):
+    """Configuration bounds and joint velocity limits of the torso and arm joints, as one box per joint:
+    ``dq_i <= min(gain (upper_i - q_i), vmax_i dt)`` and ``-dq_i <= min(gain (q_i - lower_i), vmax_i dt)``.
 
-    def __init__(self, model: object, velocities: dict[str, float]) -> None:
-        super().__init__(model, velocities)  # type: ignore[arg-type]
-        self._cache: tuple[float, Constraint] | None = None
+    The same rows as ``mink.ConfigurationLimit`` (the room to a limit closable per tick is ``gain`` of it)
+    plus ``mink.VelocityLimit`` (``|dq_i| <= vmax_i dt``) on these joints, keeping the tighter bound: the
+    feasible set is identical, the solver sees half the rows, and the selection rows are built once.
+    (The base is unlimited in position; its velocity box is ``BaseVelocityLimit``.)
+    """
+
+    def __init__(
+        self,
+        nv: int,
+        dofs: NDArray[np.int64],
+        qadr: NDArray[np.int64],
+        lower: F64,
+        upper: F64,
+        vmax: F64,
+        gain: float,
+    ) -> None:
+        if not 0.0 < gain <= 1.0:
+            raise ValueError(f"configuration limit gain must be in (0, 1], got {gain}")
+        if np.any(np.asarray(vmax) <= 0):
+            raise ValueError("velocity limits must be > 0 (freeze a joint with an equality instead)")
+        n = len(dofs)
+        self._G = np.zeros((2 * n, nv))
+        self._G[np.arange(n), dofs] = 1.0
+        self._G[n + np.arange(n), dofs] = -1.0
+        self._G.setflags(write=False)
+        self.qadr = np.asarray(qadr)
+        self.lower = np.asarray(lower, dtype=np.float64)
+        self.upper = np.asarray(upper, dtype=np.float64)
+        self.vmax = np.asarray(vmax, dtype=np.float64)
+        self.gain = float(gain)
 
     def compute_qp_inequalities(self, configuration: mink.Configuration, dt: float) -> Constraint:
-        if self._cache is None or self._cache[0] != dt:
-            c = super().compute_qp_inequalities(configuration, dt)
-            if c.G is not None and c.h is not None:
-                c.G.setflags(write=False)
-                c.h.setflags(write=False)
-            self._cache = (dt, c)
-        return self._cache[1]
+        q = configuration.data.qpos[self.qadr]
+        step = self.vmax * dt
+        h = np.concatenate(
+            [np.minimum(self.gain * (self.upper - q), step), np.minimum(self.gain * (q - self.lower), step)]
+        )
+        return Constraint(G=self._G, h=h)
 
 
 class BaseVelocityLimit(Limit):
-    """Base velocity box in the *base* frame: |vx|, |vy| <= v_max and |wz| <= w_max.
+    """Base velocity limit in the *base* frame: the translation (vx, vy) within a disc of radius ``v_max``
+    (``shape="disc"``, an inscribed ``sides``-gon with vertices on the base axes, so pure forward or sideways
+    motion reaches ``v_max`` and no direction exceeds it) or a box ``|vx|, |vy| <= v_max`` (``shape="box"``),
+    and ``|wz| <= w_max``.
 
     The base DoFs are world-frame x, y (slides) and yaw; the base-frame velocity is
-    ``(vx, vy) = R(yaw)^T (dx, dy) / dt``. (mink's ``VelocityLimit`` on the slides would be a world-frame box.)
+    ``(vx, vy) = R(yaw)^T (dx, dy) / dt``, so a base-frame row ``n . v_b <= c`` is the world row
+    ``(R n) . v_w <= c``. (mink's ``VelocityLimit`` on the slides would be a world-frame box.)
     """
 
-    def __init__(self, nv: int, base_dofs: Sequence[int], v_max: float, w_max: float) -> None:
+    def __init__(
+        self,
+        nv: int,
+        base_dofs: Sequence[int] | NDArray[np.int64],
+        v_max: float,
+        w_max: float,
+        shape: str = "disc",
+        sides: int = 16,
+    ) -> None:
         self.ix, self.iy, self.iyaw = (int(i) for i in base_dofs)
         self.v_max = float(v_max)
         self.w_max = float(w_max)
-        self._G = np.zeros((6, nv))
-        self._G[4, self.iyaw] = 1.0
-        self._G[5, self.iyaw] = -1.0
+        if shape == "box":
+            normals = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
+            bound = self.v_max
+        elif shape == "disc":
+            if sides < 4 or sides % 4:
+                raise ValueError(f"disc polygon sides must be a multiple of 4 and >= 4, got {sides}")
+            th = (np.arange(sides) + 0.5) * 2.0 * np.pi / sides  # edge normals; vertices at k * 2 pi / sides
+            normals = np.stack([np.cos(th), np.sin(th)], axis=1)
+            bound = self.v_max * float(np.cos(np.pi / sides))
+        else:
+            raise ValueError(f"base velocity shape {shape!r} is not one of 'box', 'disc'")
+        self.normals = normals  # (K, 2) in the base frame
+        k = len(normals)
+        self._G = np.zeros((k + 2, nv))
+        self._G[k, self.iyaw] = 1.0
+        self._G[k + 1, self.iyaw] = -1.0
+        self._h_per_s = np.concatenate([np.full(k, bound), [self.w_max, self.w_max]])
 
     def compute_qp_inequalities(self, configuration: mink.Configuration, dt: float) -> Constraint:
         yaw = float(configuration.data.qpos[self.iyaw])
         c, s = np.cos(yaw), np.sin(yaw)
         G = self._G.copy()
-        G[0, self.ix], G[0, self.iy] = c, s  # base-frame vx
-        G[1, self.ix], G[1, self.iy] = -c, -s
-        G[2, self.ix], G[2, self.iy] = -s, c  # base-frame vy
-        G[3, self.ix], G[3, self.iy] = s, -c
-        v = self.v_max * dt
-        w = self.w_max * dt
-        return Constraint(G=G, h=np.array([v, v, v, v, w, w]))
+        n = self.normals
+        k = len(n)
+        G[:k, self.ix] = c * n[:, 0] - s * n[:, 1]  # world components of R(yaw) n
+        G[:k, self.iy] = s * n[:, 0] + c * n[:, 1]
+        return Constraint(G=G, h=self._h_per_s * dt)
 
 
 class TorsoOverBaseLimit(Limit):
@@ -72,7 +125,7 @@ class TorsoOverBaseLimit(Limit):
     the equality constraints), so the QP stays feasible and the offset walks back inside.
 
     ``moves`` are the elementary feasible directions: one row per free DoF, and ``e_i - e_j`` for DoFs
-    tied by a zero-sum equality; ``step`` their largest per-second magnitude (scaled by dt per tick).
+    tied by a zero-sum equality; ``move_speed`` their largest speed (rad/s; times ``dt`` per tick).
     """
 
     def __init__(
@@ -118,41 +171,122 @@ class TorsoOverBaseLimit(Limit):
             u = sign * self.moves[k]
             s = self.move_speed[k] * dt
             nz = np.nonzero(u)[0]
-            with np.errstate(divide="ignore"):
-                room = np.where(u[nz] > 0, room_up[nz], room_down[nz]) / np.abs(u[nz])
+            room = np.where(u[nz] > 0, room_up[nz], room_down[nz]) / np.abs(u[nz])
             s = min(s, float(room.min()))
             best = max(best, abs(float(proj[k])) * s)
         return best
 
     def compute_qp_inequalities(self, configuration: mink.Configuration, dt: float) -> Constraint:
         self.offset.ensure(configuration)
-        e = self.offset.offset - self.target
         J = self.offset.jacobian
-        h_up = self.gain * (self.bound - e)  # J dq <= h_up
-        h_lo = self.gain * (self.bound + e)  # -J dq <= h_lo
-        self.last_outside = bool(np.any(h_up < 0) or np.any(h_lo < 0))
+        G = np.empty((4, J.shape[1]))
+        G[:2] = J  # J dq <= h[:2]
+        G[2:] = -J  # -J dq <= h[2:]
+        h = np.empty(4)
+        outside = False
         for a in range(2):
-            if h_up[a] < 0:
-                h_up[a] = -self.recovery_fraction * self.reach(configuration, a, -1.0, dt)
-            if h_lo[a] < 0:
-                h_lo[a] = -self.recovery_fraction * self.reach(configuration, a, +1.0, dt)
-        return Constraint(G=np.vstack([J, -J]), h=np.concatenate([h_up, h_lo]))
+            e = float(self.offset.offset[a] - self.target[a])
+            b = float(self.bound[a])
+            up, lo = self.gain * (b - e), self.gain * (b + e)
+            if up < 0:
+                up = -self.recovery_fraction * self.reach(configuration, a, -1.0, dt)
+                outside = True
+            if lo < 0:
+                lo = -self.recovery_fraction * self.reach(configuration, a, +1.0, dt)
+                outside = True
+            h[a], h[2 + a] = up, lo
+        self.last_outside = outside
+        return Constraint(G=G, h=h)
 
 
 class SelfCollisionLimit(mink.CollisionAvoidanceLimit):
-    """``mink.CollisionAvoidanceLimit`` with the bound in displacement units.
+    """Self-collision rows on the proxies: ``-n^T (J_b - J_a) dq <= gain * (d - d_safe)`` per pair closer than
+    ``d_inf`` (``h = bound_relaxation`` once inside ``d_safe``: no further approach).
 
-    mink 1.3 writes the row as ``-n^T J dq <= gain * (d - d_safe) / dt``; ``dq`` is a per-tick displacement
-    (``v = dq / dt``), so at 100 Hz that allows closing 85x the gap in one tick and the pair is only stopped
-    once inside ``d_safe``. Evaluating it with ``dt = 1`` gives the velocity-damper bound the paper describes:
-    at most ``gain`` of the gap to ``d_safe`` closes per tick, so proxies settle at ``d_safe``.
-    Rows of pairs farther apart than ``d_inf`` (``h = inf``) are dropped before they reach the solver.
+    mink's ``CollisionAvoidanceLimit`` builds the pairs (same-body, parent/child and contype/conaffinity
+    filters); the rows are computed here because mink 1.3 writes the bound as ``gain * (d - d_safe) / dt``
+    while ``dq`` is a per-tick displacement (``v = dq / dt``): at 100 Hz that allows closing 85x the gap in one
+    tick, so a pair is only stopped once inside ``d_safe``. Here at most ``gain`` of the gap closes per tick
+    (the velocity damper the paper describes), only active rows reach the solver, and the broadphase is one
+    vectorised bounding-sphere test (every proxy is a bounded primitive).
     """
 
+    def __init__(self, model: mujoco.MjModel, geom_pairs: Sequence[tuple[Sequence[str], Sequence[str]]], **kw: float):
+        super().__init__(model, geom_pairs, **kw)  # type: ignore[arg-type]
+        pairs = np.array(self.geom_id_pairs, dtype=np.int64).reshape(-1, 2)
+        self._g1 = pairs[:, 0]
+        self._g2 = pairs[:, 1]
+        rbound = np.asarray(model.geom_rbound)
+        if np.any(rbound[pairs] <= 0):
+            raise ValueError("self-collision proxies must be bounded primitives (no planes or height fields)")
+        reach = rbound[self._g1] + rbound[self._g2] + self.collision_detection_distance
+        self._reach2 = reach * reach
+        self._nv = model.nv
+
     def compute_qp_inequalities(self, configuration: mink.Configuration, dt: float) -> Constraint:
-        c = super().compute_qp_inequalities(configuration, 1.0)
-        assert c.G is not None and c.h is not None
-        active = np.isfinite(c.h)
-        if not active.any():
+        model, data = self.model, configuration.data
+        diff = data.geom_xpos[self._g1] - data.geom_xpos[self._g2]
+        near = np.nonzero(np.einsum("ij,ij->i", diff, diff) <= self._reach2)[0]
+        rows: list[F64] = []
+        h: list[float] = []
+        dmax, dmin = self.collision_detection_distance, self.minimum_distance_from_collisions
+        for k in near:
+            a, b = int(self._g1[k]), int(self._g2[k])
+            d = mujoco.mj_geomDistance(model, data, a, b, dmax, self._fromto)
+            if d >= dmax - 1e-12:
+                continue
+            row = compute_contact_normal_jacobian(model, data, a, b, self._fromto, self._normal, self._jac1, self._jac2)
+            rows.append(-row if d >= 0 else row)
+            h.append(self.gain * (d - dmin) + self.bound_relaxation if d > dmin else self.bound_relaxation)
+        if not rows:
             return Constraint()
-        return Constraint(G=c.G[active], h=c.h[active])
+        return Constraint(G=np.array(rows), h=np.array(h))
+
+
+#: Noise of ``mj_geomDistance`` for rigidly co-moving geoms (a base move must not count as an approach).
+NUMERIC_EPS = 1e-10
+
+
+class CollisionGuard:
+    """An independent check of the solved step on the exact geometry (the QP's collision rows are linear in
+    the step and can be overrun by fast rotations of large capsules).
+
+    ``worsened(model, data_now, data_next)`` lists the pairs whose distance at the stepped configuration
+    ``data_next`` is below ``min(d_safe - tol, distance now)``: a step may never bring a pair inside
+    ``d_safe`` (``tol`` absorbs round-off), nor a pair that already is inside any closer (beyond the
+    distance computation's own noise, ``NUMERIC_EPS``). Bounding spheres at ``data_next`` cull the
+    pairs first (a pair closer than ``d_safe`` has spheres closer than ``d_safe``).
+    """
+
+    def __init__(
+        self, model: mujoco.MjModel, geom_id_pairs: Sequence[tuple[int, int]], d_safe: float, tol: float = 1e-6
+    ) -> None:
+        pairs = np.array(geom_id_pairs, dtype=np.int64).reshape(-1, 2)
+        self.g1 = pairs[:, 0]
+        self.g2 = pairs[:, 1]
+        rbound = np.asarray(model.geom_rbound)
+        self.reach = rbound[self.g1] + rbound[self.g2] + d_safe
+        self.d_safe = float(d_safe)
+        self.tol = float(tol)
+        self._fromto = np.zeros(6)
+
+    def close_pairs(self, data: mujoco.MjData, margin: float) -> NDArray[np.int64]:
+        xpos = data.geom_xpos
+        diff = xpos[self.g1] - xpos[self.g2]
+        return np.nonzero(np.einsum("ij,ij->i", diff, diff) <= (self.reach + margin) ** 2)[0]
+
+    def worsened(
+        self, model: mujoco.MjModel, data_now: mujoco.MjData, data_next: mujoco.MjData
+    ) -> list[tuple[int, float, float]]:
+        """(pair index, distance now, distance next) of each pair the step brings too close."""
+        out = []
+        dmax = 2.0 * self.d_safe + 0.05
+        for k in self.close_pairs(data_next, 0.0):
+            a, b = int(self.g1[k]), int(self.g2[k])
+            d_next = mujoco.mj_geomDistance(model, data_next, a, b, dmax, self._fromto)
+            if d_next >= self.d_safe - self.tol:
+                continue
+            d_now = mujoco.mj_geomDistance(model, data_now, a, b, dmax, self._fromto)
+            if d_next < min(self.d_safe - self.tol, d_now - NUMERIC_EPS):
+                out.append((int(k), float(d_now), float(d_next)))
+        return out

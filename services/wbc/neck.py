@@ -79,8 +79,13 @@ class NeckController:
         return neck_angles_for(R_world_pan, R_t, fallback_yaw=float(neck_q[0]))
 
     def step(self, head_pos: F64, R_world_pan: F64, neck_q: F64, look_at: F64, last_cmd: F64) -> tuple[F64, F64]:
-        """(position command, velocity) for this tick, moving from ``last_cmd``."""
-        want = np.clip(self.desired(head_pos, R_world_pan, neck_q, look_at), self.limits.lower, self.limits.upper)
-        step = np.clip(want - last_cmd, -self.limits.max_velocity * self.dt, self.limits.max_velocity * self.dt)
-        q = np.clip(last_cmd + step, self.limits.lower, self.limits.upper)
+        """(position command, velocity) for this tick, moving from ``last_cmd`` (which is within limits)."""
+        want = self.desired(head_pos, R_world_pan, neck_q, look_at)
+        lim = self.limits
+        q = np.empty(2)
+        for i in range(2):
+            w = min(max(float(want[i]), float(lim.lower[i])), float(lim.upper[i]))
+            dmax = float(lim.max_velocity[i]) * self.dt
+            last = float(last_cmd[i])
+            q[i] = min(max(last + min(max(w - last, -dmax), dmax), float(lim.lower[i])), float(lim.upper[i]))
         return q, (q - last_cmd) / self.dt

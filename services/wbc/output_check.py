@@ -6,6 +6,7 @@ description of each bad value otherwise (the controller then holds instead and c
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,6 +26,7 @@ class OutputLimits:
     dq_max: F64  # (22,)
     base_max: F64  # (3,) |vx|, |vy| m/s, |wz| rad/s in the base frame
     width_max: float
+    base_speed_max: float | None = None  # |(vx, vy)| m/s when the translation limit is a disc
     zero_sum: tuple[int, ...] = ()  # indices whose velocities must sum to zero (upright)
 
 
@@ -48,6 +50,8 @@ class OutputCheck:
         ok = bool(np.all((x >= self._lo) & (x <= self._hi)))
         if ok and self._zero_sum.size:
             ok = abs(float(dq[self._zero_sum].sum())) <= self.tol
+        if ok and self.limits.base_speed_max is not None:
+            ok = math.hypot(float(base_velocity[0]), float(base_velocity[1])) <= self.limits.base_speed_max + self.tol
         if ok:
             return ()
         return self._describe(q, dq, base_velocity, widths)
@@ -66,6 +70,10 @@ class OutputCheck:
         for i, axis in enumerate(("vx", "vy", "wz")):
             if abs(base_velocity[i]) > lim.base_max[i] + tol:
                 out.append(f"base {axis}: {base_velocity[i]:.6f} exceeds {lim.base_max[i]:.6f}")
+        if lim.base_speed_max is not None:
+            speed = math.hypot(float(base_velocity[0]), float(base_velocity[1]))
+            if speed > lim.base_speed_max + tol:
+                out.append(f"base speed {speed:.6f} exceeds {lim.base_speed_max:.6f}")
         for i, side in enumerate(("left", "right")):
             if widths[i] < -tol or widths[i] > lim.width_max + tol:
                 out.append(f"gripper {side}: width {widths[i]:.6f} outside [0, {lim.width_max}]")

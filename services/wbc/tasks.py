@@ -33,15 +33,16 @@ class TorsoOffset:
         self._jt = np.zeros((3, nv))
         self._jb = np.zeros((3, nv))
         self._jr = np.zeros((3, nv))
-        self._q = np.full(ik.nq, np.nan)
+        self._key = b""
         self.offset = np.zeros(2)
         self.jacobian = np.zeros((2, nv))
 
     def ensure(self, configuration: mink.Configuration) -> None:
         data = configuration.data
-        if np.array_equal(self._q, data.qpos):
+        key = data.qpos.tobytes()
+        if key == self._key:
             return
-        self._q[:] = data.qpos
+        self._key = key
         R_b = data.xmat[self.base_id].reshape(3, 3)
         r = data.xpos[self.torso_id] - data.xpos[self.base_id]
         mujoco.mj_jacBody(self.model, data, self._jt, None, self.torso_id)
@@ -99,3 +100,37 @@ class JointSumTask(mink.Task):
 
     def compute_jacobian(self, configuration: mink.Configuration) -> F64:
         return self._jacobian
+
+
+class NominalPostureTask(mink.PostureTask):
+    """``mink.PostureTask`` for a model of hinge and slide joints only (the IK model): the error is
+    ``q - q_nom`` (what ``mj_differentiatePos`` gives for such joints) and the identity Jacobian is built once."""
+
+    def __init__(self, model: mujoco.MjModel, cost: F64, gain: float = 1.0) -> None:
+        kinds = set(np.asarray(model.jnt_type).tolist())
+        allowed = {int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)}
+        if not kinds <= allowed or model.nq != model.nv:
+            raise ValueError("NominalPostureTask needs a model of hinge and slide joints only")
+        super().__init__(model, cost=cost, gain=gain)
+        self._eye = np.eye(model.nv)
+        self._eye.setflags(write=False)
+
+    def compute_error(self, configuration: mink.Configuration) -> F64:
+        if self.target_q is None:
+            raise mink.TargetNotSet(self.__class__.__name__)
+        return configuration.data.qpos - self.target_q
+
+    def compute_jacobian(self, configuration: mink.Configuration) -> F64:
+        return self._eye
+
+
+class CurrentPostureTask(NominalPostureTask):
+    """Paper's C_current: ``|| W_curr dq ||^2`` (``mink.DampingTask``: zero error, gain 0) on the same model."""
+
+    def __init__(self, model: mujoco.MjModel, cost: F64) -> None:
+        super().__init__(model, cost=cost, gain=0.0)
+        self._zero = np.zeros(model.nv)
+        self._zero.setflags(write=False)
+
+    def compute_error(self, configuration: mink.Configuration) -> F64:
+        return self._zero

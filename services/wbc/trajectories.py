@@ -285,7 +285,7 @@ def targets_for(
     """The 10 Hz target stream of a trajectory: target k is due at ``t0 + k / rate`` and reaches the pose of
     time ``(k + 1) / rate`` over ``duration_s`` (the bridge's latency-matched stream)."""
     out = []
-    n = int(round(traj.duration_s * rate_hz))
+    n = round(traj.duration_s * rate_hz)
     for k in range(n):
         t = (k + 1) / rate_hz
         s = traj.fn(start, t)

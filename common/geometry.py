@@ -12,6 +12,8 @@ Conventions (used everywhere in this project):
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -23,6 +25,11 @@ WORLD_UP.setflags(write=False)
 
 def quat_normalize(q: F64) -> F64:
     q = np.asarray(q, dtype=np.float64)
+    if q.ndim == 1:  # the per-tick case (slerp, interpolation): scalar math is ~5x cheaper
+        n1 = math.sqrt(float(q @ q))
+        if n1 < 1e-12:
+            raise ValueError(f"quaternion with zero norm: {q}")
+        return q / n1
     n = np.linalg.norm(q, axis=-1, keepdims=True)
     if np.any(n < 1e-12):
         raise ValueError(f"quaternion with zero norm: {q}")
@@ -204,7 +211,7 @@ def look_at_rotation(head_pos: F64, target: F64, R_current: F64, world_up: F64 =
         if np.linalg.norm(xp) < eps:
             raise ValueError("look-at direction is parallel to both the current x-axis and world up")
     xh = xp / np.linalg.norm(xp)
-    yh = np.cross(d, xh)
+    yh = np.array([d[1] * xh[2] - d[2] * xh[1], d[2] * xh[0] - d[0] * xh[2], d[0] * xh[1] - d[1] * xh[0]])  # d x xh
     return np.stack([xh, yh, d], axis=1)
 
 

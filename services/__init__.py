@@ -1,0 +1,1 @@
+"""The HoMMI services; each runs as ``python -m services.<name> --config FILE``."""

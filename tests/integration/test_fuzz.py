@@ -20,6 +20,11 @@ pytestmark = pytest.mark.integration
 SERVICES = {
     "policy_server": ("services.policy_server", ()),
     "exec_bridge": ("services.exec_bridge", ()),
+    "wbc": ("services.wbc", ()),
+    "sim": (
+        "services.sim",
+        ("cameras.head.enabled=false", "cameras.wrist_left.enabled=false", "cameras.wrist_right.enabled=false"),
+    ),
 }
 N_RANDOM = 40
 N_MUTATED = 40

@@ -228,3 +228,10 @@ def rotation_angle(R: F64) -> float:
     """Angle of rotation matrix ``R`` in radians."""
     c = (np.trace(R) - 1.0) / 2.0
     return float(np.arccos(np.clip(c, -1.0, 1.0)))
+
+
+def point_ahead(pose: F64, axis: tuple[float, float, float] | F64, distance: float = 1.0) -> F64:
+    """The point ``distance`` along ``axis`` (given in the frame) of a 7-vector pose, in the pose's parent frame.
+    With ``common.robot_model.HEAD_FORWARD_AXIS`` this is the head's current gaze point."""
+    pose = np.asarray(pose, dtype=np.float64)
+    return pose[:3] + distance * (quat_to_mat(pose[3:7]) @ np.asarray(axis, dtype=np.float64))

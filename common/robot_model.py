@@ -32,6 +32,11 @@ PLANAR_BASE = ("base_x", "base_y", "base_yaw")  # added by ``make_planar_base``
 #: Gripper opening range: each finger slides 0..0.05 m, width = sum of both fingers.
 GRIPPER_WIDTH_MAX = 0.1
 
+#: Viewing direction of the head frame (``RobotState.head_pose``, the neck-tilt link): x forward, z up.
+HEAD_FORWARD_AXIS = (1.0, 0.0, 0.0)
+#: Approach direction of a gripper in its TCP frame (the arm lies on +z).
+TCP_APPROACH_AXIS = (0.0, 0.0, -1.0)
+
 
 @dataclass(frozen=True)
 class NameMap:

@@ -18,8 +18,9 @@ import numpy as np
 
 from common import action_layout as al
 from common.errors import PolicyError
-from common.geometry import T_to_pose7, pose7_to_T, quat_to_mat
+from common.geometry import T_to_pose7, point_ahead, pose7_to_T
 from common.pointmap import downsample_nearest
+from common.robot_model import HEAD_FORWARD_AXIS
 from common.schemas import ActionChunk, CameraFrame, ObservationWindow, PolicyMeta, RobotState, WbcTarget
 from common.stats import Window
 from services.exec_bridge.config import ExecBridgeConfig
@@ -58,9 +59,8 @@ def action_from_target(t: WbcTarget) -> np.ndarray:
 
 
 def gaze_of(state: RobotState, distance: float = 1.0) -> np.ndarray:
-    """The point ``distance`` ahead of the head along its forward axis (x of the head frame)."""
-    R = quat_to_mat(state.head_pose[3:7])
-    return state.head_pose[:3] + distance * R[:, 0]
+    """The point ``distance`` ahead of the head along its forward axis."""
+    return point_ahead(state.head_pose, HEAD_FORWARD_AXIS, distance)
 
 
 class ExecBridge:

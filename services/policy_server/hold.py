@@ -8,7 +8,8 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from common import action_layout as al
-from common.geometry import pose7_to_T, quat_to_mat
+from common.geometry import point_ahead, pose7_to_T
+from common.robot_model import HEAD_FORWARD_AXIS
 from common.schemas import ObservationWindow
 from services.policy_server.backend import BackendMeta
 
@@ -43,8 +44,7 @@ class HoldBackend:
         return None
 
     def infer(self, obs: ObservationWindow) -> np.ndarray:
-        head = obs.head_pose[-1]
-        gaze = head[:3] + quat_to_mat(head[3:7])[:, 0]
+        gaze = point_ahead(obs.head_pose[-1], HEAD_FORWARD_AXIS)
         row = al.pack(pose7_to_T(obs.ee_left[-1]), pose7_to_T(obs.ee_right[-1]), gaze, obs.gripper_widths[-1])
         return np.repeat(row[None], self.opts.horizon, axis=0)
 

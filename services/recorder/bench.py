@@ -1,0 +1,347 @@
+"""Recorder benchmark: CPU per MB written and the highest sustained rate of three camera streams, each against a
+baseline measured in the same run. One JSON object per line on stdout.
+
+    python -m services.recorder.bench [--mb 120] [--seconds 2] [--rates 30,90,180,360,540,720,1080]
+
+1. ``record_write``: the recorder's writer path (envelope parse, MCAP chunking, flush per chunk) on encoded
+   CameraFrames of the three cameras (head 512x512 RGB, wrists 224x224 RGB; random pixels, so compression is a
+   worst case) vs the baseline: writing the same bytes to a file with ``f.write`` and the same flushes.
+2. ``record_rate``: a router process, the recorder CLI as a child, and this process publishing the three streams at
+   ``r`` frame sets per second (each stream at ``r`` Hz) for ``--seconds``; the recorder's CPU time comes from the
+   kernel (``wait4`` at exit minus ``/proc`` at the first sample: start-up excluded, drain and close included).
+   Sustained = every published sample recorded, none dropped, the publisher on schedule; a publisher that misses
+   its schedule (90 %) twice ends the ladder as ``limited_by: publisher`` (the recorder was not the limit). The
+   baseline is a null subscriber (``--null-sink``: copies each payload out, counts bytes, writes nothing).
+   Files go to the system temp directory (on this machine the root disk, page cache; ``--fsync`` is not used).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from common import codec
+from common.keys import Keys
+from common.schemas import CameraFrame, Intrinsics
+from services.recorder.bounded_queue import Received
+from services.recorder.writer import RecordingWriter
+
+KEYS = Keys("rby1")
+CAMS = (("head", 512), ("wrist_left", 224), ("wrist_right", 224))
+REPO = Path(__file__).resolve().parents[2]
+MB = 1e6
+
+
+def frame_sets(n: int, seed: int = 0) -> list[list[tuple[str, bytes]]]:
+    """``n`` sets of (key, encoded CameraFrame) for the three cameras, random pixels."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(n):
+        s = []
+        for cam, px in CAMS:
+            f = CameraFrame(
+                camera_id=cam,
+                seq=i,
+                capture_ns=i * 50_000_000,
+                receive_ns=i * 50_000_000 + 30_000_000,
+                encoding="rgb8",
+                intrinsics=Intrinsics(width=px, height=px, fx=px / 2, fy=px / 2, cx=px / 2, cy=px / 2),
+                T_base_camera=np.array([0.1, 0.0, 1.2, 1.0, 0.0, 0.0, 0.0]),
+                data=rng.integers(0, 256, (px, px, 3), dtype=np.uint8),
+            )
+            s.append((KEYS.camera(cam, "rgb"), codec.encode(f)))
+        out.append(s)
+    return out
+
+
+# ---------------------------------------------------------------------------------------------- 1. write path
+def _write_mcap(sets: list[list[tuple[str, bytes]]], n: int, path: Path, compression: str) -> tuple[float, float]:
+    w = RecordingWriter(path, compression=compression)  # type: ignore[arg-type]
+    c0, t0 = time.process_time(), time.perf_counter()
+    for i in range(n):
+        for key, payload in sets[i % len(sets)]:
+            w.add(Received(key, payload, i, "application/msgpack"))
+    w.close()
+    return time.process_time() - c0, time.perf_counter() - t0
+
+
+def _write_raw(sets: list[list[tuple[str, bytes]]], n: int, path: Path, flush_bytes: int) -> tuple[float, float]:
+    """The baseline: the same bytes with ``f.write``, flushed as often as the recorder ends chunks."""
+    c0, t0 = time.process_time(), time.perf_counter()
+    pending = 0
+    with open(path, "wb") as f:
+        for i in range(n):
+            for _, payload in sets[i % len(sets)]:
+                f.write(payload)
+                pending += len(payload)
+                if pending >= flush_bytes:
+                    f.flush()
+                    pending = 0
+    return time.process_time() - c0, time.perf_counter() - t0
+
+
+def bench_write(
+    sets: list[list[tuple[str, bytes]]], total_mb: float, tmp: Path, compression: str, repeats: int = 3
+) -> dict[str, Any]:
+    """Median over ``repeats`` of (baseline, recorder) pairs, interleaved so both see the same page-cache state."""
+    set_bytes = sum(len(p) for _, p in sets[0])
+    n = max(1, int(total_mb * MB / set_bytes / repeats))
+    payload_mb = n * set_bytes / MB
+    rec, raw, size = [], [], 0
+    for _ in range(repeats):
+        raw.append(_write_raw(sets, n, tmp / "raw.bin", 4 << 20))
+        (tmp / "raw.bin").unlink()
+        rec.append(_write_mcap(sets, n, tmp / "w.mcap", compression))
+        size = (tmp / "w.mcap").stat().st_size
+        (tmp / "w.mcap").unlink()
+    cpu, wall = (float(np.median([r[i] for r in rec])) for i in (0, 1))
+    raw_cpu, raw_wall = (float(np.median([r[i] for r in raw])) for i in (0, 1))
+    return {
+        "bench": "record_write",
+        "compression": compression,
+        "payload_mb": round(payload_mb, 1),
+        "file_mb": round(size / MB, 1),
+        "repeats": repeats,
+        "cpu_ms_per_mb": round(cpu / payload_mb * 1e3, 3),
+        "wall_ms_per_mb": round(wall / payload_mb * 1e3, 3),
+        "baseline_raw_write_cpu_ms_per_mb": round(raw_cpu / payload_mb * 1e3, 3),
+        "baseline_raw_write_wall_ms_per_mb": round(raw_wall / payload_mb * 1e3, 3),
+        "overhead_cpu_ms_per_mb": round((cpu - raw_cpu) / payload_mb * 1e3, 3),
+        "frame_sets_per_s_one_core": round(n / cpu, 1) if cpu > 0 else None,
+    }
+
+
+# ---------------------------------------------------------------------------------------------- 2. live rate
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _env() -> dict[str, str]:
+    e = dict(os.environ)
+    e["PYTHONPATH"] = str(REPO) + os.pathsep + e.get("PYTHONPATH", "")
+    return e
+
+
+@contextlib.contextmanager
+def _router(port: int) -> Iterator[None]:
+    p = subprocess.Popen(
+        [sys.executable, "-m", "deploy.router", "--set", f"listen=tcp/127.0.0.1:{port}"],
+        cwd=REPO,
+        env=_env(),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        deadline = time.monotonic() + 10
+        while True:
+            with contextlib.suppress(OSError), socket.create_connection(("127.0.0.1", port), 0.2):
+                break
+            if time.monotonic() > deadline:
+                raise RuntimeError("router did not start")
+            time.sleep(0.05)
+        yield
+    finally:
+        p.send_signal(signal.SIGTERM)
+        try:
+            p.wait(5)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+
+
+def _session(port: int):  # type: ignore[no-untyped-def]
+    import zenoh
+
+    from common.config import ZenohConfig
+    from common.service import zenoh_config
+
+    return zenoh.open(zenoh_config(ZenohConfig(mode="client", connect=[f"tcp/127.0.0.1:{port}"])))
+
+
+def _wait_token(s: Any, name: str, p: subprocess.Popen[str], timeout: float = 30.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not any(r.ok is not None for r in s.liveliness().get(KEYS.live(name), timeout=0.5)):
+        if p.poll() is not None or time.monotonic() > deadline:
+            raise RuntimeError(f"{name} did not start (rc {p.poll()})")
+
+
+def _publish(s: Any, sets: list[list[tuple[str, bytes]]], rate_hz: float, seconds: float) -> tuple[int, float]:
+    import zenoh
+
+    pubs = {k: s.declare_publisher(k, congestion_control=zenoh.CongestionControl.BLOCK) for k, _ in sets[0]}
+    n = int(rate_hz * seconds)
+    t0 = time.monotonic()
+    sent = 0
+    for i in range(n):
+        due = t0 + i / rate_hz
+        wait = due - time.monotonic()
+        if wait > 0:
+            time.sleep(wait)
+        for key, payload in sets[i % len(sets)]:
+            pubs[key].put(payload)
+            sent += 1
+    elapsed = time.monotonic() - t0
+    for p in pubs.values():
+        p.undeclare()
+    return sent, elapsed
+
+
+def trial(
+    port: int, sets: list[list[tuple[str, bytes]]], rate_hz: float, seconds: float, sink: str, tmp: Path
+) -> dict[str, Any]:
+    out = tmp / "rate.mcap"
+    connect = f"zenoh.connect=['tcp/127.0.0.1:{port}']"
+    if sink == "recorder":
+        args = ["-m", "services.recorder.record", "--out", str(out), "--key", "sensors/**", "--set", connect]
+        args += ["--set", "log_level=warning"]
+        token = "recorder"
+    else:
+        args = ["-m", "services.recorder.bench", "--null-sink", str(port)]
+        token = "bench_sink"
+    p = subprocess.Popen([sys.executable, *args], cwd=REPO, env=_env(), stdout=subprocess.PIPE, text=True)
+    try:
+        with _session(port) as s:
+            _wait_token(s, token, p)
+            time.sleep(0.2)  # let the subscriber's declaration reach the router (it precedes the token)
+            startup_cpu = _proc_cpu_s(p.pid)
+            sent, elapsed = _publish(s, sets, rate_hz, seconds)
+            time.sleep(0.3)  # in-flight samples
+        p.send_signal(signal.SIGINT)
+        _, status, ru = os.wait4(p.pid, 0)
+        p.returncode = os.waitstatus_to_exitcode(status)
+        stdout = p.stdout.read() if p.stdout else ""
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    res = json.loads(stdout.strip().splitlines()[-1])
+    cpu = ru.ru_utime + ru.ru_stime - startup_cpu  # from the first sample to the clean exit
+    set_bytes = sum(len(b) for _, b in sets[0])
+    mb = sent / len(sets[0]) * set_bytes / MB
+    achieved = sent / len(sets[0]) / (elapsed + 1 / rate_hz)
+    received, dropped = int(res["received"]), int(res.get("dropped", 0))
+    if out.exists():
+        out.unlink()
+    return {
+        "bench": "record_rate",
+        "sink": sink,
+        "target_hz": rate_hz,
+        "achieved_hz": round(achieved, 1),
+        "mb_per_s": round(mb / elapsed, 1),
+        "published": sent,
+        "received": received,
+        "dropped": dropped,
+        "cpu_s": round(cpu, 3),
+        "cpu_ms_per_mb": round(cpu / mb * 1e3, 3) if mb else None,
+        "sustained": received == sent and dropped == 0 and achieved >= 0.9 * rate_hz,
+        "limited_by": "" if achieved >= 0.9 * rate_hz else "publisher",
+    }
+
+
+def _proc_cpu_s(pid: int) -> float:
+    """User + system CPU seconds of a live process so far (Linux /proc; 0 elsewhere)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def bench_rate(
+    sets: list[list[tuple[str, bytes]]], rates: list[float], seconds: float, tmp: Path
+) -> Iterator[dict[str, Any]]:
+    port = _free_port()
+    best: dict[str, float] = {}
+    limit: dict[str, str] = {}
+    with _router(port):
+        for sink in ("null", "recorder"):
+            limit[sink] = "not reached (highest rate tried)"
+            for r in rates:
+                res = trial(port, sets, r, seconds, sink, tmp)
+                if res["limited_by"]:  # the publisher missed its schedule (a shared machine): try once more
+                    yield res
+                    res = trial(port, sets, r, seconds, sink, tmp)
+                yield res
+                if not res["sustained"]:
+                    limit[sink] = f"publisher could not keep {r} Hz" if res["limited_by"] else f"drops at {r} Hz"
+                    break
+                best[sink] = r
+    set_mb = sum(len(b) for _, b in sets[0]) / MB
+    yield {
+        "bench": "record_rate_max",
+        "streams": "head 512x512 rgb8 + 2 wrists 224x224 rgb8, each at the rate",
+        "frame_set_mb": round(set_mb, 3),
+        "recorder_max_sustained_hz": best.get("recorder", 0.0),
+        "baseline_null_subscriber_max_hz": best.get("null", 0.0),
+        "recorder_mb_per_s_at_max": round(best.get("recorder", 0.0) * set_mb, 1),
+        "recorder_limit": limit.get("recorder", ""),
+        "baseline_limit": limit.get("null", ""),
+        "rates_tried": rates,
+    }
+
+
+# ---------------------------------------------------------------------------------------------- null sink
+def null_sink(port: int) -> None:
+    """Subscribe to the cameras, count samples and bytes, print JSON on SIGINT (the transport baseline)."""
+    stop = threading.Event()
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    count = [0, 0]
+    lock = threading.Lock()
+
+    def cb(sample: Any) -> None:
+        n = len(sample.payload.to_bytes())  # the same copy the recorder makes
+        with lock:
+            count[0] += 1
+            count[1] += n
+
+    s = _session(port)
+    sub = s.declare_subscriber(KEYS.cameras, cb)
+    token = s.liveliness().declare_token(KEYS.live("bench_sink"))
+    stop.wait()
+    token.undeclare()
+    sub.undeclare()
+    s.close()
+    print(json.dumps({"received": count[0], "bytes": count[1], "dropped": 0}), flush=True)
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(prog="python -m services.recorder.bench", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--mb", type=float, default=120.0, help="payload MB for the write benchmark")
+    ap.add_argument("--seconds", type=float, default=2.0, help="publishing time per rate trial")
+    ap.add_argument("--rates", default="30,90,180,360,540,720,1080", help="frame-set rates to try (Hz), ascending")
+    ap.add_argument("--skip-rate", action="store_true", help="only the write benchmark")
+    ap.add_argument("--null-sink", type=int, metavar="PORT", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.null_sink:
+        null_sink(args.null_sink)
+        return
+    sets = frame_sets(4)
+    with tempfile.TemporaryDirectory(prefix="hommi-bench-record-") as d:
+        tmp = Path(d)
+        for comp in ("none", "lz4"):
+            print(json.dumps(bench_write(sets, args.mb, tmp, comp)), flush=True)
+        if not args.skip_rate:
+            rates = [float(x) for x in args.rates.split(",") if x]
+            for res in bench_rate(sets, rates, args.seconds, tmp):
+                print(json.dumps(res), flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,114 @@
+"""MCAP writing and reading without zenoh: channels, times, metadata, and files cut short at any byte."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.data_stream import ReadDataStream
+from mcap.reader import make_reader
+from mcap.records import Chunk
+from mcap.records import Message as McapMessage
+from mcap.stream_reader import breakup_chunk
+
+from common import codec
+from common.schemas import RobotState
+from services.recorder.reader import RecordingError, RecordingReader
+from tests.replay.synth import KEYS, lockstep_items, write
+
+pytestmark = pytest.mark.replay
+
+
+class NonSeekable(io.RawIOBase):
+    """A pipe-like stream: read only, no seek, no tell (what a non-seeking reader must cope with)."""
+
+    def __init__(self, data: bytes) -> None:
+        self._b = io.BytesIO(data)
+
+    def readable(self) -> bool:
+        return True
+
+    def seekable(self) -> bool:
+        return False
+
+    def readinto(self, buf) -> int:  # type: ignore[no-untyped-def, override]
+        chunk = self._b.read(len(buf))
+        buf[: len(chunk)] = chunk
+        return len(chunk)
+
+
+def test_channels_times_and_metadata_round_trip(tmp_path: Path) -> None:
+    items = lockstep_items(20)
+    path = write(tmp_path / "a.mcap", items)
+    r = RecordingReader(path)
+    msgs = r.scan()
+    assert r.complete and not r.truncated
+    assert [m.data for m in msgs] == [codec.encode(m) for _, m, _ in items]
+    assert [m.log_time for m in msgs] == [t for *_, t in items]
+    by_topic = {ch.topic: ch for ch in r.channels.values()}
+    st = by_topic[KEYS.robot_state]
+    assert st.message_encoding == "msgpack" and st.schema == "RobotState" and st.schema_version == 1
+    assert st.metadata["zenoh_encoding"] == "application/msgpack"
+    frames = [m for m in msgs if m.schema == "CameraFrame"]
+    # publish time = capture time (not the delivery time, not the log time)
+    assert all(m.publish_time == codec.decode_any(m.data).capture_ns for m in frames)  # type: ignore[attr-defined]
+    states = [codec.decode(m.data, RobotState) for m in msgs if m.topic == KEYS.robot_state]
+    assert [m.publish_time for m in msgs if m.topic == KEYS.robot_state] == [s.capture_ns for s in states]
+    assert r.metadata["hommi"]["robot_id"] == "rby1"
+    # the file is a standard indexed MCAP too (the library's seeking reader agrees)
+    with open(path, "rb") as f:
+        assert sum(1 for _ in make_reader(f).iter_messages()) == len(items)
+
+
+def test_messages_without_an_envelope_are_kept_with_an_empty_schema(tmp_path: Path) -> None:
+    path = write(tmp_path / "b.mcap", [("hommi/@v1/rby1/odd", b"\x93\x01\x02\x03", 7)])
+    (m,) = RecordingReader(path).scan()
+    assert m.schema == "" and m.data == b"\x93\x01\x02\x03" and m.publish_time == 7 == m.log_time
+
+
+def _chunk_ends(data: bytes) -> list[tuple[int, int]]:
+    """(end offset of each chunk record, messages in it), from the file's own index."""
+    summary = make_reader(io.BytesIO(data)).get_summary()
+    assert summary is not None
+    out = []
+    for ci in summary.chunk_indexes:
+        body = data[ci.chunk_start_offset + 9 : ci.chunk_start_offset + ci.chunk_length]  # opcode + length first
+        chunk = Chunk.read(ReadDataStream(io.BytesIO(body)))
+        n = sum(isinstance(r, McapMessage) for r in breakup_chunk(chunk))
+        out.append((ci.chunk_start_offset + ci.chunk_length, n))
+    return out
+
+
+def test_a_file_cut_anywhere_reads_back_every_whole_chunk_with_a_non_seeking_reader(tmp_path: Path) -> None:
+    items = lockstep_items(120)  # ~50 KB of small messages, log times strictly increasing per step
+    full = write(tmp_path / "full.mcap", items, chunk_bytes=64 * 1024 // 8).read_bytes()
+    expected_all = [codec.encode(m) for _, m, _ in items]
+    ends = _chunk_ends(full)
+    assert len(ends) >= 5, "the test needs several chunks"
+    rng = np.random.default_rng(0)
+    cuts = {int(c) for c in rng.integers(0, len(full), 60)}
+    for end, _ in ends:
+        cuts |= {end - 1, end, end + 1}
+    cuts |= {0, 1, 7, 8, 9, len(full) - 1}
+    for cut in sorted(c for c in cuts if 0 <= c < len(full)):
+        data = full[:cut]
+        r = RecordingReader(tmp_path / "cut.mcap", opener=lambda d=data: NonSeekable(d))  # type: ignore[misc, arg-type]
+        if cut < 8 + 9:  # magic + header record not complete: not an MCAP file yet
+            with pytest.raises(RecordingError):
+                r.scan()
+            continue
+        got = [m.data for m in r.scan()]
+        whole = sum(n for end, n in ends if end <= cut)
+        assert got == expected_all[:whole], f"cut at byte {cut}: {len(got)} messages, expected {whole}"
+        assert r.truncated  # (the footer may still have been read when only the closing magic is cut)
+
+
+def test_not_an_mcap_file_is_a_clear_error(tmp_path: Path) -> None:
+    p = tmp_path / "x.mcap"
+    p.write_bytes(b"hello world, not mcap at all")
+    with pytest.raises(RecordingError, match="not an MCAP file"):
+        RecordingReader(p).scan()
+    with pytest.raises(RecordingError, match="does not exist"):
+        RecordingReader(tmp_path / "missing.mcap")

@@ -293,13 +293,16 @@ class Clock(Message):
 
 
 class ClockAck(Message):
-    """A lockstep participant finished its work for tick ``step``."""
+    """A lockstep participant finished its work for tick ``step``. ``seqs`` holds the last seq it has published
+    on each of its keys; the sim passes them on in the next ``Clock``, so a participant that consumes another's
+    output (the WBC the bridge's targets) waits for exactly what was published before that tick."""
 
     SCHEMA: ClassVar[str] = "ClockAck"
 
     service: Name
     t_ns: int = Field(ge=0)
     step: int = Field(ge=0)
+    seqs: dict[str, int] = Field(default_factory=dict)
 
 
 class StreamHealth(WireModel):

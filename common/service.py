@@ -318,7 +318,8 @@ class Runtime:
                 await asyncio.wait_for(self._seq_event.wait(), left)
 
     def _send_ack(self, msg: ClockMsg) -> None:
-        self._ack_out.put(ClockAck(service=self.name, t_ns=msg.t_ns, step=msg.step))
+        seqs = {o.key: o.last_seq for o in self.outboxes.values() if o.last_seq >= 0 and o is not self._ack_out}
+        self._ack_out.put(ClockAck(service=self.name, t_ns=msg.t_ns, step=msg.step, seqs=seqs))
 
     # ------------------------------------------------------------------------------------------ health
     def count(self, name: str, n: int = 1) -> None:

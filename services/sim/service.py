@@ -74,6 +74,7 @@ class SimService:
         rt.inboxes["command"] = self.commands
         self._cmd_sub = rt.session.declare_subscriber(k.robot_command, zenoh.handlers.FifoChannel(1024))
         self._acks: dict[int, set[str]] = {}
+        self._ack_seqs: dict[str, int] = {}
         self._ack_event = asyncio.Event()
         self._step = -1
         if self.lockstep:
@@ -153,8 +154,10 @@ class SimService:
             self.rt.metrics[f"render_ms_{cam}"] = round(ms, 3)
 
     def _seqs(self) -> dict[str, int]:
+        """Last seq per key published before this tick: the sim's own streams, and what each participant
+        reported in its ClockAck (e.g. the bridge's targets, which the WBC must see at the next tick)."""
         outs: list[Outbox[Any]] = [self._state_out, *self._cam_out.values()]
-        return {o.key: o.last_seq for o in outs if o.last_seq >= 0}
+        return self._ack_seqs | {o.key: o.last_seq for o in outs if o.last_seq >= 0}
 
     def _republish(self, clock: ClockMsg) -> None:
         for out, msg in list(self._last.values()):
@@ -197,6 +200,9 @@ class SimService:
         if ack.service not in self.cfg.lockstep_participants or ack.step < self._step:
             return
         self._acks.setdefault(ack.step, set()).add(ack.service)
+        for key, seq in ack.seqs.items():
+            if seq > self._ack_seqs.get(key, -1):
+                self._ack_seqs[key] = seq
         self._ack_event.set()
 
     async def _wait_acks(self, clock: ClockMsg) -> None:

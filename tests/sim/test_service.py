@@ -123,6 +123,10 @@ async def test_lockstep_protocol_with_a_participant(port: int) -> None:
         assert s.capture_ns == rec.ticks[i] and s.seq == i
         clock = next(c for c in rec.clocks if c.step == i)
         for key, seq in clock.seqs.items():
+            if key == keys.robot_command:
+                # the participant's own command, reported in its ClockAck and passed on for others to wait on
+                assert 0 <= seq <= i, (i, seq)
+                continue
             assert rec.seq_at_tick[i].get(key, -1) >= seq, (i, key)
         assert clock.seqs[keys.robot_state] == i
     # Cameras: captured every 50 ms, delivered HEAD_LATENCY_MS later (jitter 0), wrist at once.

@@ -145,6 +145,8 @@ class JointServoConfig(_Section):
         description="move the servo reference linearly to each new target over the control step (RB-Y1 streaming "
         "with minimum_time = period); False = step the reference at once",
     )
+    # Covers the RB-Y1M's fastest joints (wrists 360 deg/s = 6.283 rad/s), so the WBC's commands (0.9 x the
+    # robot's limits, up to 5.65 rad/s) are never clamped: clamped_dq only counts commands beyond the robot.
     max_velocity: float = Field(default=6.3, gt=0, description="velocity feed-forward clamp (rad/s; arm max 360 deg/s)")
     gravity_compensation: bool = Field(default=True, description="compensate gravity on the robot's links")
     limits: dict[str, tuple[float, float]] = Field(

@@ -12,6 +12,9 @@ service (``common.service.Inbox``), so it is timed separately (``state_decode_p5
 ``KinematicPlant`` and the invariant monitor counts violations; both are outside the timed region.
 
 Tracking error: per tick the worse hand's TCP error against the target the previous tick commanded.
+``--plant sim`` closes the timed loop around the MuJoCo physics sim instead (``services.sim.SimPlant``, empty
+scene, nothing rendered; the invariant monitor then allows the stated physics tolerances for what it measures
+on the plant, ``SIM_TOLERANCES``); the 500 Hz check always runs on the kinematic plant (it times the loop).
 500 Hz: the same loop (``rate_hz=500``) paced on an absolute 2 ms schedule (sleep, then spin) over part of the
 set; it sustains 500 Hz if the paced p99 is under 2 ms and at most 1 % of the ticks end after their deadline
 (on a shared, non-real-time machine some misses are preemptions by other processes; ``missed_500hz`` counts
@@ -27,6 +30,7 @@ import math
 import sys
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -36,8 +40,15 @@ from services.wbc.config import PRESETS, WbcConfig
 from services.wbc.controller import WholeBodyController
 from services.wbc.ik_model import IkModel, build_ik_model
 from services.wbc.invariants import InvariantMonitor
-from services.wbc.plant import KinematicPlant
+from services.wbc.plant import KinematicPlant, Plant
 from services.wbc.trajectories import REFERENCE_TRAJECTORIES, Start, Trajectory, targets_for
+
+if TYPE_CHECKING:
+    from services.sim.plant import SimPlant
+
+#: InvariantMonitor tolerances for quantities measured on the physics plant (see tests/wbc/test_sim_rollouts.py):
+#: locked torso joints and the torso pitch sum (rad), CoM bound (m), proxy distances (m, servo overshoot).
+SIM_TOLERANCES: dict[str, Any] = {"sum_tol": 2e-3, "frozen_tol": 2e-3, "com_tol": 2e-3, "collision_tol": 5e-3}
 
 
 @dataclass
@@ -51,16 +62,49 @@ class RunResult:
     min_proxy_distance: float
     counters: dict[str, int]
     missed: int = 0
+    plant_counters: dict[str, int] | None = None
+
+
+class SimPlants:
+    """One reusable physics plant for the sim mode (building it takes seconds; ``reset`` between runs)."""
+
+    def __init__(self, mjcf: str | None, plant: SimPlant | None = None) -> None:
+        if plant is None:
+            from services.sim.config import CameraConfig, CamerasConfig, SimConfig
+            from services.sim.plant import SimPlant
+
+            off = CameraConfig(enabled=False)
+            plant = SimPlant(SimConfig(mjcf=mjcf, cameras=CamerasConfig(head=off, wrist_left=off, wrist_right=off)))
+        self.plant = plant
+
+    def fresh(self) -> tuple[Plant, Start, int]:
+        p = self.plant
+        p.reset()
+        s = p.state()
+        bp = np.asarray(s.base_pose)
+        return p, Start(np.array(s.ee_left), np.array(s.ee_right), np.array([bp[0], bp[1], 0.0])), p.t_ns
 
 
 def run_trajectory(
-    cfg: WbcConfig, ik: IkModel, traj: Trajectory, *, paced: bool = False, monitor: bool = True
+    cfg: WbcConfig,
+    ik: IkModel,
+    traj: Trajectory,
+    *,
+    paced: bool = False,
+    monitor: bool = True,
+    sim: SimPlants | None = None,
 ) -> RunResult:
     ctrl = WholeBodyController(cfg, ik)
-    plant = KinematicPlant(ik)
-    s0 = plant.state(0)
-    targets = targets_for(traj, Start(np.array(s0.ee_left), np.array(s0.ee_right)))
-    mon = InvariantMonitor(ctrl) if monitor else None
+    plant: Plant
+    if sim is None:
+        plant = KinematicPlant(ik)
+        s0 = plant.state(0)
+        start, t0 = Start(np.array(s0.ee_left), np.array(s0.ee_right)), 0
+    else:
+        plant, start, t0 = sim.fresh()
+    targets = targets_for(traj, start, t0_ns=t0)
+    tol: dict[str, Any] = SIM_TOLERANCES if sim is not None else {}
+    mon = InvariantMonitor(ctrl, **tol) if monitor else None
     period_ns = cfg.period_ns
     steps = int(traj.duration_s * cfg.rate_hz) + int(0.2 * cfg.rate_hz)
     res = RunResult([], [], [], [], [], {}, math.inf, {})
@@ -68,7 +112,7 @@ def run_trajectory(
     dt = period_ns / 1e9
     t_wall0 = time.perf_counter()
     for i in range(steps):
-        t = i * period_ns
+        t = t0 + i * period_ns
         state_bytes = codec.encode(plant.state(t))  # robot side, not timed
         t_dec = time.perf_counter()
         state = codec.decode(state_bytes, RobotState)
@@ -101,6 +145,8 @@ def run_trajectory(
         res.violations = dict(mon.report.violations)
         res.min_proxy_distance = mon.report.min_proxy_distance
     res.counters = dict(ctrl.counters)
+    if sim is not None:
+        res.plant_counters = {k: n for k, n in sim.plant.counters.items() if k != "commands_applied"}
     return res
 
 
@@ -124,6 +170,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--trajectories", type=int, default=len(REFERENCE_TRAJECTORIES), help="use the first N")
     p.add_argument("--paced-trajectories", type=int, default=4, help="how many run paced at 500 Hz")
     p.add_argument("--repeat", type=int, default=1, help="run the timed set this many times")
+    p.add_argument(
+        "--plant", default="kinematic", choices=("kinematic", "sim"), help="what the timed set closes the loop on"
+    )
     args = p.parse_args(argv)
 
     cfg = WbcConfig(preset=args.preset, solver=args.solver, mjcf=args.mjcf)
@@ -135,7 +184,8 @@ def main(argv: list[str] | None = None) -> None:
     gc.collect()
     gc.freeze()  # as the service does after start-up: long-lived objects leave the GC's scans
 
-    results = [run_trajectory(cfg, ik, tr) for _ in range(args.repeat) for tr in trajs]
+    sim = SimPlants(cfg.mjcf) if args.plant == "sim" else None
+    results = [run_trajectory(cfg, ik, tr, sim=sim) for _ in range(args.repeat) for tr in trajs]
     cfg500 = cfg.model_copy(update={"rate_hz": 500.0})
     paced = [run_trajectory(cfg500, ik, tr, paced=True, monitor=False) for tr in trajs[: args.paced_trajectories]]
 
@@ -174,6 +224,7 @@ def main(argv: list[str] | None = None) -> None:
         "trajectories": len(trajs),
         "preset": args.preset,
         "solver": args.solver,
+        "plant": args.plant,
         "violation_kinds": kinds,
         "output_check_rejections": counters.get("violations", 0),
         "infeasible": counters.get("infeasible", 0),
@@ -184,6 +235,12 @@ def main(argv: list[str] | None = None) -> None:
         "missed_500hz": missed,
         "missed_500hz_fraction": round(missed_frac, 5),
     }
+    if sim is not None:
+        clamped: dict[str, int] = {}
+        for r in results:
+            for k, n in (r.plant_counters or {}).items():
+                clamped[k] = clamped.get(k, 0) + n
+        out["sim_counters"] = clamped  # anything the sim clamped or rejected (nothing expected)
     print(json.dumps(out))
     sys.stdout.flush()
 

@@ -100,6 +100,14 @@ class CollisionConfig(BaseModel):
     d_safe: float = Field(default=0.01, ge=0, description="minimum separation kept between proxies (m)")
     d_inf: float = Field(default=0.02, gt=0, description="influence distance: pairs closer than this are active")
     gain: float = Field(default=0.85, gt=0, le=1, description="fraction of the gap to d_safe closable per tick")
+    recovery: float = Field(
+        default=0.2,
+        ge=0,
+        lt=1,
+        description="a pair inside d_safe (start in collision, arms that overshot on a physical robot) must "
+        "separate by this fraction of its intrusion per tick (at most this fraction of d_safe); 0 = only no "
+        "further approach. Dropped for a tick when it makes the QP infeasible",
+    )
 
     @model_validator(mode="after")
     def _order(self) -> CollisionConfig:
@@ -143,6 +151,19 @@ class WbcConfig(ServiceConfig):
         "'box': |vx|, |vy| <= limit each",
     )
     base_max_angular: float = Field(default=1.0, gt=0, description="base |wz| limit (rad/s)")
+    base_max_linear_acc: float = Field(
+        default=1.0,
+        gt=0,
+        description="base acceleration limit |d(vx, vy)/dt| (m/s^2, base frame): the RB-Y1M base's, as the robot "
+        "interface applies it (the sim's base.max_lin_acc default); every command's base velocity stays within "
+        "this x dt of the previous command's (16-gon inside the disc), so it is realisable",
+    )
+    base_max_angular_acc: float = Field(
+        default=2.0,
+        gt=0,
+        description="base yaw acceleration limit |dwz/dt| (rad/s^2): the RB-Y1M base's (the sim's "
+        "base.max_ang_acc default), applied like base_max_linear_acc",
+    )
     config_limit_gain: float = Field(
         default=0.95, gt=0, le=1, description="fraction of the distance to a joint limit closable per tick"
     )
@@ -154,6 +175,12 @@ class WbcConfig(ServiceConfig):
         ge=0,
         lt=1,
         description="outside the CoM bound: required return per tick as a fraction of the reachable step",
+    )
+    braking_nominal: bool = Field(
+        default=True,
+        description="compare the nominal posture with the arms' posture once the base has braked to rest at its "
+        "acceleration limit (what they must absorb of the base's remaining travel); at rest this is the paper's "
+        "C_nominal. False = the paper's cost at every speed (the acceleration-limited base then overshoots)",
     )
     com_offset: tuple[float, float] | None = Field(
         default=None, description="r* (m, base frame); None = the torso offset of the initial pose"
@@ -169,16 +196,36 @@ class WbcConfig(ServiceConfig):
     target_duration_s: float = Field(
         default=0.1, gt=0, description="duration of targets built by tools (bench, tests, rollouts)"
     )
+    resume_ramp_s: float = Field(
+        default=0.5,
+        ge=0,
+        description="after a hold the nominal-posture and CoM-over-base task gains ramp from 0 to posture_gain / "
+        "com_gain over this time (s), so a posture or torso offset left by the hold returns gradually instead of "
+        "dragging the hands in one tick (the base cannot jump to absorb it); 0 = full gains at once",
+    )
     state_timeout_s: float = Field(
-        default=0.1, gt=0, description="a state older than this (capture_ns vs tick) -> hold, base zero"
+        default=0.1, gt=0, description="a state older than this (capture_ns vs tick) -> hold, base brakes to zero"
     )
-    hold_base_decel_linear: float = Field(
-        default=2.0, gt=0, description="base deceleration while holding after a watchdog / hold target (m/s^2)"
+    hold_base_decel_linear: float | None = Field(
+        default=None,
+        gt=0,
+        description="base deceleration while holding after a watchdog / hold target (m/s^2); None = "
+        "base_max_linear_acc, and never above it (other holds stop the base at base_max_linear_acc)",
     )
-    hold_base_decel_angular: float = Field(
-        default=2.0, gt=0, description="base yaw deceleration while holding (rad/s^2)"
+    hold_base_decel_angular: float | None = Field(
+        default=None,
+        gt=0,
+        description="base yaw deceleration while holding (rad/s^2); None = base_max_angular_acc, never above it",
     )
     output_tolerance: float = Field(default=1e-6, gt=0, description="slack of the output limit check (rad, rad/s, m/s)")
+    qp_tolerance: float | None = Field(
+        default=None,
+        gt=0,
+        description="QP primal feasibility tolerance in the QP's per-tick displacement units (rad, m): daqp "
+        "primal_tol, proxqp eps_abs; None = 0.1 x output_tolerance x dt, so that a solution the solver accepts "
+        "also passes the output check (the solvers' defaults, 1e-6 and 1e-3 per tick, are 1e-4 and 0.1 rad/s "
+        "at 100 Hz)",
+    )
     stats_window: int = Field(default=2000, ge=10, description="ticks kept for p50/p99 metrics")
     health_every_ticks: int = Field(default=50, ge=1, description="metrics are refreshed every this many ticks")
 
@@ -191,6 +238,18 @@ class WbcConfig(ServiceConfig):
         if name not in PRESETS:
             raise ValueError(f"preset {name!r} is unknown; valid: {options(PRESETS)}")
         return deep_merge(load_preset(name), data)
+
+    @model_validator(mode="after")
+    def _hold_decel(self) -> WbcConfig:
+        for name, decel, acc in (
+            ("hold_base_decel_linear", self.hold_base_decel_linear, self.base_max_linear_acc),
+            ("hold_base_decel_angular", self.hold_base_decel_angular, self.base_max_angular_acc),
+        ):
+            if decel is not None and decel > acc:
+                raise ValueError(
+                    f"{name} ({decel}) exceeds the base's acceleration limit ({acc}): the base could not follow"
+                )
+        return self
 
     @field_validator("joint_velocity_limits")
     @classmethod
@@ -232,6 +291,18 @@ class WbcConfig(ServiceConfig):
     @property
     def period_ns(self) -> int:
         return round(1e9 / self.rate_hz)
+
+    @property
+    def hold_decel(self) -> tuple[float, float]:
+        """(linear m/s^2, angular rad/s^2) base deceleration of watchdog / hold-target holds."""
+        lin = self.base_max_linear_acc if self.hold_base_decel_linear is None else self.hold_base_decel_linear
+        ang = self.base_max_angular_acc if self.hold_base_decel_angular is None else self.hold_base_decel_angular
+        return lin, ang
+
+    @property
+    def qp_primal_tolerance(self) -> float:
+        """The QP's primal feasibility tolerance (per-tick displacement units, see ``qp_tolerance``)."""
+        return 0.1 * self.output_tolerance * self.dt if self.qp_tolerance is None else self.qp_tolerance
 
 
 def load_preset(name: str) -> dict[str, Any]:

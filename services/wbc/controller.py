@@ -6,17 +6,21 @@ One tick (paper "Constraint-Aware Whole-body Controller"):
 2. interpolate the hand-eye target (``services.wbc.interpolation``);
 3. one mink ``solve_ik``: costs = bimanual SE(3) FrameTasks (w_p, w_o) + nominal posture (w_nom) + current
    posture / damping (w_curr, w_base_pos, w_base_ori) + CoM-over-base (w_com); inequalities = configuration
-   bounds, joint velocity limits x 0.9, base velocity x 0.9 in the base frame, CoM-over-base bound, self-
-   collision (d_safe, d_inf); equalities = torso_0/4/5 frozen, torso_1+2+3 velocity sum zero (or each zero);
-4. the collision guard checks the exact proxy distances at ``q + v dt`` and scales the step down if the
-   linearised collision rows were overrun (``services.wbc.limits.CollisionGuard``);
+   bounds, joint velocity limits x 0.9, base velocity x 0.9 in the base frame intersected with the base's
+   acceleration limit around the previous command, CoM-over-base bound, self-collision (d_safe, d_inf);
+   equalities = torso_0/4/5 frozen, torso_1+2+3 velocity sum zero (or each zero);
+4. the collision guard checks the exact proxy distances at ``q + v dt`` and scales the body's step down if the
+   linearised collision rows were overrun (``services.wbc.limits.CollisionGuard``; the base step is kept: it
+   moves every proxy rigidly and must respect the base's acceleration limit);
 5. the neck points the head at the look-at point outside the IK (``services.wbc.neck``);
 6. the command ``q + v dt`` / ``v`` passes the output check (``services.wbc.output_check``) or is replaced by a
    hold.
 
 Holds keep the last command (joint velocities zero): no target yet, a ``hold`` target, the target watchdog
-(base ramps to zero), a stale state, an infeasible QP or a failed output check (base zero at once). Leaving a
-hold re-seeds the interpolation from the commanded pose, so tracking resumes without a jump.
+(base ramps to zero at ``hold_base_decel_*``), a stale state, an infeasible QP or a failed output check (base
+ramps to zero at the base's acceleration limit: as fast as it can stop). Every commanded base velocity is
+within the base's acceleration limit of the previous one, so the base can follow it. Leaving a hold re-seeds
+the interpolation from the commanded pose, so tracking resumes without a jump.
 """
 
 from __future__ import annotations
@@ -24,7 +28,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import mink
 import mujoco
@@ -82,9 +86,14 @@ COUNTERS = (
     "step_overruns",
     "collision_scaled",
     "collision_stop",
+    "collision_recovery_dropped",
 )
 #: Step scales the collision guard tries before it stops the body for a tick.
 GUARD_SCALES = (0.5, 0.25, 0.125)
+#: Damping (m, rad) of the least-squares arm motion that absorbs the base's braking displacement.
+BRAKE_DLS_DAMPING = 0.01
+#: Below this remaining base travel (m, rad) the braking shift of the nominal posture is skipped (negligible).
+BRAKE_MIN_SHIFT = 1e-6
 
 
 class StateError(HommiError):
@@ -185,6 +194,21 @@ class WholeBodyController:
         self.constraints = self._build_equalities()
         self.limits = self._build_inequalities()
         self._build_neck_and_gate()
+        self._jac = np.zeros((6, self.ik.nv))
+        self._brake_shift = np.zeros(self.ik.nv)  # only the base entries are ever set
+        self._arm_chains: list[tuple[int, NDArray[np.int64], NDArray[np.int64]]] = []
+        for site, side in ((self._site_left, "left"), (self._site_right, "right")):
+            arm = np.array([k for k, j in enumerate(BODY_JOINTS) if j.startswith(f"{side}_arm_")])
+            self._arm_chains.append((site, self.ik.body_dofadr[arm], self.ik.body_qadr[arm]))
+        self._brake_damping = (BRAKE_DLS_DAMPING**2) * np.eye(6)
+        self._q_lower = np.full(self.ik.nq, -np.inf)
+        self._q_upper = np.full(self.ik.nq, np.inf)
+        self._q_lower[self.ik.body_qadr] = self.ik.body_lower
+        self._q_upper[self.ik.body_qadr] = self.ik.body_upper
+        tol = cfg.qp_primal_tolerance
+        self._solver_kwargs: dict[str, Any] = (
+            {"primal_tol": tol} if cfg.solver == "daqp" else {"eps_abs": tol, "compute_preconditioner": False}
+        )
         self.reset()
 
     # ------------------------------------------------------------------------------------------ setup
@@ -219,11 +243,13 @@ class WholeBodyController:
         self._frozen_body = np.array([BODY_JOINTS.index(j) for j in frozen], dtype=np.int64)
         constraints: list[mink.Task] = [mink.DofFreezingTask(self.model, frozen_dofs)]
         self.upright_dofs: tuple[int, ...] = ()
+        self._upright_body = np.zeros(0, dtype=np.int64)
         if cfg.upright == "sum":
             overlap = [j for j in UPRIGHT_JOINTS if j in frozen]
             if overlap:
                 raise ModelError(f"upright 'sum' joints {overlap} are also frozen; use upright='fixed' instead")
             self.upright_dofs = tuple(self.ik.dof_of(j) for j in UPRIGHT_JOINTS)
+            self._upright_body = np.array([BODY_JOINTS.index(j) for j in UPRIGHT_JOINTS], dtype=np.int64)
             constraints.append(JointSumTask(self.ik.nv, list(self.upright_dofs)))
         return constraints
 
@@ -245,6 +271,16 @@ class WholeBodyController:
         qadr_of_dof[body_dofs] = self.ik.body_qadr
         qadr_of_dof[self.ik.base_dofadr] = self.ik.base_qadr
         moves, speeds = self._elementary_moves(nv, qp_vmax)
+        self.base_acc = np.array([cfg.base_max_linear_acc, cfg.base_max_angular_acc])
+        self.base_limit = BaseVelocityLimit(
+            nv,
+            self.ik.base_dofadr,
+            self.base_vmax[0],
+            self.base_vmax[2],
+            shape=cfg.base_linear_shape,
+            a_max=cfg.base_max_linear_acc,
+            alpha_max=cfg.base_max_angular_acc,
+        )
         self.com_limit = TorsoOverBaseLimit(
             self.torso_offset,
             np.zeros(2),
@@ -269,9 +305,7 @@ class WholeBodyController:
                 vmax[free],
                 cfg.config_limit_gain,
             ),
-            BaseVelocityLimit(
-                nv, self.ik.base_dofadr, self.base_vmax[0], self.base_vmax[2], shape=cfg.base_linear_shape
-            ),
+            self.base_limit,
             self.com_limit,
         ]
         self.collision: SelfCollisionLimit | None = None
@@ -281,6 +315,7 @@ class WholeBodyController:
                 model,
                 self.ik.collision_pairs(),
                 gain=cfg.collision.gain,
+                recovery=cfg.collision.recovery,
                 minimum_distance_from_collisions=cfg.collision.d_safe,
                 collision_detection_distance=cfg.collision.d_inf,
             )
@@ -312,6 +347,7 @@ class WholeBodyController:
                 base_speed_max=self.base_vmax[0] if cfg.base_linear_shape == "disc" else None,
                 width_max=GRIPPER_WIDTH_MAX,
                 zero_sum=tuple(cmd_index[j] for j in UPRIGHT_JOINTS) if cfg.upright == "sum" else (),
+                base_step_max=self.base_acc * self.dt,
             ),
             cfg.output_tolerance,
         )
@@ -350,11 +386,13 @@ class WholeBodyController:
         self._last_target_start_ns = -1
         self._last_target_rx_ns: int | None = None
         self._hold_target = False
+        self._resume_ns = 0
         self._prev_goal: HandEye | None = None
         self._seq = 0
         self._state_index: dict[tuple[str, ...], _StateIndex] = {}
         self.q_nominal: F64 | None = None
         self._frozen_q0 = np.zeros(len(self._frozen_body))
+        self._upright_sum0 = 0.0
         self.com_target = np.zeros(2)
         self.counters: dict[str, int] = dict.fromkeys(COUNTERS, 0)
         self.stats = ControllerStats.create(self.cfg.stats_window)
@@ -422,7 +460,9 @@ class WholeBodyController:
                 q_nom_body[BODY_JOINTS.index(j)] = v
             q_nom_body = np.clip(q_nom_body, self.ik.body_lower, self.ik.body_upper)
         self.q_nominal = q_nom_body
-        self.nominal.set_target(self.ik.q_from(np.zeros(3), q_nom_body))
+        self._nominal_q0 = self.ik.q_from(np.zeros(3), q_nom_body)
+        self._nominal_q = self._nominal_q0.copy()
+        self.nominal.set_target(self._nominal_q0)
         if cfg.com_offset is not None:
             self.com_target = np.array(cfg.com_offset, dtype=np.float64)
         else:
@@ -433,6 +473,7 @@ class WholeBodyController:
         neck0 = np.clip(neck if neck is not None else np.zeros(2), lim.lower, lim.upper)
         self._last = _LastCommand(body.copy(), neck0, np.zeros(3), np.clip(widths, 0.0, GRIPPER_WIDTH_MAX))
         self._frozen_q0 = body[self._frozen_body].copy()
+        self._upright_sum0 = float(body[self._upright_body].sum()) if self._upright_body.size else 0.0
         self._initialized = True
 
     # ------------------------------------------------------------------------------------------ tick
@@ -485,6 +526,8 @@ class WholeBodyController:
         """Interpolate, solve, guard, add the neck, check. ``command`` is None when the tick must hold."""
         if self._mode != "track":
             self.interp.reseed(self._commanded_hand_eye(base), t_ns)
+            self._resume_ns = t_ns
+        self._ramp_gains(t_ns)
         goal = self.interp.sample(t_ns)
         t_qp = time.perf_counter()
         v = self._solve(goal)
@@ -494,11 +537,22 @@ class WholeBodyController:
             return _Tracked(reason="infeasible", solve_ms=solve_ms, goal=goal)
         v = self._guard_step(v)
         parts = self._track_command(base, seed, neck_meas, goal, v)
-        violations = self.check.violations(*parts)
+        assert self._last is not None
+        violations = self.check.violations(*parts, self._last.base_velocity)
         if violations:
             self.counters["violations"] += 1
             return _Tracked(reason="violation", solve_ms=solve_ms, goal=goal, v=v, violations=violations)
         return _Tracked(self._emit(t_ns, "track", *parts), None, solve_ms, goal, v)
+
+    def _ramp_gains(self, t_ns: int) -> None:
+        """After a hold the nominal-posture and CoM-over-base gains ramp from 0 to ``posture_gain`` /
+        ``com_gain`` over ``resume_ramp_s``: posture and torso offset that drifted while holding return
+        gradually instead of in one tick, which, with a base that can only accelerate so fast, would drag the
+        hands off their (re-seeded) targets. With gain 0 a task still damps its joints (``J dq`` stays)."""
+        ramp_ns = self.cfg.resume_ramp_s * 1e9
+        f = 1.0 if ramp_ns <= 0 else min(1.0, max(0.0, (t_ns - self._resume_ns) / ramp_ns))
+        self.nominal.gain = self.cfg.posture_gain * f
+        self.com.gain = self.cfg.com_gain * f
 
     def _hold_reason(self, state: RobotState, t_ns: int) -> HoldReason | None:
         if t_ns - state.capture_ns > self.cfg.state_timeout_s * 1e9:
@@ -514,6 +568,23 @@ class WholeBodyController:
     def _solve(self, goal: HandEye) -> F64 | None:
         self.ee_left.set_target(mink.SE3(wxyz_xyz=np.concatenate([goal.ee_left[3:7], goal.ee_left[:3]])))
         self.ee_right.set_target(mink.SE3(wxyz_xyz=np.concatenate([goal.ee_right[3:7], goal.ee_right[:3]])))
+        assert self._last is not None
+        self.base_limit.set_previous(self._last.base_velocity)
+        self._brake_nominal(self._last.base_velocity)
+        v = self._solve_qp()
+        if v is None and self.collision is not None and self.collision.recovering:
+            # A pair inside d_safe cannot separate as fast as demanded this tick: settle for no further approach.
+            self.counters["collision_recovery_dropped"] += 1
+            self.collision.allow_recovery = False
+            try:
+                v = self._solve_qp()
+            finally:
+                self.collision.allow_recovery = True
+        if v is None:
+            return None
+        return self._exact_equalities(v)
+
+    def _solve_qp(self) -> F64 | None:
         try:
             v = mink.solve_ik(
                 self.configuration,
@@ -523,12 +594,46 @@ class WholeBodyController:
                 damping=self.cfg.damping,
                 limits=self.limits,
                 constraints=self.constraints,
+                **self._solver_kwargs,
             )
         except mink.NoSolutionFound:
             return None
-        if not np.all(np.isfinite(v)):
-            return None
-        return self._exact_equalities(v)
+        return v if np.all(np.isfinite(v)) else None
+
+    def _brake_nominal(self, v_base: F64) -> None:
+        """C_nominal's target where the arms will be once the base has braked (``braking_nominal``).
+
+        Moving at ``v`` (base frame), the base travels at least ``v |v| / (2 a)`` more (and turns ``w |w| /
+        (2 alpha)``) before it can stop; the arms then have to take that motion up to keep the hands on target.
+        The nominal posture is therefore compared with that future posture: the arm entries of ``q_nom`` move
+        by the arm motion that cancels the braking displacement at the hands (``J_arm^+ J_base s``, damped
+        least squares per hand), clipped into the joint ranges. At rest ``s = 0`` and this is the paper's
+        C_nominal. Without it the one-step QP, which sees no consequence of a base velocity beyond this tick,
+        drives the acceleration-limited base bang-bang and overshoots (a growing limit cycle)."""
+        target = self._nominal_q
+        target[:] = self._nominal_q0
+        speed = math.hypot(float(v_base[0]), float(v_base[1]))
+        turn = float(v_base[2])
+        lin = speed / (2.0 * float(self.base_acc[0]))
+        sx, sy = float(v_base[0]) * lin, float(v_base[1]) * lin  # remaining travel, base frame
+        psi = turn * abs(turn) / (2.0 * float(self.base_acc[1]))
+        if self.cfg.braking_nominal and max(abs(sx), abs(sy), abs(psi)) > BRAKE_MIN_SHIFT:
+            data = self.configuration.data
+            yaw = float(data.qpos[self.ik.base_qadr[2]])
+            c, sn = math.cos(yaw), math.sin(yaw)
+            shift = self._brake_shift  # the base's remaining travel as a tangent vector (world x, y, yaw)
+            ix, iy, iyaw = self.ik.base_dofadr
+            shift[ix] = c * sx - sn * sy
+            shift[iy] = sn * sx + c * sy
+            shift[iyaw] = psi
+            jac = self._jac
+            for site, dofs, qadr in self._arm_chains:
+                mujoco.mj_jacSite(self.model, data, jac[:3], jac[3:], site)
+                t = jac @ shift  # hand twist the braking base still causes
+                Ja = jac[:, dofs]
+                target[qadr] += Ja.T @ np.linalg.solve(Ja @ Ja.T + self._brake_damping, t)
+            np.clip(target, self._q_lower, self._q_upper, out=target)
+        self.nominal.set_target(target)
 
     def _exact_equalities(self, v: F64) -> F64:
         """Remove the solver's round-off from the equality rows (daqp ~1e-15, proxqp up to its tolerance):
@@ -546,21 +651,28 @@ class WholeBodyController:
         return v
 
     def _guard_step(self, v: F64) -> F64:
-        """Scale the step down until the exact proxy distances at ``q + s v dt`` are acceptable
-        (``CollisionGuard``); scaling keeps every equality and every ``h >= 0`` inequality satisfied."""
+        """Scale the body's step down until the exact proxy distances at ``q + v' dt`` are acceptable
+        (``CollisionGuard``); scaling keeps every equality and every ``h >= 0`` inequality satisfied. The base
+        step is kept as solved: it moves every proxy rigidly (no distance changes) and is bound by the base's
+        acceleration limit around the previous command, which a scaled or zeroed base velocity would break."""
         if self.guard is None:
             return v
         q = self.configuration.data.qpos
         now = self.configuration.data
+        body = self.ik.body_dofadr
         for s in (1.0, *GUARD_SCALES):
             self._scratch.qpos[:] = q + (s * self.dt) * v
             mujoco.mj_kinematics(self.model, self._scratch)
             if not self.guard.worsened(self.model, now, self._scratch):
                 if s < 1.0:
                     self.counters["collision_scaled"] += 1
-                return v if s == 1.0 else s * v
+                    v = v.copy()
+                    v[body] *= s
+                return v
         self.counters["collision_stop"] += 1
-        return np.zeros_like(v)
+        v = v.copy()
+        v[body] = 0.0
+        return v
 
     def _track_command(
         self, base: F64, seed: F64, neck_meas: F64 | None, goal: HandEye, v: F64
@@ -571,6 +683,8 @@ class WholeBodyController:
         # Frozen joints are commanded at their initial position, not at the measurement: a joint that sags
         # (physics, a real robot) is pulled back instead of the target following it.
         q_body[self._frozen_body] = self._frozen_q0
+        if self._upright_body.size:
+            self._hold_upright_sum(q_body)
         vx, vy, wz = v[self.ik.base_dofadr]
         c, s = math.cos(base[2]), math.sin(base[2])
         base_velocity = np.array([c * vx + s * vy, -s * vx + c * vy, wz])
@@ -588,17 +702,47 @@ class WholeBodyController:
         widths = np.clip(goal.gripper_widths, 0.0, GRIPPER_WIDTH_MAX)
         return np.concatenate([q_body, neck_q]), np.concatenate([v_body, neck_dq]), base_velocity, widths
 
+    def _hold_upright_sum(self, q_body: F64) -> None:
+        """Command torso_1 + torso_2 + torso_3 at their initial sum (like the frozen joints: a sum that drifted
+        on the robot is pulled back instead of followed). The correction is shared in proportion to each
+        joint's room to its limit in that direction, so no joint leaves its range (velocities are unchanged:
+        they still sum to zero)."""
+        idx = self._upright_body
+        q = q_body[idx]
+        c = self._upright_sum0 - float(q.sum())
+        if c == 0.0:
+            return
+        room = (self.ik.body_upper[idx] - q) if c > 0 else (q - self.ik.body_lower[idx])
+        room = np.maximum(room, 0.0)
+        total = float(room.sum())
+        if total <= 0.0:
+            return
+        c = math.copysign(min(abs(c), total), c)
+        q_body[idx] = q + c * (room / total)
+
+    def _ramp_base(self, v: F64, decel: tuple[float, float]) -> F64:
+        """``v`` (base frame) moved toward zero by at most ``decel`` x dt: |d(vx, vy)| along the velocity (the
+        base's limit is on the norm), |d wz| on yaw."""
+        lin, ang = decel[0] * self.dt, decel[1] * self.dt
+        out = np.zeros(3)
+        speed = math.hypot(float(v[0]), float(v[1]))
+        if speed > lin:
+            out[:2] = v[:2] * (1.0 - lin / speed)
+        if abs(v[2]) > ang:
+            out[2] = v[2] - math.copysign(ang, float(v[2]))
+        return out
+
     def _hold(self, t_ns: int, reason: HoldReason, seed: F64) -> RobotCommand:
         assert self._last is not None
         last = self._last
         if reason in ("infeasible", "violation", "stale_state"):
-            base_velocity = np.zeros(3)
+            decel = (float(self.base_acc[0]), float(self.base_acc[1]))  # stop as fast as the base can
         else:
-            dec = np.array([self.cfg.hold_base_decel_linear] * 2 + [self.cfg.hold_base_decel_angular]) * self.dt
-            base_velocity = np.sign(last.base_velocity) * np.maximum(np.abs(last.base_velocity) - dec, 0.0)
+            decel = self.cfg.hold_decel
+        base_velocity = self._ramp_base(last.base_velocity, decel)
         q = np.concatenate([last.body_q, last.neck_q])
         dq = np.zeros(len(COMMAND_JOINTS))
-        if self.check.violations(q, dq, base_velocity, last.widths):
+        if self.check.violations(q, dq, base_velocity, last.widths, last.base_velocity):
             # The held command itself fails the gate (cannot happen unless limits changed): hold the seed.
             q = np.concatenate([seed, np.clip(last.neck_q, self.neck.limits.lower, self.neck.limits.upper)])
         if self._mode != "hold" or self._reason != reason:

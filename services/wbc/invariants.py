@@ -1,9 +1,13 @@
 """The controller's guarantees, measured over a closed-loop rollout (a ``rollout`` tick hook).
 
-Per tick, on the command and on the configuration the controller solved from:
-joint velocities within velocity_scale x limits (frozen joints exactly still), joint positions within limits,
-base velocity within its base-frame box, torso_1+2+3 sum constant, frozen torso joints never moving,
-torso-over-base offset within the bound, and proxy distances >= d_safe.
+Per tick, on the command: joint velocities within velocity_scale x limits (frozen joints exactly still), joint
+positions within limits, base velocity within its base-frame bound and within the base's acceleration limit of
+the previous command, the commanded torso_1+2+3 sum constant. On the configuration the controller solved from
+(the plant's measurement): torso_1+2+3 sum constant, frozen torso joints never moving, torso-over-base offset
+within the bound, and proxy distances >= d_safe.
+
+The measured checks are exact by default (right for ``KinematicPlant``); for a physics plant pass tolerances
+(``sum_tol``, ``frozen_tol``, ``com_tol``, ``collision_tol``) that state how far the plant may deviate.
 """
 
 from __future__ import annotations
@@ -31,8 +35,10 @@ class InvariantReport:
     max_speed_ratio: float = 0.0  # max |dq| / limit over moving joints
     max_base_velocity: F64 = field(default_factory=lambda: np.zeros(3))  # max |vx|, |vy|, |wz|
     max_base_speed: float = 0.0  # max |(vx, vy)| m/s
-    torso_sum_drift: float = 0.0  # rad
-    frozen_motion: float = 0.0  # rad
+    max_base_step: F64 = field(default_factory=lambda: np.zeros(2))  # max |d(vx, vy)|, |d wz| per tick
+    torso_sum_drift: float = 0.0  # rad, measured
+    cmd_torso_sum_drift: float = 0.0  # rad, commanded
+    frozen_motion: float = 0.0  # rad, measured
     com_excess: float = -math.inf  # max(|offset - r*| - b) in m; <= 0 inside the bound
     min_proxy_distance: float = math.inf  # m
 
@@ -50,6 +56,9 @@ class InvariantMonitor:
         *,
         tol: float = 1e-6,
         sum_tol: float = 1e-9,
+        cmd_sum_tol: float = 1e-9,
+        frozen_tol: float = 0.0,
+        com_tol: float | None = None,
         collision_tol: float = 1e-6,
         check_collision: bool = True,
         check_com: bool = True,
@@ -57,6 +66,9 @@ class InvariantMonitor:
         self.c = controller
         self.tol = tol
         self.sum_tol = sum_tol
+        self.cmd_sum_tol = cmd_sum_tol
+        self.frozen_tol = frozen_tol
+        self.com_tol = tol if com_tol is None else com_tol
         self.collision_tol = collision_tol
         self.check_collision = check_collision and controller.collision is not None
         self.check_com = check_com
@@ -66,6 +78,10 @@ class InvariantMonitor:
         self._q_lo, self._q_hi = lim.q_lower, lim.q_upper
         self._base_max = lim.base_max
         self._base_speed = lim.base_speed_max
+        self._base_step = lim.base_step_max
+        self._prev_bv: F64 | None = None
+        self._cmd_sum = np.array([BODY_JOINTS.index(j) for j in UPRIGHT_JOINTS])
+        self._cmd_sum0: float | None = None
         ik = controller.ik
         self._sum_q = np.array([ik.body_qadr[BODY_JOINTS.index(j)] for j in UPRIGHT_JOINTS])
         self._frozen_q = np.array([ik.body_qadr[BODY_JOINTS.index(j)] for j in controller.frozen_joints])
@@ -100,6 +116,21 @@ class InvariantMonitor:
         r.max_base_speed = max(r.max_base_speed, speed)
         if self._base_speed is not None and speed > self._base_speed + self.tol:
             self._flag("base_speed", f"{speed:.6f} > {self._base_speed}")
+        v = np.asarray(cmd.base_velocity, dtype=np.float64)
+        prev = self._prev_bv if self._prev_bv is not None else np.zeros(3)  # the controller starts at rest
+        dv = v - prev
+        step = np.array([math.hypot(float(dv[0]), float(dv[1])), abs(float(dv[2]))])
+        r.max_base_step = np.maximum(r.max_base_step, step)
+        if self._base_step is not None and np.any(step > self._base_step + self.tol):
+            self._flag("base_acceleration", f"change {step} in one tick > {self._base_step}")
+        self._prev_bv = v.copy()
+        if c.cfg.upright == "sum":
+            cs = float(qc[self._cmd_sum].sum())
+            if self._cmd_sum0 is None:
+                self._cmd_sum0 = cs
+            r.cmd_torso_sum_drift = max(r.cmd_torso_sum_drift, abs(cs - self._cmd_sum0))
+            if abs(cs - self._cmd_sum0) > self.cmd_sum_tol:
+                self._flag("cmd_torso_sum", f"commanded drift {cs - self._cmd_sum0:.3e}")
         s = float(q[self._sum_q].sum())
         frozen = q[self._frozen_q].copy()
         if self._sum0 is None or self._frozen0 is None:
@@ -110,12 +141,12 @@ class InvariantMonitor:
                 self._flag("torso_sum", f"drift {s - self._sum0:.3e}")
         fm = float(np.max(np.abs(frozen - self._frozen0))) if frozen.size else 0.0
         r.frozen_motion = max(r.frozen_motion, fm)
-        if fm > 0.0:
+        if fm > self.frozen_tol:
             self._flag("frozen_joint", f"moved by {fm:.3e}")
         if self.check_com:
             e = np.abs(c.torso_offset.value(c.configuration) - c.com_target) - np.array(c.cfg.weights.b_xy)
             r.com_excess = max(r.com_excess, float(e.max()))
-            if e.max() > self.tol:
+            if e.max() > self.com_tol:
                 self._flag("com_bound", f"outside by {e.max():.3e} m")
         if self.check_collision:
             d = self.min_proxy_distance()

@@ -64,11 +64,28 @@ class JointBoxLimit(Limit):
         return Constraint(G=self._G, h=h)
 
 
+def _disc_normals(sides: int) -> F64:
+    """Edge normals of the ``sides``-gon inscribed in the unit disc with vertices on the axes (at
+    ``k * 2 pi / sides``); its edges lie at distance ``cos(pi / sides)`` from the centre."""
+    if sides < 4 or sides % 4:
+        raise ValueError(f"disc polygon sides must be a multiple of 4 and >= 4, got {sides}")
+    th = (np.arange(sides) + 0.5) * 2.0 * np.pi / sides
+    return np.stack([np.cos(th), np.sin(th)], axis=1)
+
+
 class BaseVelocityLimit(Limit):
     """Base velocity limit in the *base* frame: the translation (vx, vy) within a disc of radius ``v_max``
     (``shape="disc"``, an inscribed ``sides``-gon with vertices on the base axes, so pure forward or sideways
     motion reaches ``v_max`` and no direction exceeds it) or a box ``|vx|, |vy| <= v_max`` (``shape="box"``),
     and ``|wz| <= w_max``.
+
+    With ``a_max`` / ``alpha_max`` it is also the base's acceleration limit: around the previously commanded
+    base velocity ``v_prev`` (``set_previous``, base frame) the translation may change by at most ``a_max dt``
+    (an inscribed ``sides``-gon of that disc) and ``wz`` by at most ``alpha_max dt`` per tick, intersected with
+    the velocity bound above, so every command is one the base's acceleration-limited reference reaches.
+    The intersection always holds ``v_prev`` (first moved into the velocity bound if it is outside), and the
+    base DoFs appear in no other row (self-collision and CoM-over-base distances do not change when the whole
+    robot moves rigidly), so the QP stays feasible; ``dq = 0`` on the base is no longer always feasible.
 
     The base DoFs are world-frame x, y (slides) and yaw; the base-frame velocity is
     ``(vx, vy) = R(yaw)^T (dx, dy) / dt``, so a base-frame row ``n . v_b <= c`` is the world row
@@ -83,6 +100,8 @@ class BaseVelocityLimit(Limit):
         w_max: float,
         shape: str = "disc",
         sides: int = 16,
+        a_max: float | None = None,
+        alpha_max: float | None = None,
     ) -> None:
         self.ix, self.iy, self.iyaw = (int(i) for i in base_dofs)
         self.v_max = float(v_max)
@@ -91,19 +110,61 @@ class BaseVelocityLimit(Limit):
             normals = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
             bound = self.v_max
         elif shape == "disc":
-            if sides < 4 or sides % 4:
-                raise ValueError(f"disc polygon sides must be a multiple of 4 and >= 4, got {sides}")
-            th = (np.arange(sides) + 0.5) * 2.0 * np.pi / sides  # edge normals; vertices at k * 2 pi / sides
-            normals = np.stack([np.cos(th), np.sin(th)], axis=1)
+            normals = _disc_normals(sides)
             bound = self.v_max * float(np.cos(np.pi / sides))
         else:
             raise ValueError(f"base velocity shape {shape!r} is not one of 'box', 'disc'")
-        self.normals = normals  # (K, 2) in the base frame
-        k = len(normals)
+        for name, x in (("a_max", a_max), ("alpha_max", alpha_max)):
+            if x is not None and not x > 0:
+                raise ValueError(f"base {name} must be > 0 (or None: no acceleration limit), got {x}")
+        self.a_max = None if a_max is None else float(a_max)
+        self.alpha_max = None if alpha_max is None else float(alpha_max)
+        self.v_normals = normals  # (Kv, 2) base frame
+        self.v_bound = np.full(len(normals), bound)  # m/s
+        # Acceleration rows n . (v - v_prev) <= a_bound. With the disc shape they share the velocity rows'
+        # normals, so the intersection is one row per normal (the tighter bound); a box adds its own rows.
+        a_normals = normals if shape == "disc" else _disc_normals(sides)
+        if self.a_max is None:
+            a_normals = np.zeros((0, 2))
+        self.a_normals = a_normals
+        self.a_bound = (self.a_max or 0.0) * float(np.cos(np.pi / sides))  # m/s^2 (edge distance of the polygon)
+        self._shared = shape == "disc" and self.a_max is not None
+        self.normals = normals if self._shared else np.concatenate([normals, a_normals])  # (K, 2) all rows
+        k = len(self.normals)
         self._G = np.zeros((k + 2, nv))
         self._G[k, self.iyaw] = 1.0
         self._G[k + 1, self.iyaw] = -1.0
-        self._h_per_s = np.concatenate([np.full(k, bound), [self.w_max, self.w_max]])
+        self.v_prev = np.zeros(3)
+
+    def set_previous(self, base_velocity: F64) -> None:
+        """The previously commanded base velocity (vx, vy, wz) in the base frame."""
+        self.v_prev = np.array(base_velocity, dtype=np.float64)
+
+    def previous_within_bounds(self) -> F64:
+        """``v_prev`` moved into the velocity bound (scaled toward 0; a no-op for any command of this limit)."""
+        v = self.v_prev.copy()
+        worst = float(np.max(self.v_normals @ v[:2] / self.v_bound))
+        if worst > 1.0:
+            v[:2] /= worst
+        v[2] = min(max(v[2], -self.w_max), self.w_max)
+        return v
+
+    def bounds(self, dt: float) -> F64:
+        """Right-hand sides in velocity units (m/s, rad/s): one per row of ``normals``, then +wz, -wz."""
+        if self.a_max is None and self.alpha_max is None:
+            return np.concatenate([self.v_bound, [self.w_max, self.w_max]])
+        vp = self.previous_within_bounds()
+        if self.a_max is None:
+            lin = self.v_bound
+        else:
+            acc = self.a_normals @ vp[:2] + self.a_bound * dt
+            lin = np.minimum(self.v_bound, acc) if self._shared else np.concatenate([self.v_bound, acc])
+        up, lo = self.w_max, self.w_max  # wz <= up, -wz <= lo
+        if self.alpha_max is not None:
+            step = self.alpha_max * dt
+            up = min(self.w_max, vp[2] + step)
+            lo = min(self.w_max, step - vp[2])
+        return np.concatenate([lin, [up, lo]])
 
     def compute_qp_inequalities(self, configuration: mink.Configuration, dt: float) -> Constraint:
         yaw = float(configuration.data.qpos[self.iyaw])
@@ -113,7 +174,7 @@ class BaseVelocityLimit(Limit):
         k = len(n)
         G[:k, self.ix] = c * n[:, 0] - s * n[:, 1]  # world components of R(yaw) n
         G[:k, self.iy] = s * n[:, 0] + c * n[:, 1]
-        return Constraint(G=G, h=self._h_per_s * dt)
+        return Constraint(G=G, h=self.bounds(dt) * dt)
 
 
 class TorsoOverBaseLimit(Limit):
@@ -201,7 +262,11 @@ class TorsoOverBaseLimit(Limit):
 
 class SelfCollisionLimit(mink.CollisionAvoidanceLimit):
     """Self-collision rows on the proxies: ``-n^T (J_b - J_a) dq <= gain * (d - d_safe)`` per pair closer than
-    ``d_inf`` (``h = bound_relaxation`` once inside ``d_safe``: no further approach).
+    ``d_inf``. A pair already inside ``d_safe`` (a start in collision, or a physical plant whose arms overshot
+    the commanded stop) must separate again: ``h = -min(recovery (d_safe - d), recovery d_safe)``, i.e. at
+    least that much per tick (``recovery = 0``: no further approach only). ``recovering`` tells whether such a
+    row was built; ``allow_recovery = False`` builds them with ``h = 0`` (the controller's fallback when the
+    demanded separation is not reachable this tick).
 
     mink's ``CollisionAvoidanceLimit`` builds the pairs (same-body, parent/child and contype/conaffinity
     filters); the rows are computed here because mink 1.3 writes the bound as ``gain * (d - d_safe) / dt``
@@ -211,8 +276,19 @@ class SelfCollisionLimit(mink.CollisionAvoidanceLimit):
     vectorised bounding-sphere test (every proxy is a bounded primitive).
     """
 
-    def __init__(self, model: mujoco.MjModel, geom_pairs: Sequence[tuple[Sequence[str], Sequence[str]]], **kw: float):
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        geom_pairs: Sequence[tuple[Sequence[str], Sequence[str]]],
+        recovery: float = 0.0,
+        **kw: float,
+    ):
         super().__init__(model, geom_pairs, **kw)  # type: ignore[arg-type]
+        if not 0.0 <= recovery < 1.0:
+            raise ValueError(f"collision recovery must be in [0, 1), got {recovery}")
+        self.recovery = float(recovery)
+        self.allow_recovery = True
+        self.recovering = False
         pairs = np.array(self.geom_id_pairs, dtype=np.int64).reshape(-1, 2)
         self._g1 = pairs[:, 0]
         self._g2 = pairs[:, 1]
@@ -230,6 +306,8 @@ class SelfCollisionLimit(mink.CollisionAvoidanceLimit):
         rows: list[F64] = []
         h: list[float] = []
         dmax, dmin = self.collision_detection_distance, self.minimum_distance_from_collisions
+        recovery = self.recovery if self.allow_recovery else 0.0
+        self.recovering = False
         for k in near:
             a, b = int(self._g1[k]), int(self._g2[k])
             d = mujoco.mj_geomDistance(model, data, a, b, dmax, self._fromto)
@@ -237,7 +315,13 @@ class SelfCollisionLimit(mink.CollisionAvoidanceLimit):
                 continue
             row = compute_contact_normal_jacobian(model, data, a, b, self._fromto, self._normal, self._jac1, self._jac2)
             rows.append(-row if d >= 0 else row)
-            h.append(self.gain * (d - dmin) + self.bound_relaxation if d > dmin else self.bound_relaxation)
+            if d > dmin:
+                h.append(self.gain * (d - dmin) + self.bound_relaxation)
+            elif recovery > 0.0:
+                h.append(-recovery * min(dmin - d, dmin))
+                self.recovering = True
+            else:
+                h.append(self.bound_relaxation)
         if not rows:
             return Constraint()
         return Constraint(G=np.array(rows), h=np.array(h))

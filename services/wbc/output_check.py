@@ -1,7 +1,8 @@
 """The last gate before a command leaves the controller: position and velocity limits of every output.
 
 Nothing is forwarded unchecked: ``OutputCheck.violations`` returns an empty tuple for a good command and a
-description of each bad value otherwise (the controller then holds instead and counts it).
+description of each bad value otherwise (the controller then holds instead and counts it). Given the previous
+command's base velocity it also checks the base acceleration (the change per tick the base can realise).
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ class OutputLimits:
     width_max: float
     base_speed_max: float | None = None  # |(vx, vy)| m/s when the translation limit is a disc
     zero_sum: tuple[int, ...] = ()  # indices whose velocities must sum to zero (upright)
+    base_step_max: F64 | None = None  # (2,) max |d(vx, vy)| m/s and |d wz| rad/s per tick vs the previous command
 
 
 class OutputCheck:
@@ -44,19 +46,28 @@ class OutputCheck:
         )
         self._zero_sum = np.array(limits.zero_sum, dtype=np.int64)
 
-    def violations(self, q: F64, dq: F64, base_velocity: F64, widths: F64) -> tuple[str, ...]:
-        """() if the command is within every limit, else one description per violated limit."""
+    def violations(
+        self, q: F64, dq: F64, base_velocity: F64, widths: F64, prev_base_velocity: F64 | None = None
+    ) -> tuple[str, ...]:
+        """() if the command is within every limit, else one description per violated limit.
+        ``prev_base_velocity`` (the previous command's, base frame) enables the base acceleration check."""
         x = np.concatenate([q, dq, base_velocity, widths])
         ok = bool(np.all((x >= self._lo) & (x <= self._hi)))
         if ok and self._zero_sum.size:
             ok = abs(float(dq[self._zero_sum].sum())) <= self.tol
         if ok and self.limits.base_speed_max is not None:
             ok = math.hypot(float(base_velocity[0]), float(base_velocity[1])) <= self.limits.base_speed_max + self.tol
+        step = self.limits.base_step_max
+        if ok and step is not None and prev_base_velocity is not None:
+            d = base_velocity - prev_base_velocity
+            ok = math.hypot(float(d[0]), float(d[1])) <= step[0] + self.tol and abs(float(d[2])) <= step[1] + self.tol
         if ok:
             return ()
-        return self._describe(q, dq, base_velocity, widths)
+        return self._describe(q, dq, base_velocity, widths, prev_base_velocity)
 
-    def _describe(self, q: F64, dq: F64, base_velocity: F64, widths: F64) -> tuple[str, ...]:
+    def _describe(
+        self, q: F64, dq: F64, base_velocity: F64, widths: F64, prev_base_velocity: F64 | None = None
+    ) -> tuple[str, ...]:
         lim, tol = self.limits, self.tol
         out: list[str] = []
         for name, arr in (("q", q), ("dq", dq), ("base_velocity", base_velocity), ("gripper_widths", widths)):
@@ -74,6 +85,13 @@ class OutputCheck:
             speed = math.hypot(float(base_velocity[0]), float(base_velocity[1]))
             if speed > lim.base_speed_max + tol:
                 out.append(f"base speed {speed:.6f} exceeds {lim.base_speed_max:.6f}")
+        if lim.base_step_max is not None and prev_base_velocity is not None:
+            d = base_velocity - prev_base_velocity
+            dv = math.hypot(float(d[0]), float(d[1]))
+            if dv > lim.base_step_max[0] + tol:
+                out.append(f"base velocity change {dv:.6f} m/s in one tick exceeds {lim.base_step_max[0]:.6f}")
+            if abs(float(d[2])) > lim.base_step_max[1] + tol:
+                out.append(f"base wz change {float(d[2]):.6f} rad/s in one tick exceeds {lim.base_step_max[1]:.6f}")
         for i, side in enumerate(("left", "right")):
             if widths[i] < -tol or widths[i] > lim.width_max + tol:
                 out.append(f"gripper {side}: width {widths[i]:.6f} outside [0, {lim.width_max}]")

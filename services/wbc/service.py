@@ -21,6 +21,8 @@ from services.wbc.controller import COUNTERS, StateError, WholeBodyController
 
 log = logging.getLogger("hommi.wbc")
 SERVICE_COUNTERS = ("overruns", "no_state", "bad_state", "published")
+#: Rejected solutions are logged with what was wrong, the first this many times (the counter counts all).
+MAX_VIOLATION_LOGS = 20
 
 
 async def run(rt: Runtime, cfg: WbcConfig) -> None:
@@ -44,6 +46,7 @@ async def run(rt: Runtime, cfg: WbcConfig) -> None:
         },
     )
     last_error = ""
+    logged_violations = 0
     lateness = Window(cfg.stats_window)
     ticker = rt.clock.ticker(cfg.period_ns)
     async for tick in ticker:
@@ -69,6 +72,13 @@ async def run(rt: Runtime, cfg: WbcConfig) -> None:
             continue
         out.put(cmd)
         rt.count("published")
+        info = ctrl.last_info
+        if info is not None and info.violations and logged_violations < MAX_VIOLATION_LOGS:
+            logged_violations += 1
+            log.warning(
+                "output check rejected the solution: holding",
+                extra={"t_ns": tick.t_ns, "violations": list(info.violations)},
+            )
         for k, n in ctrl.counters.items():
             if n != pushed[k]:
                 rt.count(k, n - pushed[k])

@@ -146,7 +146,7 @@ def _together(s: Start, t: float) -> Sample:
 def _circle(s: Start, t: float) -> Sample:
     a = 2.0 * math.pi * t / 2.0
     r = 0.08 * ramp(t, 0.0, 1.0)
-    d = _v(x=r * (math.cos(a) - 1.0) if t > 1.0 else 0.0, z=r * math.sin(a))
+    d = _v(x=r * (math.cos(a) - 1.0), z=r * math.sin(a))
     return _both(s, d)
 
 

@@ -41,6 +41,10 @@ def test_defaults_follow_the_paper() -> None:
     c = WbcConfig()
     assert (c.rate_hz, c.solver, c.damping, c.velocity_scale) == (100.0, "daqp", 1e-6, 0.9)
     assert (c.base_max_linear, c.base_max_angular, c.base_linear_shape) == (1.0, 1.0, "disc")
+    # The base's acceleration limits (the robot's; the sim models the same), holds brake at them by default.
+    assert (c.base_max_linear_acc, c.base_max_angular_acc) == (1.0, 2.0) and c.hold_decel == (1.0, 2.0)
+    assert c.braking_nominal and c.resume_ramp_s == 0.5 and c.collision.recovery == 0.2
+    assert c.qp_primal_tolerance == pytest.approx(0.1 * c.output_tolerance * c.dt)  # 1e-9 m or rad per tick
     assert (c.collision.d_safe, c.collision.d_inf) == (0.01, 0.02)
     assert (c.target_timeout_s, c.target_duration_s) == (0.3, 0.1)
     assert c.frozen_torso_joints == ("torso_0", "torso_4", "torso_5")
@@ -75,6 +79,9 @@ def test_unknown_preset_lists_the_valid_ones() -> None:
         ({"weights": {"b_xy": [0.0, 0.1]}}, "b_xy must be > 0"),
         ({"solver": "osqp"}, "daqp"),
         ({"neck": {"head_0_range": [0.5, -0.5]}}, "low < high"),
+        ({"hold_base_decel_angular": 3.0}, "exceeds the base's acceleration limit"),
+        ({"collision": {"recovery": 1.0}}, "recovery"),
+        ({"base_max_linear_acc": 0.0}, "base_max_linear_acc"),
     ],
 )
 def test_bad_values_are_named(overrides: dict, message: str) -> None:

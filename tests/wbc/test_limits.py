@@ -20,7 +20,7 @@ from services.wbc.ik_model import IkModel
 from services.wbc.limits import BaseVelocityLimit, JointBoxLimit, SelfCollisionLimit
 from services.wbc.plant import READY_POSE
 from services.wbc.tasks import JointSumTask
-from tests.wbc.helpers import constant_stream, make, shifted
+from tests.wbc.helpers import F64, constant_stream, make, shifted
 
 
 def _ready(ik: IkModel, base: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> mink.Configuration:
@@ -201,3 +201,98 @@ def test_zero_collision_pairs_is_an_error(ik: IkModel) -> None:
     m.geom_contype[:] = 0
     with pytest.raises(ModelError, match="0 geom pairs"):
         WholeBodyController(WbcConfig(), dataclasses.replace(ik, model=m))
+
+
+def _pull_base_from(
+    ik: IkModel, yaw: float, goal: tuple[float, float, float], v_prev: tuple[float, float, float]
+) -> F64:
+    """One QP pulling the base toward a far world pose with the acceleration rows around ``v_prev``:
+    (vx, vy, wz) in the base frame."""
+    cfg = _ready(ik, (0.0, 0.0, yaw))
+    task = mink.FrameTask("base", "body", position_cost=1.0, orientation_cost=1.0)
+    c, s = math.cos(goal[2] / 2), math.sin(goal[2] / 2)
+    task.set_target(mink.SE3(wxyz_xyz=np.array([c, 0.0, 0.0, s, goal[0], goal[1], 0.0])))
+    lim = BaseVelocityLimit(ik.nv, ik.base_dofadr, 0.9, 0.9, a_max=1.0, alpha_max=2.0)
+    lim.set_previous(np.array(v_prev))
+    v = mink.solve_ik(cfg, [task], 0.01, "daqp", limits=[lim], primal_tol=1e-12)
+    vx_w, vy_w, wz = v[ik.base_dofadr]
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    return np.array([cy * vx_w + sy * vy_w, -sy * vx_w + cy * vy_w, wz])
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.7])
+def test_base_acceleration_rows_bound_the_change_from_the_previous_command(ik: IkModel, yaw: float) -> None:
+    """Pulled hard in every direction, the base-frame velocity moves from the previous command by at most
+    a dt = 0.01 m/s (a 16-gon inside that disc) and alpha dt = 0.02 rad/s, and by almost that much."""
+    prev = np.array([0.3, -0.2, 0.1])
+    for ang in np.linspace(0.0, 2 * math.pi, 9)[:-1]:
+        d = (math.cos(ang + yaw), math.sin(ang + yaw))  # world direction of the pull
+        vb = _pull_base_from(ik, yaw, (50 * d[0], 50 * d[1], 3.0), tuple(prev))
+        dv = vb - prev
+        assert 0.01 * math.cos(math.pi / 16) - 1e-9 <= math.hypot(dv[0], dv[1]) <= 0.01 + 1e-9
+        assert dv[2] == pytest.approx(0.02, abs=1e-9)  # yaw pulled positive, at its limit
+        assert float(np.dot(dv[:2], [math.cos(ang), math.sin(ang)])) > 0.009  # along the pull (base frame)
+
+
+def test_base_acceleration_rows_stay_feasible_at_and_beyond_the_velocity_bound(ik: IkModel) -> None:
+    # At the bound, pulled further out: stays on the bound (the intersection holds the previous command).
+    vb = _pull_base_from(ik, 0.0, (50.0, 0.0, 3.0), (0.9, 0.0, 0.9))
+    assert vb[0] == pytest.approx(0.9, abs=1e-9) and vb[2] == pytest.approx(0.9, abs=1e-9)
+    # Beyond the bound (limits changed since): still feasible; back inside the velocity bound at once.
+    vb = _pull_base_from(ik, 0.0, (50.0, 0.0, 3.0), (1.5, 0.0, 1.5))
+    assert math.hypot(vb[0], vb[1]) <= 0.9 + 1e-9 and vb[2] <= 0.9 + 1e-9
+    # Pulled backward while moving forward fast: it brakes at the limit instead of reversing.
+    vb = _pull_base_from(ik, 0.0, (-50.0, 0.0, 0.0), (0.9, 0.0, 0.0))
+    assert vb[0] == pytest.approx(0.89, abs=1e-9)
+    lim = BaseVelocityLimit(ik.nv, ik.base_dofadr, 0.9, 0.9, a_max=1.0, alpha_max=2.0, shape="box")
+    lim.set_previous(np.array([0.9, 0.9, 0.0]))
+    G, h = lim.compute_qp_inequalities(_ready(ik), 0.01)
+    assert G is not None and h is not None
+    assert G.shape[0] == 4 + 16 + 2  # box rows, the acceleration 16-gon, yaw
+    dq = np.zeros(ik.nv)
+    dq[ik.base_dofadr] = [0.009, 0.009, 0.0]  # the previous command over one tick (yaw 0): feasible
+    assert np.all(G @ dq <= h + 1e-15)
+
+
+def test_output_check_rejects_a_base_velocity_jump(ik: IkModel) -> None:
+    ctrl = WholeBodyController(WbcConfig(), ik)
+    q = np.array([READY_POSE.get(j, 0.0) for j in COMMAND_JOINTS])
+    dq = np.zeros(len(COMMAND_JOINTS))
+    w = np.array([0.05, 0.05])
+    prev = np.array([0.5, 0.0, 0.2])
+    assert ctrl.check.violations(q, dq, np.array([0.51, 0.0, 0.22]), w, prev) == ()
+    found = ctrl.check.violations(q, dq, np.array([0.52, 0.0, 0.2]), w, prev)
+    assert any("base velocity change" in v for v in found), found
+    found = ctrl.check.violations(q, dq, np.array([0.5, 0.0, 0.25]), w, prev)
+    assert any("base wz change" in v for v in found), found
+    assert ctrl.check.violations(q, dq, np.array([0.52, 0.0, 0.2]), w) == ()  # no previous command: not checked
+
+
+def test_collision_rows_demand_separation_inside_d_safe(ik: IkModel) -> None:
+    body = np.array([READY_POSE.get(j, 0.0) for j in BODY_JOINTS])
+    body[BODY_JOINTS.index("left_arm_1")] = -0.05  # upper arm 7.7 mm from the chest: inside d_safe
+    cfg = mink.Configuration(ik.model, ik.q_from(np.zeros(3), body))
+    kw = {"gain": 0.85, "minimum_distance_from_collisions": 0.01, "collision_detection_distance": 0.02}
+    lim = SelfCollisionLimit(ik.model, ik.collision_pairs(), recovery=0.2, **kw)
+    _, h = lim.compute_qp_inequalities(cfg, 0.01)
+    assert h is not None
+    assert lim.recovering and h.min() < 0.0  # must move apart ...
+    assert h.min() >= -0.2 * 0.01 - 1e-12  # ... by at most 20 % of d_safe per tick
+    lim.allow_recovery = False
+    _, h0 = lim.compute_qp_inequalities(cfg, 0.01)
+    assert h0 is not None
+    assert not lim.recovering and h0.min() == 0.0  # the fallback: no further approach only
+    with pytest.raises(ValueError, match="recovery"):
+        SelfCollisionLimit(ik.model, ik.collision_pairs(), recovery=1.0, **kw)
+
+
+def test_collision_guard_scales_the_body_step_and_keeps_the_base_step(ik: IkModel) -> None:
+    ctrl, plant, _ = make(ik, plant_kw={"body_q": {**READY_POSE, "left_arm_1": -0.0154}})
+    ctrl.step(plant.state(0), 0)
+    v = np.zeros(ik.nv)
+    v[ik.dof_of("left_arm_1")] = -3.0  # would cross d_safe (see above)
+    v[ik.base_dofadr] = [0.005, -0.003, 0.01]  # a base step within the acceleration limit from rest
+    scaled = ctrl._guard_step(v)
+    assert ctrl.counters["collision_scaled"] == 1
+    np.testing.assert_array_equal(scaled[ik.base_dofadr], v[ik.base_dofadr])  # rigid motion: kept
+    assert 0.0 < abs(scaled[ik.dof_of("left_arm_1")]) < 3.0

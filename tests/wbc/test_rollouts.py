@@ -178,3 +178,19 @@ def test_torso_pitch_sum_is_constant(ik: IkModel) -> None:
     assert np.abs(sums - sums[0]).max() <= 1e-9
     assert np.abs(log.q_cmd[:, TORSO_PITCH[0]] - log.q_cmd[0, TORSO_PITCH[0]]).max() > 0.1  # it did bend
     assert math.isclose(float(sums[0]), 0.0, abs_tol=1e-9)
+
+
+def test_acceleration_limited_base_follows_the_hands_without_overshoot(ik: IkModel) -> None:
+    """circle_xz needs the base to swing +-0.25 m/s along x (within its acceleration limit). The one-step QP
+    sees no consequence of a base velocity beyond the tick; evaluating the nominal posture where the arms will
+    be once the base has braked keeps it from overshooting into a growing bang-bang oscillation (measured
+    without it: the base swings at +-0.55 m/s and the hands lose the target by 10 cm)."""
+    ctrl, plant, start = make(ik)
+    traj = BY_NAME["circle_xz"]
+    log = rollout(ctrl, plant, targets_for(traj, start), int(traj.duration_s * 100))
+    hand_speed = np.abs(np.diff([t.ee_left[0] for t in targets_for(traj, start)])).max() / 0.1
+    base = np.abs(log.base_velocity[:, 0])
+    assert 0.5 * hand_speed < base.max() <= 1.3 * hand_speed  # the base does the x motion, no overshoot
+    steps = np.abs(np.diff(log.base_velocity, axis=0))
+    assert np.hypot(steps[:, 0], steps[:, 1]).max() <= ctrl.cfg.base_max_linear_acc * ctrl.dt + 1e-9
+    assert np.nanmax(log.pos_err_mm) < 1.0

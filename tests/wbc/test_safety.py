@@ -8,11 +8,13 @@ import math
 import mink
 import numpy as np
 import pytest
+from pydantic import ValidationError
 
 from common import codec
 from common.robot_model import BODY_JOINTS, COMMAND_JOINTS
 from common.schemas import RobotCommand
-from services.wbc.controller import StateError
+from services.wbc.config import WbcConfig
+from services.wbc.controller import StateError, WholeBodyController
 from services.wbc.ik_model import IkModel
 from services.wbc.invariants import InvariantMonitor
 from services.wbc.plant import READY_POSE
@@ -20,6 +22,7 @@ from services.wbc.rollout import rollout
 from tests.wbc.helpers import MS, constant_stream, make, shifted, target
 
 N_BODY = len(BODY_JOINTS)
+UPRIGHT = ("torso_1", "torso_2", "torso_3")
 
 
 def test_without_a_target_it_holds_the_initial_pose(ik: IkModel) -> None:
@@ -42,7 +45,8 @@ def _running_away(start_left: np.ndarray, start_right: np.ndarray, n: int = 15) 
 def test_watchdog_holds_pose_ramps_base_and_resumes_without_a_jump(ik: IkModel) -> None:
     ctrl, plant, start = make(ik)
     stream = _running_away(start.ee_left, start.ee_right)
-    log = rollout(ctrl, plant, stream, 250)
+    n = 300  # the watchdog fires at 1.7 s; the base needs < 0.9 s to stop from <= 0.9 m/s at 1 m/s^2
+    log = rollout(ctrl, plant, stream, n)
     last_rx = 1400 * MS
     timeout = ctrl.cfg.target_timeout_s * 1e9
     hold = np.array([t - last_rx > timeout for t in log.t_ns])
@@ -52,14 +56,16 @@ def test_watchdog_holds_pose_ramps_base_and_resumes_without_a_jump(ik: IkModel) 
     assert ctrl.counters["watchdog"] == 1
     i0 = int(np.argmax(hold))
     # Joints held at the last command, velocities zero.
-    np.testing.assert_array_equal(log.q_cmd[i0:, :N_BODY], np.tile(log.q_cmd[i0 - 1, :N_BODY], (250 - i0, 1)))
+    np.testing.assert_array_equal(log.q_cmd[i0:, :N_BODY], np.tile(log.q_cmd[i0 - 1, :N_BODY], (n - i0, 1)))
     assert np.all(log.dq_cmd[i0:] == 0.0)
-    # Base: it was still chasing the target; it ramps down at 2 m/s^2 (0.02 m/s per tick), then stays at 0.
+    # Base: it was still chasing the target; it ramps down at the base's acceleration limit (1 m/s^2, 0.01 m/s
+    # per tick), then stays at 0.
     vx = log.base_velocity[i0 - 1 :, 0]
     assert vx[0] > 0.3
     steps = -np.diff(vx)
-    assert np.all(steps <= 2.0 * ctrl.dt + 1e-12) and np.all(steps >= -1e-12)
-    assert steps.max() == pytest.approx(2.0 * ctrl.dt)
+    acc = ctrl.cfg.base_max_linear_acc
+    assert np.all(steps <= acc * ctrl.dt + 1e-12) and np.all(steps >= -1e-12)
+    assert steps.max() == pytest.approx(acc * ctrl.dt)
     assert vx[-1] == 0.0 and np.all(np.abs(log.base_velocity[i0:, 1:]) <= np.abs(log.base_velocity[i0 - 1, 1:]))
 
     # Resume with the last pose the bridge had, over 1 s. The hands are off it (the base coasted during the
@@ -77,7 +83,7 @@ def test_watchdog_holds_pose_ramps_base_and_resumes_without_a_jump(ik: IkModel) 
     )
     before = plant.state(0)
     offset = float(stream[-1].ee_left[0] - before.ee_left[0])
-    assert abs(offset) > 0.02
+    assert abs(offset) > 0.01  # (the scenario: a resume point away from the hands)
     log2 = rollout(ctrl, plant, again, 1, t0_ns=t_resume)
     after = plant.state(0)
     assert log2.mode[0] == "track"
@@ -111,15 +117,35 @@ def test_hold_target_holds_and_the_next_target_resumes(ik: IkModel) -> None:
     assert np.all(log.dq_cmd[50:70] == 0.0)
 
 
-def test_stale_state_holds_with_the_base_stopped(ik: IkModel) -> None:
+def _assert_base_stops_at_the_acceleration_limit(ctrl: WholeBodyController, bv: np.ndarray, v0: np.ndarray) -> None:
+    """``bv`` (N, 3) ramps from ``v0`` straight to zero as fast as the base can: |d(vx, vy)| = a dt per tick
+    along the velocity (direction kept), |d wz| = alpha dt, then zero."""
+    a, alpha = ctrl.cfg.base_max_linear_acc * ctrl.dt, ctrl.cfg.base_max_angular_acc * ctrl.dt
+    prev = v0
+    for v in bv:
+        speed = math.hypot(prev[0], prev[1])
+        want_lin = prev[:2] * max(0.0, 1.0 - a / speed) if speed > 0 else np.zeros(2)
+        want_w = math.copysign(max(0.0, abs(prev[2]) - alpha), prev[2])
+        np.testing.assert_allclose(v, [*want_lin, want_w], atol=1e-12)
+        prev = v
+    assert np.all(bv[-1] == 0.0)
+
+
+def test_stale_state_holds_with_the_base_stopping(ik: IkModel) -> None:
     ctrl, plant, start = make(ik)
     stream = constant_stream(shifted(start.ee_left, dx=0.3), shifted(start.ee_right, dx=0.3), 2.0)
-    rollout(ctrl, plant, stream[:5], 40)
+    log = rollout(ctrl, plant, stream[:5], 40)
+    v0 = log.base_velocity[-1]
+    assert v0[0] > 0.1  # moving when the state goes stale
     old = plant.state(0)  # captured at t = 0
-    ctrl.set_target(stream[5], received_ns=500 * MS)
-    cmd = ctrl.step(old, 500 * MS)  # 0.5 s old > state_timeout_s
-    assert cmd.mode == "hold" and ctrl.hold_reason == "stale_state"
-    assert np.all(np.asarray(cmd.base_velocity) == 0.0)
+    bv = []
+    for k in range(60):
+        t = (500 + 10 * k) * MS
+        ctrl.set_target(stream[5 + k // 10], received_ns=t)
+        cmd = ctrl.step(old, t)  # >= 0.5 s old > state_timeout_s
+        assert cmd.mode == "hold" and ctrl.hold_reason == "stale_state"
+        bv.append(np.asarray(cmd.base_velocity))
+    _assert_base_stops_at_the_acceleration_limit(ctrl, np.array(bv), v0)
     assert ctrl.counters["stale_state"] == 1
 
 
@@ -147,13 +173,16 @@ def test_infeasible_qp_holds_the_last_command_and_recovers(ik: IkModel, monkeypa
     log = rollout(ctrl, plant, stream[:5], 50)
     assert log.mode[-1] == "track" and np.abs(log.base_velocity[-1]).max() > 0.05
     fail["on"] = True
-    log2 = rollout(ctrl, plant, stream[5:8], 20, t0_ns=500 * MS)
-    assert set(log2.reason) == {"infeasible"} and ctrl.counters["infeasible"] == 20
-    assert np.all(log2.base_velocity == 0.0) and np.all(log2.dq_cmd == 0.0)
-    np.testing.assert_array_equal(log2.q_cmd, np.tile(log.q_cmd[-1], (20, 1)))
+    n = round(float(np.linalg.norm(log.base_velocity[-1, :2])) / (ctrl.cfg.base_max_linear_acc * ctrl.dt)) + 5
+    log2 = rollout(ctrl, plant, stream[5:], n, t0_ns=500 * MS)
+    assert set(log2.reason) == {"infeasible"} and ctrl.counters["infeasible"] == n
+    _assert_base_stops_at_the_acceleration_limit(ctrl, log2.base_velocity, log.base_velocity[-1])
+    assert np.all(log2.dq_cmd == 0.0)
+    np.testing.assert_array_equal(log2.q_cmd, np.tile(log.q_cmd[-1], (n, 1)))
     fail["on"] = False
-    log3 = rollout(ctrl, plant, stream[8:], 30, t0_ns=700 * MS)
-    assert log3.mode[0] == "track" and ctrl.counters["infeasible"] == 20
+    t3 = 500 * MS + n * 10 * MS
+    log3 = rollout(ctrl, plant, [tg for tg in stream if tg.start_ns >= t3], 30, t0_ns=t3)
+    assert log3.mode[0] == "track" and ctrl.counters["infeasible"] == n
 
 
 def test_start_outside_joint_limits_is_clamped_and_tracks(ik: IkModel) -> None:
@@ -204,13 +233,19 @@ def test_start_in_self_collision_moves_out_not_deeper(ik: IkModel) -> None:
     assert mon.report.min_proxy_distance >= min(d0, ctrl.cfg.collision.d_safe) - 1e-6
 
 
-def test_base_ramp_rate_is_configurable(ik: IkModel) -> None:
-    ctrl, plant, start = make(ik, hold_base_decel_linear=10.0)
-    log = rollout(ctrl, plant, _running_away(start.ee_left, start.ee_right), 200)
+def test_base_ramp_rate_is_configurable_up_to_the_acceleration_limit(ik: IkModel) -> None:
+    ctrl, plant, start = make(ik, hold_base_decel_linear=0.5)
+    log = rollout(ctrl, plant, _running_away(start.ee_left, start.ee_right), 400)
     i0 = log.reason.index("watchdog")
     steps = -np.diff(log.base_velocity[i0 - 1 :, 0])
-    assert steps.max() == pytest.approx(10.0 * ctrl.dt, abs=1e-9)
+    assert steps.max() == pytest.approx(0.5 * ctrl.dt, abs=1e-9)
     assert math.isclose(float(log.base_velocity[-1, 0]), 0.0)
+    ctrl, plant, start = make(ik, base_max_linear_acc=10.0, hold_base_decel_linear=10.0)  # a faster base
+    log = rollout(ctrl, plant, _running_away(start.ee_left, start.ee_right), 200)
+    steps = -np.diff(log.base_velocity[log.reason.index("watchdog") - 1 :, 0])
+    assert steps.max() == pytest.approx(10.0 * ctrl.dt, abs=1e-9)
+    with pytest.raises(ValidationError, match="exceeds the base's acceleration limit"):
+        WbcConfig(hold_base_decel_linear=2.0)  # the base could not follow
 
 
 def test_repeated_and_reordered_targets_are_ignored_but_a_restarted_sender_is_accepted(ik: IkModel) -> None:
@@ -245,3 +280,19 @@ def test_a_frozen_joint_that_drifts_is_commanded_back_not_followed(ik: IkModel) 
     assert set(log.mode) == {"track"}
     assert np.all(log.q_cmd[:, COMMAND_JOINTS.index("torso_0")] == 0.0)  # its initial position
     assert np.all(log.dq_cmd[:, COMMAND_JOINTS.index("torso_0")] == 0.0)
+
+
+def test_a_drifted_torso_pitch_sum_is_commanded_back_not_followed(ik: IkModel) -> None:
+    """Like the frozen joints: torso_1 + torso_2 + torso_3 is commanded at its initial sum, so a sum that drifted
+    on the robot (physics, servo error) is pulled back; the velocities still sum to zero."""
+    ctrl, plant, start = make(ik)
+    stream = constant_stream(shifted(start.ee_left, dz=0.05), shifted(start.ee_right, dz=0.05), 1.0)
+    log0 = rollout(ctrl, plant, stream[:3], 30)
+    pitch = [COMMAND_JOINTS.index(j) for j in ("torso_1", "torso_2", "torso_3")]
+    s0 = float(log0.q_cmd[0, pitch].sum())
+    plant.body_q[BODY_JOINTS.index("torso_2")] += 0.01  # the measured sum drifted by 10 mrad
+    log = rollout(ctrl, plant, stream[3:], 20, t0_ns=300 * MS)
+    assert set(log.mode) == {"track"}
+    np.testing.assert_allclose(log.q_cmd[:, pitch].sum(axis=1), s0, atol=1e-12)
+    assert np.abs(log.dq_cmd[:, pitch].sum(axis=1)).max() <= 1e-12
+    assert np.all(log.q_cmd[:, pitch] >= ik.body_lower[[BODY_JOINTS.index(j) for j in UPRIGHT]] - 1e-12)

@@ -15,7 +15,7 @@ import asyncio
 import time
 from collections import deque
 from collections.abc import Awaitable, Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol
 
 from common.errors import TopicTimeout
@@ -30,6 +30,8 @@ class Tick:
     index: int
     late_ns: int = 0
     overrun: bool = False
+    #: lockstep: the Clock's seqs (last seq per key published before this tick); empty in wall mode
+    seqs: dict[str, int] = field(default_factory=dict)
 
 
 class Clock(Protocol):
@@ -211,7 +213,7 @@ class LockstepTicker:
                 t = self._next
                 self._next = (msg.t_ns // self.period_ns + 1) * self.period_ns
                 self._pending = msg
-                tick = Tick(t, self._index, msg.t_ns - t, False)
+                tick = Tick(t, self._index, msg.t_ns - t, False, dict(msg.seqs))
                 self._index += 1
                 return tick
             self.clock.ack(msg)

@@ -33,6 +33,9 @@ class ZenohConfig(BaseModel):
     multicast_scouting: bool = False
     shared_memory: bool = True
     lease_ms: int = Field(default=10_000, ge=500, description="link lease: a silent dead peer is detected after this")
+    open_retry_s: float = Field(
+        default=15.0, ge=0, description="keep retrying to open the session (router not up yet) for this long"
+    )
     extra: dict[str, Any] = Field(default_factory=dict, description="raw zenoh config keys (JSON5 paths -> values)")
 
 

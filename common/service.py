@@ -396,6 +396,21 @@ def query_health(session: zenoh.Session, keys: Keys, service: str, timeout: floa
 ServiceMain = Callable[[Runtime, C], Awaitable[None]]
 
 
+async def open_session(z: ZenohConfig) -> zenoh.Session:
+    """Open the process's zenoh session, retrying while the router is not reachable yet (boot order, restarts)."""
+    deadline = time.monotonic() + z.open_retry_s
+    delay = 0.1
+    while True:
+        try:
+            return await asyncio.to_thread(zenoh.open, zenoh_config(z))
+        except zenoh.ZError as e:
+            if time.monotonic() + delay > deadline:
+                raise ConfigError(f"cannot open a zenoh session to {z.connect} ({z.mode}): {e}") from e
+            log.warning("zenoh session not open yet, retrying", extra={"error": str(e), "retry_in_s": delay})
+            await asyncio.sleep(delay)
+            delay = min(1.0, delay * 2)
+
+
 async def serve(
     name: str, cfg: C, main: ServiceMain[C], *, live_on_start: bool = True, clock_master: bool = False
 ) -> int:
@@ -405,7 +420,7 @@ async def serve(
     for sig in (signal.SIGINT, signal.SIGTERM):
         with contextlib.suppress(NotImplementedError, RuntimeError):
             loop.add_signal_handler(sig, stop.set)
-    session = await asyncio.to_thread(zenoh.open, zenoh_config(cfg.zenoh))
+    session = await open_session(cfg.zenoh)
     rt: Runtime | None = None
     rc = 0
     try:
@@ -453,7 +468,12 @@ def main(name: str, cfg_cls: type[C], run: ServiceMain[C], argv: list[str] | Non
     setup_logging(name, cfg.log_level)
     import uvloop
 
-    rc = uvloop.run(serve(name, cfg, run, **serve_kw))
+    try:
+        rc = uvloop.run(serve(name, cfg, run, **serve_kw))
+    except HommiError as e:
+        logging.getLogger(f"hommi.{name}").error("service could not start", extra={"error": str(e)})
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(1)
     # zenoh's threads are joined by session.close(); exit promptly.
     sys.stdout.flush()
     sys.stderr.flush()

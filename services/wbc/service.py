@@ -49,6 +49,7 @@ async def run(rt: Runtime, cfg: WbcConfig) -> None:
     logged_violations = 0
     lateness = Window(cfg.stats_window)
     ticker = rt.clock.ticker(cfg.period_ns)
+    pending: list[WbcTarget] = []
     async for tick in ticker:
         if tick.overrun:
             rt.count("overruns")
@@ -56,7 +57,17 @@ async def run(rt: Runtime, cfg: WbcConfig) -> None:
             lateness.add(tick.late_ns / 1e6)
         if tick.index % cfg.health_every_ticks == 0:
             rt.metrics = {**rt.metrics, **ctrl.metrics(), **lateness.summary("tick_late_ms")}
-        for tgt in targets.drain():
+        pending.extend(targets.drain())
+        if rt.clock.lockstep:
+            # Use exactly the targets published before this tick (the Clock names their last seq); one the bridge
+            # published during this tick may or may not be here yet (zenoh orders samples per key only), so it
+            # waits for the next tick, where the Clock's seqs guarantee it. Deterministic however threads race.
+            limit = tick.seqs.get(targets.key, -1)
+            due = [t for t in pending if t.seq <= limit]
+            pending = [t for t in pending if t.seq > limit]
+        else:
+            due, pending = pending, []
+        for tgt in due:
             ctrl.set_target(tgt, received_ns=tick.t_ns)
         state = states.latest
         if state is None:

@@ -16,7 +16,7 @@ from common.config import read_yaml
 from common.keys import Keys
 from tests.conftest import free_port
 from tests.integration.pipeline import SMALL_SPEC
-from tests.integration.procs import REPO, env, session
+from tests.integration.procs import REPO, env, session, wait_port
 
 pytestmark = pytest.mark.integration
 SERVICES = ("sim", "wbc", "exec_bridge", "policy_server")
@@ -51,7 +51,7 @@ def test_ctrl_c_stops_router_and_all_services_within_2s(tmp_path: Path) -> None:
         keys = Keys("rby1")
         deadline = time.monotonic() + 90
         seen: set[str] = set()
-        time.sleep(0.5)
+        wait_port(port, 60.0)  # the launcher starts the router first
         with session(port) as s:
             while seen != set(SERVICES):
                 assert p.poll() is None, p.stderr.read().decode()[-3000:] if p.stderr else ""

@@ -146,9 +146,7 @@ def test_read_only_wire_arrays_are_accepted(tiny_backend: HommiBackend) -> None:
         (lambda o: {"pointmaps": {}, "T_odom_camera": {}}, "pointmap/head: missing"),
     ],
 )
-def test_bad_windows_raise_policy_errors_naming_the_input(
-    tiny_backend: HommiBackend, change, message
-) -> None:  # type: ignore[no-untyped-def]
+def test_bad_windows_raise_policy_errors_naming_the_input(tiny_backend: HommiBackend, change, message) -> None:  # type: ignore[no-untyped-def]
     obs = window()
     with pytest.raises(PolicyError, match=message):
         tiny_backend.infer(replace(obs, **change(obs)))
@@ -157,9 +155,7 @@ def test_bad_windows_raise_policy_errors_naming_the_input(
 def test_all_problems_are_reported_together(tiny_backend: HommiBackend) -> None:
     obs = window()
     bad = replace(obs, rgb={"wrist_left": obs.rgb["wrist_left"]}, pointmaps={}, T_odom_camera={})
-    with pytest.raises(
-        PolicyError, match=r"rgb/wrist_right: missing.*rgb/head: missing.*pointmap/head: missing"
-    ):
+    with pytest.raises(PolicyError, match=r"rgb/wrist_right: missing.*rgb/head: missing.*pointmap/head: missing"):
         tiny_backend.infer(bad)
 
 
@@ -197,13 +193,7 @@ def test_no_active_neck_holds_the_current_gaze(tiny_checkpoint: Path) -> None:
     policy_look = backend(tiny_checkpoint).infer(obs)[:, LOOK_AT]
     assert not np.allclose(policy_look, a[:, LOOK_AT])
     # the option overrides the preset the other way round, too
-    assert (
-        backend(tiny_checkpoint, config="tiny_no_active_neck", neck="policy")
-        .infer(obs)[:, LOOK_AT]
-        .std(0)
-        .sum()
-        > 0
-    )
+    assert backend(tiny_checkpoint, config="tiny_no_active_neck", neck="policy").infer(obs)[:, LOOK_AT].std(0).sum() > 0
 
 
 def test_baselines_serve_23d_actions(tmp_path: Path) -> None:

@@ -48,9 +48,7 @@ def test_round_trip_restores_weights_normalizer_and_config(tmp_path: Path, tiny:
     assert loaded.policy.normalizer.stats.to_json() == policy.normalizer.stats.to_json()
     for k, v in policy.state_dict().items():
         torch.testing.assert_close(loaded.policy.state_dict()[k], v, rtol=0, atol=0)
-    torch.testing.assert_close(
-        sample_outputs(loaded.policy, tiny), sample_outputs(policy, tiny), rtol=0, atol=0
-    )
+    torch.testing.assert_close(sample_outputs(loaded.policy, tiny), sample_outputs(policy, tiny), rtol=0, atol=0)
 
 
 def test_ema_weights_are_preferred_when_present(tmp_path: Path, tiny: PolicyConfig) -> None:
@@ -89,11 +87,7 @@ def test_a_mismatched_config_is_refused_with_the_differences(tiny_checkpoint: Pa
 def test_inference_step_count_may_differ(tiny_checkpoint: Path, tiny: PolicyConfig) -> None:
     m = tiny.model
     fewer = tiny.model_copy(
-        update={
-            "model": m.model_copy(
-                update={"diffusion": m.diffusion.model_copy(update={"num_inference_steps": 4})}
-            )
-        }
+        update={"model": m.model_copy(update={"diffusion": m.diffusion.model_copy(update={"num_inference_steps": 4})})}
     )
     assert load_checkpoint(tiny_checkpoint, expected=fewer).config.model.diffusion.num_inference_steps == 4
 
@@ -121,9 +115,7 @@ def test_tampered_weights_name_the_bad_tensors(tmp_path: Path, tiny_checkpoint: 
     state.pop("denoiser.out_proj.bias")
     state["extra.weight"] = torch.zeros(1)
     save_file(state, str(ckpt / MODEL_FILE), metadata=meta)
-    with pytest.raises(
-        CheckpointError, match=r"missing: denoiser\.out_proj\.bias.*unexpected: extra\.weight"
-    ):
+    with pytest.raises(CheckpointError, match=r"missing: denoiser\.out_proj\.bias.*unexpected: extra\.weight"):
         load_checkpoint(ckpt, weights="model")
 
 
@@ -146,10 +138,7 @@ def test_broken_or_missing_files_are_clear_errors(tmp_path: Path, tiny_checkpoin
 
 
 def test_make_checkpoint_cli(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert (
-        make_checkpoint_main(["--config", "tiny_wrist_only", "--out", str(tmp_path / "w"), "--seed", "3"])
-        == 0
-    )
+    assert make_checkpoint_main(["--config", "tiny_wrist_only", "--out", str(tmp_path / "w"), "--seed", "3"]) == 0
     assert json.loads(capsys.readouterr().out)["config"] == "tiny_wrist_only"
     loaded = load_checkpoint(tmp_path / "w", expected=get_config("tiny_wrist_only"))
     assert loaded.weights == "ema" and loaded.info["kind"] == "random-init"

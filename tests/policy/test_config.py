@@ -37,9 +37,7 @@ def test_paper_preset_matches_the_appendix() -> None:
         ("no_active_neck", ("wrist_left", "wrist_right", "head"), 23, 20),
     ],
 )
-def test_baselines_inputs_and_outputs(
-    name: str, cameras: tuple[str, ...], action_dim: int, proprio_dim: int
-) -> None:
+def test_baselines_inputs_and_outputs(name: str, cameras: tuple[str, ...], action_dim: int, proprio_dim: int) -> None:
     for cfg in (get_config(name), get_config("tiny" if name == "hommi" else f"tiny_{name}")):
         assert cfg.model.cameras == cameras
         assert action_layout(cfg.model.action_space).dim == action_dim

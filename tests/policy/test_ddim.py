@@ -37,9 +37,7 @@ def test_schedule_matches_diffusers(reference) -> None:  # type: ignore[no-untyp
     torch.testing.assert_close(s.alphas_cumprod, reference.alphas_cumprod, rtol=0, atol=0)
     x0, noise = torch.randn(5, 32, 23), torch.randn(5, 32, 23)
     t = torch.tensor([0, 17, 50, 90, 99])
-    torch.testing.assert_close(
-        s.add_noise(x0, noise, t), reference.add_noise(x0, noise, t), rtol=1e-6, atol=1e-6
-    )
+    torch.testing.assert_close(s.add_noise(x0, noise, t), reference.add_noise(x0, noise, t), rtol=1e-6, atol=1e-6)
 
 
 def test_sampling_loop_matches_diffusers(reference) -> None:  # type: ignore[no-untyped-def]

@@ -82,16 +82,12 @@ def test_head_tokens_select_only_kept_points_while_enough_remain(k: int) -> None
     np.testing.assert_array_equal(toks.keep, exp[toks.patch_index])
     assert toks.keep.sum() == min(k, n_kept)
     # reference-frame points (identity here: odometry) of the selected patches
-    np.testing.assert_allclose(
-        toks.points, points_to_frame(T_cam, pm.reshape(-1, 3)[toks.patch_index]), atol=1e-5
-    )
+    np.testing.assert_allclose(toks.points, points_to_frame(T_cam, pm.reshape(-1, 3)[toks.patch_index]), atol=1e-5)
 
 
 def test_no_point_entries_are_masked_without_the_arm_mask() -> None:
     pm, T_cam, T_left, T_right = scene()
-    toks = head_tokens(
-        pm, T_cam, T_left, T_right, np.eye(4), k=G * G, arm_mask=False, forward_axis=TCP_FORWARD
-    )
+    toks = head_tokens(pm, T_cam, T_left, T_right, np.eye(4), k=G * G, arm_mask=False, forward_axis=TCP_FORWARD)
     assert toks.keep.sum() == G * G - 4
     assert not toks.keep[np.isin(toks.patch_index, [0, 1, 2, 3])].any()
 

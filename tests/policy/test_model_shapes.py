@@ -75,9 +75,7 @@ def test_tiny_configs_train_and_sample_on_the_cpu(name: str) -> None:
     assert loss.dtype == torch.float32 and torch.isfinite(loss)
     loss.backward()
     with torch.no_grad():
-        out = policy.sample(
-            {k: v for k, v in batch.items() if k != "action"}, torch.randn(policy.noise_shape(2))
-        )
+        out = policy.sample({k: v for k, v in batch.items() if k != "action"}, torch.randn(policy.noise_shape(2)))
     assert out.shape == (2, 32, action_layout(m.action_space).dim) and out.dtype == torch.float32
     assert torch.isfinite(out).all()
 

@@ -55,27 +55,19 @@ class HommiBackendOptions(BaseModel):
         description="preset name (config.PRESETS) the checkpoint must match; its inference options (e.g. "
         "no_active_neck's neck='hold') apply. None: serve the checkpoint's own config.",
     )
-    device: str = Field(
-        default="auto", description="'auto' (cuda if available), 'cpu', 'cuda', 'cuda:1', ..."
-    )
+    device: str = Field(default="auto", description="'auto' (cuda if available), 'cpu', 'cuda', 'cuda:1', ...")
     precision: Literal["auto", "bf16", "fp32"] = Field(
         default="auto", description="autocast dtype; 'auto' = bf16 on CUDA, fp32 on CPU"
     )
-    compile: bool = Field(
-        default=False, description="torch.compile the encoder and the DiT (slow first call)"
-    )
-    cuda_graphs: bool = Field(
-        default=False, description="capture the whole inference in a CUDA graph (CUDA only)"
-    )
+    compile: bool = Field(default=False, description="torch.compile the encoder and the DiT (slow first call)")
+    cuda_graphs: bool = Field(default=False, description="capture the whole inference in a CUDA graph (CUDA only)")
     weights: WeightsChoice = Field(default="auto", description="'ema', 'model', or 'auto' (EMA when present)")
     seed: int | None = Field(default=None, description="noise seed; None draws one from the OS at start")
     num_inference_steps: int | None = Field(default=None, gt=0, description="override the DDIM step count")
     neck: Literal["policy", "hold"] | None = Field(default=None, description="override inference.neck")
     model_id: str | None = Field(default=None, description="override the reported model id")
     cpu_threads: int | None = Field(default=None, gt=0, description="torch.set_num_threads on CPU")
-    obs_dt_tolerance: float = Field(
-        default=0.5, ge=0, description="allowed relative deviation of step spacing"
-    )
+    obs_dt_tolerance: float = Field(default=0.5, ge=0, description="allowed relative deviation of step spacing")
     warmup_iters: int = Field(default=2, ge=1, description="inferences run by warmup()")
 
 
@@ -105,9 +97,7 @@ class HommiBackend:
     ) -> None:
         if policy.cfg != cfg.model:
             raise PolicyError("HommiBackend: the policy was built from a different model config")
-        inference = (
-            cfg.inference if opts.neck is None else cfg.inference.model_copy(update={"neck": opts.neck})
-        )
+        inference = cfg.inference if opts.neck is None else cfg.inference.model_copy(update={"neck": opts.neck})
         self.cfg = cfg.model_copy(update={"inference": inference})
         self.opts = opts
         self.device = resolve_device(opts.device)
@@ -194,11 +184,7 @@ class HommiBackend:
         except ValueError as e:  # degenerate 6D rotation
             raise PolicyError(f"cannot decode the model's actions: {e}") from e
         actions = np.ascontiguousarray(out.actions, dtype=np.float64)
-        if (
-            actions.shape != (m.action_horizon, 23)
-            or not np.isfinite(actions).all()
-            or not _rotation_ok(actions)
-        ):
+        if actions.shape != (m.action_horizon, 23) or not np.isfinite(actions).all() or not _rotation_ok(actions):
             raise PolicyError(f"decoded actions are invalid (shape {actions.shape})")
         t3 = time.perf_counter()
         self.last_look_at_source = out.look_at_source

@@ -44,9 +44,7 @@ MODES: dict[str, dict[str, bool]] = {
 }
 
 
-def bench_one(
-    config: str, device: str, mode: str, *, iters: int, warmup: int, threads: int | None
-) -> dict[str, Any]:
+def bench_one(config: str, device: str, mode: str, *, iters: int, warmup: int, threads: int | None) -> dict[str, Any]:
     cfg = get_config(config)
     line: dict[str, Any] = {
         "bench": "policy",
@@ -100,9 +98,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description="HoMMI policy inference latency")
     ap.add_argument("--configs", default="auto", help="comma list, or 'auto': tiny on CPU (+ hommi on CUDA)")
     ap.add_argument("--device", default="auto", help="'auto': tiny on cpu, hommi on cuda; or cpu / cuda")
-    ap.add_argument(
-        "--modes", default="auto", help="comma list of " + ", ".join(MODES) + "; auto: eager (+graphs)"
-    )
+    ap.add_argument("--modes", default="auto", help="comma list of " + ", ".join(MODES) + "; auto: eager (+graphs)")
     ap.add_argument("--iters", type=int, default=50)
     ap.add_argument("--warmup", type=int, default=3)
     ap.add_argument("--threads", type=int, default=None, help="CPU threads (torch default if unset)")

@@ -89,9 +89,7 @@ def save_checkpoint(
 ) -> Path:
     """Write a checkpoint directory (created if needed; existing files are replaced)."""
     if policy.cfg != cfg.model:
-        raise CheckpointError(
-            "save_checkpoint: the policy was built from a different model config than cfg.model"
-        )
+        raise CheckpointError("save_checkpoint: the policy was built from a different model config than cfg.model")
     out = Path(path)
     out.mkdir(parents=True, exist_ok=True)
     meta = {
@@ -199,9 +197,7 @@ def _load_weights(policy: nn.Module, file: Path, cfg: PolicyConfig) -> None:
             return ", ".join(keys[:5]) + (f" (+{len(keys) - 5} more)" if len(keys) > 5 else "")
 
         parts = [
-            f"{n}: {few(k)}"
-            for n, k in (("missing", missing), ("unexpected", unexpected), ("wrong shape", bad))
-            if k
+            f"{n}: {few(k)}" for n, k in (("missing", missing), ("unexpected", unexpected), ("wrong shape", bad)) if k
         ]
         raise CheckpointError(f"weights {str(file)!r} do not fit the model: " + "; ".join(parts))
     policy.load_state_dict(state, strict=True)
@@ -239,9 +235,7 @@ def load_checkpoint(
     has_ema = (root / EMA_FILE).is_file()
     if weights == "ema" and not has_ema:
         raise CheckpointError(f"weights='ema' requested but {str(root / EMA_FILE)!r} does not exist")
-    chosen: Literal["ema", "model"] = (
-        "ema" if weights == "ema" or (weights == "auto" and has_ema) else "model"
-    )
+    chosen: Literal["ema", "model"] = "ema" if weights == "ema" or (weights == "auto" and has_ema) else "model"
     file = root / (EMA_FILE if chosen == "ema" else MODEL_FILE)
     if not file.is_file():
         raise CheckpointError(f"checkpoint weights {str(file)!r} are missing")

@@ -54,8 +54,7 @@ class EncoderConfig(_Frozen):
     )
     overrides: dict[str, int | float] = Field(
         default_factory=dict,
-        description="extra timm constructor kwargs that change the architecture "
-        "(tiny: embed_dim, depth, num_heads)",
+        description="extra timm constructor kwargs that change the architecture (tiny: embed_dim, depth, num_heads)",
     )
     weights: str | None = Field(
         default=None,
@@ -68,9 +67,7 @@ class EncoderConfig(_Frozen):
         description="timm's train-time RoPE coordinate rescale augmentation (Meta fine-tunes with 2); off: "
         "deterministic training forward passes",
     )
-    grad_checkpointing: bool = Field(
-        default=False, description="activation checkpointing of the ViT (training)"
-    )
+    grad_checkpointing: bool = Field(default=False, description="activation checkpointing of the ViT (training)")
     mean: Vec3 = Field(default=(0.485, 0.456, 0.406), description="RGB mean of the LVD-1689M weights")
     std: Vec3 = Field(default=(0.229, 0.224, 0.225), description="RGB std of the LVD-1689M weights")
 
@@ -96,9 +93,7 @@ class HeadConfig(_Frozen):
     mode: Literal["points3d", "rgb2d", "none"] = "points3d"
     camera: str = "head"
     image_size: int = Field(default=512, gt=0, description="square input size (pixels)")
-    num_tokens: int = Field(
-        default=512, gt=0, description="tokens kept by farthest point sampling (points3d)"
-    )
+    num_tokens: int = Field(default=512, gt=0, description="tokens kept by farthest point sampling (points3d)")
     pe_octaves: int = Field(default=10, gt=0, description="3D encoding: frequencies base * 2^k, k < octaves")
     pe_base_frequency: float = Field(default=1.0, gt=0, description="lowest frequency (rad per metre)")
     pool_queries: int = Field(default=4, gt=0, description="learned queries of the attention pooling")
@@ -137,9 +132,7 @@ class DiTConfig(_Frozen):
     depth: int = Field(default=10, gt=0)
     num_heads: int = Field(default=12, gt=0)
     mlp_ratio: float = Field(default=4.0, gt=0)
-    timestep_embed_dim: int = Field(
-        default=256, gt=0, description="sinusoidal timestep features before the MLP"
-    )
+    timestep_embed_dim: int = Field(default=256, gt=0, description="sinusoidal timestep features before the MLP")
     norm_eps: float = Field(default=1e-6, gt=0)
 
     @model_validator(mode="after")
@@ -206,9 +199,7 @@ class ModelConfig(_Frozen):
     @model_validator(mode="after")
     def _consistent(self) -> ModelConfig:
         if not self.wrist.enabled and self.head.mode == "none":
-            raise ValueError(
-                "the model needs at least one camera: wrist.enabled is false and head.mode is 'none'"
-            )
+            raise ValueError("the model needs at least one camera: wrist.enabled is false and head.mode is 'none'")
         for name, size in (
             ("wrist.image_size", self.wrist.image_size),
             ("head.image_size", self.head.image_size),
@@ -217,8 +208,7 @@ class ModelConfig(_Frozen):
                 raise ValueError(f"{name} {size} is not a multiple of the patch size {PATCH_SIZE}")
         if self.head.mode == "points3d" and self.head.num_tokens > self.head.grid**2:
             raise ValueError(
-                f"head.num_tokens {self.head.num_tokens} exceeds the "
-                f"{self.head.grid}x{self.head.grid} patch grid"
+                f"head.num_tokens {self.head.num_tokens} exceeds the {self.head.grid}x{self.head.grid} patch grid"
             )
         if self.head.mode == "points3d" and self.head.arm_mask:
             ax = self.head.gripper_forward_axis
@@ -295,8 +285,7 @@ class GazeConfig(_Frozen):
     hold_distance_m: float = Field(default=1.0, gt=0)
     head_forward_axis: Vec3 = Field(
         default=(1.0, 0.0, 0.0),
-        description="viewing direction in the head_pose frame "
-        "(the neck-tilt link: x forward, z up on the RB-Y1M)",
+        description="viewing direction in the head_pose frame (the neck-tilt link: x forward, z up on the RB-Y1M)",
     )
     prefer_head_camera: bool = False
 
@@ -359,9 +348,7 @@ def shrink(cfg: PolicyConfig, name: str | None = None) -> PolicyConfig:
 
 def _presets() -> dict[str, PolicyConfig]:
     hommi = PolicyConfig(name="hommi")
-    wrist_only = _update(
-        hommi, name="wrist_only", model={"head": {"mode": "none"}, "action_space": "grippers"}
-    )
+    wrist_only = _update(hommi, name="wrist_only", model={"head": {"mode": "none"}, "action_space": "grippers"})
     rgb_only = _update(
         hommi,
         name="rgb_only",

@@ -28,9 +28,7 @@ def cosine_betas(num_steps: int, max_beta: float = 0.999) -> torch.Tensor:
     def alpha_bar(t: float) -> float:
         return math.cos((t + 0.008) / 1.008 * math.pi / 2) ** 2
 
-    betas = [
-        min(1 - alpha_bar((i + 1) / num_steps) / alpha_bar(i / num_steps), max_beta) for i in range(num_steps)
-    ]
+    betas = [min(1 - alpha_bar((i + 1) / num_steps) / alpha_bar(i / num_steps), max_beta) for i in range(num_steps)]
     return torch.tensor(betas, dtype=torch.float32, device="cpu")
 
 
@@ -74,9 +72,7 @@ class DDIMSchedule:
             prev = t - ratio
             a = ac[t]
             a_prev = (
-                ac[prev]
-                if prev >= 0
-                else torch.tensor(self.final_alpha_cumprod, dtype=torch.float32, device="cpu")
+                ac[prev] if prev >= 0 else torch.tensor(self.final_alpha_cumprod, dtype=torch.float32, device="cpu")
             )
             out.append(
                 DDIMStep(

@@ -93,23 +93,17 @@ def meta_state_dict_from_timm(vit: nn.Module) -> dict[str, torch.Tensor]:
             prefix = k[: -len("q_bias")]
             vb = sd[prefix + "v_bias"]
             out[prefix + "qkv.bias"] = torch.cat([v, torch.zeros_like(v), vb])
-            out[prefix + "qkv.bias_mask"] = torch.cat(
-                [torch.ones_like(v), torch.zeros_like(v), torch.ones_like(vb)]
-            )
+            out[prefix + "qkv.bias_mask"] = torch.cat([torch.ones_like(v), torch.zeros_like(v), torch.ones_like(vb)])
             continue
         if k.endswith(".attn.v_bias"):
             continue
         k2 = (
-            k.replace("reg_token", "storage_tokens")
-            .replace(".gamma_1", ".ls1.gamma")
-            .replace(".gamma_2", ".ls2.gamma")
+            k.replace("reg_token", "storage_tokens").replace(".gamma_1", ".ls1.gamma").replace(".gamma_2", ".ls2.gamma")
         )
         out[k2] = v
     out["mask_token"] = torch.zeros(1, dim)
     head_dim = dim // heads
-    out["rope_embed.periods"] = 100.0 ** (
-        2 * torch.arange(head_dim // 4, dtype=torch.float32) / (head_dim // 2)
-    )
+    out["rope_embed.periods"] = 100.0 ** (2 * torch.arange(head_dim // 4, dtype=torch.float32) / (head_dim // 2))
     return out
 
 

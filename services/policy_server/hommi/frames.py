@@ -21,9 +21,7 @@ def reference_frame(T_odom_left: np.ndarray) -> np.ndarray:
 
 def change_frame(T_new_old: np.ndarray, T_old_x: np.ndarray) -> np.ndarray:
     """Poses (..., 4, 4) re-expressed: ``T_new_x = T_new_old @ T_old_x``."""
-    return np.einsum(
-        "ij,...jk->...ik", np.asarray(T_new_old, dtype=np.float64), np.asarray(T_old_x, dtype=np.float64)
-    )
+    return np.einsum("ij,...jk->...ik", np.asarray(T_new_old, dtype=np.float64), np.asarray(T_old_x, dtype=np.float64))
 
 
 def points_to_frame(T_new_old: np.ndarray, p_old: np.ndarray) -> np.ndarray:

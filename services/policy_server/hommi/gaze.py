@@ -31,9 +31,7 @@ def held_gaze(
     ``T_odom_head`` / ``T_odom_head_camera``: (T, 4, 4) head_pose / head camera poses (camera may be None).
     """
     if gaze.prefer_head_camera and T_odom_head_camera is not None:
-        return point_ahead(
-            T_odom_head_camera[-1], np.array([0.0, 0.0, 1.0]), gaze.hold_distance_m
-        ), "head_camera"
+        return point_ahead(T_odom_head_camera[-1], np.array([0.0, 0.0, 1.0]), gaze.hold_distance_m), "head_camera"
     return point_ahead(T_odom_head[-1], np.asarray(gaze.head_forward_axis), gaze.hold_distance_m), "head_pose"
 
 

@@ -126,9 +126,7 @@ def head_tokens(
     selection = None
     if cache is not None:
         extra = b"arm" if arm_mask else b"noarm"
-        key = cache.key(
-            pm, T_odom_camera, T_odom_left, T_odom_right, np.asarray(forward_axis), k=k, extra=extra
-        )
+        key = cache.key(pm, T_odom_camera, T_odom_left, T_odom_right, np.asarray(forward_axis), k=k, extra=extra)
         selection = cache.get(key)
     if selection is None:
         keep = valid_points(pm)

@@ -28,17 +28,13 @@ from services.policy_server.hommi.representation import collate
 from services.policy_server.hommi.synthetic import synthetic_training_samples
 
 
-def random_policy(
-    cfg: PolicyConfig, *, seed: int = 0, n_samples: int = 8, jitter: float = 0.0
-) -> HommiPolicy:
+def random_policy(cfg: PolicyConfig, *, seed: int = 0, n_samples: int = 8, jitter: float = 0.0) -> HommiPolicy:
     """A random-init policy whose normalizer is fitted on ``n_samples`` synthetic samples.
 
     ``jitter`` > 0 adds N(0, jitter^2) to the DiT's zero-initialised adaLN and output layers, so that the
     predicted noise (and hence the served actions) depends on the observation; 0 is the training start.
     """
-    stats = NormalizerStats.fit_samples(
-        collate(synthetic_training_samples(cfg.model, n_samples, seed=seed)), cfg.model
-    )
+    stats = NormalizerStats.fit_samples(collate(synthetic_training_samples(cfg.model, n_samples, seed=seed)), cfg.model)
     torch.manual_seed(seed)
     policy = HommiPolicy(cfg.model, stats, train=cfg.train)
     if jitter > 0:
@@ -76,19 +72,13 @@ def make_random_checkpoint(
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument(
-        "--config", default="tiny", help="preset name (services.policy_server.hommi.config.PRESETS)"
-    )
+    ap.add_argument("--config", default="tiny", help="preset name (services.policy_server.hommi.config.PRESETS)")
     ap.add_argument("--out", required=True, help="checkpoint directory to write")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--samples", type=int, default=8, help="synthetic samples for the normalizer")
-    ap.add_argument(
-        "--encoder-weights", default=None, help="local DINOv3 file (.pth Meta layout or .safetensors)"
-    )
+    ap.add_argument("--encoder-weights", default=None, help="local DINOv3 file (.pth Meta layout or .safetensors)")
     ap.add_argument("--no-ema", action="store_true", help="do not write ema.safetensors")
-    ap.add_argument(
-        "--jitter", type=float, default=0.02, help="noise on the zero-init DiT layers (0: exact init)"
-    )
+    ap.add_argument("--jitter", type=float, default=0.02, help="noise on the zero-init DiT layers (0: exact init)")
     args = ap.parse_args(argv)
     cfg = get_config(args.config)
     if args.encoder_weights:

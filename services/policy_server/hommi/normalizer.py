@@ -92,9 +92,7 @@ class NormalizerStats:
         """Stats that map [-1, 1] to itself in every column (shape checks, tests; not for training)."""
 
         def one(lay: VectorLayout) -> ColumnStats:
-            return ColumnStats(
-                min=-np.ones(lay.dim), max=np.ones(lay.dim), kinds=tuple(str(k) for k in lay.kinds())
-            )
+            return ColumnStats(min=-np.ones(lay.dim), max=np.ones(lay.dim), kinds=tuple(str(k) for k in lay.kinds()))
 
         return cls(
             action=one(action_layout(cfg.action_space)),
@@ -126,9 +124,7 @@ class NormalizerStats:
     @classmethod
     def from_json(cls, d: Mapping[str, Any]) -> NormalizerStats:
         if d.get("format_version") != FORMAT_VERSION:
-            raise ValueError(
-                f"normalizer format_version {d.get('format_version')!r}, expected {FORMAT_VERSION}"
-            )
+            raise ValueError(f"normalizer format_version {d.get('format_version')!r}, expected {FORMAT_VERSION}")
         return cls(action=ColumnStats.from_json(d["action"]), proprio=ColumnStats.from_json(d["proprio"]))
 
 

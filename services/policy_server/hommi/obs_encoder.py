@@ -29,9 +29,7 @@ class ObservationEncoder(nn.Module):
         head = cfg.head
         self.head_pool: MaskedAttentionPool | None = None
         if head.mode == "points3d":
-            self.head_pool = MaskedAttentionPool(
-                d + head.pe_dim, head.pool_dim, head.pool_queries, head.embed_dim
-            )
+            self.head_pool = MaskedAttentionPool(d + head.pe_dim, head.pool_dim, head.pool_queries, head.embed_dim)
         p = proprio_layout(cfg.proprio_has_head_pose).dim
         self.proprio_mlp = nn.Sequential(
             nn.Linear(p, cfg.proprio.hidden_dim),
@@ -49,9 +47,7 @@ class ObservationEncoder(nn.Module):
             cams.append(self.cfg.head.camera)
         return tuple(cams)
 
-    def encode_images(
-        self, obs: Mapping[str, torch.Tensor], cameras: tuple[str, ...]
-    ) -> dict[str, torch.Tensor]:
+    def encode_images(self, obs: Mapping[str, torch.Tensor], cameras: tuple[str, ...]) -> dict[str, torch.Tensor]:
         """Encoder tokens per camera, (B * T, 5 + N, D), batching cameras of equal resolution."""
         by_size: dict[tuple[int, ...], list[str]] = {}
         for cam in cameras:
@@ -70,12 +66,8 @@ class ObservationEncoder(nn.Module):
         patches = tokens[:, self.image_encoder.num_prefix_tokens :]
         idx = obs["head_patch_index"].flatten(0, 1).long()  # (BT, k)
         picked = patches.gather(1, idx.unsqueeze(-1).expand(-1, -1, patches.shape[-1]))
-        pe = point_encoding(
-            obs["head_points"].flatten(0, 1), self.cfg.head.pe_octaves, self.cfg.head.pe_base_frequency
-        )
-        return self.head_pool(
-            torch.cat([picked, pe.to(picked.dtype)], dim=-1), obs["head_keep"].flatten(0, 1)
-        )
+        pe = point_encoding(obs["head_points"].flatten(0, 1), self.cfg.head.pe_octaves, self.cfg.head.pe_base_frequency)
+        return self.head_pool(torch.cat([picked, pe.to(picked.dtype)], dim=-1), obs["head_keep"].flatten(0, 1))
 
     def forward(self, obs: Mapping[str, torch.Tensor], proprio_normalized: torch.Tensor) -> torch.Tensor:
         """Global condition (B, T_o * step_dim); ``proprio_normalized`` is (B, T_o, P)."""

@@ -28,9 +28,7 @@ from services.policy_server.hommi.normalizer import Normalizer, NormalizerStats
 from services.policy_server.hommi.obs_encoder import ObservationEncoder
 
 
-def batch_to_tensors(
-    batch: Mapping[str, np.ndarray], device: torch.device | str = "cpu"
-) -> dict[str, torch.Tensor]:
+def batch_to_tensors(batch: Mapping[str, np.ndarray], device: torch.device | str = "cpu") -> dict[str, torch.Tensor]:
     """numpy batch -> tensors on ``device`` (uint8 images stay uint8; float64 becomes float32)."""
     out = {}
     for k, v in batch.items():
@@ -96,9 +94,7 @@ class HommiPolicy(nn.Module):
             cond = cond.repeat_interleave(k, dim=0)
         dev = x0.device
         noise = torch.randn(x0.shape, generator=generator, device=dev)
-        t = torch.randint(
-            0, self.schedule.num_train_timesteps, (x0.shape[0],), generator=generator, device=dev
-        )
+        t = torch.randint(0, self.schedule.num_train_timesteps, (x0.shape[0],), generator=generator, device=dev)
         noise_in = noise + p * torch.randn(x0.shape, generator=generator, device=dev) if p > 0 else noise
         x_t = self.schedule.add_noise(x0, noise_in, t)
         pred = self.denoiser(x_t, t.float(), cond)
@@ -126,9 +122,7 @@ class HommiPolicy(nn.Module):
 
     # ------------------------------------------------------------------------------------------ inference
 
-    def denoise(
-        self, cond: torch.Tensor, noise: torch.Tensor, num_inference_steps: int | None = None
-    ) -> torch.Tensor:
+    def denoise(self, cond: torch.Tensor, noise: torch.Tensor, num_inference_steps: int | None = None) -> torch.Tensor:
         """Normalised actions (B, T_p, D_a) by DDIM from ``noise`` given the condition."""
         return self.schedule.sample(lambda x, t: self.denoiser(x, t, cond), noise, num_inference_steps)
 

@@ -172,9 +172,7 @@ def actions_from_model(a: np.ndarray, T_odom_ref: np.ndarray, cfg: ModelConfig) 
     a = np.asarray(a, dtype=np.float64)
 
     def pose(prefix: str) -> np.ndarray:
-        v = np.concatenate(
-            [a[..., lay.slice(f"{prefix}_pos")], a[..., lay.slice(f"{prefix}_rot6d")]], axis=-1
-        )
+        v = np.concatenate([a[..., lay.slice(f"{prefix}_pos")], a[..., lay.slice(f"{prefix}_rot6d")]], axis=-1)
         return change_frame(T_odom_ref, vec9_to_pose(v))
 
     look_at = points_to_frame(T_odom_ref, a[..., lay.slice("look_at")]) if lay.has("look_at") else None
@@ -223,9 +221,7 @@ def model_actions_to_wire(
 # --------------------------------------------------------------------------------------------- training sampl
 
 
-def make_training_sample(
-    obs: OdomObservation, actions: OdomActions, cfg: ModelConfig
-) -> dict[str, np.ndarray]:
+def make_training_sample(obs: OdomObservation, actions: OdomActions, cfg: ModelConfig) -> dict[str, np.ndarray]:
     """Model inputs plus the ``action`` target of one sample (both in the sample's reference frame)."""
     sample = observation_to_model(obs, cfg)
     sample["action"] = actions_to_model(actions, reference_frame(obs.T_odom_left), cfg)

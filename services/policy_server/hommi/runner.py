@@ -70,9 +70,7 @@ class InferenceRunner:
             yield
             return
         # cache_enabled=False: autocast's weight-cast cache must not outlive a CUDA-graph capture
-        with torch.autocast(
-            device_type=self.opts.device.type, dtype=dt, cache_enabled=not self.opts.cuda_graphs
-        ):
+        with torch.autocast(device_type=self.opts.device.type, dtype=dt, cache_enabled=not self.opts.cuda_graphs):
             yield
 
     def _sample(self, obs: Mapping[str, torch.Tensor], noise: torch.Tensor) -> torch.Tensor:
@@ -119,9 +117,7 @@ class InferenceRunner:
                 self._static_out = self._sample(self._static_in, self._static_noise)
         except RuntimeError as e:
             self._graph = None
-            raise PolicyError(
-                f"CUDA-graph capture of the HoMMI inference failed (set cuda_graphs=false): {e}"
-            ) from e
+            raise PolicyError(f"CUDA-graph capture of the HoMMI inference failed (set cuda_graphs=false): {e}") from e
         torch.cuda.synchronize()
         self._graph = graph
         self._graph_key = key

@@ -80,15 +80,12 @@ def synthetic_odom_observation(
     drift = np.array([0.01, 0.0, -0.005])  # per step, towards the table
     ks = np.arange(t_o) - (t_o - 1)
     left = [make_T(R_GRIPPER_FORWARD, np.array([0.55, 0.22, 0.92]) + jitter + k * drift) for k in ks]
-    right = [
-        make_T(R_GRIPPER_FORWARD, np.array([0.55, -0.22, 0.92]) + jitter * [1, -1, 1] + k * drift) for k in ks
-    ]
+    right = [make_T(R_GRIPPER_FORWARD, np.array([0.55, -0.22, 0.92]) + jitter * [1, -1, 1] + k * drift) for k in ks]
     head_pos = np.array([0.05, 0.0, 1.45])
     T_head = [make_T(np.eye(3), head_pos) for _ in ks]
     target = np.array([0.75, 0.0, TABLE_Z]) + rng.uniform(-0.1, 0.1, size=3) * [1, 1, 0]
     T_cam = [
-        camera_looking_at(head_pos + np.array([0.05, 0.0, 0.05]), target + k * np.array([0.01, 0.0, 0.0]))
-        for k in ks
+        camera_looking_at(head_pos + np.array([0.05, 0.0, 0.05]), target + k * np.array([0.01, 0.0, 0.0])) for k in ks
     ]
     rgb = {cam: _image(rng, cfg.image_size(cam), t_o) for cam in cfg.cameras}
     pointmaps: dict[str, np.ndarray] = {}
@@ -141,9 +138,7 @@ def window_from_odom(
 
 
 def synthetic_window(cfg: ModelConfig, *, seed: int = 0, request_id: int = 0) -> ObservationWindow:
-    return window_from_odom(
-        synthetic_odom_observation(cfg, seed=seed), request_id=request_id, dt_ns=cfg.obs_dt_ns
-    )
+    return window_from_odom(synthetic_odom_observation(cfg, seed=seed), request_id=request_id, dt_ns=cfg.obs_dt_ns)
 
 
 def synthetic_actions(obs: OdomObservation, horizon: int, *, seed: int = 0) -> OdomActions:

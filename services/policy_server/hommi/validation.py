@@ -56,9 +56,7 @@ def validate_window(obs: ObservationWindow, cfg: ModelConfig, *, obs_dt_toleranc
             continue
         a = group[cam]
         if a.shape[1:] != shape or a.dtype != dtype:
-            problems.append(
-                f"{name}: expected per-step {shape} {np.dtype(dtype)}, got {a.shape[1:]} {a.dtype}"
-            )
+            problems.append(f"{name}: expected per-step {shape} {np.dtype(dtype)}, got {a.shape[1:]} {a.dtype}")
         if kind == "pointmap" and cam not in obs.T_odom_camera:
             problems.append(f"T_odom_camera.{cam}: missing (needed to place the pointmap)")
     if problems:

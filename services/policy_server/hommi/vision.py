@@ -90,9 +90,7 @@ class ImageEncoder(nn.Module):
         if cfg.grad_checkpointing:
             self.vit.set_grad_checkpointing(True)
         self.register_buffer("mean", torch.tensor(cfg.mean).view(1, 3, 1, 1) * 255.0, persistent=False)
-        self.register_buffer(
-            "inv_std", 1.0 / (torch.tensor(cfg.std).view(1, 3, 1, 1) * 255.0), persistent=False
-        )
+        self.register_buffer("inv_std", 1.0 / (torch.tensor(cfg.std).view(1, 3, 1, 1) * 255.0), persistent=False)
 
     @property
     def dim(self) -> int:

@@ -2,7 +2,8 @@
 sim and the WBC (planar holonomic base, TCP and head sites), done with ``mujoco.MjSpec``.
 
 MJCF resolution order: explicit path (config) -> ``$HOMMI_RBY1_MJCF`` -> the ``mujoco-menagerie`` package's
-``rainbow_robotics_rby1`` (downloads on first use, needs internet). Tests and CI set ``HOMMI_RBY1_MJCF``.
+``rainbow_robotics_rby1`` robot, entry ``rby1m_1.2`` (``mm.get(...).spec(...)``; downloads on first use, needs
+internet). Tests and CI set ``HOMMI_RBY1_MJCF``.
 
 Names live in one ``NameMap``; a model that lacks one fails with ``ModelError`` listing what is missing.
 """
@@ -68,26 +69,33 @@ TCP_RIGHT_SITE = "tcp_right"
 HEAD_SITE = "head"
 
 
-def resolve_mjcf(path: str | os.PathLike[str] | None = None) -> Path:
-    """The MJCF to load: ``path``, else ``$HOMMI_RBY1_MJCF``, else the menagerie package."""
+MENAGERIE_ROBOT = "rainbow_robotics_rby1"
+MENAGERIE_ENTRY = "rby1m_1.2"
+
+
+def resolve_mjcf(path: str | os.PathLike[str] | None = None) -> Path | None:
+    """The MJCF to load: ``path``, else ``$HOMMI_RBY1_MJCF``; None means "use the menagerie package"."""
     candidate = path or os.environ.get(ENV_MJCF)
-    if candidate:
-        p = Path(candidate).expanduser()
-        if not p.is_file():
-            raise ModelError(f"RB-Y1M MJCF {str(p)!r} does not exist (from {'config' if path else ENV_MJCF})")
-        return p
+    if not candidate:
+        return None
+    p = Path(candidate).expanduser()
+    if not p.is_file():
+        raise ModelError(f"RB-Y1M MJCF {str(p)!r} does not exist (from {'config' if path else ENV_MJCF})")
+    return p
+
+
+def _menagerie_spec() -> mujoco.MjSpec:
     try:
-        import mujoco_menagerie  # type: ignore[import-not-found]
+        import mujoco_menagerie as mm  # type: ignore[import-not-found]
     except ImportError as e:
         raise ModelError(
             f"no RB-Y1M model configured: set the config field 'mjcf' or ${ENV_MJCF} "
             "(e.g. ../shared/models/rby1m/model_v1.2.xml), or install 'mujoco-menagerie'"
         ) from e
-    try:
-        getter = mujoco_menagerie.get  # type: ignore[attr-defined]
-        return Path(getter("rainbow_robotics_rby1", "rby1m_1.2"))
-    except Exception as e:  # the package downloads on first use
-        raise ModelError(f"mujoco-menagerie could not provide rainbow_robotics_rby1/rby1m_1.2: {e}") from e
+    try:  # downloads the robot on first use (needs internet)
+        return mm.get(MENAGERIE_ROBOT).spec(MENAGERIE_ENTRY)
+    except Exception as e:
+        raise ModelError(f"mujoco-menagerie could not provide {MENAGERIE_ROBOT}/{MENAGERIE_ENTRY}: {e}") from e
 
 
 def detect_names(spec: mujoco.MjSpec) -> NameMap:
@@ -114,10 +122,13 @@ def missing_names(spec: mujoco.MjSpec, nm: NameMap) -> list[str]:
 def load_spec(path: str | os.PathLike[str] | None = None) -> tuple[mujoco.MjSpec, NameMap]:
     """Load the MJCF as an editable spec and check every name we depend on."""
     p = resolve_mjcf(path)
-    try:
-        spec = mujoco.MjSpec.from_file(str(p))
-    except Exception as e:
-        raise ModelError(f"cannot load MJCF {str(p)!r}: {e}") from e
+    if p is None:
+        spec = _menagerie_spec()
+    else:
+        try:
+            spec = mujoco.MjSpec.from_file(str(p))
+        except Exception as e:
+            raise ModelError(f"cannot load MJCF {str(p)!r}: {e}") from e
     return spec, detect_names(spec)
 
 

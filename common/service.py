@@ -356,14 +356,7 @@ class Runtime:
 
     def _on_health_query(self, query: zenoh.Query) -> None:
         # Runs on a zenoh thread and reads plain counters, so it answers even while the loop is busy.
-        try:
-            payload = codec.encode(self.health())
-            query.reply(query.key_expr, payload, encoding=ENCODING)
-        except Exception as e:
-            with contextlib.suppress(Exception):
-                query.reply_err(f"health failed: {e}")
-        finally:
-            query.drop()
+        reply_with(query, self.health)
 
     def declare_live(self) -> None:
         """Publish this service's liveliness token (idempotent)."""
@@ -383,6 +376,17 @@ class Runtime:
             o.undeclare()
         with contextlib.suppress(Exception):
             self._health_q.undeclare()
+
+
+def reply_with(query: zenoh.Query, make: Callable[[], Message]) -> None:
+    """Answer a query with ``make()`` encoded (or an error reply naming what failed), then release it."""
+    try:
+        query.reply(query.key_expr, codec.encode(make()), encoding=ENCODING)
+    except Exception as e:
+        with contextlib.suppress(Exception):
+            query.reply_err(f"{getattr(make, '__name__', 'reply')} failed: {e}")
+    finally:
+        query.drop()
 
 
 def query_health(session: zenoh.Session, keys: Keys, service: str, timeout: float = 2.0) -> Health | None:

@@ -22,11 +22,10 @@ import time
 import numpy as np
 import zenoh
 
-from common import codec
 from common.errors import HommiError
 from common.keys import Stream
 from common.schemas import ActionChunk, ObservationWindow, PolicyMeta
-from common.service import ENCODING, Outbox, Runtime
+from common.service import Outbox, Runtime, reply_with
 from common.stats import Window
 from services.policy_server.backend import PolicyBackend, make_backend
 from services.policy_server.config import PolicyServerConfig
@@ -184,10 +183,7 @@ async def run(rt: Runtime, cfg: PolicyServerConfig) -> None:
     ready = False
 
     def on_meta(query: zenoh.Query) -> None:
-        try:
-            query.reply(query.key_expr, codec.encode(server.meta(ready)), encoding=ENCODING)
-        finally:
-            query.drop()
+        reply_with(query, lambda: server.meta(ready))
 
     queryable = rt.session.declare_queryable(rt.keys.policy_meta, on_meta)
     try:

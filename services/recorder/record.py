@@ -35,7 +35,7 @@ from common.errors import DecodeError, HommiError
 from common.keys import Keys
 from common.logging import setup_logging
 from common.schemas import Health, PolicyMeta
-from common.service import ENCODING, zenoh_config
+from common.service import ENCODING, reply_with, zenoh_config
 from services.recorder.bounded_queue import BoundedQueue, Received
 from services.recorder.config import RecorderConfig
 from services.recorder.keysel import resolve_key
@@ -138,13 +138,7 @@ class Recorder:
             return
 
     def _on_health(self, query: zenoh.Query) -> None:
-        try:
-            query.reply(query.key_expr, codec.encode(self.health()), encoding=ENCODING)
-        except Exception as e:
-            with contextlib.suppress(Exception):
-                query.reply_err(f"health failed: {e}")
-        finally:
-            query.drop()
+        reply_with(query, self.health)
 
     # ------------------------------------------------------------------------------------------ writer side
     def _write_loop(self) -> None:

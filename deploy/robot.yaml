@@ -14,6 +14,11 @@ router:
 
 wbc:
   preset: laundry
+  # Real time: state and command each lag up to a tick, and a dead-beat (gain 1) loop with that delay
+  # oscillates (measured: 30-77 mm TCP error p50 in `make up`). Half gains give ~1 mm. Lockstep keeps gain 1.
+  ee_gain: 0.5
+  com_gain: 0.5
+  posture_gain: 0.5
 
 exec_bridge:
   client_id: bridge

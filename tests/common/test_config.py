@@ -56,8 +56,18 @@ def test_errors_name_the_field(tmp_path: Path) -> None:
 
 def test_deploy_configs_are_valid_for_every_service() -> None:
     from common.config import read_yaml
+    from services.exec_bridge.config import ExecBridgeConfig
+    from services.policy_server.config import PolicyServerConfig
+    from services.sim.config import SimConfig
+    from services.wbc.config import WbcConfig
 
+    classes = {"sim": SimConfig, "wbc": WbcConfig, "exec_bridge": ExecBridgeConfig, "policy_server": PolicyServerConfig}
     repo = Path(__file__).resolve().parents[2]
-    for f in sorted((repo / "deploy").glob("*.yaml")):
+    files = sorted((repo / "deploy").glob("*.yaml"))
+    assert {f.name for f in files} >= {"sim.yaml", "lockstep.yaml", "robot.yaml", "gpu_box.yaml"}
+    for f in files:
         data = read_yaml(f)
         assert "common" in data, f"{f.name} needs a common section"
+        for name, cls in classes.items():
+            if name in data:
+                load_config(cls, name, f, env={})  # every field name and value is valid

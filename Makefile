@@ -41,6 +41,7 @@ test-fast: venv
 lint: venv
 	$(PY) -m ruff check .
 	$(PY) -m ruff format --check .
+	$(VENV)/bin/lint-imports --no-cache  # layers: common <- hommi, recording <- services, deploy (pyproject.toml)
 
 format: venv
 	$(PY) -m ruff check --fix .
@@ -62,7 +63,7 @@ bench-bridge: venv
 	@$(PY) -m services.exec_bridge.bench
 
 bench-policy: venv
-	@$(PY) -m services.policy_server.hommi.bench
+	@$(PY) -m services.policy_server.bench
 
 bench-record: venv
 	@$(PY) -m services.recorder.bench
@@ -76,7 +77,7 @@ replay: venv
 
 info: venv
 	@test -n "$(FILE)" || (echo "usage: make info FILE=run.mcap" >&2; exit 2)
-	$(PY) -m services.recorder.info $(FILE)
+	$(PY) -m recording.info $(FILE)
 
 router: venv
 	$(PY) -m deploy.router --config $(CONFIG)

@@ -63,9 +63,9 @@ class BackendConfig(BaseModel):
 
 #: name -> "module:factory"; the factory takes the ``options`` dict and returns a PolicyBackend.
 BACKENDS: dict[str, str] = {
-    "scripted": "services.policy_server.scripted:make_backend",
-    "hold": "services.policy_server.hold:make_backend",
-    "hommi": "services.policy_server.hommi.backend:make_backend",
+    "scripted": "services.policy_server.backends.scripted:make_backend",
+    "hold": "services.policy_server.backends.hold:make_backend",
+    "hommi": "services.policy_server.backends.hommi:make_backend",
 }
 
 

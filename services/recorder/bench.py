@@ -37,8 +37,7 @@ import numpy as np
 from common import codec
 from common.keys import Keys
 from common.schemas import CameraFrame, Intrinsics
-from services.recorder.bounded_queue import Received
-from services.recorder.writer import RecordingWriter
+from recording.writer import Received, RecordingWriter
 
 KEYS = Keys("rby1")
 CAMS = (("head", 512), ("wrist_left", 224), ("wrist_right", 224))

@@ -8,17 +8,8 @@ from __future__ import annotations
 
 import threading
 from collections import deque
-from dataclasses import dataclass
 
-
-@dataclass(frozen=True)
-class Received:
-    """One sample as it came off the wire: key, raw payload, receive time (robot clock), zenoh encoding."""
-
-    key: str
-    payload: bytes
-    receive_ns: int
-    encoding: str = ""
+from recording.writer import Received
 
 
 class BoundedQueue:

@@ -36,11 +36,11 @@ from common.keys import Keys
 from common.logging import setup_logging
 from common.schemas import Health, PolicyMeta
 from common.service import ENCODING, reply_with, zenoh_config
-from services.recorder.bounded_queue import BoundedQueue, Received
+from recording.provenance import provenance
+from recording.writer import Received, RecordingWriter
+from services.recorder.bounded_queue import BoundedQueue
 from services.recorder.config import RecorderConfig
 from services.recorder.keysel import resolve_key
-from services.recorder.provenance import provenance
-from services.recorder.writer import RecordingWriter
 
 NAME = "recorder"
 log = logging.getLogger("hommi.recorder")

@@ -39,14 +39,14 @@ from common.logging import setup_logging
 from common.schemas import SCHEMAS, ClockAck, Message
 from common.schemas import Clock as ClockMsg
 from common.service import Outbox, Runtime, serve
-from services.recorder import stamps
+from recording import stamps
+from recording.plan import PlayItem, ReplayPlan, play_items, scan
+from recording.reader import RecordingReader
+from recording.restamp import restamp
+from recording.timeline import Reorderer, StepTimeline
 from services.recorder.config import ReplayConfig
 from services.recorder.keysel import KeySelector, resolve_key
-from services.recorder.plan import PlayItem, ReplayPlan, play_items, scan
-from services.recorder.reader import RecordingReader
-from services.recorder.restamp import restamp
 from services.recorder.standin import ChunkBook, PolicyStandIn
-from services.recorder.timeline import Reorderer, StepTimeline
 
 NAME = "replay"
 log = logging.getLogger("hommi.replay")

@@ -46,7 +46,7 @@ def test_lockstep_pipeline_tracks_scripted_trajectory_with_zero_stale_actions(tm
 
 def test_lockstep_pipeline_with_tiny_learned_backend(tmp_path: Path) -> None:
     """The learned HoMMI backend (tiny config, random weights) answers the bridge in the lockstep sim pipeline."""
-    from services.policy_server.hommi.make_checkpoint import make_random_checkpoint
+    from hommi.make_checkpoint import make_random_checkpoint
 
     ckpt = make_random_checkpoint("tiny", tmp_path / "ckpt", seed=0)
     port = free_port()

@@ -11,7 +11,7 @@ import numpy as np
 from common import codec
 from common.keys import Keys
 from common.schemas import ActionChunk, Clock, ObservationWindow, RobotCommand, WbcTarget
-from services.recorder.reader import RecordingReader
+from recording.reader import RecordingReader
 
 
 @dataclass

@@ -7,8 +7,7 @@ from pathlib import Path
 from common import codec
 from common.keys import Keys
 from common.schemas import Clock, Message
-from services.recorder.bounded_queue import Received
-from services.recorder.writer import RecordingWriter
+from recording.writer import Received, RecordingWriter
 from tests.exec_bridge.synth import frame_at, state_at
 
 KEYS = Keys("rby1")

@@ -23,8 +23,8 @@ import warnings
 
 import pytest
 
+from recording import info
 from services.exec_bridge.config import ExecBridgeConfig
-from services.recorder import info
 from tests.replay.conftest import Golden, ReplayRun, replay_live
 from tests.replay.streams import Streams, load, max_abs_diff_commands, max_abs_diff_targets, stale_executions
 

@@ -8,8 +8,9 @@ from pathlib import Path
 import pytest
 
 from common.schemas import RobotState
-from services.recorder import info
-from services.recorder.bounded_queue import BoundedQueue, Received
+from recording import info
+from recording.writer import Received
+from services.recorder.bounded_queue import BoundedQueue
 from tests.exec_bridge.synth import state_at
 from tests.replay.synth import KEYS, MS, lockstep_items, write
 

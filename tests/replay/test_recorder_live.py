@@ -16,8 +16,8 @@ import zenoh
 
 from common import codec
 from common.schemas import PolicyMeta
+from recording.reader import RecordingReader
 from services.recorder.config import RecorderConfig
-from services.recorder.reader import RecordingReader
 from services.recorder.record import Recorder
 from tests.conftest import free_port
 from tests.exec_bridge.synth import meta, state_at

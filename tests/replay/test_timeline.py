@@ -9,10 +9,10 @@ from common import codec
 from common.errors import ConfigError
 from common.keys import Keys
 from common.schemas import ObservationWindow, WbcTarget
-from services.recorder import stamps
+from recording import stamps
+from recording.restamp import restamp
+from recording.timeline import Reorderer, StepTimeline, wall_offsets_ns
 from services.recorder.keysel import KeySelector, resolve_key
-from services.recorder.restamp import restamp
-from services.recorder.timeline import Reorderer, StepTimeline, wall_offsets_ns
 from tests.exec_bridge.synth import frame_at, state_at
 from tests.messages import examples
 

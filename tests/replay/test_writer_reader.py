@@ -15,7 +15,7 @@ from mcap.stream_reader import breakup_chunk
 
 from common import codec
 from common.schemas import RobotState
-from services.recorder.reader import RecordingError, RecordingReader
+from recording.reader import RecordingError, RecordingReader
 from tests.replay.synth import KEYS, lockstep_items, write
 
 pytestmark = pytest.mark.replay

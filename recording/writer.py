@@ -1,0 +1,163 @@
+"""MCAP writing of recorded samples (no zenoh here): one channel per key, msgpack, chunked and flushed.
+
+- Channel: topic = the zenoh key, message encoding ``msgpack``, ``schema_id`` 0; the channel metadata holds the
+  envelope's schema name and version (``schema``, ``schema_version``) and the zenoh encoding. A key whose payloads
+  are not HoMMI envelopes gets ``schema`` = "" (the bytes are still recorded). A key that changes schema gets one
+  channel per (key, schema, version).
+- Message: ``log_time`` = receive time (robot clock of the recording host), ``publish_time`` = the message's own
+  capture/stamp time (``recording.stamps``), ``sequence`` = per-channel counter.
+- Chunks end when they hold ``chunk_bytes`` or are ``chunk_max_s`` old; each one is written and the file flushed
+  (optionally fsynced) at once, so a killed recorder loses at most the chunk in progress and a file cut short reads
+  back up to its last whole chunk (``recording.reader``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import BinaryIO, Literal
+
+from mcap.well_known import MessageEncoding
+from mcap.writer import CompressionType, Writer
+
+from common import codec
+from common.errors import ConfigError, DecodeError
+from recording import stamps
+
+PROFILE = "hommi"
+_COMPRESSION = {"none": CompressionType.NONE, "lz4": CompressionType.LZ4, "zstd": CompressionType.ZSTD}
+#: MCAP's per-chunk size test is ours (we finalize chunks ourselves): never let the library do it.
+_NEVER = 1 << 62
+
+
+@dataclass(frozen=True)
+class Received:
+    """One sample as it came off the wire: key, raw payload, receive time (robot clock), zenoh encoding."""
+
+    key: str
+    payload: bytes
+    receive_ns: int
+    encoding: str = ""
+
+
+class RecordingWriter:
+    """Writes ``Received`` samples to one MCAP file. Not thread-safe: one writer thread owns it."""
+
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        chunk_bytes: int = 4 << 20,
+        chunk_max_s: float = 0.5,
+        compression: Literal["none", "lz4", "zstd"] = "none",
+        fsync: bool = False,
+        library: str = "hommi-recorder",
+        now: Callable[[], float] = time.monotonic,
+    ) -> None:
+        if compression not in _COMPRESSION:
+            raise ConfigError(f"compression {compression!r} is not one of 'none', 'lz4', 'zstd'")
+        self.path = Path(path)
+        self.chunk_bytes = chunk_bytes
+        self.chunk_max_s = chunk_max_s
+        self.fsync = fsync
+        self._now = now
+        self._file: BinaryIO = open(self.path, "wb")  # noqa: SIM115 (closed in close())
+        try:
+            self._w = Writer(self._file, chunk_size=_NEVER, compression=_COMPRESSION[compression])
+        except Exception as e:  # e.g. zstd without the zstandard package
+            self._file.close()
+            raise ConfigError(f"compression {compression!r} is unavailable: {e}") from e
+        self._w.start(profile=PROFILE, library=library)
+        self._flush_file()
+        self._channels: dict[tuple[str, str, int], int] = {}
+        self._seq: dict[int, int] = {}
+        self._pending_bytes = 0
+        self._pending_since: float | None = None
+        self.messages = 0
+        self.payload_bytes = 0
+        self.chunks = 0
+        self.by_topic: dict[str, int] = {}
+        self.undecodable = 0
+        self.closed = False
+
+    # ------------------------------------------------------------------------------------------ records
+    def _channel(self, key: str, schema: str, version: int, encoding: str) -> int:
+        ck = (key, schema, version)
+        cid = self._channels.get(ck)
+        if cid is None:
+            meta = {"schema": schema, "schema_version": str(version), "zenoh_encoding": encoding}
+            cid = self._w.register_channel(key, MessageEncoding.MessagePack, 0, meta)
+            self._channels[ck] = cid
+            self._seq[cid] = 0
+        return cid
+
+    def add(self, item: Received) -> None:
+        """Append one sample to the chunk in progress (ending the chunk if it is full)."""
+        try:
+            schema, version, body = codec.unpack_envelope(item.payload)
+        except DecodeError:
+            schema, version, body = "", 0, {}
+            self.undecodable += 1
+        cid = self._channel(item.key, schema, version, item.encoding)
+        seq = self._seq[cid]
+        self._seq[cid] = seq + 1
+        pub = stamps.publish_time(schema, body, item.receive_ns)
+        self._w.add_message(
+            cid, log_time=item.receive_ns, data=item.payload, publish_time=pub, sequence=seq & 0xFFFFFFFF
+        )
+        n = len(item.payload)
+        self.messages += 1
+        self.payload_bytes += n
+        self.by_topic[item.key] = self.by_topic.get(item.key, 0) + 1
+        self._pending_bytes += n
+        if self._pending_since is None:
+            self._pending_since = self._now()
+        if self._pending_bytes >= self.chunk_bytes:
+            self.end_chunk()
+
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        """A file-level metadata record (string map), written at once."""
+        self._w.add_metadata(name, {str(k): str(v) for k, v in data.items()})
+        self._flush_file()
+
+    # ------------------------------------------------------------------------------------------ chunks
+    def due(self) -> bool:
+        """Whether the chunk in progress is older than ``chunk_max_s``."""
+        return self._pending_since is not None and self._now() - self._pending_since >= self.chunk_max_s
+
+    def end_chunk(self) -> None:
+        """Write the chunk in progress (if any) and flush the file."""
+        if self._pending_since is None:
+            return
+        self._w.flush()  # finalizes the chunk, writes it and its message indexes, flushes the stream
+        self.chunks += 1
+        self._pending_bytes = 0
+        self._pending_since = None
+        self._flush_file()
+
+    def _flush_file(self) -> None:
+        self._file.flush()
+        if self.fsync:
+            os.fsync(self._file.fileno())
+
+    @property
+    def file_bytes(self) -> int:
+        return self._file.tell()
+
+    def close(self) -> None:
+        """Write the last chunk and the summary (indexes, statistics), then close the file."""
+        if self.closed:
+            return
+        self.closed = True
+        try:
+            if self._pending_since is not None:
+                self.chunks += 1
+            self._w.finish()
+            self._flush_file()
+        finally:
+            with contextlib.suppress(OSError):
+                self._file.close()

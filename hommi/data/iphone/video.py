@@ -1,0 +1,129 @@
+"""Reading the phones' H.264 / QuickTime videos with PyAV: a demux-only probe (frame count and presentation times,
+no decoding) and a decoder that resizes in libswscale (``to_ndarray(width=, height=, interpolation='AREA')``,
+~2x cheaper than decoding at full size and resizing with OpenCV, notes-data.md section 9).
+
+Any container or stream problem (missing moov atom, truncated mdat, no video stream, a decode error) becomes an
+``InputError`` naming the file.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import av
+import numpy as np
+
+from hommi.data.input_error import InputError
+
+
+@dataclass(frozen=True)
+class VideoInfo:
+    path: str
+    width: int
+    height: int
+    codec: str
+    container: str
+    #: presentation times of every frame in presentation order (s, the stream's own clock)
+    pts_s: np.ndarray
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.pts_s.shape[0])
+
+
+def probe(path: str | Path) -> VideoInfo:
+    """Demux every packet (no decoding): the frame count and presentation times."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, "video file is missing")
+    try:
+        with av.open(str(path)) as c:
+            if not c.streams.video:
+                raise InputError(path, "has no video stream")
+            s = c.streams.video[0]
+            tb = float(s.time_base) if s.time_base is not None else None
+            pts: list[int] = []
+            for p in c.demux(s):
+                if p.size == 0:  # flush packet
+                    continue
+                if p.pts is None:
+                    raise InputError(path, f"packet {len(pts)} has no presentation time")
+                pts.append(int(p.pts))
+            info = VideoInfo(
+                str(path), int(s.codec_context.width), int(s.codec_context.height), str(s.codec_context.name),
+                str(c.format.name), np.sort(np.asarray(pts, dtype=np.float64)) * (tb or 0.0),
+            )
+    except InputError:
+        raise
+    except (av.error.FFmpegError, OSError, ValueError) as e:
+        raise InputError(path, f"cannot be read as a video (truncated or not QuickTime/MP4?): {e}") from e
+    if tb is None:
+        raise InputError(path, "video stream has no time base")
+    if info.n_frames == 0:
+        raise InputError(path, "video has no frames")
+    if np.any(np.diff(info.pts_s) <= 0):
+        raise InputError(path, "video has duplicated presentation times")
+    return info
+
+
+def decode(
+    path: str | Path,
+    *,
+    size: tuple[int, int] | None = None,
+    fmt: str = "rgb24",
+    wanted: np.ndarray | None = None,
+    threads: int = 0,
+    expect_frames: int | None = None,
+) -> Iterator[tuple[int, np.ndarray]]:
+    """Yield ``(frame_index, image)`` in presentation order, resized to ``size = (width, height)`` (AREA) when
+    given, for the frame indices in ``wanted`` (all when None). ``threads`` > 0 enables frame+slice threading with
+    that many threads (0 = PyAV's default). Raises ``InputError`` if the stream ends before ``expect_frames``
+    frames or fails to decode."""
+    path = Path(path)
+    want = None if wanted is None else np.zeros(int(wanted.max()) + 1 if wanted.size else 0, dtype=bool)
+    if want is not None and wanted is not None and wanted.size:
+        want[wanted] = True
+    n = 0
+    try:
+        with av.open(str(path)) as c:
+            s = c.streams.video[0]
+            if threads > 0:
+                s.thread_type = "AUTO"
+                s.thread_count = threads
+            kw: dict = {"format": fmt}
+            if size is not None:
+                kw.update(width=int(size[0]), height=int(size[1]), interpolation="AREA")
+            for frame in c.decode(s):
+                if want is None or (n < want.shape[0] and want[n]):
+                    yield n, frame.to_ndarray(**kw)
+                n += 1
+                if want is not None and n >= want.shape[0]:
+                    break
+    except (av.error.FFmpegError, OSError) as e:
+        raise InputError(path, f"decoding failed at frame {n}: {e}") from e
+    if expect_frames is not None and want is None and n < expect_frames:
+        raise InputError(path, f"decoded only {n} of {expect_frames} frames (truncated video?)")
+    if want is not None and n < want.shape[0]:
+        raise InputError(path, f"decoded only {n} frames, needed frame {want.shape[0] - 1} (truncated video?)")
+
+
+def letterbox_geometry(width: int, height: int, out: int) -> tuple[int, int, int, int]:
+    """The authors' pad-to-square-then-resize as (content_w, content_h, left, top) in the ``out`` x ``out``
+    image (``cv_util.get_image_transform_with_border``: black bars, centred)."""
+    size = max(width, height)
+    left = (size - width) // 2
+    top = (size - height) // 2
+    scale = out / size
+    return round(width * scale), round(height * scale), round(left * scale), round(top * scale)
+
+
+def pad_into(img: np.ndarray, out: int, left: int, top: int) -> np.ndarray:
+    """Place a resized image into a black ``out`` x ``out`` canvas at (left, top)."""
+    canvas = np.zeros((out, out, *img.shape[2:]), dtype=img.dtype)
+    canvas[top : top + img.shape[0], left : left + img.shape[1]] = img
+    return canvas
+
+
+__all__ = ["VideoInfo", "decode", "letterbox_geometry", "pad_into", "probe"]

@@ -16,7 +16,11 @@ Frames (``T_a_b`` = pose of frame ``b`` in frame ``a``, 4x4, maps points in ``b`
 - **Our TCP** ``P`` (this robot, ``common.robot_model``): the last arm link's axes moved to the fingertips:
   x = finger opening axis, **approach = -z** (``TCP_APPROACH_AXIS``; the arm lies on +z), y toward the wrist camera
   (the sim mounts it on the link's +y, ``services/sim`` ``MountConfig.wrist_pos``; the phone sits above the fingers
-  the same way). ``T_H_P = Rx(pi)``: x kept, y and z flipped, for both hands.
+  the same way). ``T_H_P = Rx(pi)``: x kept, y and z flipped, for both hands. (The authors' RB-Y1 controller
+  uses ``Rx(pi)`` left and ``Ry(pi)`` right, zerenluo123/rby1-wbc ``frame_transforms.py``: there the right link's
+  +y points away from the phone side. The two differ by a half turn about the approach axis, which only matters
+  for which way up the wrist camera sees; ours follows this project's sim, where both wrist cameras sit on +y.
+  A real-robot recording must confirm it before real-robot training.)
 - **Head camera optical** ``C``: OpenCV (x right, y down, z forward) at the cap phone's main camera, no offset
   (the authors' ``gripper_head_eef``); pointmaps and look-at points are in this frame, like the robot's head
   camera (``T_odom_camera["head"]``).
@@ -176,6 +180,36 @@ def head_camera_to_head_link(T_X_C: F) -> F:
     return np.asarray(T_X_C, dtype=np.float64) @ _T(R_C_L)
 
 
+# Names used by the dataset readers (``hommi.data.layouts``): the same transforms, per hand.
+
+#: Rotation (3x3) with ``R_ours = R_umi @ UMI_TO_ROBOT_TCP[side]`` (the authors' / UMI TCP -> ours).
+UMI_TO_ROBOT_TCP: dict[str, np.ndarray] = {"left": R_H_P, "right": R_H_P}
+#: Columns: the head link's axes in the camera optical frame.
+R_CAMERA_HEAD_LINK = R_C_L
+
+
+def _side(side: str) -> None:
+    if side not in UMI_TO_ROBOT_TCP:
+        raise ValueError(f"side must be 'left' or 'right', got {side!r}")
+
+
+def umi_tcp_to_robot(T_world_umi_tcp: F, side: str) -> F:
+    """(..., 4, 4) authors' / UMI TCP poses (z approach) -> this robot's TCP (approach -z) of that hand."""
+    _side(side)
+    return authors_tcp_to_ours(T_world_umi_tcp)
+
+
+def robot_tcp_to_umi(T_world_tcp: F, side: str) -> F:
+    """Inverse of ``umi_tcp_to_robot``."""
+    _side(side)
+    return ours_tcp_to_authors(T_world_tcp)
+
+
+def head_from_camera(T_world_camera: F) -> F:
+    """Alias of ``head_camera_to_head_link``."""
+    return head_camera_to_head_link(T_world_camera)
+
+
 # -------------------------------------------------------------------------------------- 6D and actions
 
 Rot6Order = Literal["columns", "rows"]
@@ -250,9 +284,11 @@ __all__ = [
     "MOUNT_HOMMI",
     "MOUNT_IPHUMI_15PRO",
     "R_ARKIT_CAM_OPENCV",
+    "R_CAMERA_HEAD_LINK",
     "R_C_L",
     "R_H_P",
     "R_O_W",
+    "UMI_TO_ROBOT_TCP",
     "MountCalibration",
     "actions_from_authors",
     "actions_to_authors",
@@ -261,10 +297,13 @@ __all__ = [
     "authors_tcp_to_ours",
     "cap_phone_to_head_camera",
     "head_camera_to_head_link",
+    "head_from_camera",
     "ours_tcp_to_authors",
     "ours_to_arkit_world",
     "phone_to_authors_tcp",
     "phone_to_tcp",
     "rot6d",
+    "robot_tcp_to_umi",
     "rot6d_to_mat",
+    "umi_tcp_to_robot",
 ]

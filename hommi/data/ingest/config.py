@@ -56,6 +56,8 @@ class IngestConfig(_Section):
     policy_hz: float = Field(default=20.0, gt=0, description="the policy's rate (Hz); the loader strides fps / policy_hz grid steps")
     wrist_res: int = Field(default=224, gt=0, description="stored wrist RGB size (square, letterboxed) (px)")
     head_res: int = Field(default=512, gt=0, description="stored head RGB and pointmap size (square, letterboxed) (px)")
+    pointmap_res: int = Field(default=256, gt=0, description="stored head pointmap size (square, letterboxed, nearest) (px): 256 = the 256x192 depth zero-padded, no resampling; 512 = the authors' (the same points replicated 2x2: the loader's 32x32 nearest tokens are identical, at 4x the storage and Blosc time)")
+    chunk_s: float = Field(default=2.0, gt=0, description="frames are decoded in chunks of at least this many seconds (and 3 keyframe intervals) per pool task")
     look_at_rule: Literal["ray", "authors"] = Field(default="ray", description="ray: the paper's centre-ray / scene intersection; authors: median z of the top_k points nearest the optical axis")
     look_at_top_k: int = Field(default=50, gt=0, description="authors' rule: points nearest the optical axis (on the resized pointmap)")
     mount_default: str = Field(default="iphumi_iphone15pro", description=f"mount calibration of gripper phones without an entry in mounts ({', '.join(MOUNTS)})")

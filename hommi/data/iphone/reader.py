@@ -110,7 +110,7 @@ def _poses(path: Path, m: RecordingJson) -> np.ndarray:
     T = np.asarray(m.poseTransforms, dtype=np.float64) if m.poseTransforms else np.zeros((0, 4, 4))
     if T.ndim != 3 or T.shape[1:] != (4, 4):
         raise InputError(path, f"poseTransforms must be a list of 4x4 matrices, got shape {T.shape}")
-    bad = ~np.isfinite(T).reshape(len(T), -1).all(axis=1)
+    bad = ~np.isfinite(T).reshape(len(T), 16).all(axis=1)
     if bad.any():
         raise InputError(path, f"poseTransforms has {int(bad.sum())} NaN/inf poses (first at entry {int(np.flatnonzero(bad)[0])})")
     R = T[:, :3, :3]

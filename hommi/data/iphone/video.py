@@ -27,6 +27,10 @@ class VideoInfo:
     container: str
     #: presentation times of every frame in presentation order (s, the stream's own clock)
     pts_s: np.ndarray
+    #: the same in stream ticks, and the ticks of the keyframes (seek points)
+    pts: np.ndarray
+    key_pts: np.ndarray
+    time_base: float
 
     @property
     def n_frames(self) -> int:
@@ -45,15 +49,20 @@ def probe(path: str | Path) -> VideoInfo:
             s = c.streams.video[0]
             tb = float(s.time_base) if s.time_base is not None else None
             pts: list[int] = []
+            keys: list[int] = []
             for p in c.demux(s):
                 if p.size == 0:  # flush packet
                     continue
                 if p.pts is None:
                     raise InputError(path, f"packet {len(pts)} has no presentation time")
                 pts.append(int(p.pts))
+                if p.is_keyframe:
+                    keys.append(int(p.pts))
+            ticks = np.sort(np.asarray(pts, dtype=np.int64))
             info = VideoInfo(
                 str(path), int(s.codec_context.width), int(s.codec_context.height), str(s.codec_context.name),
-                str(c.format.name), np.sort(np.asarray(pts, dtype=np.float64)) * (tb or 0.0),
+                str(c.format.name), ticks.astype(np.float64) * (tb or 0.0), ticks, np.sort(np.asarray(keys, dtype=np.int64)),
+                float(tb or 0.0),
             )
     except InputError:
         raise
@@ -109,6 +118,45 @@ def decode(
         raise InputError(path, f"decoded only {n} frames, needed frame {want.shape[0] - 1} (truncated video?)")
 
 
+def decode_range(
+    info: VideoInfo, first: int, last: int, *, size: tuple[int, int] | None = None, fmt: str = "rgb24", threads: int = 0
+) -> Iterator[tuple[int, np.ndarray]]:
+    """Yield ``(frame_index, image)`` for frames ``first..last`` (presentation order), seeking to the keyframe at
+    or before ``first`` (frames are identified by their presentation time, so reordering is harmless)."""
+    path = Path(info.path)
+    if not (0 <= first <= last < info.n_frames):
+        raise InputError(path, f"frames {first}..{last} requested from a video of {info.n_frames}")
+    k = np.searchsorted(info.key_pts, info.pts[first], side="right") - 1
+    seek_to = int(info.key_pts[k]) if k >= 0 else int(info.pts[0])
+    got = first
+    try:
+        with av.open(str(path)) as c:
+            s = c.streams.video[0]
+            if threads > 0:
+                s.thread_type = "AUTO"
+                s.thread_count = threads
+            if seek_to > info.pts[0]:
+                c.seek(seek_to, stream=s, backward=True, any_frame=False)
+            kw: dict = {"format": fmt}
+            if size is not None:
+                kw.update(width=int(size[0]), height=int(size[1]), interpolation="AREA")
+            for frame in c.decode(s):
+                if frame.pts is None:
+                    continue
+                i = int(np.searchsorted(info.pts, frame.pts))
+                if i >= info.n_frames or info.pts[i] != frame.pts or i < first:
+                    continue
+                if i > last:
+                    break
+                yield i, frame.to_ndarray(**kw)
+                got = i + 1
+                if i == last:
+                    return
+    except (av.error.FFmpegError, OSError) as e:
+        raise InputError(path, f"decoding failed near frame {got}: {e}") from e
+    raise InputError(path, f"the stream ended at frame {got}, frame {last} was needed (truncated video?)")
+
+
 def letterbox_geometry(width: int, height: int, out: int) -> tuple[int, int, int, int]:
     """The authors' pad-to-square-then-resize as (content_w, content_h, left, top) in the ``out`` x ``out``
     image (``cv_util.get_image_transform_with_border``: black bars, centred)."""
@@ -126,4 +174,4 @@ def pad_into(img: np.ndarray, out: int, left: int, top: int) -> np.ndarray:
     return canvas
 
 
-__all__ = ["VideoInfo", "decode", "letterbox_geometry", "pad_into", "probe"]
+__all__ = ["VideoInfo", "decode", "decode_range", "letterbox_geometry", "pad_into", "probe"]

@@ -1,0 +1,253 @@
+"""The session ingest: an iPhUMI export folder (or a robot run's MCAP) -> episodes appended to a dataset.
+
+- Discovery, then per demonstration: plan (``human.plan_demonstration``) in the process pool, then its frames in
+  chunks (``frames.render_chunk``) in the pool, appended in order by the one ``DatasetWriter`` in this process.
+- Idempotent and resumable: an episode already in the dataset with the same ``ingest_fingerprint`` (inputs'
+  names, sizes, mtimes, JSON contents, and the config) is skipped; with another fingerprint it is reported as
+  stale (the dataset format has no replace: ingest into a new dataset). Each written episode is committed on its
+  own (directory datasets), so a killed ingest leaves every finished episode and nothing of the one in progress.
+- Never writes into the source folder.
+- Rejected (QA) and failed (input error) demonstrations are listed in the result and the report with reasons.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import multiprocessing as mp
+import os
+import time
+from collections import deque
+from concurrent.futures import Future, ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from tqdm import tqdm
+
+from hommi.data import conventions as cv
+from hommi.data.episode import DatasetError, EpisodeMeta, Steps
+from hommi.data.ingest.config import IngestConfig
+from hommi.data.ingest.frames import render_chunk
+from hommi.data.ingest.human import EpisodePlan, demo_inputs, input_fingerprint, plan_demonstration
+from hommi.data.input_error import InputError
+from hommi.data.iphone.discover import discover
+from hommi.data.store import Dataset, DatasetWriter, ImageCodec, is_zip
+
+log = logging.getLogger("hommi.data.ingest")
+
+Status = Literal["written", "skipped", "rejected", "error", "stale"]
+FINGERPRINT_KEY = "ingest_fingerprint"
+
+
+@dataclass
+class EpisodeResult:
+    name: str
+    status: Status
+    reasons: list[str] = field(default_factory=list)
+    plan: EpisodePlan | None = None
+    steps: int = 0
+    seconds: float = 0.0
+
+
+@dataclass
+class SessionResult:
+    source: str
+    dataset: str
+    episodes: list[EpisodeResult]
+    ignored: list[str]
+    wall_s: float = 0.0
+
+    def count(self, status: Status) -> int:
+        return sum(1 for e in self.episodes if e.status == status)
+
+    @property
+    def ok(self) -> bool:
+        return not any(e.status in ("error", "stale") for e in self.episodes)
+
+
+def _workers(cfg: IngestConfig) -> int:
+    return cfg.workers or os.cpu_count() or 1
+
+
+def _threads(cfg: IngestConfig) -> int:
+    return cfg.decode_threads or max(1, (os.cpu_count() or 1) // _workers(cfg))
+
+
+def existing_episodes(out: Path) -> dict[str, str]:
+    """name -> ingest fingerprint of the episodes already committed in ``out`` ('' for other writers')."""
+    if not out.exists():
+        return {}
+    ds = Dataset(out)
+    return {e.meta.name: str(e.meta.extra.get(FINGERPRINT_KEY, "")) for e in ds.episodes}
+
+
+def plan_steps(plan: EpisodePlan) -> Steps:
+    """The plan's low-dim steps (no frames)."""
+    return Steps(
+        timestamps_ns=np.round(plan.t * 1e9).astype(np.int64), T_left=plan.T_left, T_right=plan.T_right,
+        T_head_camera=plan.T_head_camera, widths=plan.widths, look_at=plan.look_at,
+        T_head=cv.head_camera_to_head_link(plan.T_head_camera),
+    )
+
+
+def _slice(s: Steps, a: int, b: int, rgb: dict, pms: dict) -> Steps:
+    return Steps(
+        timestamps_ns=s.timestamps_ns[a:b], T_left=s.T_left[a:b], T_right=s.T_right[a:b], T_head_camera=s.T_head_camera[a:b],
+        widths=s.widths[a:b], look_at=None if s.look_at is None else s.look_at[a:b], T_head=None if s.T_head is None else s.T_head[a:b],
+        rgb=rgb, pointmaps=pms,
+    )
+
+
+def chunk_bounds(plan: EpisodePlan, cfg: IngestConfig) -> list[tuple[int, int]]:
+    """Chunks of at least ``chunk_s`` and three keyframe intervals of the sparsest video (seek cost)."""
+    n = plan.t.size
+    gop = 1
+    for s in plan.streams:
+        if s.video.key_pts.size > 1:
+            gop = max(gop, int(np.median(np.diff(s.video.key_pts)) * s.video.time_base * cfg.fps))
+        elif s.video.key_pts.size <= 1:
+            gop = max(gop, n)
+    size = max(int(cfg.chunk_s * cfg.fps), 3 * gop)
+    return [(a, min(n, a + size)) for a in range(0, n, size)]
+
+
+def meta_for(plan: EpisodePlan, cfg: IngestConfig, origin: str = "human") -> EpisodeMeta:
+    return EpisodeMeta(
+        name=plan.name, origin=origin, source_files=tuple(plan.source_files), ingest_config=cfg.model_dump(mode="json"),
+        extra={
+            FINGERPRINT_KEY: plan.fingerprint, "info": plan.info, "clock_offsets": [e.as_dict() for e in plan.clock],
+            "qa": [v.as_dict() for v in plan.verdicts],
+        },
+    )
+
+
+def write_plan(writer: DatasetWriter, plan: EpisodePlan, cfg: IngestConfig, pool: ProcessPoolExecutor | None, bar: tqdm | None) -> int:
+    """Decode and append one episode (chunks in the pool, appended in order); returns its steps."""
+    low = plan_steps(plan)
+    bounds = chunk_bounds(plan, cfg)
+    threads = _threads(cfg)
+    inflight: deque[Future] = deque()
+    it = iter(bounds)
+
+    def submit() -> bool:
+        ab = next(it, None)
+        if ab is None:
+            return False
+        args = (plan.streams, ab[0], ab[1], plan.pointmap_res, threads)
+        if pool is None:
+            f: Future = Future()
+            f.set_result(render_chunk(*args))
+        else:
+            f = pool.submit(render_chunk, *args)
+        f.ab = ab  # type: ignore[attr-defined]
+        inflight.append(f)
+        return True
+
+    for _ in range(_workers(cfg) + 1):
+        if not submit():
+            break
+    with writer.open_episode(meta_for(plan, cfg)) as app:
+        while inflight:
+            f = inflight.popleft()
+            rgb, pms = f.result()
+            a, b = f.ab  # type: ignore[attr-defined]
+            submit()
+            app.append(_slice(low, a, b, rgb, pms))
+            if bar is not None:
+                bar.update(b - a)
+    return plan.t.size
+
+
+def _pool(cfg: IngestConfig) -> ProcessPoolExecutor | None:
+    w = _workers(cfg)
+    if w <= 1:
+        return None
+    return ProcessPoolExecutor(max_workers=w, mp_context=mp.get_context("fork"))
+
+
+def ingest(src: str | Path, out: str | Path, cfg: IngestConfig | None = None, *, progress: bool = True) -> SessionResult:
+    """Ingest every demonstration under ``src`` (an export folder) or one robot run (``.mcap``) into ``out``."""
+    cfg = cfg or IngestConfig()
+    src, out = Path(src), Path(out)
+    if src.suffix == ".mcap":
+        from hommi.data.ingest.robot_run import ingest_mcap
+
+        return ingest_mcap(src, out, cfg, progress=progress)
+    if out.resolve().is_relative_to(src.resolve()):
+        raise ValueError(f"{out}: the dataset must not be written inside the source folder {src}")
+    t0 = time.perf_counter()
+    disc = discover(src)
+    existing = existing_episodes(out)
+    results: list[EpisodeResult] = []
+    todo = []
+    for d in disc.demonstrations:
+        if d.prefix in existing:
+            fp = input_fingerprint(demo_inputs(d), cfg) if not d.problems else ""
+            if fp and existing[d.prefix] == fp:
+                results.append(EpisodeResult(d.prefix, "skipped", ["already in the dataset with the same inputs and config"]))
+            else:
+                results.append(EpisodeResult(d.prefix, "stale", ["in the dataset, but its inputs or the config changed since: ingest into a new dataset"]))
+            continue
+        todo.append(d)
+    pool = _pool(cfg)
+    commit_each = not is_zip(out)
+    try:
+        with contextlib.ExitStack() as stack:
+            if pool is not None:
+                stack.callback(pool.shutdown, cancel_futures=True)
+            writer = None
+            plans: deque[tuple] = deque()
+            queue = iter(todo)
+
+            def submit_plan() -> None:
+                d = next(queue, None)
+                if d is None:
+                    return
+                f = pool.submit(plan_demonstration, d, cfg, root=src) if pool is not None else None
+                plans.append((d, f))
+
+            for _ in range(max(1, _workers(cfg) // 2)):
+                submit_plan()
+            bar = tqdm(total=None, unit="step", desc="ingest", disable=not progress)
+            pbar = tqdm(total=len(todo), unit="demo", desc="demos", disable=not progress, position=1)
+            while plans:
+                d, f = plans.popleft()
+                submit_plan()
+                t1 = time.perf_counter()
+                try:
+                    plan = f.result() if f is not None else plan_demonstration(d, cfg, root=src)
+                except (InputError, DatasetError) as e:
+                    results.append(EpisodeResult(d.prefix, "error", [str(e)], seconds=time.perf_counter() - t1))
+                    log.error("%s", e)
+                    pbar.update(1)
+                    continue
+                if not plan.accepted:
+                    results.append(EpisodeResult(d.prefix, "rejected", plan.reasons, plan, plan.t.size, time.perf_counter() - t1))
+                    pbar.update(1)
+                    continue
+                if writer is None:
+                    writer = stack.enter_context(DatasetWriter(out, step_rate_hz=cfg.fps, image_codec=ImageCodec(cfg.image_codec)))
+                try:
+                    n = write_plan(writer, plan, cfg, pool, bar)
+                except (InputError, DatasetError) as e:
+                    results.append(EpisodeResult(d.prefix, "error", [str(e)], plan, seconds=time.perf_counter() - t1))
+                    log.error("%s", e)
+                    pbar.update(1)
+                    continue
+                if commit_each:
+                    writer.commit()
+                results.append(EpisodeResult(d.prefix, "written", [], plan, n, time.perf_counter() - t1))
+                pbar.update(1)
+            bar.close()
+            pbar.close()
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+    order = {d.prefix: i for i, d in enumerate(disc.demonstrations)}
+    results.sort(key=lambda r: order.get(r.name, 0))
+    return SessionResult(str(src), str(out), results, disc.ignored, time.perf_counter() - t0)
+
+
+__all__ = ["FINGERPRINT_KEY", "EpisodeResult", "SessionResult", "existing_episodes", "ingest", "plan_steps", "write_plan"]

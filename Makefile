@@ -12,7 +12,7 @@ FILE      ?=
 BASE_PYTHON ?= python3
 
 .PHONY: venv up test test-fast lint format bench bench-codec bench-sim bench-wbc bench-bridge bench-policy \
-        bench-record record replay info router clean
+        bench-record bench-ingest ingest record replay info router clean
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(BASE_PYTHON) -m venv $(VENV)
@@ -48,7 +48,7 @@ format: venv
 	$(PY) -m ruff format .
 
 ## Benchmarks print one JSON object per line on stdout.
-bench: bench-codec bench-sim bench-wbc bench-bridge bench-policy bench-record
+bench: bench-codec bench-sim bench-wbc bench-bridge bench-policy bench-record bench-ingest
 
 bench-codec: venv
 	@$(PY) -m common.bench_codec
@@ -65,7 +65,15 @@ bench-bridge: venv
 bench-policy: venv
 	@$(PY) -m services.policy_server.bench
 
-bench-record: venv
+bench-bench-ingest: venv
+	@$(PY) -m hommi.data.ingest.bench $(BENCH_ARGS)
+
+# make ingest SRC=<iPhUMI export folder | run.mcap> OUT=<dataset.zarr> [ARGS="--set qa.max_speed_m_s=4"]
+ingest: venv
+	@test -n "$(SRC)" -a -n "$(OUT)" || { echo "usage: make ingest SRC=<export folder or run.mcap> OUT=<dataset.zarr>"; exit 2; }
+	$(PY) -m hommi.data.ingest "$(SRC)" "$(OUT)" $(ARGS)
+
+record: venv
 	@$(PY) -m services.recorder.bench
 
 record: venv

@@ -1,0 +1,61 @@
+"""``python -m hommi.data.ingest SRC OUT``: iPhUMI export folder (or a robot run's ``.mcap``) -> dataset, plus a
+session report. Exit status 0 when every demonstration was written, skipped or rejected by QA; 1 when any had
+an input error (named with its file in the report and on stderr) or is stale."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from pathlib import Path
+
+import yaml
+
+from hommi.data.ingest.config import IngestConfig
+from hommi.data.ingest.report import write_report
+from hommi.data.ingest.run import ingest
+
+
+def _set(d: dict, key: str, value: str) -> None:
+    parts = key.split(".")
+    for p in parts[:-1]:
+        d = d.setdefault(p, {})
+    d[parts[-1]] = yaml.safe_load(value)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m hommi.data.ingest", description=__doc__)
+    ap.add_argument("src", type=Path, help="iPhUMI export folder (searched recursively) or a robot run .mcap")
+    ap.add_argument("out", type=Path, help="dataset (.zarr directory, or .zarr.zip: committed once at the end)")
+    ap.add_argument("--config", type=Path, help="YAML file with IngestConfig fields")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config field (e.g. qa.max_speed_m_s=4)")
+    ap.add_argument("--report", type=Path, help="report folder (default: <out>.report)")
+    ap.add_argument("--no-plots", action="store_true")
+    ap.add_argument("--print-config", action="store_true")
+    ap.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
+    a = ap.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(message)s")
+    raw = yaml.safe_load(a.config.read_text()) if a.config else {}
+    for kv in a.set:
+        k, _, v = kv.partition("=")
+        _set(raw, k, v)
+    cfg = IngestConfig.model_validate(raw or {})
+    if a.print_config:
+        print(json.dumps(cfg.model_dump(mode="json"), indent=2))
+        return 0
+    res = ingest(a.src, a.out, cfg, progress=not a.quiet)
+    report = write_report(res, a.report or Path(f"{a.out}.report"), plots=not a.no_plots)
+    summary = {
+        "dataset": str(a.out), "report": str(report), "written": res.count("written"), "skipped": res.count("skipped"),
+        "rejected": res.count("rejected"), "errors": res.count("error"), "stale": res.count("stale"), "wall_s": round(res.wall_s, 2),
+    }
+    for e in res.episodes:
+        if e.status in ("error", "stale", "rejected"):
+            print(f"{e.status}: {e.name}: {'; '.join(e.reasons)}", file=sys.stderr)
+    print(json.dumps(summary))
+    return 0 if res.ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,88 @@
+"""Ingest recovers the synthetic session's ground truth (poses, widths, look-at, clock offsets, pixel / point
+correspondence). Stated tolerances: the paper measured ARKit at 5 mm / 0.8 deg; the pipeline must add far less."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from hommi.data.iphone import synthetic as syn
+from hommi.data.store import Dataset
+
+from .conftest import DURATION_S, START
+
+POS_MAX_MM = 2.0  # the clock-offset residual (~2 ms) times the hands' speed (<0.7 m/s) dominates
+ROT_MAX_DEG = 0.1
+WIDTH_P50_MM, WIDTH_MAX_MM = 0.5, 4.0  # 16 mm tags at 10 cm in a 640x480 H.264 ultrawide, 10 Hz -> 60 Hz
+LOOK_AT_P50_MM = 2.0
+CLOCK_MAX_ERR_MS = 3.0
+
+
+def _rot_err_deg(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    return np.degrees(Rotation.from_matrix(np.einsum("nji,njk->nik", A[:, :3, :3], B[:, :3, :3])).magnitude())
+
+
+def test_written_with_all_keys(ingested) -> None:
+    res, out = ingested
+    assert [e.status for e in res.episodes] == ["written"], [e.reasons for e in res.episodes]
+    ds = Dataset(out)
+    assert ds.n_episodes == 1 and ds.step_rate_hz == 60.0
+    ep = ds.episode(0)
+    assert ep.meta.origin == "human" and ep.meta.source_files
+    assert {k: v.shape[1:] for k, v in ep.steps.rgb.items()} == {"head": (512, 512, 3), "wrist_left": (224, 224, 3), "wrist_right": (224, 224, 3)}
+    assert ep.steps.pointmaps["head"].shape[1:] == (256, 256, 3)
+    n = len(ep)
+    assert abs(n / 60.0 - (DURATION_S - 0.11)) < 0.05  # the span all three phones cover (right starts 0.11 s late)
+
+
+def test_poses_widths_look_at(ingested, session_src: syn.SessionTruth) -> None:
+    _, out = ingested
+    s = Dataset(out).episode(0).steps
+    tt = s.timestamps_ns * 1e-9 - START.timestamp()  # the head phone (reference, offset 0) keeps true time
+    m = syn.Motion(DURATION_S)
+    for k, (side, T) in enumerate((("left", s.T_left), ("right", s.T_right))):
+        G = m.tcp(tt, side)
+        dp = np.linalg.norm(T[:, :3, 3] - G[:, :3, 3], axis=1) * 1e3
+        assert dp.max() < POS_MAX_MM, (side, dp.max())
+        assert _rot_err_deg(T, G).max() < ROT_MAX_DEG
+        dw = np.abs(s.widths[:, k] - m.width(tt, side)) * 1e3
+        assert np.median(dw) < WIDTH_P50_MM and dw.max() < WIDTH_MAX_MM, (side, np.median(dw), dw.max())
+    H = m.head(tt)
+    assert np.linalg.norm(s.T_head_camera[:, :3, 3] - H[:, :3, 3], axis=1).max() < 0.5e-3
+    assert _rot_err_deg(s.T_head_camera, H).max() < 0.01
+    L = np.stack([syn.look_at_truth(h) for h in H])
+    dl = np.linalg.norm(s.look_at - L, axis=1) * 1e3
+    assert np.median(dl) < LOOK_AT_P50_MM, np.median(dl)
+
+
+def test_missing_tag_filled_by_the_line(ingested) -> None:
+    # the left gripper's left tag is hidden in ultrawide frames 30..89 (every 6th is a frame): widths come from the line
+    res, _ = ingested
+    kinds = res.episodes[0].plan.info["sides"]["left"]["width_kinds"]
+    assert kinds["right_only"] >= 8 and kinds["both"] > 0
+
+
+def test_clock_offsets_estimated_and_corrected(ingested, session_src: syn.SessionTruth) -> None:
+    res, _ = ingested
+    est = {c.side: c for c in res.episodes[0].plan.clock}
+    for side in ("left", "right"):
+        truth = session_src.devices[side].clock_offset_s
+        assert est[side].applied and abs(est[side].offset_s - truth) * 1e3 < CLOCK_MAX_ERR_MS, (side, est[side], truth)
+
+
+def test_rgb_pixels_and_points_correspond(ingested) -> None:
+    # the blue box: its pixels in the letterboxed 512^2 head RGB must coincide with its points in the pointmap
+    _, out = ingested
+    s = Dataset(out).episode(0).steps
+    for k in (0, len(s) // 2, len(s) - 1):
+        rgb = s.rgb["head"][k].astype(int)
+        blue = (rgb[..., 2] > 150) & (rgb[..., 0] < 90) & (rgb[..., 1] < 110)
+        pm = s.pointmaps["head"][k].astype(np.float64)
+        T = s.T_head_camera[k]
+        pw = pm @ T[:3, :3].T + T[:3, 3]
+        inside = np.all((pw > syn.BOX_MIN - 0.004) & (pw < syn.BOX_MAX + 0.004), axis=-1) & (pm[..., 2] > 0)
+        inside512 = np.repeat(np.repeat(inside, 2, 0), 2, 1)  # 256 -> 512 (the authors' nearest 2x)
+        iou = (blue & inside512).sum() / max(1, (blue | inside512).sum())
+        assert iou > 0.85, (k, iou)
+        # letterbox: 64 black rows top and bottom in the RGB, 32 empty rows in the pointmap
+        assert rgb[:60].max() == 0 and rgb[-60:].max() == 0 and np.all(pm[:32] == 0) and np.all(pm[-32:] == 0)

@@ -1,0 +1,94 @@
+"""``make bench-ingest``: ingest throughput on a generated 3-phone recording (1920x1440 @ 60 Hz H.264 main video per
+phone, 640x480 ultrawide at 10 Hz, 256x192 depth), against decoding the same three videos alone in the same run.
+
+One JSON line per worker count (``--workers``, default 1 and the CPU count):
+``{"bench": "ingest", "workers", "duration_s", "realtime_factor" (recording s / ingest wall s),
+"decode_only_realtime_factor" (recording s / wall s to decode the three main videos, one process per video,
+``workers`` at a time, no conversion), "ratio" (ingest / decode-only), "frames_per_s" (main-video frames ingested
+per wall second), "plan_s", "write_s", ...}``. Goal: ratio >= 0.8, and ingest >= 1x real time on 4 cores.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import av
+
+from hommi.data.ingest.config import IngestConfig
+from hommi.data.ingest.run import ingest
+from hommi.data.iphone import synthetic as syn
+
+
+def _decode_all(path: str, threads: int) -> int:
+    n = 0
+    with av.open(path) as c:
+        s = c.streams.video[0]
+        if threads > 0:
+            s.thread_type = "AUTO"
+            s.thread_count = threads
+        for _ in c.decode(s):
+            n += 1
+    return n
+
+
+def decode_only(paths: list[str], workers: int, threads: int) -> tuple[float, int]:
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        n = sum(pool.map(_decode_all, paths, [threads] * len(paths)))
+    return time.perf_counter() - t0, n
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--duration", type=float, default=10.0, help="recording length (s)")
+    ap.add_argument("--workers", type=int, nargs="*", default=None, help="worker counts to measure (default: 1 and the CPU count)")
+    ap.add_argument("--size", type=int, nargs=2, default=(1920, 1440), metavar=("W", "H"))
+    ap.add_argument("--keep", type=Path, help="keep the recording and datasets here")
+    a = ap.parse_args(argv)
+    cpus = os.cpu_count() or 1
+    counts = a.workers or sorted({1, cpus})
+    tmp = Path(a.keep) if a.keep else Path(tempfile.mkdtemp(prefix="bench_ingest_"))
+    try:
+        src = tmp / "src"
+        t0 = time.perf_counter()
+        if not src.exists():
+            syn.write_session(src, duration_s=a.duration, main_size=tuple(a.size), content="texture", crf=23, preset="veryfast")
+        gen_s = time.perf_counter() - t0
+        videos = sorted(str(p) for p in src.rglob("*_demonstration_*_rgb.mp4"))
+        mb = sum(Path(p).stat().st_size for p in videos) / 1e6
+        for w in counts:
+            cfg = IngestConfig(workers=w)
+            threads = max(1, cpus // w)
+            dec_s, n_dec = decode_only(videos, w, threads)
+            out = tmp / f"ds_w{w}.zarr"
+            shutil.rmtree(out, ignore_errors=True)
+            t1 = time.perf_counter()
+            res = ingest(src, out, cfg, progress=False)
+            ing_s = time.perf_counter() - t1
+            e = res.episodes[0]
+            if e.status != "written":
+                raise SystemExit(f"bench recording was not written: {e.status} {e.reasons}")
+            dur = e.steps / cfg.fps
+            print(json.dumps({
+                "bench": "ingest", "workers": w, "cpus": cpus, "decode_threads": threads, "duration_s": round(dur, 3),
+                "main_video": f"{a.size[0]}x{a.size[1]}@60 h264 x3", "video_mb": round(mb, 1),
+                "realtime_factor": round(dur / ing_s, 3), "decode_only_realtime_factor": round(dur / dec_s, 3),
+                "ratio": round(dec_s / ing_s, 3), "frames_per_s": round(3 * e.steps / ing_s, 1),
+                "decode_only_frames_per_s": round(n_dec / dec_s, 1), "ingest_wall_s": round(ing_s, 2), "decode_wall_s": round(dec_s, 2),
+                "plan_s": round(e.seconds - 0.0, 2), "generate_s": round(gen_s, 1),
+            }), flush=True)
+    finally:
+        if not a.keep:
+            shutil.rmtree(tmp, ignore_errors=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

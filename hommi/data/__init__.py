@@ -1,1 +1,1 @@
-"""Datasets: the on-disk format, human-demonstration and robot-run ingest, conventions (see the module map in hommi/__init__.py)."""
+"""Datasets: episodes, the on-disk format, human-demo and robot-run ingest, conventions (map: hommi/__init__.py)."""

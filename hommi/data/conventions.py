@@ -302,8 +302,8 @@ __all__ = [
     "ours_to_arkit_world",
     "phone_to_authors_tcp",
     "phone_to_tcp",
-    "rot6d",
     "robot_tcp_to_umi",
+    "rot6d",
     "rot6d_to_mat",
     "umi_tcp_to_robot",
 ]

@@ -21,7 +21,9 @@ MAIN_SIZE = (320, 240)  # not the iPhone's 1920x1440: the ingest must not assume
 @pytest.fixture(scope="session")
 def session_src(tmp_path_factory: pytest.TempPathFactory) -> syn.SessionTruth:
     root = tmp_path_factory.mktemp("iphumi") / "iPhUMI_export"
-    return syn.write_session(root, duration_s=DURATION_S, main_size=MAIN_SIZE, start=START, hide_tag={"left": (0, list(range(30, 90)))})
+    return syn.write_session(
+        root, duration_s=DURATION_S, main_size=MAIN_SIZE, start=START, hide_tag={"left": (0, list(range(30, 90)))}
+    )
 
 
 @pytest.fixture(scope="session")

@@ -69,7 +69,13 @@ def test_missing_side(copy_src, tmp_path: Path) -> None:
     [
         ("non-monotonic", lambda d: d["poseTimes"].__setitem__(10, d["poseTimes"][5]), "not monotonic"),
         ("duplicated", lambda d: d["poseTimes"].__setitem__(10, d["poseTimes"][9]), "duplicated"),
-        ("clock jump", lambda d: d.__setitem__("poseTimes", d["poseTimes"][:50] + [t.replace("T00:41:", "T00:42:") for t in d["poseTimes"][50:]]), "clock jump"),
+        (
+            "clock jump",
+            lambda d: d.__setitem__(
+                "poseTimes", d["poseTimes"][:50] + [t.replace("T00:41:", "T00:42:") for t in d["poseTimes"][50:]]
+            ),
+            "clock jump",
+        ),
         ("NaN pose", lambda d: d["poseTransforms"][7][0].__setitem__(3, float("nan")), "NaN"),
         ("count mismatch", lambda d: d.__setitem__("rgbTimes", d["rgbTimes"][:-3]), "rgbTimes"),
     ],
@@ -95,7 +101,9 @@ def test_flipped_hands_rejected(copy_src, tmp_path: Path) -> None:
     pl.write_text(json.dumps(dl))
     pr.write_text(json.dumps(dr))
     out = tmp_path / "o.zarr"
-    res = ingest(src, out, CFG.model_copy(update={"clock": CFG.clock.model_copy(update={"correct": False})}), progress=False)
+    res = ingest(
+        src, out, CFG.model_copy(update={"clock": CFG.clock.model_copy(update={"correct": False})}), progress=False
+    )
     e = res.episodes[0]
     assert e.status == "rejected" and any(r.startswith("flipped hands") for r in e.reasons), e.reasons
     assert not out.exists()
@@ -107,22 +115,31 @@ def test_tracking_jump_rejected(copy_src, tmp_path: Path) -> None:
     def jump(d: dict) -> None:
         for T in d["poseTransforms"][80:]:
             T[0][3] += 0.3  # 30 cm in one frame = 18 m/s
+
     _edit(_json(src, "right"), jump)
-    res = ingest(src, tmp_path / "o.zarr", CFG.model_copy(update={"clock": CFG.clock.model_copy(update={"correct": False})}), progress=False)
+    res = ingest(
+        src,
+        tmp_path / "o.zarr",
+        CFG.model_copy(update={"clock": CFG.clock.model_copy(update={"correct": False})}),
+        progress=False,
+    )
     e = res.episodes[0]
     assert e.status == "rejected" and any("right: tracking jump (speed)" in r for r in e.reasons), e.reasons
 
 
 def test_depth_gap_rejected(copy_src, tmp_path: Path) -> None:
     src = copy_src()
-    _edit(_json(src, "head"), lambda d: d.__setitem__("depthFrameIsRepeat", [i % 2 == 1 for i in range(len(d["depthTimes"]))]))
+    _edit(
+        _json(src, "head"),
+        lambda d: d.__setitem__("depthFrameIsRepeat", [i % 2 == 1 for i in range(len(d["depthTimes"]))]),
+    )
     res = ingest(src, tmp_path / "o.zarr", CFG, progress=False)
     e = res.episodes[0]
     assert e.status == "rejected" and any("head: depth repeats" in r for r in e.reasons), e.reasons
 
 
 def test_rerun_skips_and_changed_config_is_stale(ingested, session_src, tmp_path: Path) -> None:
-    res, out = ingested
+    _, out = ingested
     again = ingest(session_src.root, out, IngestConfig(workers=2), progress=False)
     assert [e.status for e in again.episodes] == ["skipped"]
     changed = ingest(session_src.root, out, IngestConfig(workers=2, look_at_rule="authors"), progress=False)
@@ -141,13 +158,25 @@ def test_killed_ingest_leaves_a_valid_dataset(session_src, tmp_path: Path) -> No
 
     src = tmp_path / "two"
     shutil.copytree(session_src.root, src)
-    for p in list(src.rglob("*_12345_synthetic_demonstration_*")):
-        q = p.parent.parent.parent / p.parent.parent.name / p.parent.name.replace("_12345_", "_54321_") / p.name.replace("_12345_", "_54321_")
+    for p in [p for p in src.rglob("*_12345_synthetic_demonstration_*") if p.is_file()]:
+        q = p.parent.parent / p.parent.name.replace("_12345_", "_54321_") / p.name.replace("_12345_", "_54321_")
         q.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(p, q)
     out = tmp_path / "k.zarr"
     env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[2]))
-    cmd = [sys.executable, "-m", "hommi.data.ingest", str(src), str(out), "-q", "--no-plots", "--set", "workers=1", "--set", "chunk_s=0.5"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "hommi.data.ingest",
+        str(src),
+        str(out),
+        "-q",
+        "--no-plots",
+        "--set",
+        "workers=1",
+        "--set",
+        "chunk_s=0.5",
+    ]
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 240

@@ -40,14 +40,14 @@ def test_tcp_axes_and_mounts() -> None:
     assert np.allclose(P[:, :3, 3], T[:, :3, 3])
     assert np.allclose(cv.ours_tcp_to_authors(P), T)
     # published mounts: HoMMI fork 8.3 cm down / 23.1 cm forward; iPhUMI Rx(15 deg), 6.4 / 21.1 cm
-    I = np.eye(4)
-    hm = cv.phone_to_authors_tcp(I, cv.MOUNT_HOMMI)
+    eye = np.eye(4)
+    hm = cv.phone_to_authors_tcp(eye, cv.MOUNT_HOMMI)
     assert np.allclose(hm[:3, 3], [0, -0.083, -0.231])
-    ip = cv.phone_to_tcp(I, cv.MOUNT_IPHUMI_15PRO)
+    ip = cv.phone_to_tcp(eye, cv.MOUNT_IPHUMI_15PRO)
     assert np.allclose(ip[:3, 3], [0, -0.06441, -0.211397])
     ang = np.degrees(Rotation.from_matrix(ip[:3, :3]).magnitude())
     assert abs(ang - 15.0) < 1e-4  # ours = ARKit camera axes tilted by the mount's 15 deg
-    assert np.allclose(cv.phone_to_tcp(I, cv.MOUNT_HOMMI)[:3, :3], np.eye(3))  # no mount rotation: same axes
+    assert np.allclose(cv.phone_to_tcp(eye, cv.MOUNT_HOMMI)[:3, :3], np.eye(3))  # no mount rotation: same axes
     # approach = the phone's viewing direction (-z of the ARKit camera) up to the mount tilt
     assert ip[:3, :3] @ TCP_APPROACH_AXIS @ np.array([0, 0, -1.0]) > np.cos(np.radians(15.01))
     # the readers' names are the same transforms

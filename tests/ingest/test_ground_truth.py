@@ -29,7 +29,11 @@ def test_written_with_all_keys(ingested) -> None:
     assert ds.n_episodes == 1 and ds.step_rate_hz == 60.0
     ep = ds.episode(0)
     assert ep.meta.origin == "human" and ep.meta.source_files
-    assert {k: v.shape[1:] for k, v in ep.steps.rgb.items()} == {"head": (512, 512, 3), "wrist_left": (224, 224, 3), "wrist_right": (224, 224, 3)}
+    assert {k: v.shape[1:] for k, v in ep.steps.rgb.items()} == {
+        "head": (512, 512, 3),
+        "wrist_left": (224, 224, 3),
+        "wrist_right": (224, 224, 3),
+    }
     assert ep.steps.pointmaps["head"].shape[1:] == (256, 256, 3)
     n = len(ep)
     assert abs(n / 60.0 - (DURATION_S - 0.11)) < 0.05  # the span all three phones cover (right starts 0.11 s late)

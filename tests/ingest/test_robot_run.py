@@ -25,26 +25,62 @@ def _state(t_ns: int) -> RobotState:
     s = t_ns * 1e-9
     base = T_to_pose7(make_T(rot_z(0.1 * s), np.array([0.2 * s, 0.0, 0.0])))
     return RobotState(
-        seq=t_ns // 10_000_000, capture_ns=t_ns, joint_names=("a",), q=np.zeros(1), dq=np.zeros(1), base_pose=base,
-        base_velocity=np.zeros(3), ee_left=np.array([0.5 + 0.1 * s, 0.2, 1.0, 1, 0, 0, 0.0]), ee_right=np.array([0.5, -0.2, 1.0 + 0.05 * s, 1, 0, 0, 0.0]),
-        head_pose=np.array([0.1, 0, 1.4, 1, 0, 0, 0.0]), gripper_widths=np.array([0.02 + 0.01 * s, 0.05]),
+        seq=t_ns // 10_000_000,
+        capture_ns=t_ns,
+        joint_names=("a",),
+        q=np.zeros(1),
+        dq=np.zeros(1),
+        base_pose=base,
+        base_velocity=np.zeros(3),
+        ee_left=np.array([0.5 + 0.1 * s, 0.2, 1.0, 1, 0, 0, 0.0]),
+        ee_right=np.array([0.5, -0.2, 1.0 + 0.05 * s, 1, 0, 0, 0.0]),
+        head_pose=np.array([0.1, 0, 1.4, 1, 0, 0, 0.0]),
+        gripper_widths=np.array([0.02 + 0.01 * s, 0.05]),
     )
 
 
-def write_run(path: Path, seconds: float = 1.5, *, cameras: tuple[str, ...] = ("head", "wrist_left", "wrist_right")) -> None:
+def write_run(
+    path: Path, seconds: float = 1.5, *, cameras: tuple[str, ...] = ("head", "wrist_left", "wrist_right")
+) -> None:
     w = RecordingWriter(path)
     for k in range(int(seconds * 100)):
         t = 1_000_000_000 + k * 10_000_000
         w.add(Received(f"{P}/state/robot", codec.encode(_state(t)), t + 1_000_000))
         if k % 10 == 0:
-            g = WbcTarget(seq=k, start_ns=t, duration_ns=100_000_000, ee_left=np.array([0.5, 0.2, 1, 1, 0, 0, 0.0]), ee_right=np.array([0.5, -0.2, 1, 1, 0, 0, 0.0]), look_at=np.array([1.0, 0.0, 0.01 * k]), gripper_widths=np.zeros(2))
+            g = WbcTarget(
+                seq=k,
+                start_ns=t,
+                duration_ns=100_000_000,
+                ee_left=np.array([0.5, 0.2, 1, 1, 0, 0, 0.0]),
+                ee_right=np.array([0.5, -0.2, 1, 1, 0, 0, 0.0]),
+                look_at=np.array([1.0, 0.0, 0.01 * k]),
+                gripper_widths=np.zeros(2),
+            )
             w.add(Received(f"{P}/bridge/target", codec.encode(g), t + 1_000_000))
         if k % 5 == 0:
             for cam in cameras:
                 img = np.full((48, 64, 3), k % 255, np.uint8)
-                f = CameraFrame(camera_id=cam, seq=k, capture_ns=t, receive_ns=t + 5_000_000, encoding="rgb8", intrinsics=K, T_base_camera=T_BASE_HEAD_CAM, data=img)
+                f = CameraFrame(
+                    camera_id=cam,
+                    seq=k,
+                    capture_ns=t,
+                    receive_ns=t + 5_000_000,
+                    encoding="rgb8",
+                    intrinsics=K,
+                    T_base_camera=T_BASE_HEAD_CAM,
+                    data=img,
+                )
                 w.add(Received(f"{P}/sensors/camera/{cam}/rgb", codec.encode(f), t + 5_000_000))
-            d = CameraFrame(camera_id="head", seq=k, capture_ns=t, receive_ns=t + 5_000_000, encoding="depth32f", intrinsics=K, T_base_camera=T_BASE_HEAD_CAM, data=np.full((48, 64), 1.5, np.float32))
+            d = CameraFrame(
+                camera_id="head",
+                seq=k,
+                capture_ns=t,
+                receive_ns=t + 5_000_000,
+                encoding="depth32f",
+                intrinsics=K,
+                T_base_camera=T_BASE_HEAD_CAM,
+                data=np.full((48, 64), 1.5, np.float32),
+            )
             w.add(Received(f"{P}/sensors/camera/head/depth", codec.encode(d), t + 5_000_000))
     w.close()
 

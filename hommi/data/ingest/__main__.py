@@ -29,7 +29,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("src", type=Path, help="iPhUMI export folder (searched recursively) or a robot run .mcap")
     ap.add_argument("out", type=Path, help="dataset (.zarr directory, or .zarr.zip: committed once at the end)")
     ap.add_argument("--config", type=Path, help="YAML file with IngestConfig fields")
-    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config field (e.g. qa.max_speed_m_s=4)")
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a config field (e.g. qa.max_speed_m_s=4)",
+    )
     ap.add_argument("--report", type=Path, help="report folder (default: <out>.report)")
     ap.add_argument("--no-plots", action="store_true")
     ap.add_argument("--print-config", action="store_true")
@@ -47,8 +53,14 @@ def main(argv: list[str] | None = None) -> int:
     res = ingest(a.src, a.out, cfg, progress=not a.quiet)
     report = write_report(res, a.report or Path(f"{a.out}.report"), plots=not a.no_plots)
     summary = {
-        "dataset": str(a.out), "report": str(report), "written": res.count("written"), "skipped": res.count("skipped"),
-        "rejected": res.count("rejected"), "errors": res.count("error"), "stale": res.count("stale"), "wall_s": round(res.wall_s, 2),
+        "dataset": str(a.out),
+        "report": str(report),
+        "written": res.count("written"),
+        "skipped": res.count("skipped"),
+        "rejected": res.count("rejected"),
+        "errors": res.count("error"),
+        "stale": res.count("stale"),
+        "wall_s": round(res.wall_s, 2),
     }
     for e in res.episodes:
         if e.status in ("error", "stale", "rejected"):

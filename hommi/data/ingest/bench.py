@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing as mp
 import os
 import shutil
 import tempfile
@@ -40,7 +41,7 @@ def _decode_all(path: str, threads: int) -> int:
 
 def decode_only(paths: list[str], workers: int, threads: int) -> tuple[float, int]:
     t0 = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("forkserver")) as pool:
         n = sum(pool.map(_decode_all, paths, [threads] * len(paths)))
     return time.perf_counter() - t0, n
 
@@ -48,7 +49,9 @@ def decode_only(paths: list[str], workers: int, threads: int) -> tuple[float, in
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--duration", type=float, default=10.0, help="recording length (s)")
-    ap.add_argument("--workers", type=int, nargs="*", default=None, help="worker counts to measure (default: 1 and the CPU count)")
+    ap.add_argument(
+        "--workers", type=int, nargs="*", default=None, help="worker counts to measure (default: 1 and the CPU count)"
+    )
     ap.add_argument("--size", type=int, nargs=2, default=(1920, 1440), metavar=("W", "H"))
     ap.add_argument("--keep", type=Path, help="keep the recording and datasets here")
     a = ap.parse_args(argv)
@@ -59,7 +62,9 @@ def main(argv: list[str] | None = None) -> int:
         src = tmp / "src"
         t0 = time.perf_counter()
         if not src.exists():
-            syn.write_session(src, duration_s=a.duration, main_size=tuple(a.size), content="texture", crf=23, preset="veryfast")
+            syn.write_session(
+                src, duration_s=a.duration, main_size=tuple(a.size), content="texture", crf=23, preset="veryfast"
+            )
         gen_s = time.perf_counter() - t0
         videos = sorted(str(p) for p in src.rglob("*_demonstration_*_rgb.mp4"))
         mb = sum(Path(p).stat().st_size for p in videos) / 1e6
@@ -76,14 +81,29 @@ def main(argv: list[str] | None = None) -> int:
             if e.status != "written":
                 raise SystemExit(f"bench recording was not written: {e.status} {e.reasons}")
             dur = e.steps / cfg.fps
-            print(json.dumps({
-                "bench": "ingest", "workers": w, "cpus": cpus, "decode_threads": threads, "duration_s": round(dur, 3),
-                "main_video": f"{a.size[0]}x{a.size[1]}@60 h264 x3", "video_mb": round(mb, 1),
-                "realtime_factor": round(dur / ing_s, 3), "decode_only_realtime_factor": round(dur / dec_s, 3),
-                "ratio": round(dec_s / ing_s, 3), "frames_per_s": round(3 * e.steps / ing_s, 1),
-                "decode_only_frames_per_s": round(n_dec / dec_s, 1), "ingest_wall_s": round(ing_s, 2), "decode_wall_s": round(dec_s, 2),
-                "plan_s": round(e.seconds - 0.0, 2), "generate_s": round(gen_s, 1),
-            }), flush=True)
+            print(
+                json.dumps(
+                    {
+                        "bench": "ingest",
+                        "workers": w,
+                        "cpus": cpus,
+                        "decode_threads": threads,
+                        "duration_s": round(dur, 3),
+                        "main_video": f"{a.size[0]}x{a.size[1]}@60 h264 x3",
+                        "video_mb": round(mb, 1),
+                        "realtime_factor": round(dur / ing_s, 3),
+                        "decode_only_realtime_factor": round(dur / dec_s, 3),
+                        "ratio": round(dec_s / ing_s, 3),
+                        "frames_per_s": round(3 * e.steps / ing_s, 1),
+                        "decode_only_frames_per_s": round(n_dec / dec_s, 1),
+                        "ingest_wall_s": round(ing_s, 2),
+                        "decode_wall_s": round(dec_s, 2),
+                        "plan_s": round(e.seconds - 0.0, 2),
+                        "generate_s": round(gen_s, 1),
+                    }
+                ),
+                flush=True,
+            )
     finally:
         if not a.keep:
             shutil.rmtree(tmp, ignore_errors=True)

@@ -22,7 +22,13 @@ class OffsetEstimate:
     note: str
 
     def as_dict(self) -> dict:
-        return {"side": self.side, "offset_ms": round(self.offset_s * 1e3, 3), "correlation": round(self.correlation, 4), "applied": self.applied, "note": self.note}
+        return {
+            "side": self.side,
+            "offset_ms": round(self.offset_s * 1e3, 3),
+            "correlation": round(self.correlation, 4),
+            "applied": self.applied,
+            "note": self.note,
+        }
 
 
 def _velocity(t: np.ndarray, p: np.ndarray, grid: np.ndarray) -> np.ndarray:
@@ -31,7 +37,14 @@ def _velocity(t: np.ndarray, p: np.ndarray, grid: np.ndarray) -> np.ndarray:
 
 
 def estimate_offset(
-    t_ref: np.ndarray, p_ref: np.ndarray, t: np.ndarray, p: np.ndarray, *, window_s: float, max_lag_s: float, step_s: float = 0.001
+    t_ref: np.ndarray,
+    p_ref: np.ndarray,
+    t: np.ndarray,
+    p: np.ndarray,
+    *,
+    window_s: float,
+    max_lag_s: float,
+    step_s: float = 0.001,
 ) -> tuple[float, float]:
     """(offset_s, peak correlation) of a phone's positions ``p`` (n, 3) at its times ``t`` against the reference."""
     start = max(t_ref[0], t[0]) + max_lag_s

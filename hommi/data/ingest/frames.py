@@ -11,7 +11,9 @@ from hommi.data.ingest.human import StreamPlan
 from hommi.data.iphone import video
 
 
-def render_chunk(streams: list[StreamPlan], a: int, b: int, pointmap_res: int, threads: int) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+def render_chunk(
+    streams: list[StreamPlan], a: int, b: int, pointmap_res: int, threads: int
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     """(rgb {camera: (b-a, S, S, 3) uint8}, pointmaps {'head': (b-a, P, P, 3) float16}) for steps ``a..b-1``."""
     rgb: dict[str, np.ndarray] = {}
     pms: dict[str, np.ndarray] = {}
@@ -28,18 +30,23 @@ def render_chunk(streams: list[StreamPlan], a: int, b: int, pointmap_res: int, t
         for k, i in enumerate(idx):
             out[k, top : top + ch, left : left + cw] = frames[int(i)]
         rgb[s.camera] = out
-        if s.depth_path is not None and s.depth_hw is not None and s.depth_for_step is not None and s.K_depth is not None:
+        if (
+            s.depth_path is not None
+            and s.depth_hw is not None
+            and s.depth_for_step is not None
+            and s.K_depth is not None
+        ):
             h, w = s.depth_hw
             depth = np.memmap(s.depth_path, dtype="<f2", mode="r").reshape(-1, h, w)
             K = intrinsics(s.K_depth, w, h)
             di = s.depth_for_step[a:b]
             cache: dict[int, np.ndarray] = {}
             pm = np.empty((b - a, pointmap_res, pointmap_res, 3), dtype=np.float16)
-            for k, i in enumerate(di):
-                i = int(i)
-                if i not in cache:
-                    cache = {i: pointmap_square(np.asarray(depth[i]), K, pointmap_res)}
-                pm[k] = cache[i]
+            for k, di_k in enumerate(di):
+                j = int(di_k)
+                if j not in cache:
+                    cache = {j: pointmap_square(np.asarray(depth[j]), K, pointmap_res)}
+                pm[k] = cache[j]
             pms["head"] = pm
             del depth
     return rgb, pms

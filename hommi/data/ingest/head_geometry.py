@@ -27,7 +27,9 @@ from common.schemas import Intrinsics
 
 
 def intrinsics(K: np.ndarray, width: int, height: int) -> Intrinsics:
-    return Intrinsics(width=width, height=height, fx=float(K[0, 0]), fy=float(K[1, 1]), cx=float(K[0, 2]), cy=float(K[1, 2]))
+    return Intrinsics(
+        width=width, height=height, fx=float(K[0, 0]), fy=float(K[1, 1]), cx=float(K[0, 2]), cy=float(K[1, 2])
+    )
 
 
 def valid_depth(depth: np.ndarray) -> np.ndarray:
@@ -44,7 +46,9 @@ def pointmap_square(depth: np.ndarray, K: Intrinsics, out: int) -> np.ndarray:
     h, w = d.shape
     size = max(h, w)
     top, left = (size - h) // 2, (size - w) // 2
-    padded = cv2.copyMakeBorder(pm, top, size - h - top, left, size - w - left, cv2.BORDER_CONSTANT, value=(0.0, 0.0, 0.0))
+    padded = cv2.copyMakeBorder(
+        pm, top, size - h - top, left, size - w - left, cv2.BORDER_CONSTANT, value=(0.0, 0.0, 0.0)
+    )
     return cv2.resize(padded, (out, out), interpolation=cv2.INTER_NEAREST).astype(np.float16)
 
 

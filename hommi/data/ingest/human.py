@@ -107,7 +107,9 @@ def demo_inputs(demo: Demonstration) -> list[Path]:
     out: list[Path] = []
     for p in [*demo.sides.values(), *demo.calibrations.values()]:
         stem = p.name[: -len(".json")]
-        out += [q for q in sorted(p.parent.glob(f"{stem}*")) if q.is_file() and not q.name.endswith("_depthpreview.mp4")]
+        out += [
+            q for q in sorted(p.parent.glob(f"{stem}*")) if q.is_file() and not q.name.endswith("_depthpreview.mp4")
+        ]
     return out
 
 
@@ -115,8 +117,12 @@ def demo_inputs(demo: Demonstration) -> list[Path]:
 
 
 @functools.lru_cache(maxsize=32)
-def _calibration(json_path: str, mtime_ns: int, nominal_z: float, z_tol: float, min_rate: float, max_gap_s: float, tol_s: float) -> tagmod.GripperRange:
-    rec = read_side(json_path, need_rgb=False, need_ultrawide=True, need_depth=False, max_gap_s=max_gap_s, frame_tol_s=tol_s)
+def _calibration(
+    json_path: str, mtime_ns: int, nominal_z: float, z_tol: float, min_rate: float, max_gap_s: float, tol_s: float
+) -> tagmod.GripperRange:
+    rec = read_side(
+        json_path, need_rgb=False, need_ultrawide=True, need_depth=False, max_gap_s=max_gap_s, frame_tol_s=tol_s
+    )
     track = tag_track(rec)
     try:
         return tagmod.calibrate(track, nominal_z=nominal_z, z_tol=z_tol, min_detection_rate=min_rate)
@@ -145,20 +151,30 @@ def plan_demonstration(demo: Demonstration, cfg: IngestConfig, *, root: Path | N
         raise InputError(next(iter(demo.sides.values()), demo.prefix), "; ".join(demo.problems))
     missing = [s for s in REQUIRED_SIDES if s not in demo.sides]
     if missing:
-        raise InputError(next(iter(demo.sides.values())), f"the HoMMI episode needs left, right and head phones; {missing} missing")
+        raise InputError(
+            next(iter(demo.sides.values())), f"the HoMMI episode needs left, right and head phones; {missing} missing"
+        )
     recs: dict[str, SideRecording] = {}
     for side, p in demo.sides.items():
         recs[side] = read_side(
-            p, need_rgb=True, need_ultrawide=side != "head", need_depth=side == "head",
-            max_gap_s=cfg.max_timestamp_gap_s, frame_tol_s=cfg.frame_match_tol_s,
+            p,
+            need_rgb=True,
+            need_ultrawide=side != "head",
+            need_depth=side == "head",
+            max_gap_s=cfg.max_timestamp_gap_s,
+            frame_tol_s=cfg.frame_match_tol_s,
         )
     info: dict = {"sides": {}}
     verdicts: list[qa.Verdict] = []
     for side, r in recs.items():
         assert r.rgb is not None and r.rgb_map is not None
         info["sides"][side] = {
-            "device": r.meta.deviceIdentifier, "gripper_id": r.meta.gripperID, "main_video": f"{r.rgb.width}x{r.rgb.height} {r.rgb.codec} {r.rgb.container}",
-            "frames": r.rgb.n_frames, "missing_frames": r.rgb_map.n_missing, "time_refinement": r.time_refinement,
+            "device": r.meta.deviceIdentifier,
+            "gripper_id": r.meta.gripperID,
+            "main_video": f"{r.rgb.width}x{r.rgb.height} {r.rgb.codec} {r.rgb.container}",
+            "frames": r.rgb.n_frames,
+            "missing_frames": r.rgb_map.n_missing,
+            "time_refinement": r.time_refinement,
         }
         verdicts += qa.tracking(side, r.pose_t, r.T_W_I, cfg.qa)
         verdicts.append(qa.missing_frames(side, r.rgb_map.n_missing, r.rgb_map.n_listed, cfg.qa))
@@ -171,12 +187,20 @@ def plan_demonstration(demo: Demonstration, cfg: IngestConfig, *, root: Path | N
         if side == ref:
             continue
         off, corr = clock.estimate_offset(
-            recs[ref].pose_t, recs[ref].T_W_I[:, :3, 3], r.pose_t, r.T_W_I[:, :3, 3],
-            window_s=cfg.clock.window_s, max_lag_s=cfg.clock.max_lag_s,
+            recs[ref].pose_t,
+            recs[ref].T_W_I[:, :3, 3],
+            r.pose_t,
+            r.T_W_I[:, :3, 3],
+            window_s=cfg.clock.window_s,
+            max_lag_s=cfg.clock.max_lag_s,
         )
         confident = corr >= cfg.clock.min_correlation
         applied = cfg.clock.correct and confident
-        note = ("corrected" if applied else "not corrected (clock.correct is false)") if confident else f"not corrected: correlation {corr:.2f} < {cfg.clock.min_correlation}"
+        note = (
+            ("corrected" if applied else "not corrected (clock.correct is false)")
+            if confident
+            else f"not corrected: correlation {corr:.2f} < {cfg.clock.min_correlation}"
+        )
         estimates.append(clock.OffsetEstimate(side, off, corr, applied, note))
         if applied:
             offsets[side] = off
@@ -190,15 +214,29 @@ def plan_demonstration(demo: Demonstration, cfg: IngestConfig, *, root: Path | N
         mount = cfg.mount_for(r.meta.gripperID, r.meta.deviceIdentifier)
         mounts[side] = mount
         cal_path = demo.calibrations[side]
-        rng = _calibration(str(cal_path), cal_path.stat().st_mtime_ns, mount.artag_z_m, cfg.tag_z_tolerance_m, cfg.tag_min_detection_rate, cfg.max_timestamp_gap_s, cfg.frame_match_tol_s)
+        rng = _calibration(
+            str(cal_path),
+            cal_path.stat().st_mtime_ns,
+            mount.artag_z_m,
+            cfg.tag_z_tolerance_m,
+            cfg.tag_min_detection_rate,
+            cfg.max_timestamp_gap_s,
+            cfg.frame_match_tol_s,
+        )
         track = tag_track(r, offsets[side])
         ws = tagmod.widths(track, rng, nominal_z=mount.artag_z_m, z_tol=cfg.tag_z_tolerance_m)
         width_fn[side] = (ws.t, ws.width)
         span = (float(r.pose_t[0] - offsets[side]), float(r.pose_t[-1] - offsets[side]))
         verdicts += qa.widths(side, ws.raw, ws.t, ws.n_frames, span, rng.min_width_m, rng.max_width_m, cfg.qa)
         info["sides"][side].update(
-            mount=mount.name, gripper_range_mm=[round(rng.min_width_m * 1e3, 2), round(rng.max_width_m * 1e3, 2)],
-            tags=[rng.left_tag, rng.right_tag], width_kinds={"both": int((ws.kind == 1).sum()), "left_only": int((ws.kind == 2).sum()), "right_only": int((ws.kind == 3).sum())},
+            mount=mount.name,
+            gripper_range_mm=[round(rng.min_width_m * 1e3, 2), round(rng.max_width_m * 1e3, 2)],
+            tags=[rng.left_tag, rng.right_tag],
+            width_kinds={
+                "both": int((ws.kind == 1).sum()),
+                "left_only": int((ws.kind == 2).sum()),
+                "right_only": int((ws.kind == 3).sum()),
+            },
             calibration=cal_path.name,
         )
 
@@ -207,13 +245,17 @@ def plan_demonstration(demo: Demonstration, cfg: IngestConfig, *, root: Path | N
     grid = align.make_grid([(t[0], t[-1]) for t in t_pose.values()], cfg.fps)
     verdicts.append(qa.duration(grid.size, cfg.fps, cfg.qa))
     if grid.size < 2:
-        raise InputError(demo.sides[ref], f"the phones' recordings do not overlap in time (after clock offsets {offsets})")
+        raise InputError(
+            demo.sides[ref], f"the phones' recordings do not overlap in time (after clock offsets {offsets})"
+        )
     T_I = {s: align.interpolate_poses(t_pose[s], recs[s].T_W_I, grid) for s in recs}
     verdicts += qa.initial_layout(T_I["left"][0], T_I["right"][0], T_I["head"][0], cfg.qa)
     T_left = cv.arkit_world_to_ours(cv.phone_to_tcp(T_I["left"], mounts["left"]))
     T_right = cv.arkit_world_to_ours(cv.phone_to_tcp(T_I["right"], mounts["right"]))
     T_head_cam = cv.arkit_world_to_ours(cv.cap_phone_to_head_camera(T_I["head"]))
-    widths = np.stack([align.interpolate_hold(*width_fn["left"], grid), align.interpolate_hold(*width_fn["right"], grid)], axis=-1)
+    widths = np.stack(
+        [align.interpolate_hold(*width_fn["left"], grid), align.interpolate_hold(*width_fn["right"], grid)], axis=-1
+    )
     widths = np.nan_to_num(widths, nan=0.0)
 
     # frames per step
@@ -221,7 +263,14 @@ def plan_demonstration(demo: Demonstration, cfg: IngestConfig, *, root: Path | N
     for side, r in recs.items():
         assert r.rgb is not None and r.rgb_map is not None
         frame_t = r.rgb_t[r.rgb_map.json_index] - offsets[side]
-        streams.append(StreamPlan(CAMERAS[side], r.rgb, align.latest_index(frame_t, grid), cfg.head_res if side == "head" else cfg.wrist_res))
+        streams.append(
+            StreamPlan(
+                CAMERAS[side],
+                r.rgb,
+                align.latest_index(frame_t, grid),
+                cfg.head_res if side == "head" else cfg.wrist_res,
+            )
+        )
     head = recs["head"]
     assert head.depth_hw is not None and head.rgb is not None
     dh, dw = head.depth_hw
@@ -237,17 +286,17 @@ def plan_demonstration(demo: Demonstration, cfg: IngestConfig, *, root: Path | N
     z_ray = {int(i): look_at_ray(np.asarray(depth[i], dtype=np.float32), Kd) for i in uniq}
     if cfg.look_at_rule == "authors":
         # on the authors' 512^2 pointmap (their top-k counts replicated pixels)
-        z_auth = {int(i): look_at_authors(pointmap_square(np.asarray(depth[i]), Kd, cfg.head_res), cfg.look_at_top_k) for i in uniq}
+        z_auth = {
+            int(i): look_at_authors(pointmap_square(np.asarray(depth[i]), Kd, cfg.head_res), cfg.look_at_top_k)
+            for i in uniq
+        }
     else:
         z_auth = {}
     z_rule = z_ray if cfg.look_at_rule == "ray" else z_auth
     z = np.array([z_rule[int(i)] for i in depth_idx])
     bad = ~np.isfinite(z) | (z <= 0)
     verdicts += qa.depth(head.depth_repeat, head.depth_t, bad, cfg.qa)
-    if bad.all():
-        z_f = np.ones_like(z)
-    else:
-        z_f = np.interp(grid, grid[~bad], z[~bad])
+    z_f = np.ones_like(z) if bad.all() else np.interp(grid, grid[~bad], z[~bad])
     look_local = np.stack([np.zeros_like(z_f), np.zeros_like(z_f), z_f], axis=-1)
     look_at = np.einsum("nij,nj->ni", T_head_cam[:, :3, :3], look_local) + T_head_cam[:, :3, 3]
     del depth
@@ -255,14 +304,30 @@ def plan_demonstration(demo: Demonstration, cfg: IngestConfig, *, root: Path | N
     paths = demo_inputs(demo)
     srcs = [SourceFile(path=_rel(p, root), sha256=_sha256(p), size_bytes=p.stat().st_size) for p in paths]
     info.update(
-        clock_reference=ref, look_at_rule=cfg.look_at_rule, look_at_filled_steps=int(bad.sum()),
-        depth_intrinsics=np.round(K_d, 4).tolist(), grid_start_unix_s=float(grid[0]), duration_s=float(grid[-1] - grid[0]),
+        clock_reference=ref,
+        look_at_rule=cfg.look_at_rule,
+        look_at_filled_steps=int(bad.sum()),
+        depth_intrinsics=np.round(K_d, 4).tolist(),
+        grid_start_unix_s=float(grid[0]),
+        duration_s=float(grid[-1] - grid[0]),
         session=demo.session,
     )
     return EpisodePlan(
-        name=demo.prefix, t=grid, T_left=T_left, T_right=T_right, T_head_camera=T_head_cam, widths=widths,
-        look_at=look_at, look_at_z=z_f, streams=streams, pointmap_res=cfg.pointmap_res,
-        verdicts=verdicts, clock=estimates, source_files=srcs, fingerprint=input_fingerprint(paths, cfg), info=info,
+        name=demo.prefix,
+        t=grid,
+        T_left=T_left,
+        T_right=T_right,
+        T_head_camera=T_head_cam,
+        widths=widths,
+        look_at=look_at,
+        look_at_z=z_f,
+        streams=streams,
+        pointmap_res=cfg.pointmap_res,
+        verdicts=verdicts,
+        clock=estimates,
+        source_files=srcs,
+        fingerprint=input_fingerprint(paths, cfg),
+        info=info,
         width_samples={s: width_fn[s] for s in width_fn},
         look_at_both={"ray": np.array([z_ray[int(i)] for i in depth_idx]), **({"authors": z} if z_auth else {})},
     )
@@ -277,4 +342,12 @@ def _rel(p: Path, root: Path | None) -> str:
     return os.fspath(p)
 
 
-__all__ = ["CAMERAS", "EpisodePlan", "StreamPlan", "demo_inputs", "input_fingerprint", "plan_demonstration", "tag_track"]
+__all__ = [
+    "CAMERAS",
+    "EpisodePlan",
+    "StreamPlan",
+    "demo_inputs",
+    "input_fingerprint",
+    "plan_demonstration",
+    "tag_track",
+]

@@ -30,7 +30,11 @@ def _slug(name: str) -> str:
 def _paths_png(plan: EpisodePlan, path: Path) -> None:
     fig = plt.figure(figsize=(6, 5))
     ax = fig.add_subplot(projection="3d")
-    for T, label, c in ((plan.T_left, "left TCP", "tab:blue"), (plan.T_right, "right TCP", "tab:red"), (plan.T_head_camera, "head camera", "tab:green")):
+    for T, label, c in (
+        (plan.T_left, "left TCP", "tab:blue"),
+        (plan.T_right, "right TCP", "tab:red"),
+        (plan.T_head_camera, "head camera", "tab:green"),
+    ):
         p = T[:, :3, 3]
         ax.plot(p[:, 0], p[:, 1], p[:, 2], label=label, color=c)
         ax.scatter(*p[0], color=c, marker="o")
@@ -104,7 +108,8 @@ def write_report(result: SessionResult, out_dir: str | Path, *, plots: bool = Tr
         f"- dataset: `{result.dataset}`",
         f"- wall time: {result.wall_s:.1f} s",
         f"- episodes: {result.count('written')} written, {result.count('skipped')} skipped (already there), "
-        f"{result.count('rejected')} rejected (QA), {result.count('error')} failed (input errors), {result.count('stale')} stale",
+        f"{result.count('rejected')} rejected (QA), {result.count('error')} failed (input errors), "
+        f"{result.count('stale')} stale",
         "",
         "| demonstration | status | steps | reasons |",
         "|---|---|---|---|",
@@ -119,18 +124,32 @@ def write_report(result: SessionResult, out_dir: str | Path, *, plots: bool = Tr
         if p is None:
             continue
         slug = _slug(e.name)
-        lines += ["", f"## {esc(e.name)} ({e.status})", "", f"{p.t.size} steps, {p.t.size / 60.0:.2f} s at the grid rate.", ""]
+        lines += [
+            "",
+            f"## {esc(e.name)} ({e.status})",
+            "",
+            f"{p.t.size} steps, {p.t.size / 60.0:.2f} s at the grid rate.",
+            "",
+        ]
         lines += ["| phone | clock offset (ms) | correlation | applied |", "|---|---|---|---|"]
         for c in p.clock:
             lines.append(f"| {c.side} | {c.offset_s * 1e3:+.2f} | {c.correlation:.3f} | {c.note} |")
         lines += ["", "| check | verdict | value | limit | detail |", "|---|---|---|---|---|"]
         for v in p.verdicts:
-            lines.append(f"| {esc(v.check)} | {'pass' if v.passed else '**FAIL**'} | {v.value:.4g} | {v.limit:.4g} | {esc(v.reason)} |")
+            lines.append(
+                f"| {esc(v.check)} | {'pass' if v.passed else '**FAIL**'} | {v.value:.4g} | {v.limit:.4g} "
+                f"| {esc(v.reason)} |"
+            )
         if plots:
             _paths_png(p, out / f"{slug}_paths.png")
             _series_png(p, out / f"{slug}_series.png")
             _lookat_png(p, out / f"{slug}_lookat.png")
-            lines += ["", f"![paths]({slug}_paths.png) ![widths and look-at depth]({slug}_series.png)", "", f"![look-at]({slug}_lookat.png)"]
+            lines += [
+                "",
+                f"![paths]({slug}_paths.png) ![widths and look-at depth]({slug}_series.png)",
+                "",
+                f"![look-at]({slug}_lookat.png)",
+            ]
     path = out / "report.md"
     path.write_text("\n".join(lines) + "\n")
     return path

@@ -68,11 +68,21 @@ def ingest_mcap(src: Path, out: Path, cfg: IngestConfig, *, progress: bool = Tru
         reader = RecordingReader(src)
     except RecordingError as e:
         raise InputError(src, str(e)) from e
-    h = __import__("hashlib").sha256((cfg.fingerprint() + f"|{src.stat().st_size}|{src.stat().st_mtime_ns}").encode()).hexdigest()
+    h = (
+        __import__("hashlib")
+        .sha256((cfg.fingerprint() + f"|{src.stat().st_size}|{src.stat().st_mtime_ns}").encode())
+        .hexdigest()
+    )
     have = existing_episodes(out)
     if name in have:
         status = "skipped" if have[name] == h else "stale"
-        return SessionResult(str(src), str(out), [EpisodeResult(name, status, [f"{name} already in the dataset"])], [], time.perf_counter() - t0)
+        return SessionResult(
+            str(src),
+            str(out),
+            [EpisodeResult(name, status, [f"{name} already in the dataset"])],
+            [],
+            time.perf_counter() - t0,
+        )
 
     # pass 1: low-dim and camera times
     st_t, st_l, st_r, st_h, st_b, st_w = [], [], [], [], [], []
@@ -97,10 +107,7 @@ def ingest_mcap(src: Path, out: Path, cfg: IngestConfig, *, progress: bool = Tru
             tg_look.append(g.look_at)
         elif m.schema == "SceneStatus":
             success = bool(codec.decode(m.data, SceneStatus).success)
-    if reader.truncated:
-        note = f"recording cut short ({reader.error}); using what was read"
-    else:
-        note = ""
+    note = f"recording cut short ({reader.error}); using what was read" if reader.truncated else ""
     if len(st_t) < 2:
         raise InputError(src, "has fewer than two RobotState messages (state/robot)")
     missing = [c for c in CAMS if (c, "rgb") not in cam_t]
@@ -119,7 +126,10 @@ def ingest_mcap(src: Path, out: Path, cfg: IngestConfig, *, progress: bool = Tru
     grid = align.make_grid(spans, cfg.fps)
     if grid.size < 2:
         raise InputError(src, "its streams do not overlap in time")
-    P = {k: pose7_to_T(np.asarray(v, dtype=np.float64)[order]) for k, v in (("l", st_l), ("r", st_r), ("h", st_h), ("b", st_b))}
+    P = {
+        k: pose7_to_T(np.asarray(v, dtype=np.float64)[order])
+        for k, v in (("l", st_l), ("r", st_r), ("h", st_h), ("b", st_b))
+    }
     Tl, Tr, Th, Tb = (align.interpolate_poses(ts, P[k], grid) for k in "lrhb")
     W = np.asarray(st_w, dtype=np.float64)[order]
     widths = np.stack([np.interp(grid, ts, W[:, 0]), np.interp(grid, ts, W[:, 1])], -1)
@@ -141,15 +151,27 @@ def ingest_mcap(src: Path, out: Path, cfg: IngestConfig, *, progress: bool = Tru
     counts = {k: 0 for k in streams}
     res_for = {"head": cfg.head_res, "wrist_left": cfg.wrist_res, "wrist_right": cfg.wrist_res}
     meta = EpisodeMeta(
-        name=name, origin="robot", success=success, source_files=(SourceFile(path=src.name, sha256=_sha256(src), size_bytes=src.stat().st_size),),
+        name=name,
+        origin="robot",
+        success=success,
+        source_files=(SourceFile(path=src.name, sha256=_sha256(src), size_bytes=src.stat().st_size),),
         ingest_config=cfg.model_dump(mode="json"),
-        extra={FINGERPRINT_KEY: h, "look_at_source": look_src, "head_geometry": head_geo, "note": note, "recording_metadata": reader.metadata},
+        extra={
+            FINGERPRINT_KEY: h,
+            "look_at_source": look_src,
+            "head_geometry": head_geo,
+            "note": note,
+            "recording_metadata": reader.metadata,
+        },
     )
     buf: dict[str, list[np.ndarray]] = {"head": [], "wrist_left": [], "wrist_right": [], "pm": []}
     Thc: list[np.ndarray] = []
     i = 0
     bar = tqdm(total=n, unit="step", desc=name, disable=not progress)
-    with DatasetWriter(out, step_rate_hz=cfg.fps, image_codec=ImageCodec(cfg.image_codec)) as w, w.open_episode(meta) as app:
+    with (
+        DatasetWriter(out, step_rate_hz=cfg.fps, image_codec=ImageCodec(cfg.image_codec)) as w,
+        w.open_episode(meta) as app,
+    ):
 
         def ready(t_ns: int) -> bool:
             return all(done[k] or (pending[k] and pending[k][-1][0] > t_ns) for k in streams)
@@ -168,15 +190,26 @@ def ingest_mcap(src: Path, out: Path, cfg: IngestConfig, *, progress: bool = Tru
                     buf[c].append(_letterbox(cam_frames[(c, "rgb")].data, res_for[c], nearest=False))
                 g = cam_frames[("head", head_geo)]
                 pm = g.data if head_geo == "pointmap" else depth_to_pointmap(g.data, g.intrinsics)
-                buf["pm"].append(_letterbox(np.asarray(pm, dtype=np.float32), cfg.pointmap_res, nearest=True).astype(np.float16))
+                buf["pm"].append(
+                    _letterbox(np.asarray(pm, dtype=np.float32), cfg.pointmap_res, nearest=True).astype(np.float16)
+                )
                 Thc.append(Tb[i] @ pose7_to_T(np.asarray(cam_frames[("head", "rgb")].T_base_camera)))
                 i += 1
                 if len(Thc) == chunk or i == n:
                     a = i - len(Thc)
-                    app.append(Steps(
-                        timestamps_ns=ns[a:i], T_left=Tl[a:i], T_right=Tr[a:i], T_head_camera=np.stack(Thc), widths=widths[a:i],
-                        look_at=look[a:i], T_head=Th[a:i], rgb={c: np.stack(buf[c]) for c in CAMS}, pointmaps={"head": np.stack(buf["pm"])},
-                    ))
+                    app.append(
+                        Steps(
+                            timestamps_ns=ns[a:i],
+                            T_left=Tl[a:i],
+                            T_right=Tr[a:i],
+                            T_head_camera=np.stack(Thc),
+                            widths=widths[a:i],
+                            look_at=look[a:i],
+                            T_head=Th[a:i],
+                            rgb={c: np.stack(buf[c]) for c in CAMS},
+                            pointmaps={"head": np.stack(buf["pm"])},
+                        )
+                    )
                     bar.update(len(Thc))
                     for v in buf.values():
                         v.clear()
@@ -196,7 +229,13 @@ def ingest_mcap(src: Path, out: Path, cfg: IngestConfig, *, progress: bool = Tru
             done[k] = True
         emit_until(True)
     bar.close()
-    return SessionResult(str(src), str(out), [EpisodeResult(name, "written", [note] if note else [], None, n, time.perf_counter() - t0)], [], time.perf_counter() - t0)
+    return SessionResult(
+        str(src),
+        str(out),
+        [EpisodeResult(name, "written", [note] if note else [], None, n, time.perf_counter() - t0)],
+        [],
+        time.perf_counter() - t0,
+    )
 
 
 def _quat(T: np.ndarray) -> np.ndarray:

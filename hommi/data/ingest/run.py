@@ -86,17 +86,27 @@ def existing_episodes(out: Path) -> dict[str, str]:
 def plan_steps(plan: EpisodePlan) -> Steps:
     """The plan's low-dim steps (no frames)."""
     return Steps(
-        timestamps_ns=np.round(plan.t * 1e9).astype(np.int64), T_left=plan.T_left, T_right=plan.T_right,
-        T_head_camera=plan.T_head_camera, widths=plan.widths, look_at=plan.look_at,
+        timestamps_ns=np.round(plan.t * 1e9).astype(np.int64),
+        T_left=plan.T_left,
+        T_right=plan.T_right,
+        T_head_camera=plan.T_head_camera,
+        widths=plan.widths,
+        look_at=plan.look_at,
         T_head=cv.head_camera_to_head_link(plan.T_head_camera),
     )
 
 
 def _slice(s: Steps, a: int, b: int, rgb: dict, pms: dict) -> Steps:
     return Steps(
-        timestamps_ns=s.timestamps_ns[a:b], T_left=s.T_left[a:b], T_right=s.T_right[a:b], T_head_camera=s.T_head_camera[a:b],
-        widths=s.widths[a:b], look_at=None if s.look_at is None else s.look_at[a:b], T_head=None if s.T_head is None else s.T_head[a:b],
-        rgb=rgb, pointmaps=pms,
+        timestamps_ns=s.timestamps_ns[a:b],
+        T_left=s.T_left[a:b],
+        T_right=s.T_right[a:b],
+        T_head_camera=s.T_head_camera[a:b],
+        widths=s.widths[a:b],
+        look_at=None if s.look_at is None else s.look_at[a:b],
+        T_head=None if s.T_head is None else s.T_head[a:b],
+        rgb=rgb,
+        pointmaps=pms,
     )
 
 
@@ -115,15 +125,22 @@ def chunk_bounds(plan: EpisodePlan, cfg: IngestConfig) -> list[tuple[int, int]]:
 
 def meta_for(plan: EpisodePlan, cfg: IngestConfig, origin: str = "human") -> EpisodeMeta:
     return EpisodeMeta(
-        name=plan.name, origin=origin, source_files=tuple(plan.source_files), ingest_config=cfg.model_dump(mode="json"),
+        name=plan.name,
+        origin=origin,
+        source_files=tuple(plan.source_files),
+        ingest_config=cfg.model_dump(mode="json"),
         extra={
-            FINGERPRINT_KEY: plan.fingerprint, "info": plan.info, "clock_offsets": [e.as_dict() for e in plan.clock],
+            FINGERPRINT_KEY: plan.fingerprint,
+            "info": plan.info,
+            "clock_offsets": [e.as_dict() for e in plan.clock],
             "qa": [v.as_dict() for v in plan.verdicts],
         },
     )
 
 
-def write_plan(writer: DatasetWriter, plan: EpisodePlan, cfg: IngestConfig, pool: ProcessPoolExecutor | None, bar: tqdm | None) -> int:
+def write_plan(
+    writer: DatasetWriter, plan: EpisodePlan, cfg: IngestConfig, pool: ProcessPoolExecutor | None, bar: tqdm | None
+) -> int:
     """Decode and append one episode (chunks in the pool, appended in order); returns its steps."""
     low = plan_steps(plan)
     bounds = chunk_bounds(plan, cfg)
@@ -164,10 +181,12 @@ def _pool(cfg: IngestConfig) -> ProcessPoolExecutor | None:
     w = _workers(cfg)
     if w <= 1:
         return None
-    return ProcessPoolExecutor(max_workers=w, mp_context=mp.get_context("fork"))
+    return ProcessPoolExecutor(max_workers=w, mp_context=mp.get_context("forkserver"))
 
 
-def ingest(src: str | Path, out: str | Path, cfg: IngestConfig | None = None, *, progress: bool = True) -> SessionResult:
+def ingest(
+    src: str | Path, out: str | Path, cfg: IngestConfig | None = None, *, progress: bool = True
+) -> SessionResult:
     """Ingest every demonstration under ``src`` (an export folder) or one robot run (``.mcap``) into ``out``."""
     cfg = cfg or IngestConfig()
     src, out = Path(src), Path(out)
@@ -186,9 +205,17 @@ def ingest(src: str | Path, out: str | Path, cfg: IngestConfig | None = None, *,
         if d.prefix in existing:
             fp = input_fingerprint(demo_inputs(d), cfg) if not d.problems else ""
             if fp and existing[d.prefix] == fp:
-                results.append(EpisodeResult(d.prefix, "skipped", ["already in the dataset with the same inputs and config"]))
+                results.append(
+                    EpisodeResult(d.prefix, "skipped", ["already in the dataset with the same inputs and config"])
+                )
             else:
-                results.append(EpisodeResult(d.prefix, "stale", ["in the dataset, but its inputs or the config changed since: ingest into a new dataset"]))
+                results.append(
+                    EpisodeResult(
+                        d.prefix,
+                        "stale",
+                        ["in the dataset, but its inputs or the config changed since: ingest into a new dataset"],
+                    )
+                )
             continue
         todo.append(d)
     pool = _pool(cfg)
@@ -224,11 +251,15 @@ def ingest(src: str | Path, out: str | Path, cfg: IngestConfig | None = None, *,
                     pbar.update(1)
                     continue
                 if not plan.accepted:
-                    results.append(EpisodeResult(d.prefix, "rejected", plan.reasons, plan, plan.t.size, time.perf_counter() - t1))
+                    results.append(
+                        EpisodeResult(d.prefix, "rejected", plan.reasons, plan, plan.t.size, time.perf_counter() - t1)
+                    )
                     pbar.update(1)
                     continue
                 if writer is None:
-                    writer = stack.enter_context(DatasetWriter(out, step_rate_hz=cfg.fps, image_codec=ImageCodec(cfg.image_codec)))
+                    writer = stack.enter_context(
+                        DatasetWriter(out, step_rate_hz=cfg.fps, image_codec=ImageCodec(cfg.image_codec))
+                    )
                 try:
                     n = write_plan(writer, plan, cfg, pool, bar)
                 except (InputError, DatasetError) as e:
@@ -250,4 +281,12 @@ def ingest(src: str | Path, out: str | Path, cfg: IngestConfig | None = None, *,
     return SessionResult(str(src), str(out), results, disc.ignored, time.perf_counter() - t0)
 
 
-__all__ = ["FINGERPRINT_KEY", "EpisodeResult", "SessionResult", "existing_episodes", "ingest", "plan_steps", "write_plan"]
+__all__ = [
+    "FINGERPRINT_KEY",
+    "EpisodeResult",
+    "SessionResult",
+    "existing_episodes",
+    "ingest",
+    "plan_steps",
+    "write_plan",
+]

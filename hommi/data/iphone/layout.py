@@ -138,7 +138,11 @@ def depth_intrinsics(K_main: np.ndarray, main_wh: tuple[int, int], depth_wh: tup
     """The depth map's intrinsics: the main camera's scaled by the resolution ratio (pixel-centre convention)."""
     sx, sy = depth_wh[0] / main_wh[0], depth_wh[1] / main_wh[1]
     return np.array(
-        [[K_main[0, 0] * sx, 0, (K_main[0, 2] + 0.5) * sx - 0.5], [0, K_main[1, 1] * sy, (K_main[1, 2] + 0.5) * sy - 0.5], [0, 0, 1.0]]
+        [
+            [K_main[0, 0] * sx, 0, (K_main[0, 2] + 0.5) * sx - 0.5],
+            [0, K_main[1, 1] * sy, (K_main[1, 2] + 0.5) * sy - 0.5],
+            [0, 0, 1.0],
+        ]
     )
 
 

@@ -112,7 +112,9 @@ def _poses(path: Path, m: RecordingJson) -> np.ndarray:
         raise InputError(path, f"poseTransforms must be a list of 4x4 matrices, got shape {T.shape}")
     bad = ~np.isfinite(T).reshape(len(T), 16).all(axis=1)
     if bad.any():
-        raise InputError(path, f"poseTransforms has {int(bad.sum())} NaN/inf poses (first at entry {int(np.flatnonzero(bad)[0])})")
+        raise InputError(
+            path, f"poseTransforms has {int(bad.sum())} NaN/inf poses (first at entry {int(np.flatnonzero(bad)[0])})"
+        )
     R = T[:, :3, :3]
     err = np.abs(np.einsum("nij,nkj->nik", R, R) - np.eye(3)).max(axis=(1, 2)) if len(T) else np.zeros(0)
     rigid = (err < 1e-3) & (np.abs(T[:, 3] - (0, 0, 0, 1)).max(axis=1) < 1e-6)
@@ -204,12 +206,25 @@ def read_side(
     rgb_t = _times(json_path, m.rgbTimes, "rgbTimes", max_gap_s=max_gap_s) if m.rgbTimes else np.zeros(0)
     depth_t = _times(json_path, m.depthTimes, "depthTimes", max_gap_s=max_gap_s) if m.depthTimes else np.zeros(0)
     uw_strings = [s for s in m.ultrawideRGBTimes if s]
-    uw_t = _times(json_path, uw_strings, "ultrawideRGBTimes (non-empty)", max_gap_s=max_gap_s) if uw_strings else np.zeros(0)
+    uw_t = (
+        _times(json_path, uw_strings, "ultrawideRGBTimes (non-empty)", max_gap_s=max_gap_s)
+        if uw_strings
+        else np.zeros(0)
+    )
     rep = np.asarray(m.depthFrameIsRepeat if m.depthFrameIsRepeat is not None else [False] * len(depth_t), dtype=bool)
     if len(rep) != len(depth_t):
         raise InputError(json_path, f"{len(rep)} depthFrameIsRepeat flags for {len(depth_t)} depthTimes")
     rec = SideRecording(
-        json_path, name, m, files, pose_t, T, rgb_t, depth_t, rep, uw_t,
+        json_path,
+        name,
+        m,
+        files,
+        pose_t,
+        T,
+        rgb_t,
+        depth_t,
+        rep,
+        uw_t,
         _matrix3(json_path, m.mainCameraIntrinsics, "mainCameraIntrinsics"),
         _matrix3(json_path, m.ultrawideCameraIntrinsics, "ultrawideCameraIntrinsics"),
     )

@@ -120,11 +120,25 @@ class Motion:
         """The shared body sway (m), zero after ``shared_motion_s``."""
         a = np.clip(t / self.shared_motion_s, 0, 1)
         env = np.sin(np.pi * a) ** 2
-        return np.stack([0.06 * np.sin(2 * np.pi * 1.3 * t), 0.05 * np.sin(2 * np.pi * 0.9 * t + 1), 0.03 * np.sin(2 * np.pi * 1.7 * t)], -1) * env[:, None]
+        return (
+            np.stack(
+                [
+                    0.06 * np.sin(2 * np.pi * 1.3 * t),
+                    0.05 * np.sin(2 * np.pi * 0.9 * t + 1),
+                    0.03 * np.sin(2 * np.pi * 1.7 * t),
+                ],
+                -1,
+            )
+            * env[:, None]
+        )
 
     def head(self, t: np.ndarray) -> np.ndarray:
-        c = np.stack([0.0 + 0.03 * np.sin(0.7 * t), 0.02 * np.sin(0.5 * t), 1.55 + 0.01 * np.sin(1.1 * t)], -1) + self.body(t)
-        tgt = np.stack([0.65 + 0.12 * np.sin(0.6 * t), -0.35 + 0.2 * np.sin(0.45 * t + 0.3), np.full_like(t, TABLE_Z)], -1)
+        c = np.stack(
+            [0.0 + 0.03 * np.sin(0.7 * t), 0.02 * np.sin(0.5 * t), 1.55 + 0.01 * np.sin(1.1 * t)], -1
+        ) + self.body(t)
+        tgt = np.stack(
+            [0.65 + 0.12 * np.sin(0.6 * t), -0.35 + 0.2 * np.sin(0.45 * t + 0.3), np.full_like(t, TABLE_Z)], -1
+        )
         out = np.zeros((len(t), 4, 4))
         for i in range(len(t)):
             fwd = tgt[i] - c[i]
@@ -141,7 +155,14 @@ class Motion:
         if self.flip_hands:
             sgn = -sgn
         ph = 0.0 if side == "left" else 1.3
-        p = np.stack([0.45 + 0.12 * np.sin(0.8 * t + ph), sgn * (0.22 + 0.06 * np.sin(0.6 * t + ph)), 1.0 + 0.08 * np.sin(1.0 * t + ph)], -1) + self.body(t)
+        p = np.stack(
+            [
+                0.45 + 0.12 * np.sin(0.8 * t + ph),
+                sgn * (0.22 + 0.06 * np.sin(0.6 * t + ph)),
+                1.0 + 0.08 * np.sin(1.0 * t + ph),
+            ],
+            -1,
+        ) + self.body(t)
         if self.jump_at_s is not None and side == "left":
             p[t >= self.jump_at_s, 0] += 0.4
         out = np.zeros((len(t), 4, 4))
@@ -171,13 +192,26 @@ class Motion:
 class TagRenderer:
     """Renders a gripper's two finger tags into a gray ultrawide image."""
 
-    def __init__(self, K: np.ndarray, size: tuple[int, int], tag_ids: tuple[int, int], nominal_z: float, ss: int = 2) -> None:
+    def __init__(
+        self, K: np.ndarray, size: tuple[int, int], tag_ids: tuple[int, int], nominal_z: float, ss: int = 2
+    ) -> None:
         self.K, self.size, self.ids, self.z, self.ss = K, size, tag_ids, nominal_z, ss
         d = cv2.aruco.getPredefinedDictionary(tagmod.TAG_DICT)
         cell = 24
         self.marker_px = 6 * cell
         self.margin = cell
-        self.imgs = [cv2.copyMakeBorder(cv2.aruco.generateImageMarker(d, i, self.marker_px), cell, cell, cell, cell, cv2.BORDER_CONSTANT, value=255) for i in tag_ids]
+        self.imgs = [
+            cv2.copyMakeBorder(
+                cv2.aruco.generateImageMarker(d, i, self.marker_px),
+                cell,
+                cell,
+                cell,
+                cell,
+                cv2.BORDER_CONSTANT,
+                value=255,
+            )
+            for i in tag_ids
+        ]
         rng = np.random.default_rng(7)
         self.bg = np.clip(rng.normal(110, 25, (size[1], size[0])), 0, 255).astype(np.uint8)
         self.bg = cv2.GaussianBlur(self.bg, (0, 0), 2)
@@ -209,7 +243,9 @@ class TagRenderer:
             # corners are pixel corners of the marker image: shift by half a pixel to pixel-centre coordinates
             Hm = cv2.getPerspectiveTransform(src - 0.5, dst)
             warped = cv2.warpPerspective(img, Hm, (W * ss, H * ss), flags=cv2.INTER_LINEAR, borderValue=0)
-            mask = cv2.warpPerspective(np.full_like(img, 255), Hm, (W * ss, H * ss), flags=cv2.INTER_LINEAR, borderValue=0)
+            mask = cv2.warpPerspective(
+                np.full_like(img, 255), Hm, (W * ss, H * ss), flags=cv2.INTER_LINEAR, borderValue=0
+            )
             a = mask.astype(np.float32) / 255.0
             out = (out * (1 - a) + warped * a).astype(np.uint8)
         return cv2.resize(out, (W, H), interpolation=cv2.INTER_AREA)
@@ -283,8 +319,12 @@ def write_session(
     cal_names: dict[str, str] = {}
     if calibration:
         for side in (s for s in sides if s != "head"):
-            name = RecordingName.make(datetime.fromtimestamp(t0 - 120, UTC), rand + 1, session, "grippercalibration", side)
-            w = RecordingWriter(root, name, K_main=K_main, K_ultrawide=K_uw, clock_offset_s=offs[side], crf=crf, preset=preset)
+            name = RecordingName.make(
+                datetime.fromtimestamp(t0 - 120, UTC), rand + 1, session, "grippercalibration", side
+            )
+            w = RecordingWriter(
+                root, name, K_main=K_main, K_ultrawide=K_uw, clock_offset_s=offs[side], crf=crf, preset=preset
+            )
             rend = TagRenderer(K_uw, (640, 480), tag_ids[side], mount.artag_z_m)
             n = int(3.0 * fps)
             for i in range(n):
@@ -306,9 +346,17 @@ def write_session(
         tt = delays[side] + np.arange(n) / fps
         dev = DeviceTruth(side, t0 + tt, offs[side])
         w = RecordingWriter(
-            root, name, K_main=K_main, K_ultrawide=K_uw, main_size=main_size, sides_present=list(sides),
-            gripper_calibration_run_name=cal_names.get(side, ""), clock_offset_s=offs[side],
-            arkit_clock_origin_s=500.0 + 100 * len(truth.devices), crf=crf, preset=preset,
+            root,
+            name,
+            K_main=K_main,
+            K_ultrawide=K_uw,
+            main_size=main_size,
+            sides_present=list(sides),
+            gripper_calibration_run_name=cal_names.get(side, ""),
+            clock_offset_s=offs[side],
+            arkit_clock_origin_s=500.0 + 100 * len(truth.devices),
+            crf=crf,
+            preset=preset,
         )
         if side == "head":
             dev.T_O_C = motion.head(tt)
@@ -328,7 +376,7 @@ def write_session(
             if side == "head":
                 repeat = depth_repeat_frames is not None and i in depth_repeat_frames and i > 0
                 if content == "raycast":
-                    d, rgb = render_head(dev.T_O_C[i], K_main, *main_size)
+                    _, rgb = render_head(dev.T_O_C[i], K_main, *main_size)
                     d_small, _ = render_head(dev.T_O_C[i], K_d, *depth_size)
                     depth = None if repeat else d_small
                 else:
@@ -344,7 +392,9 @@ def write_session(
                     if i in hidden:
                         vis = (hidden_tag != 0, hidden_tag != 1)
                     uw = rend.render(float(dev.width[i]), vis)
-            w.add_frame(float(t0 + tt[i]), T_W_I[i], rgb=rgb, ultrawide=uw, depth=depth, drop_rgb=i in set(drops.get(side, [])))
+            w.add_frame(
+                float(t0 + tt[i]), T_W_I[i], rgb=rgb, ultrawide=uw, depth=depth, drop_rgb=i in set(drops.get(side, []))
+            )
         dev.json_path = w.close()
         truth.devices[side] = dev
     return truth

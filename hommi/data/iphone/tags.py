@@ -36,7 +36,9 @@ def tag_object_points(size: float = TAG_SIZE_M) -> np.ndarray:
     return np.array([[-h, h, 0], [h, h, 0], [h, -h, 0], [-h, -h, 0]], dtype=np.float64)
 
 
-def detect_tags(gray: np.ndarray, detector: cv2.aruco.ArucoDetector, K: np.ndarray, size: float = TAG_SIZE_M) -> dict[int, np.ndarray]:
+def detect_tags(
+    gray: np.ndarray, detector: cv2.aruco.ArucoDetector, K: np.ndarray, size: float = TAG_SIZE_M
+) -> dict[int, np.ndarray]:
     """Tag id -> tvec (3,) of its centre in the camera frame (m) for every tag found in one image."""
     corners, ids, _ = detector.detectMarkers(gray)
     out: dict[int, np.ndarray] = {}
@@ -106,7 +108,9 @@ class CalibrationError(ValueError):
     pass
 
 
-def calibrate(track: TagTrack, *, nominal_z: float, z_tol: float = 0.08, min_detection_rate: float = 0.2) -> GripperRange:
+def calibrate(
+    track: TagTrack, *, nominal_z: float, z_tol: float = 0.08, min_detection_rate: float = 0.2
+) -> GripperRange:
     n = len(track.tags)
     if n == 0:
         raise CalibrationError("calibration video has no frames")
@@ -135,8 +139,15 @@ def calibrate(track: TagTrack, *, nominal_z: float, z_tol: float = 0.08, min_det
     xl_a, xr_a = np.asarray(xl), np.asarray(xr)
     raw = xr_a - xl_a
     return GripperRange(
-        gripper_id=gid, left_tag=lt, right_tag=rt, min_width_m=float(raw.min()), max_width_m=float(raw.max()),
-        left_to_right=_fit_line(xl_a, xr_a), right_to_left=_fit_line(xr_a, xl_a), n_both=len(xl), detection_rate=rate,
+        gripper_id=gid,
+        left_tag=lt,
+        right_tag=rt,
+        min_width_m=float(raw.min()),
+        max_width_m=float(raw.max()),
+        left_to_right=_fit_line(xl_a, xr_a),
+        right_to_left=_fit_line(xr_a, xl_a),
+        n_both=len(xl),
+        detection_rate=rate,
     )
 
 

@@ -60,8 +60,14 @@ def probe(path: str | Path) -> VideoInfo:
                     keys.append(int(p.pts))
             ticks = np.sort(np.asarray(pts, dtype=np.int64))
             info = VideoInfo(
-                str(path), int(s.codec_context.width), int(s.codec_context.height), str(s.codec_context.name),
-                str(c.format.name), ticks.astype(np.float64) * (tb or 0.0), ticks, np.sort(np.asarray(keys, dtype=np.int64)),
+                str(path),
+                int(s.codec_context.width),
+                int(s.codec_context.height),
+                str(s.codec_context.name),
+                str(c.format.name),
+                ticks.astype(np.float64) * (tb or 0.0),
+                ticks,
+                np.sort(np.asarray(keys, dtype=np.int64)),
                 float(tb or 0.0),
             )
     except InputError:

@@ -39,7 +39,14 @@ class VideoWriter:
     """H.264 in a QuickTime container; ``write(img, t)`` with ``t`` on the ARKit clock (s)."""
 
     def __init__(
-        self, path: Path, width: int, height: int, *, fps: float = 60.0, crf: int = 23, preset: str = "veryfast",
+        self,
+        path: Path,
+        width: int,
+        height: int,
+        *,
+        fps: float = 60.0,
+        crf: int = 23,
+        preset: str = "veryfast",
         bframes: int = 0,
     ) -> None:
         self.path = path
@@ -111,17 +118,38 @@ class RecordingWriter:
         self._last_depth: np.ndarray | None = None
         self._crf, self._preset = crf, preset
         self.meta: dict = {
-            "poseTimes": [], "poseTransforms": [], "rgbTimes": [], "ultrawideRGBTimes": [], "depthTimes": [],
-            "depthFrameIsRepeat": [], "frameCount": 0, "recordingStartTime": "", "side": name.side,
+            "poseTimes": [],
+            "poseTransforms": [],
+            "rgbTimes": [],
+            "ultrawideRGBTimes": [],
+            "depthTimes": [],
+            "depthFrameIsRepeat": [],
+            "frameCount": 0,
+            "recordingStartTime": "",
+            "side": name.side,
             "type": "demonstration" if self.demo else "gripper_calibration",
             "gripperCalibrationRunName": gripper_calibration_run_name if self.demo else "",
-            "sessionName": name.session, "gripperID": gripper_id, "hasRGB": self.demo, "hasUltrawideRGB": True,
-            "hasDepth": self.demo, "taskStartTimestamps": [], "taskEndTimestamps": [], "taskNames": [],
-            "narrationStartTimestamps": [], "narrationEndTimestamps": [], "narrationTexts": [], "labelType": "None",
-            "hasAudio": False, "isVoiceHost": is_voice_host, "sidesPresent": list(sides_present or [name.side]),
-            "formatVersion": "v1", "deviceName": device_name, "deviceIdentifier": device_identifier,
+            "sessionName": name.session,
+            "gripperID": gripper_id,
+            "hasRGB": self.demo,
+            "hasUltrawideRGB": True,
+            "hasDepth": self.demo,
+            "taskStartTimestamps": [],
+            "taskEndTimestamps": [],
+            "taskNames": [],
+            "narrationStartTimestamps": [],
+            "narrationEndTimestamps": [],
+            "narrationTexts": [],
+            "labelType": "None",
+            "hasAudio": False,
+            "isVoiceHost": is_voice_host,
+            "sidesPresent": list(sides_present or [name.side]),
+            "formatVersion": "v1",
+            "deviceName": device_name,
+            "deviceIdentifier": device_identifier,
             "mainCameraIntrinsics": np.asarray(K_main, dtype=float).tolist(),
-            "ultrawideCameraIntrinsics": np.asarray(K_ultrawide, dtype=float).tolist(), "isErrorCorrection": False,
+            "ultrawideCameraIntrinsics": np.asarray(K_ultrawide, dtype=float).tolist(),
+            "isErrorCorrection": False,
         }
         if extra:
             self.meta.update(extra)
@@ -150,13 +178,22 @@ class RecordingWriter:
             if rgb is None:
                 raise ValueError("a demonstration frame needs its main RGB image")
             if self._rgb is None:
-                self._rgb = VideoWriter(self.path(SUFFIX_RGB), rgb.shape[1], rgb.shape[0], crf=self._crf, preset=self._preset)
+                self._rgb = VideoWriter(
+                    self.path(SUFFIX_RGB), rgb.shape[1], rgb.shape[0], crf=self._crf, preset=self._preset
+                )
             if not drop_rgb:
                 self._rgb.write(rgb, t_ark)
             m["rgbTimes"].append(stamp)
         if ultrawide is not None:
             if self._uw is None:
-                self._uw = VideoWriter(self.path(SUFFIX_ULTRAWIDE), ultrawide.shape[1], ultrawide.shape[0], fps=10.0, crf=self._crf, preset=self._preset)
+                self._uw = VideoWriter(
+                    self.path(SUFFIX_ULTRAWIDE),
+                    ultrawide.shape[1],
+                    ultrawide.shape[0],
+                    fps=10.0,
+                    crf=self._crf,
+                    preset=self._preset,
+                )
             self._uw.write(ultrawide, t_ark)
             m["ultrawideRGBTimes"].append(stamp)
         else:

@@ -25,6 +25,12 @@ Module map:
   - ``ddim``            DDPM training / DDIM sampling schedule (parity-tested against diffusers)
   - ``policy``          ``HommiPolicy``: ``compute_loss(batch)`` for training, ``sample(...)`` for inference
   - ``ema``             exponential moving average of weights (UMI schedule)
+- ``data/``           datasets (numpy + zarr, no torch):
+  - ``conventions``     every human (iPhone / UMI) -> robot frame change, 6D orders, the authors' action order
+  - ``iphone/``         the iPhUMI recording format: ``layout`` (names, JSON), ``reader`` (checks), ``video``
+                        (PyAV), ``tags`` (finger-tag widths), ``discover``, ``writer`` + ``synthetic`` (the same
+                        layout written: fixtures, bench, simulated humans)
+  - ``ingest/``         recordings -> checked episodes -> dataset (``python -m hommi.data.ingest``, README.md there)
 - ``checkpoint``      safetensors + JSON checkpoints, config-mismatch refusal
 - ``runner``          device / bf16 autocast / torch.compile / CUDA-graph execution of one inference
 - ``synthetic``       synthetic observation windows and training samples (tests, bench, end-to-end)

@@ -152,6 +152,7 @@ def test_source_untouched(ingested, session_src) -> None:
     assert not any(p.suffix == ".zarr" for p in session_src.root.rglob("*"))
 
 
+@pytest.mark.integration
 def test_killed_ingest_leaves_a_valid_dataset(session_src, tmp_path: Path) -> None:
     """Two demonstrations; kill the ingest while it writes the second: the first stays, a re-run adds the second."""
     import shutil

@@ -5,7 +5,7 @@ One JSON line per worker count (``--workers``, default 1 and the CPU count):
 ``{"bench": "ingest", "workers", "duration_s", "realtime_factor" (recording s / ingest wall s),
 "decode_only_realtime_factor" (recording s / wall s to decode the three main videos, one process per video,
 ``workers`` at a time, no conversion), "ratio" (ingest / decode-only), "frames_per_s" (main-video frames ingested
-per wall second), "plan_s", "write_s", ...}``. Goal: ratio >= 0.8, and ingest >= 1x real time on 4 cores.
+per wall second), "episode_s", ...}``. The recording is written with x264 ``superfast`` (CABAC, no B-frames). Goal: ratio >= 0.8, and ingest >= 1x real time on 4 cores.
 """
 
 from __future__ import annotations
@@ -63,7 +63,7 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         if not src.exists():
             syn.write_session(
-                src, duration_s=a.duration, main_size=tuple(a.size), content="texture", crf=23, preset="veryfast"
+                src, duration_s=a.duration, main_size=tuple(a.size), content="texture", crf=23, preset="superfast"
             )
         gen_s = time.perf_counter() - t0
         videos = sorted(str(p) for p in src.rglob("*_demonstration_*_rgb.mp4"))
@@ -98,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
                         "decode_only_frames_per_s": round(n_dec / dec_s, 1),
                         "ingest_wall_s": round(ing_s, 2),
                         "decode_wall_s": round(dec_s, 2),
-                        "plan_s": round(e.seconds - 0.0, 2),
+                        "episode_s": round(e.seconds, 2),
                         "generate_s": round(gen_s, 1),
                     }
                 ),

@@ -5,7 +5,8 @@ One JSON line per worker count (``--workers``, default 1 and the CPU count):
 ``{"bench": "ingest", "workers", "duration_s", "realtime_factor" (recording s / ingest wall s),
 "decode_only_realtime_factor" (recording s / wall s to decode the three main videos, one process per video,
 ``workers`` at a time, no conversion), "ratio" (ingest / decode-only), "frames_per_s" (main-video frames ingested
-per wall second), "episode_s", ...}``. The recording is written with x264 ``superfast`` (CABAC, no B-frames). Goal: ratio >= 0.8, and ingest >= 1x real time on 4 cores.
+per wall second), "episode_s", ...}``. The recording is written with x264 ``superfast`` (CABAC, no
+B-frames). Goal: ratio >= 0.8, and ingest >= 1x real time on 4 cores.
 """
 
 from __future__ import annotations

@@ -132,7 +132,8 @@ def _calibration(
 
 def tag_track(rec: SideRecording, time_offset_s: float = 0.0) -> tagmod.TagTrack:
     """Detect the finger tags in every ultrawide frame (gray decode, ArUco + IPPE square)."""
-    assert rec.uw is not None and rec.uw_map is not None
+    if rec.uw is None or rec.uw_map is None:
+        raise InputError(rec.json_path, "was read without its ultrawide video")
     det = tagmod.make_detector()
     tags: list[dict[int, np.ndarray]] = []
     for _, img in video.decode(rec.files["ultrawide"], fmt="gray", expect_frames=rec.uw.n_frames):
@@ -167,7 +168,8 @@ def plan_demonstration(demo: Demonstration, cfg: IngestConfig, *, root: Path | N
     info: dict = {"sides": {}}
     verdicts: list[qa.Verdict] = []
     for side, r in recs.items():
-        assert r.rgb is not None and r.rgb_map is not None
+        if r.rgb is None or r.rgb_map is None:
+            raise InputError(r.json_path, "was read without its main video")
         info["sides"][side] = {
             "device": r.meta.deviceIdentifier,
             "gripper_id": r.meta.gripperID,
@@ -261,7 +263,8 @@ def plan_demonstration(demo: Demonstration, cfg: IngestConfig, *, root: Path | N
     # frames per step
     streams: list[StreamPlan] = []
     for side, r in recs.items():
-        assert r.rgb is not None and r.rgb_map is not None
+        if r.rgb is None or r.rgb_map is None:
+            raise InputError(r.json_path, "was read without its main video")
         frame_t = r.rgb_t[r.rgb_map.json_index] - offsets[side]
         streams.append(
             StreamPlan(
@@ -272,7 +275,8 @@ def plan_demonstration(demo: Demonstration, cfg: IngestConfig, *, root: Path | N
             )
         )
     head = recs["head"]
-    assert head.depth_hw is not None and head.rgb is not None
+    if head.depth_hw is None or head.rgb is None:
+        raise InputError(head.json_path, "was read without its depth or main video")
     dh, dw = head.depth_hw
     K_d = depth_intrinsics(head.K_main, (head.rgb.width, head.rgb.height), (dw, dh))
     depth_idx = align.latest_index(head.depth_t - offsets["head"], grid)

@@ -250,6 +250,12 @@ def ingest(
                     log.error("%s", e)
                     pbar.update(1)
                     continue
+                except Exception as e:  # a bug or an unforeseen input: reported with the demo, the others go on
+                    msg = f"{d.prefix}: unexpected {type(e).__name__}: {e}"
+                    results.append(EpisodeResult(d.prefix, "error", [msg], seconds=time.perf_counter() - t1))
+                    log.exception("%s", msg)
+                    pbar.update(1)
+                    continue
                 if not plan.accepted:
                     results.append(
                         EpisodeResult(d.prefix, "rejected", plan.reasons, plan, plan.t.size, time.perf_counter() - t1)

@@ -39,6 +39,7 @@ log = logging.getLogger("hommi.data.ingest")
 
 Status = Literal["written", "skipped", "rejected", "error", "stale"]
 FINGERPRINT_KEY = "ingest_fingerprint"
+MAX_CHUNK_S = 10.0
 
 
 @dataclass
@@ -119,7 +120,8 @@ def chunk_bounds(plan: EpisodePlan, cfg: IngestConfig) -> list[tuple[int, int]]:
             gop = max(gop, int(np.median(np.diff(s.video.key_pts)) * s.video.time_base * cfg.fps))
         elif s.video.key_pts.size <= 1:
             gop = max(gop, n)
-    size = max(int(cfg.chunk_s * cfg.fps), 3 * gop)
+    # bounded memory: a video with (almost) no keyframes re-decodes from its last keyframe per chunk instead
+    size = min(max(int(cfg.chunk_s * cfg.fps), 3 * gop), int(MAX_CHUNK_S * cfg.fps))
     return [(a, min(n, a + size)) for a in range(0, n, size)]
 
 

@@ -201,3 +201,24 @@ def test_killed_ingest_leaves_a_valid_dataset(session_src, tmp_path: Path) -> No
     assert sorted(e.status for e in res.episodes) == sorted(["skipped"] * n_before + ["written"] * (2 - n_before))
     assert Dataset(out).n_episodes == 2
     assert np.all(np.diff(Dataset(out).low_dim.timestamps_ns[: Dataset(out).episodes[0].end]) > 0)
+
+
+def test_missing_calibration(copy_src, tmp_path: Path) -> None:
+    src = copy_src()
+    for p in [p for p in src.rglob("*_grippercalibration_right*") if p.is_file()]:
+        p.unlink()
+    msg = _one_error(src, tmp_path / "o.zarr")
+    assert "gripper calibration recording" in msg and "right gripper" in msg and _json(src, "right").name in msg, msg
+
+
+def test_names_and_layout() -> None:
+    from hommi.data.iphone.layout import RecordingName, format_time, parse_times
+
+    n = RecordingName.parse("2026-04-30T00-41-19.500Z_34925_test-data-042926_demonstration_left")
+    assert n is not None and n.prefix == "2026-04-30T00-41-19.500Z_34925_test-data-042926_demonstration"
+    assert n.side == "left" and n.session == "test-data-042926" and n.date_dir == "2026-04-30"
+    assert RecordingName.parse("2026-04-30T00-41-19.500Z_34925_demonstration_left") is None
+    t = 1777509679.5
+    assert format_time(t) == "2026-04-30T00:41:19.500Z" and parse_times([format_time(t)], "x")[0] == t
+    with pytest.raises(ValueError, match="time zone"):
+        parse_times(["2026-04-30T00:41:19.500"], "poseTimes")

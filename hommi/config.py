@@ -2,7 +2,7 @@
 
 A ``PolicyConfig`` has four parts:
 
-- - ``model``: everything that shapes the network and its inputs / outputs. A checkpoint is refused when its
+- ``model``: everything that shapes the network and its inputs / outputs. A checkpoint is refused when its
   ``model`` part differs from the one the backend was configured with (``architecture_dict`` lists what
   counts).
 - ``train``: options the training loop reads (input perturbation, noise samples per observation, optimiser).
@@ -33,6 +33,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from common.errors import ConfigError, options
+from hommi.training.config import TrainConfig  # moved to the training package; re-exported here
 
 Vec3 = tuple[float, float, float]
 PATCH_SIZE = 16  # DINOv3 ViT-*/16
@@ -78,6 +79,13 @@ class WristConfig(_Frozen):
     enabled: bool = True
     cameras: tuple[str, str] = ("wrist_left", "wrist_right")
     image_size: int = Field(default=224, gt=0, description="square input size (pixels)")
+    eval_crop: float = Field(
+        default=0.95,
+        gt=0,
+        le=1,
+        description="evaluation / serving: centre crop of this fraction of the side, resized back (the authors' "
+        "eval_image_transforms CenterCrop 0.95); 1 = none",
+    )
 
 
 class HeadConfig(_Frozen):
@@ -100,6 +108,18 @@ class HeadConfig(_Frozen):
     pool_dim: int = Field(default=256, gt=0, description="key / value / query width of each pooling query")
     embed_dim: int = Field(default=768, gt=0, description="width of F_ego")
     arm_mask: bool = Field(default=True, description="mask points behind either gripper")
+    arm_mask_margin_m: float = Field(
+        default=0.13,
+        ge=0,
+        description="a point is an arm point when it lies more than this far behind either gripper (m). "
+        "The paper says z < 0 (margin 0); the authors' code keeps z > -0.13 m (gripper_length, the fingers), "
+        "so fingertips and held objects are not masked. Default: the authors' (their code made the results).",
+    )
+    depth_range_m: tuple[float, float] | None = Field(
+        default=(0.1, 4.0),
+        description="keep head points whose camera depth is strictly inside (min, max) m; None = no crop. The "
+        "paper is silent; the authors crop to (0.1, 4.0) m (depth_range in ego3d_lookat_policy.yaml).",
+    )
     gripper_forward_axis: Vec3 = Field(
         default=(0.0, 0.0, -1.0),
         description="the grippers' approach direction in their TCP frame. A point p (in a gripper's frame) "
@@ -107,6 +127,12 @@ class HeadConfig(_Frozen):
         "TCP site "
         "(common.robot_model) keeps the arm on +z, so forward is -z.",
     )
+
+    @model_validator(mode="after")
+    def _ranges(self) -> HeadConfig:
+        if self.depth_range_m is not None and not 0 <= self.depth_range_m[0] < self.depth_range_m[1]:
+            raise ValueError(f"head.depth_range_m {self.depth_range_m} must be (min, max) with 0 <= min < max")
+        return self
 
     @property
     def grid(self) -> int:
@@ -244,30 +270,7 @@ class ModelConfig(_Frozen):
         return d
 
 
-# --------------------------------------------------------------------------------------------- train / infere
-
-
-class TrainConfig(_Frozen):
-    """Options of the training loop (the paper's appendix, UMI's knobs)."""
-
-    input_perturbation: float = Field(
-        default=0.1,
-        ge=0,
-        description="DDPM-IP: the network input is noised with noise + p * randn, the target "
-        "stays the un-perturbed noise",
-    )
-    n_noise_samples: int = Field(
-        default=8, gt=0, description="diffusion noise samples per observation (the encoder runs once)"
-    )
-    lr: float = Field(default=7.5e-5, gt=0, description="AdamW lr of everything except the vision backbone")
-    encoder_lr: float = Field(default=7.5e-6, gt=0, description="AdamW lr of the DINOv3 backbone")
-    weight_decay: float = Field(default=1e-6, ge=0)
-    betas: tuple[float, float] = (0.95, 0.999)
-    epochs: int = Field(default=500, gt=0)
-    lr_warmup_steps: int = Field(default=2000, ge=0, description="linear warm-up before the cosine schedule")
-    ema_power: float = Field(default=0.75, gt=0, description="EMA decay = 1 - (1 + step / inv_gamma)^-power")
-    ema_inv_gamma: float = Field(default=1.0, gt=0)
-    ema_max_decay: float = Field(default=0.9999, gt=0, le=1)
+# --------------------------------------------------------------------------------------------- inference
 
 
 class GazeConfig(_Frozen):

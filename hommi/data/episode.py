@@ -124,7 +124,11 @@ def _check_array(
 ) -> np.ndarray:
     if not isinstance(a, np.ndarray):
         raise _fail(episode, key, f"expected a numpy array, got {type(a).__name__}")
-    if a.ndim != 1 + len(tail) or a.shape[0] != n or any(t is not None and s != t for s, t in zip(a.shape[1:], tail)):
+    if (
+        a.ndim != 1 + len(tail)
+        or a.shape[0] != n
+        or any(t is not None and s != t for s, t in zip(a.shape[1:], tail, strict=True))
+    ):
         want = ", ".join(["N"] + ["*" if t is None else str(t) for t in tail])
         raise _fail(episode, key, f"shape {a.shape}, expected ({want}) with N = {n}")
     if a.dtype.kind not in kinds:

@@ -88,7 +88,8 @@ def _check_ends(path: Path, ends: np.ndarray, names: list[str], n_rows: int | No
         )
     if n_rows is not None and int(ends[-1]) > n_rows:
         raise DatasetError(
-            f"dataset {str(path)!r}, key 'meta/episode_ends': episodes end at step {int(ends[-1])}, arrays have {n_rows}"
+            f"dataset {str(path)!r}, key 'meta/episode_ends': episodes end at step {int(ends[-1])}, "
+            f"arrays have {n_rows}"
         )
 
 
@@ -256,7 +257,8 @@ def open_layout(path: Path, root: zarr.Group, *, authors_step_rate_hz: float = 6
     if attrs.get("format") == FORMAT:
         if attrs.get("format_version") != FORMAT_VERSION:
             raise DatasetError(
-                f"dataset {str(path)!r}: format version {attrs.get('format_version')!r}, this code reads {FORMAT_VERSION}"
+                f"dataset {str(path)!r}: format version {attrs.get('format_version')!r}, "
+                f"this code reads {FORMAT_VERSION}"
             )
         if int(attrs.get("n_episodes", 0)) == 0:
             raise DatasetError(f"dataset {str(path)!r} has no committed episodes")

@@ -21,6 +21,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from hommi.config import ModelConfig, TrainConfig
+from hommi.model.augment import ImageAugment
 from hommi.model.ddim import DDIMSchedule
 from hommi.model.dit import DiT
 from hommi.model.normalizer import Normalizer, NormalizerStats
@@ -61,13 +62,16 @@ class HommiPolicy(nn.Module):
         self.obs_encoder = ObservationEncoder(cfg, load_encoder_weights=load_encoder_weights)
         self.denoiser = DiT(self.action_dim, cfg.action_horizon, self.obs_encoder.output_dim, cfg.dit)
         self.schedule = DDIMSchedule(cfg.diffusion)
+        self.augment = ImageAugment(cfg, self.train_cfg.augment)
 
     # ------------------------------------------------------------------------------------------ shared
 
     def encode(self, obs: Mapping[str, torch.Tensor]) -> torch.Tensor:
-        """Global condition (B, C) from batched model inputs (``representation`` keys)."""
+        """Global condition (B, C) from batched model inputs (``representation`` keys). Images go through
+        ``augment`` first: random crops and colour jitter in ``train()`` mode, the wrist eval crop in
+        ``eval()`` mode (serving)."""
         proprio = self.normalizer.normalize(obs["proprio"], "proprio")
-        return self.obs_encoder(obs, proprio)
+        return self.obs_encoder(self.augment(obs), proprio)
 
     # ------------------------------------------------------------------------------------------ training
 

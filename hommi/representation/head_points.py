@@ -5,8 +5,11 @@ nearest-neighbour downsampling, ``common.pointmap.downsample_nearest``) is
 
 1. flattened in raster order (patch index ``r * g + c``, the order of DINOv3's patch tokens);
 2. checked for points: ``(0, 0, 0)`` means "no point" (``common.pointmap.valid_points``);
-3. arm-masked: a point is dropped when it is behind either gripper (``p . forward < 0`` in that gripper's
-   frame at the same step), since the arms originate behind the grippers (the paper's ``z < 0`` rule);
+3. range- and arm-masked: a point is dropped when its camera depth is outside ``depth_range_m`` (the authors'
+   ``depth_range`` crop, ``0.1 < z < 4.0`` m), or when it is more than ``margin_m`` behind either gripper
+   (``p . forward < -margin`` in that gripper's frame at the same step), since the arms originate behind the
+   grippers (the paper's ``z < 0`` rule is ``margin = 0``; the authors' code keeps ``z > -0.13`` m, the finger
+   length, so fingers and held objects stay);
 4. reduced to ``k`` tokens: farthest point sampling over the kept points when more than ``k`` remain,
    otherwise all kept points followed by the lowest-index dropped ones as padding, which carry ``keep =
    False``;
@@ -39,9 +42,15 @@ class HeadTokens:
 
 
 def arm_keep_mask(
-    points_odom: np.ndarray, T_odom_left: np.ndarray, T_odom_right: np.ndarray, forward_axis: np.ndarray
+    points_odom: np.ndarray,
+    T_odom_left: np.ndarray,
+    T_odom_right: np.ndarray,
+    forward_axis: np.ndarray,
+    *,
+    margin_m: float = 0.0,
 ) -> np.ndarray:
-    """(N,) True where a point (N, 3, odometry) is in front of (or level with) both grippers."""
+    """(N,) True where a point (N, 3, odometry) is in front of both grippers, or at most ``margin_m`` behind
+    (``p . forward >= 0`` for margin 0, ``> -margin`` otherwise)."""
     axis = np.asarray(forward_axis, dtype=np.float64)
     axis = axis / np.linalg.norm(axis)
     keep = np.ones(points_odom.shape[0], dtype=bool)
@@ -49,8 +58,17 @@ def arm_keep_mask(
         T = np.asarray(T_odom_gripper, dtype=np.float64)
         # p_gripper = R^T (p - t); p_gripper . axis = (p - t) . (R axis)
         fwd_odom = T[:3, :3] @ axis
-        keep &= (points_odom - T[:3, 3]) @ fwd_odom >= 0.0
+        along = (points_odom - T[:3, 3]) @ fwd_odom
+        keep &= along >= 0.0 if margin_m == 0.0 else along > -margin_m
     return keep
+
+
+def depth_keep_mask(pm_cam: np.ndarray, depth_range_m: tuple[float, float] | None) -> np.ndarray:
+    """(N,) True where the camera-frame depth z is strictly inside ``depth_range_m`` (None: everything)."""
+    if depth_range_m is None:
+        return np.ones(pm_cam.shape[0], dtype=bool)
+    z = pm_cam[:, 2]
+    return (z > depth_range_m[0]) & (z < depth_range_m[1])
 
 
 def select_tokens(points: np.ndarray, keep: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
@@ -118,6 +136,8 @@ def head_tokens(
     k: int,
     arm_mask: bool,
     forward_axis: np.ndarray,
+    arm_margin_m: float = 0.0,
+    depth_range_m: tuple[float, float] | None = None,
     cache: TokenSelectionCache | None = None,
 ) -> HeadTokens:
     """Tokens of one step: ``pointmap_cam`` (g, g, 3) camera frame; poses (4, 4) of that step in odometry."""
@@ -125,14 +145,14 @@ def head_tokens(
     key = None
     selection = None
     if cache is not None:
-        extra = b"arm" if arm_mask else b"noarm"
+        extra = (b"arm" if arm_mask else b"noarm") + repr((arm_margin_m, depth_range_m)).encode()
         key = cache.key(pm, T_odom_camera, T_odom_left, T_odom_right, np.asarray(forward_axis), k=k, extra=extra)
         selection = cache.get(key)
     if selection is None:
-        keep = valid_points(pm)
+        keep = valid_points(pm) & depth_keep_mask(pm, depth_range_m)
         if arm_mask:
             points_odom = points_to_frame(T_odom_camera, pm)
-            keep &= arm_keep_mask(points_odom, T_odom_left, T_odom_right, forward_axis)
+            keep &= arm_keep_mask(points_odom, T_odom_left, T_odom_right, forward_axis, margin_m=arm_margin_m)
         selection = select_tokens(pm, keep, k)
         if cache is not None and key is not None:
             cache.put(key, selection)
@@ -142,4 +162,4 @@ def head_tokens(
     return HeadTokens(patch_index=idx.copy(), points=pts_ref, keep=keep_sel.copy())
 
 
-__all__ = ["HeadTokens", "TokenSelectionCache", "arm_keep_mask", "head_tokens", "select_tokens"]
+__all__ = ["HeadTokens", "TokenSelectionCache", "arm_keep_mask", "depth_keep_mask", "head_tokens", "select_tokens"]

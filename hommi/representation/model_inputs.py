@@ -131,6 +131,8 @@ def observation_to_model(
                 k=cfg.head.num_tokens,
                 arm_mask=cfg.head.arm_mask,
                 forward_axis=np.asarray(cfg.head.gripper_forward_axis),
+                arm_margin_m=cfg.head.arm_mask_margin_m,
+                depth_range_m=cfg.head.depth_range_m,
                 cache=cache,
             )
             for t in range(obs.steps)

@@ -158,17 +158,22 @@ class HommiBackend:
         with self._lock:
             return self._infer(obs)
 
+    def model_inputs(self, obs: ObservationWindow) -> tuple[OdomObservation, dict[str, np.ndarray]]:
+        """Validated window -> (odometry-frame observation, model inputs of one sample, not batched). The
+        training loader builds its samples with the same ``observation_to_model`` (train/serve test)."""
+        validate_window(obs, self.cfg.model, obs_dt_tolerance=self.opts.obs_dt_tolerance)
+        odom = OdomObservation.from_window(obs)
+        try:
+            return odom, observation_to_model(odom, self.cfg.model, cache=self._cache)
+        except (ValueError, np.linalg.LinAlgError) as e:
+            raise PolicyError(f"cannot build the model inputs: {e}") from e
+
     # ------------------------------------------------------------------------------------------ internals
 
     def _infer(self, obs: ObservationWindow) -> np.ndarray:
         t0 = time.perf_counter()
         m = self.cfg.model
-        validate_window(obs, m, obs_dt_tolerance=self.opts.obs_dt_tolerance)
-        odom = OdomObservation.from_window(obs)
-        try:
-            inputs = observation_to_model(odom, m, cache=self._cache)
-        except (ValueError, np.linalg.LinAlgError) as e:
-            raise PolicyError(f"cannot build the model inputs: {e}") from e
+        odom, inputs = self.model_inputs(obs)
         tensors = batch_to_tensors({k: v[None] for k, v in inputs.items()})
         noise = torch.randn(self.policy.noise_shape(1), generator=self._generator)
         t1 = time.perf_counter()

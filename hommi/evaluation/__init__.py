@@ -1,0 +1,1 @@
+"""Evaluation of trained policies (``offline``: held-out action error of a checkpoint on a dataset)."""

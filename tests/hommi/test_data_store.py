@@ -1,0 +1,340 @@
+"""The dataset format: round trips (directory and zip), the authors' layout, atomic writes, bad datasets."""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import signal
+import zipfile
+from pathlib import Path
+
+import numcodecs
+import numpy as np
+import pytest
+import zarr
+from imagecodecs.numcodecs import Jpegxl
+
+from hommi.data.conventions import head_from_camera, robot_tcp_to_umi, umi_tcp_to_robot
+from hommi.data.episode import DatasetError, Episode
+from hommi.data.layouts import pose_from_pos_rotvec
+from hommi.data.store import Dataset, DatasetWriter, ImageCodec
+from hommi.data.synthetic import synthetic_episode
+
+SMALL = {"wrist_size": 32, "head_size": 32}
+
+
+def small(seed: int, n: int = 12, **kw: object) -> Episode:
+    return synthetic_episode(n, seed=seed, **SMALL, **kw)  # type: ignore[arg-type]
+
+
+def write(path: Path, episodes: list[Episode], **kw: object) -> None:
+    with DatasetWriter(path, step_rate_hz=60.0, **kw) as w:  # type: ignore[arg-type]
+        for ep in episodes:
+            w.add_episode(ep)
+
+
+@pytest.mark.parametrize("name", ["d.zarr", "d.zarr.zip"])
+def test_round_trip_keeps_poses_exactly_and_images_within_jpeg_error(tmp_path: Path, name: str) -> None:
+    eps = [small(0), small(1, 9)]
+    write(tmp_path / name, eps)
+    write(tmp_path / name, [small(2, 7)])  # append to an existing dataset
+    ds = Dataset(tmp_path / name)
+    assert ds.n_episodes == 3 and len(ds) == 12 + 9 + 7 and ds.step_rate_hz == 60.0
+    assert [e.meta.name for e in ds.episodes] == ["synthetic_00000", "synthetic_00001", "synthetic_00002"]
+    assert ds.episodes[0].meta.code_version  # filled by the writer
+    back = ds.episode(1)
+    ref = eps[1].steps
+    for key in ("T_left", "T_right", "T_head_camera", "widths", "look_at"):
+        np.testing.assert_allclose(getattr(back.steps, key), getattr(ref, key), atol=1e-12, err_msg=key)
+    np.testing.assert_array_equal(back.steps.timestamps_ns, ref.timestamps_ns)
+    for cam in ("wrist_left", "wrist_right", "head"):
+        err = np.abs(back.steps.rgb[cam].astype(int) - ref.rgb[cam].astype(int))
+        assert err.mean() < 2.0 and err.max() < 40, cam  # JPEG q95 on smooth content
+    np.testing.assert_array_equal(back.steps.pointmaps["head"], ref.pointmaps["head"].astype(np.float32))
+    assert back.meta == eps[1].meta.model_copy(update={"code_version": back.meta.code_version})
+
+
+def test_streamed_episode_equals_added_episode(tmp_path: Path) -> None:
+    ep = small(3, 10)
+    with DatasetWriter(tmp_path / "s.zarr", step_rate_hz=60.0) as w, w.open_episode(ep.meta) as app:
+        s = ep.steps
+        for lo, hi in ((0, 4), (4, 10)):
+            app.append(
+                type(s)(
+                    timestamps_ns=s.timestamps_ns[lo:hi],
+                    T_left=s.T_left[lo:hi],
+                    T_right=s.T_right[lo:hi],
+                    T_head_camera=s.T_head_camera[lo:hi],
+                    widths=s.widths[lo:hi],
+                    look_at=s.look_at[lo:hi],  # type: ignore[index]
+                    rgb={k: v[lo:hi] for k, v in s.rgb.items()},
+                    pointmaps={k: v[lo:hi] for k, v in s.pointmaps.items()},
+                )
+            )
+    got = Dataset(tmp_path / "s.zarr").episode(0)
+    np.testing.assert_allclose(got.steps.T_left, ep.steps.T_left, atol=1e-12)
+    assert len(got) == 10
+
+
+def test_jpegxl_codec_writes_the_authors_codec(tmp_path: Path) -> None:
+    write(tmp_path / "x.zarr", [small(0, 3)], image_codec=ImageCodec("jpegxl", 99))
+    arr = zarr.open_group(str(tmp_path / "x.zarr"), mode="r")["data/rgb_wrist_left"]
+    assert arr.compressor.codec_id == "imagecodecs_jpegxl"
+    assert Dataset(tmp_path / "x.zarr").frame("rgb", "wrist_left", 0).shape == (32, 32, 3)
+
+
+# --------------------------------------------------------------------------------------------- authors
+
+
+def _authors_zip(path: Path, eps: list[Episode]) -> None:
+    """A replay buffer in the authors' layout (UMI TCP axes, rotation vectors, camera-frame look-at)."""
+    from scipy.spatial.transform import Rotation
+
+    def cat(f):  # type: ignore[no-untyped-def]
+        return np.concatenate([f(e.steps) for e in eps])
+
+    store = zarr.MemoryStore()
+    root = zarr.group(store)
+    data, meta = root.require_group("data"), root.require_group("meta")
+    for side, key in (("left", "T_left"), ("right", "T_right"), ("head", "T_head_camera")):
+        T = cat(lambda s, key=key: getattr(s, key))
+        if side != "head":
+            T = robot_tcp_to_umi(T, side)
+        data.array(f"gripper_{side}_eef_pos", T[:, :3, 3].astype(np.float32), compressor=None)
+        rv = Rotation.from_matrix(T[:, :3, :3]).as_rotvec().astype(np.float32)
+        data.array(f"gripper_{side}_eef_rot_axis_angle", rv, compressor=None)
+    w = cat(lambda s: s.widths).astype(np.float32)
+    data.array("gripper_left_gripper_width", w[:, :1], compressor=None)
+    data.array("gripper_right_gripper_width", w[:, 1:], compressor=None)
+    H = cat(lambda s: s.T_head_camera)
+    la = cat(lambda s: s.look_at)
+    p_cam = np.einsum("nji,nj->ni", H[:, :3, :3], la - H[:, :3, 3])
+    data.array("camera_head_lookatpoint", p_cam.astype(np.float16), chunks=(1, 3), compressor=None)
+    jxl = Jpegxl(level=99, lossless=False, numthreads=1)
+    for ours, theirs in (("wrist_left", "camera_left_main_rgb"), ("head", "camera_head_main_rgb")):
+        img = cat(lambda s, ours=ours: s.rgb[ours])
+        data.array(theirs, img, chunks=(1, *img.shape[1:]), compressor=jxl)
+    pm = cat(lambda s: s.pointmaps["head"]).astype(np.float16)
+    blosc = numcodecs.Blosc(cname="zstd", clevel=5, shuffle=numcodecs.Blosc.BITSHUFFLE)
+    data.array("camera_head_pointmap", pm, chunks=(1, *pm.shape[1:]), compressor=blosc)
+    meta.array("episode_ends", np.cumsum([len(e) for e in eps]).astype(np.int64), compressor=None)
+    zs = zarr.ZipStore(str(path), mode="w")
+    zarr.copy_store(store, zs)
+    zs.close()
+
+
+def test_reads_the_authors_replay_buffer(tmp_path: Path) -> None:
+    eps = [small(0), small(1, 8)]
+    _authors_zip(tmp_path / "dataset.zarr.zip", eps)
+    ds = Dataset(tmp_path / "dataset.zarr.zip")
+    assert ds.layout.name == "authors" and ds.n_episodes == 2 and ds.step_rate_hz == 60.0
+    assert set(ds.cameras) == {"wrist_left", "head"} and ds.pointmap_cameras == ("head",)
+    got = ds.episode(1).steps
+    ref = eps[1].steps
+    np.testing.assert_allclose(got.T_left, ref.T_left, atol=2e-5)  # float32 rotation vectors
+    np.testing.assert_allclose(got.T_right, ref.T_right, atol=2e-5)
+    np.testing.assert_allclose(got.T_head_camera, ref.T_head_camera, atol=2e-5)
+    np.testing.assert_allclose(got.look_at, ref.look_at, atol=5e-3)  # float16 camera-frame points
+    assert np.abs(np.diff(got.timestamps_ns) - 1e9 / 60).max() <= 1.0  # their 60 Hz grid, ns rounding
+    assert np.abs(got.rgb["head"].astype(int) - ref.rgb["head"]).mean() < 3
+
+
+def test_tcp_conventions() -> None:
+    T = pose_from_pos_rotvec(np.array([[0.1, 0.2, 0.3]]), np.array([[0.3, -0.2, 0.5]]))
+    for side in ("left", "right"):
+        ours = umi_tcp_to_robot(T, side)
+        np.testing.assert_allclose(ours[:, :3, 3], T[:, :3, 3])
+        # the approach axis: UMI +z is this robot's -z
+        np.testing.assert_allclose(ours[0, :3, :3] @ [0, 0, -1], T[0, :3, :3] @ [0, 0, 1], atol=1e-12)
+        np.testing.assert_allclose(robot_tcp_to_umi(ours, side), T, atol=1e-12)
+    link = head_from_camera(T)
+    np.testing.assert_allclose(link[0, :3, :3] @ [1, 0, 0], T[0, :3, :3] @ [0, 0, 1], atol=1e-12)  # x = optical axis
+    np.testing.assert_allclose(link[0, :3, :3] @ [0, 0, 1], T[0, :3, :3] @ [0, -1, 0], atol=1e-12)  # z = image up
+
+
+# --------------------------------------------------------------------------------------------- atomicity
+
+
+def _killed_writer(path: str) -> None:
+    w = DatasetWriter(path)
+    app = w.open_episode(small(9, 12).meta)
+    app.append(small(9, 12).steps)
+    app.close()
+    os.kill(os.getpid(), signal.SIGKILL)  # dies before commit()
+
+
+@pytest.mark.parametrize("name", ["k.zarr", "k.zarr.zip"])
+def test_killed_writer_leaves_the_previous_dataset(tmp_path: Path, name: str) -> None:
+    path = tmp_path / name
+    write(path, [small(0), small(1)])
+    proc = mp.get_context("fork").Process(target=_killed_writer, args=(str(path),))
+    proc.start()
+    proc.join(60)
+    assert proc.exitcode == -signal.SIGKILL
+    ds = Dataset(path)
+    assert ds.n_episodes == 2 and len(ds) == 24
+    ds.validate_frames()
+    write(path, [small(2)])  # the next writer cleans up and appends
+    assert Dataset(path).n_episodes == 3
+
+
+def test_failed_episode_is_discarded_and_the_rest_commits(tmp_path: Path) -> None:
+    path = tmp_path / "f.zarr"
+    write(path, [small(0)])
+    with DatasetWriter(path) as w:
+        w.add_episode(small(1))
+        with pytest.raises(RuntimeError), w.open_episode(small(2).meta) as app:
+            app.append(small(2).steps)
+            raise RuntimeError("source file broke mid-episode")
+    ds = Dataset(path)
+    assert [e.meta.name for e in ds.episodes] == ["synthetic_00000", "synthetic_00001"] and len(ds) == 24
+
+
+def test_second_writer_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "l.zarr"
+    with DatasetWriter(path, step_rate_hz=60.0), pytest.raises(DatasetError, match="another process"):
+        DatasetWriter(path, step_rate_hz=60.0)
+
+
+def test_writer_refuses_mismatched_episodes(tmp_path: Path) -> None:
+    path = tmp_path / "m.zarr"
+    write(path, [small(0)])
+    with DatasetWriter(path) as w:
+        with pytest.raises(DatasetError, match=r"synthetic_00000.*already"):
+            w.add_episode(small(0))
+        bad = small(5)
+        bad.steps.rgb = {k: v for k, v in bad.steps.rgb.items() if k != "head"}
+        with pytest.raises(DatasetError, match=r"synthetic_00005.*missing \['rgb_head'\]"):
+            w.add_episode(bad)
+        with pytest.raises(DatasetError, match=r"synthetic_00006.*timestamps_ns.*20\.000 Hz"):
+            w.add_episode(synthetic_episode(6, seed=6, step_rate_hz=20.0, **SMALL))
+        with pytest.raises(DatasetError, match=r"synthetic_00007.*rgb_wrist_left.*\[48, 48, 3\]"):
+            w.add_episode(synthetic_episode(6, seed=7, wrist_size=48, head_size=32))
+    assert Dataset(path).n_episodes == 1
+
+
+# --------------------------------------------------------------------------------------------- bad datasets
+
+
+def test_episode_validation_names_episode_and_key() -> None:
+    ep = small(0)
+    ep.steps.T_left = ep.steps.T_left.copy()
+    ep.steps.T_left[5, 0, 3] = np.nan
+    with pytest.raises(DatasetError, match=r"'synthetic_00000', key 'T_left'.*step 5"):
+        ep.validate()
+    ep = small(1)
+    ep.steps.widths = ep.steps.widths.astype(np.int64)
+    with pytest.raises(DatasetError, match=r"'synthetic_00001', key 'widths': dtype int64"):
+        ep.validate()
+
+
+def _tamper(path: Path, fn) -> None:  # type: ignore[no-untyped-def]
+    root = zarr.open_group(str(path), mode="a")
+    fn(root)
+
+
+def _dataset(tmp_path: Path) -> Path:
+    path = tmp_path / "b.zarr"
+    write(path, [small(0), small(1), small(2)])
+    return path
+
+
+def test_missing_key_is_named(tmp_path: Path) -> None:
+    path = _dataset(tmp_path)
+    _tamper(path, lambda r: r["data"].__delitem__("tcp_right_pose7"))
+    with pytest.raises(DatasetError, match=r"key 'data/tcp_right_pose7': missing"):
+        Dataset(path)
+
+
+def test_wrong_dtype_is_named(tmp_path: Path) -> None:
+    path = _dataset(tmp_path)
+
+    def retype(r: zarr.Group) -> None:
+        a = r["data/gripper_widths"][:]
+        del r["data"]["gripper_widths"]
+        r["data"].array("gripper_widths", a.astype(np.int32), compressor=None)
+
+    _tamper(path, retype)
+    with pytest.raises(DatasetError, match=r"key 'data/gripper_widths': dtype int32"):
+        Dataset(path)
+
+
+def test_nan_pose_names_the_episode(tmp_path: Path) -> None:
+    path = _dataset(tmp_path)
+
+    def poison(r: zarr.Group) -> None:
+        a = r["data/head_camera_pose7"]
+        row = a[12 + 3]
+        row[1] = np.nan
+        a[12 + 3] = row
+
+    _tamper(path, poison)
+    with pytest.raises(DatasetError, match=r"episode 'synthetic_00001', key 'data/head_camera_pose7': NaN or inf at step 3"):
+        Dataset(path)
+
+
+def test_empty_episode_is_named(tmp_path: Path) -> None:
+    path = _dataset(tmp_path)
+
+    def empty(r: zarr.Group) -> None:
+        r["meta/episode_ends"][:] = [12, 12, 36]
+
+    _tamper(path, empty)
+    with pytest.raises(DatasetError, match=r"episode 'synthetic_00001'.*empty"):
+        Dataset(path)
+
+
+def test_truncated_zip_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "t.zarr.zip"
+    write(path, [small(0), small(1)])
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+    with pytest.raises(DatasetError, match=r"t\.zarr\.zip.*cannot be opened"):
+        Dataset(path)
+
+
+def test_missing_frame_chunk_names_episode_and_step(tmp_path: Path) -> None:
+    path = _dataset(tmp_path)
+    (path / "data" / "rgb_head" / "26.0.0.0").unlink()
+    ds = Dataset(path)
+    with pytest.raises(DatasetError, match=r"episode 'synthetic_00002', key 'data/rgb_head', step 2: the chunk is missing"):
+        ds.frame("rgb", "head", 26)
+    with pytest.raises(DatasetError, match="chunk is missing"):
+        ds.validate_frames()
+
+
+def test_damaged_zip_member_is_named(tmp_path: Path) -> None:
+    path = tmp_path / "c.zarr.zip"
+    write(path, [small(0)])
+    with zipfile.ZipFile(path) as zf:
+        info = zf.getinfo("data/rgb_wrist_left/4.0.0.0")
+    raw = bytearray(path.read_bytes())
+    start = info.header_offset + 30 + len(info.filename) + len(info.extra)
+    raw[start + 40 : start + 60] = b"\x00" * 20
+    path.write_bytes(bytes(raw))
+    ds = Dataset(path)
+    with pytest.raises(DatasetError, match=r"episode 'synthetic_00000', key 'data/rgb_wrist_left', step 4"):
+        ds.frame("rgb", "wrist_left", 4)
+
+
+def _read_in_child(ds: Dataset, q: mp.Queue) -> None:  # type: ignore[type-arg]
+    try:
+        q.put(float(sum(ds.frame("rgb", "head", i).mean() for i in range(len(ds)))))
+    except Exception as e:  # pragma: no cover - reported to the parent
+        q.put(repr(e))
+
+
+def test_forked_readers_of_one_zip_do_not_share_a_handle(tmp_path: Path) -> None:
+    path = tmp_path / "w.zarr.zip"
+    write(path, [small(0), small(1)])
+    ds = Dataset(path)
+    expect = float(sum(ds.frame("rgb", "head", i).mean() for i in range(len(ds))))
+    ctx = mp.get_context("fork")
+    q = ctx.Queue()
+    procs = [ctx.Process(target=_read_in_child, args=(ds, q)) for _ in range(2)]
+    for p in procs:
+        p.start()
+    got = [q.get(timeout=60) for _ in procs]
+    for p in procs:
+        p.join(30)
+    assert got == [expect, expect]

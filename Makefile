@@ -12,7 +12,7 @@ FILE      ?=
 BASE_PYTHON ?= python3
 
 .PHONY: venv up test test-fast lint format bench bench-codec bench-sim bench-wbc bench-bridge bench-policy \
-        bench-record record replay info router clean
+        bench-record bench-train record replay info router train clean
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(BASE_PYTHON) -m venv $(VENV)
@@ -48,7 +48,7 @@ format: venv
 	$(PY) -m ruff format .
 
 ## Benchmarks print one JSON object per line on stdout.
-bench: bench-codec bench-sim bench-wbc bench-bridge bench-policy bench-record
+bench: bench-codec bench-sim bench-wbc bench-bridge bench-policy bench-record bench-train
 
 bench-codec: venv
 	@$(PY) -m common.bench_codec
@@ -67,6 +67,19 @@ bench-policy: venv
 
 bench-record: venv
 	@$(PY) -m services.recorder.bench
+
+bench-train: venv
+	@$(PY) -m hommi.training.bench
+
+## Train a policy: `make train CONFIG=tiny DATA=data.zarr OUT=runs/x [SET="train.epochs=50"] [ARGS=--resume]`.
+## CONFIG is a preset (hommi, tiny, ...) or a YAML file; DATA may list several datasets (comma-separated).
+## Multi-GPU: `torchrun --nproc_per_node=8 -m hommi.training.train ...` (same arguments).
+TRAIN_CONFIG = $(if $(filter deploy/%,$(CONFIG)),hommi,$(CONFIG))
+OUT ?= runs/$(notdir $(basename $(TRAIN_CONFIG)))
+train: venv
+	@test -n "$(DATA)" || (echo "usage: make train CONFIG=hommi DATA=data.zarr [OUT=runs/x] [SET=...] [ARGS=...]" >&2; exit 2)
+	$(PY) -m hommi.training.train --config $(TRAIN_CONFIG) --data $(DATA) --out $(OUT) \
+		$(foreach s,$(SET),--set $(s)) $(ARGS)
 
 record: venv
 	$(PY) -m services.recorder.record --config $(CONFIG) $(if $(FILE),--out $(FILE))

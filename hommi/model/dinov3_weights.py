@@ -70,7 +70,15 @@ def rope_periods(dim: int, heads: int, base: float = 100.0) -> torch.Tensor:
 
 
 def hf_to_meta_layout(state_dict: Mapping[str, torch.Tensor], num_heads: int) -> dict[str, torch.Tensor]:
-    """HF ``DINOv3ViTModel`` keys -> Meta ``dinov3_vit*`` keys (non-gated MLP: ViT-S/B/L)."""
+    """HF ``DINOv3ViTModel`` keys -> Meta ``dinov3_vit*`` keys (non-gated MLP: ViT-S/B/L); a missing key is a
+    ``ConfigError`` naming it."""
+    try:
+        return _hf_to_meta(state_dict, num_heads)
+    except KeyError as e:
+        raise ConfigError(f"HF DINOv3 weights lack the key {e.args[0]!r}") from None
+
+
+def _hf_to_meta(state_dict: Mapping[str, torch.Tensor], num_heads: int) -> dict[str, torch.Tensor]:
     sd = dict(state_dict)
     for pre in _HF_PREFIXES:
         if all(k.startswith(pre) for k in sd):
@@ -79,26 +87,29 @@ def hf_to_meta_layout(state_dict: Mapping[str, torch.Tensor], num_heads: int) ->
         raise ConfigError("HF DINOv3 weights with a gated MLP (ViT-S+/H+/7B) are not supported; use dinov3-vitb16")
     cls = sd.pop("embeddings.cls_token")
     dim = int(cls.shape[-1])
+    like = {"dtype": cls.dtype, "device": cls.device}
     out: dict[str, torch.Tensor] = {
         "cls_token": cls.reshape(1, 1, dim),
         "storage_tokens": sd.pop("embeddings.register_tokens"),
-        "mask_token": sd.pop("embeddings.mask_token", torch.zeros(1, 1, dim)).reshape(1, dim),
+        "mask_token": sd.pop("embeddings.mask_token", torch.zeros(1, 1, dim, **like)).reshape(1, dim),
         "patch_embed.proj.weight": sd.pop("embeddings.patch_embeddings.weight"),
         "patch_embed.proj.bias": sd.pop("embeddings.patch_embeddings.bias"),
         "norm.weight": sd.pop("norm.weight"),
         "norm.bias": sd.pop("norm.bias"),
-        "rope_embed.periods": rope_periods(dim, num_heads),
+        "rope_embed.periods": rope_periods(dim, num_heads).to(cls.device),
     }
     depth = 1 + max(int(k.split(".")[1]) for k in sd if k.startswith("layer."))
     for i in range(depth):
         s, b = f"layer.{i}.", f"blocks.{i}."
         q, k, v = (sd.pop(f"{s}attention.{x}_proj.weight") for x in "qkv")
         out[b + "attn.qkv.weight"] = torch.cat([q, k, v])
-        qb = sd.pop(f"{s}attention.q_proj.bias", torch.zeros(dim))
-        kb = sd.pop(f"{s}attention.k_proj.bias", torch.zeros(dim))
-        vb = sd.pop(f"{s}attention.v_proj.bias", torch.zeros(dim))
+        qb = sd.pop(f"{s}attention.q_proj.bias", torch.zeros(dim, **like))
+        kb = sd.pop(f"{s}attention.k_proj.bias", torch.zeros(dim, **like))
+        vb = sd.pop(f"{s}attention.v_proj.bias", torch.zeros(dim, **like))
         out[b + "attn.qkv.bias"] = torch.cat([qb, kb, vb])
-        out[b + "attn.qkv.bias_mask"] = torch.cat([torch.ones(dim), torch.zeros(dim), torch.ones(dim)])
+        out[b + "attn.qkv.bias_mask"] = torch.cat(
+            [torch.ones(dim, **like), torch.zeros(dim, **like), torch.ones(dim, **like)]
+        )
         for src, dst in (
             ("attention.o_proj", "attn.proj"),
             ("norm1", "norm1"),

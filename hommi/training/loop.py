@@ -141,6 +141,7 @@ class Trainer:
                 )
                 + "\n"
             )
+        self._validated_at = -1
         self.train_ds = SampleDataset(self.data, split.train)
         self.val_ds = SampleDataset(self.data, split.val)
 
@@ -205,6 +206,7 @@ class Trainer:
 
     def _after_validation(self, val: dict[str, float]) -> None:
         p = self.progress
+        self._validated_at = p.step
         if not val:
             return
         self.log.scalars(p.step, {f"val/{k}": v for k, v in val.items()}, epoch=p.epoch)
@@ -265,7 +267,7 @@ class Trainer:
                 if p.epoch % tc.checkpoint_every_epochs == 0 or p.epoch == tc.epochs:
                     self._save("latest", last_val)
         bar.close()
-        if not last_val or done:
+        if self._validated_at != p.step:
             last_val = self.validate()
             self._after_validation(last_val)
         self._save("latest", last_val)

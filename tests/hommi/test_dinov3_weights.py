@@ -1,4 +1,4 @@
-"""DINOv3 weights from local files only: Meta's .pth layout (via timm's filter) and timm's safetensors."""
+"""DINOv3 weights from local files only: Meta's .pth layout (via timm's filter), timm's and HF's safetensors."""
 
 from __future__ import annotations
 
@@ -11,7 +11,9 @@ from safetensors.torch import save_file
 from common.errors import ConfigError
 from hommi.config import EncoderConfig
 from hommi.model.dinov3_weights import (
+    is_hf_layout,
     is_meta_layout,
+    meta_to_hf_layout,
     load_dinov3_weights,
     meta_state_dict_from_timm,
     read_state_dict,
@@ -109,3 +111,78 @@ def test_wrong_or_missing_files_are_clear_errors(tmp_path: Path) -> None:
 def test_non_dinov3_models_are_refused() -> None:
     with pytest.raises(ConfigError, match="not a DINOv3 model"):
         create_vit(EncoderConfig(timm_name="vit_base_patch16_224"))
+
+
+# --------------------------------------------------------------------------------------------- HF layout
+
+#: Key names and shapes of transformers' DINOv3ViTModel for dinov3-vitb16 (hidden 768, 12 layers, 12 heads,
+#: MLP 3072, 4 register tokens, query/value bias, no key bias), as in its model.safetensors.
+HF_VITB_KEYS = {
+    "embeddings.cls_token": (1, 1, 768),
+    "embeddings.mask_token": (1, 1, 768),
+    "embeddings.register_tokens": (1, 4, 768),
+    "embeddings.patch_embeddings.weight": (768, 3, 16, 16),
+    "embeddings.patch_embeddings.bias": (768,),
+    "norm.weight": (768,),
+    "norm.bias": (768,),
+    **{
+        f"layer.{i}.{name}": shape
+        for i in range(12)
+        for name, shape in {
+            "norm1.weight": (768,),
+            "norm1.bias": (768,),
+            "attention.q_proj.weight": (768, 768),
+            "attention.q_proj.bias": (768,),
+            "attention.k_proj.weight": (768, 768),
+            "attention.v_proj.weight": (768, 768),
+            "attention.v_proj.bias": (768,),
+            "attention.o_proj.weight": (768, 768),
+            "attention.o_proj.bias": (768,),
+            "layer_scale1.lambda1": (768,),
+            "norm2.weight": (768,),
+            "norm2.bias": (768,),
+            "mlp.up_proj.weight": (3072, 768),
+            "mlp.up_proj.bias": (3072,),
+            "mlp.down_proj.weight": (768, 3072),
+            "mlp.down_proj.bias": (768,),
+            "layer_scale2.lambda1": (768,),
+        }.items()
+    },
+}
+
+
+def test_hf_vitb16_key_names_and_shapes_map_onto_the_encoder() -> None:
+    """A synthetic state dict with exactly the HF DINOv3ViTModel ViT-B/16 names and shapes loads strictly into
+    the configured encoder (meta device: no 85 M-parameter allocation)."""
+    with torch.device("meta"):
+        vit = create_vit(EncoderConfig())
+        hf = {k: torch.empty(s) for k, s in HF_VITB_KEYS.items()}
+    assert is_hf_layout(hf) and not is_meta_layout(hf)
+    sd = to_timm_layout(hf, vit)
+    own = vit.state_dict()
+    assert set(sd) == set(own)
+    assert all(tuple(sd[k].shape) == tuple(own[k].shape) for k in own)
+
+
+def test_meta_to_hf_produces_the_hf_names() -> None:
+    with torch.device("meta"):
+        hf = meta_to_hf_layout(meta_state_dict_from_timm(create_vit(EncoderConfig())))
+    assert {k: tuple(v.shape) for k, v in hf.items()} == HF_VITB_KEYS
+
+
+@pytest.mark.parametrize("prefix", ["", "model."])
+def test_hf_safetensors_file_loads_with_identical_outputs(tmp_path: Path, prefix: str) -> None:
+    src = create_vit(SMALL)
+    _randomise(src, 4)
+    meta = meta_state_dict_from_timm(src)
+    hf = {prefix + k: v.contiguous() for k, v in meta_to_hf_layout(meta).items()}
+    path = tmp_path / "model.safetensors"
+    save_file(hf, str(path))
+    enc = ImageEncoder(SMALL.model_copy(update={"weights": str(path)}))
+    for size in (224, 512):
+        torch.testing.assert_close(_tokens(enc.vit, size), _tokens(src, size), rtol=0, atol=0)
+    # a wrong key is named
+    del hf[prefix + "layer.1.layer_scale2.lambda1"]
+    save_file(hf, str(path))
+    with pytest.raises(ConfigError, match=r"lack the key 'layer\.1\.layer_scale2\.lambda1'"):
+        ImageEncoder(SMALL.model_copy(update={"weights": str(path)}))

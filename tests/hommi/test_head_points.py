@@ -140,3 +140,25 @@ def test_selection_cache_returns_identical_tokens() -> None:
     moved[0, 3] += 0.3
     head_tokens(pm, T_cam, moved, T_right, np.eye(4), **kw)
     assert cache.misses == 2
+
+
+def test_arm_mask_margin_keeps_points_just_behind_the_tcp() -> None:
+    """The authors' rule keeps z > -0.13 m in both gripper frames (z = forward there; -z here)."""
+    T_left = make_T(R_GRIPPER_FORWARD, np.array([0.5, 0.2, 1.0]))  # approach (TCP -z) along odometry +x
+    T_right = make_T(R_GRIPPER_FORWARD, np.array([0.5, -0.2, 1.0]))
+    xs = np.array([0.6, 0.5, 0.45, 0.38, 0.36, 0.2])  # 0.1 m ahead ... 0.3 m behind the TCP plane
+    pts = np.stack([xs, np.zeros_like(xs), np.full_like(xs, 1.0)], axis=1)
+    np.testing.assert_array_equal(arm_keep_mask(pts, T_left, T_right, TCP_FORWARD), [1, 1, 0, 0, 0, 0])
+    np.testing.assert_array_equal(arm_keep_mask(pts, T_left, T_right, TCP_FORWARD, margin_m=0.13), [1, 1, 1, 1, 0, 0])
+
+
+def test_depth_range_drops_near_and_far_points() -> None:
+    pm = np.zeros((4, 4, 3), dtype=np.float32)
+    pm[..., 2] = np.array([0.05, 0.5, 3.9, 4.5] * 4).reshape(4, 4)
+    pm[..., 0] = 0.01  # every entry holds a point
+    T = np.eye(4)
+    toks = head_tokens(pm, T, T, T, T, k=16, arm_mask=False, forward_axis=TCP_FORWARD, depth_range_m=(0.1, 4.0))
+    kept_z = pm.reshape(-1, 3)[toks.patch_index[toks.keep], 2]
+    assert toks.keep.sum() == 8 and np.allclose(np.sort(np.unique(kept_z)), [0.5, 3.9])
+    all_in = head_tokens(pm, T, T, T, T, k=16, arm_mask=False, forward_axis=TCP_FORWARD)
+    assert all_in.keep.all()

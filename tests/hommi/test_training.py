@@ -1,0 +1,149 @@
+"""Training end to end on CPU: memorise and sample, resume bit-identically, the CLI and its outputs, torchrun
+(DDP, gloo, 2 processes), offline evaluation, and the encoder-initialisation guard."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from safetensors.torch import load_file
+
+from common.errors import ConfigError
+from hommi.checkpoint import load_checkpoint
+from hommi.config import PolicyConfig, _update, get_config
+from hommi.data.store import DatasetWriter
+from hommi.data.synthetic import synthetic_episode
+from hommi.evaluation.offline import evaluate_checkpoint
+from hommi.model.policy import batch_to_tensors
+from hommi.representation.model_inputs import collate
+from hommi.training.loop import Trainer
+
+REPO = Path(__file__).resolve().parents[2]
+
+#: tiny, with 32 px cameras (2 x 2 head patches, 4 tokens) and a 64-wide DiT: the same code paths.
+NET = {"wrist": {"image_size": 32}, "head": {"image_size": 32, "num_tokens": 4}, "dit": {"dim": 64, "num_heads": 2}}
+
+
+def cfg_for(**train: object) -> PolicyConfig:
+    base = {"num_workers": 0, "log_every_steps": 5, "sampler": {"val_ratio": 0.0, "query_period_s": 0.3}}
+    base.update(train)
+    return _update(get_config("tiny"), model=NET, train=base)
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Two episodes with different goals; 3 samples each at the 0.3 s query period."""
+    path = tmp_path_factory.mktemp("train") / "d.zarr"
+    with DatasetWriter(path, step_rate_hz=60.0) as w:
+        for s in range(2):
+            w.add_episode(synthetic_episode(150, seed=s, wrist_size=32, head_size=32))
+    return path
+
+
+def test_training_refuses_a_random_init_dinov3(tmp_path: Path, data: Path) -> None:
+    with pytest.raises(ConfigError, match=r"random initialisation.*--allow-random-encoder"):
+        Trainer(get_config("hommi"), [str(data)], tmp_path / "run")
+
+
+def test_tiny_trains_then_samples_the_training_trajectories(tmp_path: Path, data: Path) -> None:
+    """Memorisation on 6 samples: DDIM-sampled, un-normalised actions reproduce each sample's own trajectory
+    (mean position error < 15 mm; the targets are ~55 mm apart on average), and every prediction is nearest
+    to its own target (the conditioning is used)."""
+    cfg = cfg_for(
+        epochs=500, batch_size=6, lr=3e-3, encoder_lr=3e-3, lr_warmup_steps=10, val_every_epochs=10_000,
+        checkpoint_every_epochs=10_000, augment={"enabled": False},
+    )  # fmt: skip
+    trainer = Trainer(cfg, [str(data)], tmp_path / "run", progress_bar=False)
+    summary = trainer.fit()
+    assert summary["step"] == 500
+    policy = load_checkpoint(tmp_path / "run" / "latest", weights="model").policy
+    samples = [trainer.data.sample(trainer.data.split.train, i) for i in range(len(trainer.data.split.train))]
+    batch = batch_to_tensors(collate(samples))
+    with torch.no_grad():
+        noise = torch.randn(policy.noise_shape(len(samples)), generator=torch.Generator().manual_seed(0))
+        pred = policy.sample(batch, noise)
+    target = batch["action"]
+    err_mm = (pred[..., 0:3] - target[..., 0:3]).norm(dim=-1).mean(-1) * 1e3  # left gripper, per sample
+    dist = (pred[:, None, :, 0:3] - target[None, :, :, 0:3]).norm(dim=-1).mean(-1)  # (pred i, target j)
+    spread = (target[:, None, :, 0:3] - target[None, :, :, 0:3]).norm(dim=-1).mean(-1) * 1e3
+    assert float(spread.sum() / (spread.numel() - len(samples))) > 40.0
+    assert float(err_mm.mean()) < 15.0, err_mm
+    assert torch.equal(dist.argmin(dim=1), torch.arange(len(samples)))
+    la_err = (pred[..., 18:21] - target[..., 18:21]).norm(dim=-1).mean() * 1e3
+    assert float(la_err) < 40.0
+    ev = evaluate_checkpoint(tmp_path / "run" / "latest", [str(data)], episodes="all", weights="model")
+    assert ev["samples"] == 6 and ev["position_mm"] < 20.0
+
+
+def _train(out: Path, data: Path, max_steps: int, *, resume: bool = False) -> None:
+    cfg = cfg_for(epochs=4, batch_size=2, max_steps=max_steps, val_every_epochs=2, checkpoint_every_epochs=2)
+    t = Trainer(cfg, [str(data)], out, progress_bar=False, resume=resume)
+    t.fit()
+
+
+def test_resume_continues_bit_identically(tmp_path: Path, data: Path) -> None:
+    """7 steps straight vs 4 steps (stopped mid-epoch: 3 batches per epoch), then resumed to 7."""
+    _train(tmp_path / "a", data, 7)
+    _train(tmp_path / "b", data, 4)
+    _train(tmp_path / "b", data, 7, resume=True)
+    for f in ("model.safetensors", "ema.safetensors"):
+        a, b = load_file(str(tmp_path / "a/latest" / f)), load_file(str(tmp_path / "b/latest" / f))
+        assert a.keys() == b.keys()
+        for k in a:
+            assert torch.equal(a[k], b[k]), (f, k)
+    sa = json.loads((tmp_path / "a/latest/train_state.json").read_text())
+    sb = json.loads((tmp_path / "b/latest/train_state.json").read_text())
+    assert (sa["step"], sa["epoch"], sa["batch"]) == (sb["step"], sb["epoch"], sb["batch"]) == (7, 2, 1)
+    with pytest.raises(ConfigError, match="already has a checkpoint"):
+        _train(tmp_path / "a", data, 8)
+
+
+def test_cli_writes_checkpoints_logs_and_curves(tmp_path: Path, data: Path) -> None:
+    from hommi.training.train import main
+
+    cfg_file = tmp_path / "cfg.yaml"
+    cfg_file.write_text(
+        "base: tiny\nmodel:\n  wrist: {image_size: 32}\n  head: {image_size: 32, num_tokens: 4}\n"
+        "train:\n  num_workers: 1\n  batch_size: 2\n  epochs: 2\n  log_every_steps: 1\n"
+        "  sampler: {val_ratio: 0.5, query_period_s: 0.3}\n"
+    )
+    out = tmp_path / "run"
+    rc = main(["--config", str(cfg_file), "--data", str(data), "--out", str(out), "--no-progress", "--set", "train.val_every_epochs=1"])
+    assert rc == 0
+    for f in ("config.json", "metrics.jsonl", "curves.png", "latest/model.safetensors", "best/ema.safetensors"):
+        assert (out / f).is_file(), f
+    assert any(p.name.startswith("events.out.tfevents") for p in (out / "tb").iterdir())
+    recs = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    val = [r for r in recs if "val/position_mm" in r]
+    assert len(val) == 2 and all(np.isfinite(r["val/rotation_deg"]) for r in val)
+    assert [r["step"] for r in recs if "train/loss" in r] == [1, 2]  # 3 samples, batch 2: 1 step per epoch
+    info = json.loads((out / "latest" / "config.json").read_text())["info"]
+    assert len(info["val_episodes"][0]) == 1
+    ev = evaluate_checkpoint(out / "best", [str(data)])  # the recorded validation episode
+    assert ev["samples"] == 3 and np.isfinite(ev["position_mm"])
+    assert main(["--config", "nope", "--data", str(data), "--out", str(tmp_path / "x")]) == 2
+
+
+def test_torchrun_ddp_on_cpu_with_two_processes(tmp_path: Path, data: Path) -> None:
+    out = tmp_path / "ddp"
+    cfg_file = tmp_path / "cfg.yaml"
+    cfg_file.write_text(f"base: tiny\nmodel: {json.dumps(NET)}\n")
+    env = {**os.environ, "PYTHONPATH": str(REPO), "OMP_NUM_THREADS": "1"}
+    cmd = [
+        sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2",
+        "-m", "hommi.training.train", "--config", str(cfg_file), "--data", str(data), "--out", str(out),
+        "--no-progress", "--set", "train.batch_size=1", "--set", "train.num_workers=0", "--set", "train.max_steps=2",
+        "--set", "train.sampler.val_ratio=0.5", "--set", "train.sampler.query_period_s=0.3",
+    ]  # fmt: skip
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600, cwd=REPO)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    summary = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert summary["step"] == 2
+    state = json.loads((out / "latest" / "train_state.json").read_text())
+    assert state["step"] == 2 and (out / "latest" / "ema.safetensors").is_file()

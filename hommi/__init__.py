@@ -25,6 +25,18 @@ Module map:
   - ``ddim``            DDPM training / DDIM sampling schedule (parity-tested against diffusers)
   - ``policy``          ``HommiPolicy``: ``compute_loss(batch)`` for training, ``sample(...)`` for inference
   - ``ema``             exponential moving average of weights (UMI schedule)
+  - ``augment``         image augmentation inside the policy (train crops / jitter, the eval crop)
+- ``data/``           numpy + zarr, no torch: the one dataset format
+  - ``episode``         ``Episode`` / ``Steps`` / ``EpisodeMeta`` (what every origin becomes), validation
+  - ``store``           ``DatasetWriter`` (atomic) and ``Dataset`` (validated reader), codecs
+  - ``layouts``         our layout and the authors' ``dataset.zarr.zip``
+  - ``conventions``     UMI TCP -> this robot's TCP, head camera -> head frame
+  - ``sampler``         observation / action indices, the action index convention, episode split
+  - ``samples``         dataset steps -> model inputs through ``representation`` (``TrainingSet``)
+  - ``synthetic``       synthetic episodes
+- ``training/``       ``config`` (``TrainConfig``), ``optim``, ``state``, ``metrics``, ``logs``, ``ddp``, ``loop``
+                      (``Trainer``), ``train`` (CLI), ``bench``
+- ``evaluation/``     ``offline`` (held-out action error of a checkpoint)
 - ``checkpoint``      safetensors + JSON checkpoints, config-mismatch refusal
 - ``runner``          device / bf16 autocast / torch.compile / CUDA-graph execution of one inference
 - ``synthetic``       synthetic observation windows and training samples (tests, bench, end-to-end)

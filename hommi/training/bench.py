@@ -45,7 +45,7 @@ def _pct(xs: list[float], q: float) -> float:
     return float(np.percentile(np.asarray(xs), q)) if xs else float("nan")
 
 
-def make_dataset(root: Path, episodes: int = 2, steps: int = 140) -> Path:
+def make_dataset(root: Path, episodes: int = 1, steps: int = 130) -> Path:
     path = root / "bench.zarr"
     with DatasetWriter(path, step_rate_hz=60.0) as w:
         for s in range(episodes):
@@ -148,10 +148,26 @@ def main(argv: list[str] | None = None) -> int:
         bs = a.batch_size or tc.batch_size
         workers = tc.num_workers if a.workers is None else a.workers
         if not a.cuda_only:
-            print(json.dumps(row("tiny", torch.device("cpu"), data, batch_size=min(bs, 8), workers=workers, iters=a.iters, n_batches=a.batches)), flush=True)
+            print(
+                json.dumps(
+                    row(
+                        "tiny",
+                        torch.device("cpu"),
+                        data,
+                        batch_size=min(bs, 8),
+                        workers=workers,
+                        iters=a.iters,
+                        n_batches=a.batches,
+                    )
+                ),
+                flush=True,
+            )
         if torch.cuda.is_available():
             dev = torch.device("cuda")
-            print(json.dumps(row("hommi", dev, data, batch_size=bs, workers=workers, iters=a.iters, n_batches=a.batches)), flush=True)
+            print(
+                json.dumps(row("hommi", dev, data, batch_size=bs, workers=workers, iters=a.iters, n_batches=a.batches)),
+                flush=True,
+            )
     return 0
 
 

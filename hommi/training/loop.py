@@ -29,6 +29,7 @@ from torch import nn
 from torch.nn.parallel import DistributedDataParallel as DDP
 
 from common.errors import ConfigError
+from hommi.checkpoint import check_compatible, read_checkpoint_config
 from hommi.config import PolicyConfig
 from hommi.data.sampler import EpochOrder
 from hommi.data.samples import TrainingSet
@@ -99,6 +100,8 @@ class Trainer:
             len(split.train), self.tc.batch_size, seed=self.tc.seed, rank=self.env.rank, world_size=self.env.world_size
         )
         if resume:
+            saved, _ = read_checkpoint_config(latest)
+            check_compatible(saved, cfg)
             stats = NormalizerStats.from_json(json.loads((latest / "normalizer.json").read_text()))
         else:
             stats = NormalizerStats.fit(*self.data.low_dim_arrays(split.train), cfg.model)

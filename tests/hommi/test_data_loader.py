@@ -120,8 +120,8 @@ def test_train_and_serve_build_identical_model_inputs(dataset: Path, tmp_path: P
     backend = make_backend({"checkpoint": str(ckpt), "seed": 0})
     ds = Dataset(dataset)
     g = cfg.model.head.grid
-    from hommi.synthetic import window_from_odom
     from hommi.representation.model_inputs import OdomObservation
+    from hommi.synthetic import window_from_odom
 
     for i in (0, 1, 57, len(ts.split.train) - 1):
         s = ts.split.train[i]
@@ -140,7 +140,7 @@ def test_train_and_serve_build_identical_model_inputs(dataset: Path, tmp_path: P
         _, serve_inputs = backend.model_inputs(window)
         assert set(serve_inputs) == set(train_inputs) - {"action"}
         for k, v in serve_inputs.items():
-            if k == "head_points" or k == "proprio":  # pose7 on the wire: float64 quaternion round trip
+            if k in {"head_points", "proprio"}:  # pose7 on the wire: float64 quaternion round trip
                 np.testing.assert_allclose(v, train_inputs[k], atol=1e-6, err_msg=k)
             else:
                 np.testing.assert_array_equal(v, train_inputs[k], err_msg=k)
@@ -168,3 +168,12 @@ def test_missing_camera_or_labels_are_named(dataset: Path, tmp_path: Path) -> No
         TrainingSet([str(path)], small_cfg().model, NEXT)
     grippers_only = small_cfg("tiny_wrist_only")
     assert len(TrainingSet([str(path)], grippers_only.model, NEXT).split.train) > 0
+
+
+def test_the_data_path_imports_without_torch() -> None:
+    """Ingest tools and loader workers use hommi.data without torch."""
+    import subprocess
+    import sys
+
+    code = "import sys, hommi.data.store, hommi.data.samples, hommi.data.synthetic; sys.exit('torch' in sys.modules)"
+    assert subprocess.run([sys.executable, "-c", code], check=False).returncode == 0

@@ -269,7 +269,9 @@ def test_nan_pose_names_the_episode(tmp_path: Path) -> None:
         a[12 + 3] = row
 
     _tamper(path, poison)
-    with pytest.raises(DatasetError, match=r"episode 'synthetic_00001', key 'data/head_camera_pose7': NaN or inf at step 3"):
+    with pytest.raises(
+        DatasetError, match=r"episode 'synthetic_00001', key 'data/head_camera_pose7': NaN or inf at step 3"
+    ):
         Dataset(path)
 
 
@@ -297,7 +299,9 @@ def test_missing_frame_chunk_names_episode_and_step(tmp_path: Path) -> None:
     path = _dataset(tmp_path)
     (path / "data" / "rgb_head" / "26.0.0.0").unlink()
     ds = Dataset(path)
-    with pytest.raises(DatasetError, match=r"episode 'synthetic_00002', key 'data/rgb_head', step 2: the chunk is missing"):
+    with pytest.raises(
+        DatasetError, match=r"episode 'synthetic_00002', key 'data/rgb_head', step 2: the chunk is missing"
+    ):
         ds.frame("rgb", "head", 26)
     with pytest.raises(DatasetError, match="chunk is missing"):
         ds.validate_frames()

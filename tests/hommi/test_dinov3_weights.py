@@ -13,9 +13,9 @@ from hommi.config import EncoderConfig
 from hommi.model.dinov3_weights import (
     is_hf_layout,
     is_meta_layout,
-    meta_to_hf_layout,
     load_dinov3_weights,
     meta_state_dict_from_timm,
+    meta_to_hf_layout,
     read_state_dict,
     to_timm_layout,
 )

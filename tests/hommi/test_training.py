@@ -114,7 +114,19 @@ def test_cli_writes_checkpoints_logs_and_curves(tmp_path: Path, data: Path) -> N
         "  sampler: {val_ratio: 0.5, query_period_s: 0.3}\n"
     )
     out = tmp_path / "run"
-    rc = main(["--config", str(cfg_file), "--data", str(data), "--out", str(out), "--no-progress", "--set", "train.val_every_epochs=1"])
+    rc = main(
+        [
+            "--config",
+            str(cfg_file),
+            "--data",
+            str(data),
+            "--out",
+            str(out),
+            "--no-progress",
+            "--set",
+            "train.val_every_epochs=1",
+        ]
+    )
     assert rc == 0
     for f in ("config.json", "metrics.jsonl", "curves.png", "latest/model.safetensors", "best/ema.safetensors"):
         assert (out / f).is_file(), f
@@ -141,7 +153,7 @@ def test_torchrun_ddp_on_cpu_with_two_processes(tmp_path: Path, data: Path) -> N
         "--no-progress", "--set", "train.batch_size=1", "--set", "train.num_workers=0", "--set", "train.max_steps=2",
         "--set", "train.sampler.val_ratio=0.5", "--set", "train.sampler.query_period_s=0.3",
     ]  # fmt: skip
-    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600, cwd=REPO)
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600, cwd=REPO, check=False)
     assert proc.returncode == 0, proc.stderr[-3000:]
     summary = json.loads(proc.stdout.strip().splitlines()[-1])
     assert summary["step"] == 2

@@ -12,7 +12,7 @@ FILE      ?=
 BASE_PYTHON ?= python3
 
 .PHONY: venv up test test-fast lint format bench bench-codec bench-sim bench-wbc bench-bridge bench-policy \
-        bench-record bench-ingest ingest record replay info router clean
+        bench-record bench-train bench-ingest ingest record replay info router train clean
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(BASE_PYTHON) -m venv $(VENV)
@@ -48,7 +48,7 @@ format: venv
 	$(PY) -m ruff format .
 
 ## Benchmarks print one JSON object per line on stdout.
-bench: bench-codec bench-sim bench-wbc bench-bridge bench-policy bench-record bench-ingest
+bench: bench-codec bench-sim bench-wbc bench-bridge bench-policy bench-record bench-train bench-ingest
 
 bench-codec: venv
 	@$(PY) -m common.bench_codec
@@ -65,16 +65,30 @@ bench-bridge: venv
 bench-policy: venv
 	@$(PY) -m services.policy_server.bench
 
-bench-bench-ingest: venv
+bench-record: venv
+	@$(PY) -m services.recorder.bench
+
+bench-ingest: venv
 	@$(PY) -m hommi.data.ingest.bench $(BENCH_ARGS)
 
-# make ingest SRC=<iPhUMI export folder | run.mcap> OUT=<dataset.zarr> [ARGS="--set qa.max_speed_m_s=4"]
+## Human demonstrations / robot runs -> dataset: `make ingest SRC=<iPhUMI export folder | run.mcap> OUT=<dataset.zarr>`
+## [ARGS="--set qa.max_speed_m_s=4"]; report in <OUT>.report/ (hommi/data/ingest/README.md).
 ingest: venv
-	@test -n "$(SRC)" -a -n "$(OUT)" || { echo "usage: make ingest SRC=<export folder or run.mcap> OUT=<dataset.zarr>"; exit 2; }
+	@test -n "$(SRC)" -a -n "$(OUT)" || { echo "usage: make ingest SRC=<export folder or run.mcap> OUT=<dataset.zarr>" >&2; exit 2; }
 	$(PY) -m hommi.data.ingest "$(SRC)" "$(OUT)" $(ARGS)
 
-record: venv
-	@$(PY) -m services.recorder.bench
+bench-train: venv
+	@$(PY) -m hommi.training.bench
+
+## Train a policy: `make train CONFIG=tiny DATA=data.zarr OUT=runs/x [SET="train.epochs=50"] [ARGS=--resume]`.
+## CONFIG is a preset (hommi, tiny, ...) or a YAML file; DATA may list several datasets (comma-separated).
+## Multi-GPU: `torchrun --nproc_per_node=8 -m hommi.training.train ...` (same arguments).
+TRAIN_CONFIG = $(if $(filter deploy/%,$(CONFIG)),hommi,$(CONFIG))
+OUT ?= runs/$(notdir $(basename $(TRAIN_CONFIG)))
+train: venv
+	@test -n "$(DATA)" || (echo "usage: make train CONFIG=hommi DATA=data.zarr [OUT=runs/x] [SET=...] [ARGS=...]" >&2; exit 2)
+	$(PY) -m hommi.training.train --config $(TRAIN_CONFIG) --data $(DATA) --out $(OUT) \
+		$(foreach s,$(SET),--set $(s)) $(ARGS)
 
 record: venv
 	$(PY) -m services.recorder.record --config $(CONFIG) $(if $(FILE),--out $(FILE))

@@ -37,6 +37,7 @@ from common.errors import ModelError
 from common.pointmap import depth_to_pointmap
 from common.robot_model import COMMAND_JOINTS, NameMap
 from common.schemas import RobotCommand, RobotState
+from common.stereo import StereoDepth
 from services.sim.cameras import CameraRenderer, T_base_camera_pose7, add_depth_noise, pinhole_intrinsics
 from services.sim.commands import CheckedCommand, CommandLimits, CommandRejected, check_command
 from services.sim.config import SimConfig
@@ -44,7 +45,6 @@ from services.sim.frames import CameraImages
 from services.sim.model import HEAD_LEFT_CAM, HEAD_RIGHT_CAM, RobotIndex, build_robot_spec, tune_gains
 from services.sim.render_profile import DecimationReport, apply_render_profile
 from services.sim.scenes import Evaluation, Scene, StartPose, make_scene
-from services.sim.stereo import StereoDepth
 
 log = logging.getLogger("hommi.sim.plant")
 

@@ -128,7 +128,11 @@ def _make_sgbm(pair: RectifiedPair, opts: dict[str, Any]) -> StereoMatcher:
     return SgbmMatcher(SgbmOptions.model_validate(opts))
 
 
-_REGISTRY: dict[str, MatcherFactory] = {"sgbm": _make_sgbm}
+#: name -> factory, or "module:factory" imported on first use (keeps torch out of this module)
+_REGISTRY: dict[str, MatcherFactory | str] = {
+    "sgbm": _make_sgbm,
+    "torchscript": "common.stereo_torch:make_torchscript_matcher",
+}
 
 
 def register_matcher(name: str, factory: MatcherFactory) -> None:
@@ -145,16 +149,16 @@ def matcher_names() -> list[str]:
 def make_matcher(name: str, pair: RectifiedPair, opts: dict[str, Any] | None = None) -> StereoMatcher:
     """The matcher ``name`` (registered, or ``"module:factory"``) for ``pair``; errors list the valid names."""
     factory = _REGISTRY.get(name)
-    if factory is None:
-        if ":" not in name:
-            raise ConfigError(
-                f"unknown stereo matcher {name!r}; valid: {options(_REGISTRY)} or a plug-in 'module:factory'"
-            )
-        module, _, attr = name.partition(":")
+    if factory is None and ":" not in name:
+        raise ConfigError(f"unknown stereo matcher {name!r}; valid: {options(_REGISTRY)} or a plug-in 'module:factory'")
+    if factory is None or isinstance(factory, str):
+        target = factory or name
+        module, _, attr = target.partition(":")
         try:
             factory = getattr(importlib.import_module(module), attr)
         except (ImportError, AttributeError) as e:
-            raise ConfigError(f"stereo matcher plug-in {name!r} cannot be loaded: {e}") from e
+            raise ConfigError(f"stereo matcher plug-in {target!r} cannot be loaded: {e}") from e
+    assert not isinstance(factory, str)
     try:
         m = factory(pair, dict(opts or {}))
     except ValidationError as e:

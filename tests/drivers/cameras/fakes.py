@@ -383,3 +383,22 @@ class FakeVideoCapture:
 
     def release(self) -> None:
         self.released = True
+
+
+class WallFakeClock(FakeClock):
+    """The robot's monotonic clock for real-time tests: fakes that 'advance' it sleep instead."""
+
+    def __init__(self) -> None:
+        import time
+
+        self._time = time
+        super().__init__(time.monotonic_ns())
+
+    def now_ns(self) -> int:
+        return self._time.monotonic_ns()
+
+    def advance(self, dt_ns: int) -> None:
+        self._time.sleep(max(0, dt_ns) / 1e9)
+
+    def advance_to(self, t_ns: int) -> None:
+        self._time.sleep(max(0, t_ns - self.now_ns()) / 1e9)

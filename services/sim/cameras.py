@@ -5,6 +5,9 @@ z forward), so ``R_cv = R_mujoco @ diag(1, -1, -1)``. MuJoCo renders a symmetric
 ``fy = fx = (H / 2) / tan(fovy / 2)``; pixel ``(u, v)`` covers ``[u, u + 1)`` so its centre, the integer coordinate
 that ``common.pointmap`` uses, puts the principal point at ``((W - 1) / 2, (H - 1) / 2)``.
 
+With ``calibration:`` set in the sim config, cameras are placed from the robot's calibration file
+(``calibrated_rig``): the same mounts, stereo baseline and letterboxed training views as the camera driver.
+
 Rendering uses ``mujoco.Renderer`` (``MUJOCO_GL=egl`` headless), one renderer per resolution, always from the
 thread that created it (the GL context belongs to that thread).
 """
@@ -17,7 +20,10 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from common.geometry import T_inv, T_to_pose7, make_T
+from common.calibration import View, load_calibration
+from common.camera_geometry import letterbox, output_T_link_camera, rectify_pair, view_intrinsics
+from common.errors import ModelError
+from common.geometry import T_inv, T_to_pose7, make_T, mat_to_quat
 from common.schemas import Intrinsics
 from services.sim.render_profile import Profile, scene_flags
 
@@ -113,3 +119,64 @@ def add_depth_noise(depth: np.ndarray, std_m: float, rng: np.random.Generator) -
     out[valid] += rng.normal(0.0, std_m, int(valid.sum())).astype(np.float32)
     out[out < 0] = 0.0
     return out
+
+
+# ------------------------------------------------------------------------------------------ calibrated rig
+@dataclass(frozen=True)
+class RigCamera:
+    """A sim camera placed from the robot's calibration file: rendered at ``width`` x ``height`` (the view's
+    content rows) with a symmetric frustum, published letterboxed to ``view`` with ``view_intrinsics``."""
+
+    name: str
+    body: str
+    T_body_camera: np.ndarray  # OpenCV optical frame in the body frame
+    view: View
+
+    @property
+    def width(self) -> int:
+        return self.view.width
+
+    @property
+    def height(self) -> int:
+        return self.view.inner_height
+
+    @property
+    def fovy_deg(self) -> float:
+        return self.view.vfov_deg
+
+    def intrinsics(self) -> Intrinsics:
+        return view_intrinsics(self.view)
+
+    def letterbox(self, a: np.ndarray | None) -> np.ndarray | None:
+        return None if a is None else letterbox(a, self.view)
+
+
+def calibrated_rig(path: str, head_right: str = "head_right") -> dict[str, RigCamera]:
+    """Camera id -> placement from a calibration file (``common.calibration``): the outputs ``head`` (the
+    rectified left camera of its stereo pair; ``head_right`` = the rectified right one, ``baseline`` along +x),
+    ``wrist_left`` and ``wrist_right``. Sim and robot then share mounts, baseline and published geometry."""
+    calib = load_calibration(path)
+    rig: dict[str, RigCamera] = {}
+    for name in ("head", "wrist_left", "wrist_right"):
+        link, T = output_T_link_camera(calib, name)
+        o = calib.output(name)
+        rig[name] = RigCamera(name, link, T, o.view)
+        if o.stereo is not None:
+            pair = calib.pair(o.stereo)
+            rect = rectify_pair(calib.camera(pair.left), calib.camera(pair.right), pair)
+            rig[head_right] = RigCamera(head_right, link, T @ make_T(np.eye(3), np.array([rect.baseline_m, 0, 0])), o.view)
+    return rig
+
+
+def add_rig_cameras(spec: mujoco.MjSpec, rig: dict[str, RigCamera]) -> None:
+    """Add the rig's cameras to the model (MuJoCo cameras look along their -z: ``R_mj = R_cv @ diag(1,-1,-1)``)."""
+    for cam in rig.values():
+        body = spec.body(cam.body)
+        if body is None:
+            raise ModelError(f"calibration mounts camera {cam.name!r} on {cam.body!r}, which the model lacks")
+        c = body.add_camera()
+        c.name = cam.name
+        c.pos = cam.T_body_camera[:3, 3].copy()
+        c.quat = mat_to_quat(cam.T_body_camera[:3, :3] @ R_MJ_TO_CV)
+        c.fovy = cam.fovy_deg
+        c.resolution = np.array([cam.width, cam.height], dtype=float)

@@ -196,6 +196,12 @@ class SimConfig(ServiceConfig):
     render_profile: Literal["light", "full"] = Field(
         default="light", description="light: decimated visuals, no shadows/reflections/skybox/MSAA; full: as modelled"
     )
+    calibration: str | None = Field(
+        default=None,
+        description="the robot's camera calibration file (python -m calibration): camera mounts, stereo baseline "
+        "and letterboxed views come from it (the same as the camera driver's) instead of 'mounts', "
+        "'stereo.baseline_m' and each camera's width/height/fovy_deg; None = those config fields",
+    )
     cameras: CamerasConfig = Field(default_factory=CamerasConfig)
     stereo: StereoConfig = Field(default_factory=StereoConfig)
     mounts: MountConfig = Field(default_factory=MountConfig)

@@ -35,6 +35,7 @@ from common.robot_model import (
     load_spec,
     make_planar_base,
 )
+from services.sim.cameras import add_rig_cameras, calibrated_rig
 from services.sim.config import SimConfig
 
 #: Camera names in the model are the camera ids on the wire.
@@ -178,7 +179,11 @@ def _rot_x(deg: float) -> np.ndarray:
 
 
 def add_cameras(spec: mujoco.MjSpec, nm: NameMap, cfg: SimConfig) -> None:
-    """The neck stereo pair and the two wrist cameras (MuJoCo convention: the camera looks along its -z)."""
+    """The neck stereo pair and the two wrist cameras (MuJoCo convention: the camera looks along its -z);
+    placed from the robot's calibration file when the config names one (``services.sim.cameras``)."""
+    if cfg.calibration is not None:
+        add_rig_cameras(spec, calibrated_rig(cfg.calibration))
+        return
     head = spec.body(nm.head_body)
     # Pitch down by head_pitch_deg about the link's y axis (positive = look down), then the camera axes.
     R_head = _rot_y(cfg.mounts.head_pitch_deg) @ _R_HEAD_LINK_CAM
@@ -278,6 +283,9 @@ def build_robot_spec(cfg: SimConfig) -> tuple[mujoco.MjSpec, NameMap]:
     spec.option.iterations = 50
     spec.option.tolerance = 1e-8
     size = max(c.width for _, c in cfg.cameras.items()), max(c.height for _, c in cfg.cameras.items())
+    if cfg.calibration is not None:
+        rig = calibrated_rig(cfg.calibration).values()
+        size = max(size[0], *(c.width for c in rig)), max(size[1], *(c.height for c in rig))
     spec.visual.global_.offwidth = max(int(size[0]), 64)
     spec.visual.global_.offheight = max(int(size[1]), 64)
     return spec, nm

@@ -36,9 +36,16 @@ import numpy as np
 from common.errors import ModelError
 from common.pointmap import depth_to_pointmap
 from common.robot_model import COMMAND_JOINTS, NameMap
-from common.schemas import RobotCommand, RobotState
+from common.schemas import Intrinsics, RobotCommand, RobotState
 from common.stereo import StereoDepth
-from services.sim.cameras import CameraRenderer, T_base_camera_pose7, add_depth_noise, pinhole_intrinsics
+from services.sim.cameras import (
+    CameraRenderer,
+    RigCamera,
+    T_base_camera_pose7,
+    add_depth_noise,
+    calibrated_rig,
+    pinhole_intrinsics,
+)
 from services.sim.commands import CheckedCommand, CommandLimits, CommandRejected, check_command
 from services.sim.config import SimConfig
 from services.sim.frames import CameraImages
@@ -89,6 +96,7 @@ class SimPlant:
         self.last_reject = ""
         self._renderer: CameraRenderer | None = None
         self._stereo: StereoDepth | None = None
+        self.rig: dict[str, RigCamera] | None = calibrated_rig(cfg.calibration) if cfg.calibration else None
         self._q0 = self._initial_q()
         self.reset()
         inertia = tune_gains(self.model, self.data, self.idx, cfg)
@@ -337,14 +345,33 @@ class SimPlant:
             self._renderer = CameraRenderer(self.model, self.cfg.render_profile)
         return self._renderer
 
+    def render_size(self, camera: str) -> tuple[int, int]:
+        """(width, height) a camera is rendered at (the calibrated view's content rows, or the config's size)."""
+        if self.rig is not None:
+            return self.rig[camera].width, self.rig[camera].height
+        c = getattr(self.cfg.cameras, "head" if camera == HEAD_RIGHT_CAM else camera)
+        return c.width, c.height
+
+    def intrinsics(self, camera: str) -> Intrinsics:
+        """What a camera's published frames carry (letterboxed view with a calibration file)."""
+        if self.rig is not None:
+            return self.rig[camera].intrinsics()
+        c = getattr(self.cfg.cameras, "head" if camera == HEAD_RIGHT_CAM else camera)
+        return pinhole_intrinsics(c.width, c.height, c.fovy_deg)
+
+    def _letterbox(self, camera: str, a: np.ndarray | None) -> np.ndarray | None:
+        return a if self.rig is None or a is None else self.rig[camera].letterbox(a)
+
     def stereo(self) -> StereoDepth:
         if self._stereo is None:
             h = self.cfg.cameras.head
-            K = pinhole_intrinsics(h.width, h.height, h.fovy_deg)
+            w, hh = self.render_size(HEAD_LEFT_CAM)
+            fx = pinhole_intrinsics(w, hh, self.rig[HEAD_LEFT_CAM].fovy_deg if self.rig else h.fovy_deg).fx
             s = self.cfg.stereo
+            baseline = self.rig[HEAD_RIGHT_CAM].T_body_camera[:3, 3] - self.rig[HEAD_LEFT_CAM].T_body_camera[:3, 3]
             self._stereo = StereoDepth(
-                K.fx,
-                s.baseline_m,
+                fx,
+                float(np.linalg.norm(baseline)) if self.rig is not None else s.baseline_m,
                 num_disparities=s.num_disparities,
                 block_size=s.block_size,
                 max_depth_m=h.max_depth_m,
@@ -357,10 +384,9 @@ class SimPlant:
         for cam in CAPTURE_CAMERAS:
             c = getattr(self.cfg.cameras, cam)
             if c.enabled:
-                self.renderer.render(self.data, cam, c.width, c.height, rgb=True, depth=True)
+                self.renderer.render(self.data, cam, *self.render_size(cam), rgb=True, depth=True)
         if self.cfg.stereo.depth_source == "sgbm" or self.cfg.stereo.publish_right:
-            h = self.cfg.cameras.head
-            self.renderer.render(self.data, HEAD_RIGHT_CAM, h.width, h.height, rgb=True)
+            self.renderer.render(self.data, HEAD_RIGHT_CAM, *self.render_size(HEAD_RIGHT_CAM), rgb=True)
             self.stereo()
 
     def capture_kinds(self, camera: str) -> dict[str, tuple[str, ...]]:
@@ -390,24 +416,23 @@ class SimPlant:
         left = r.render(
             self.data,
             camera,
-            c.width,
-            c.height,
+            *self.render_size(camera),
             rgb=("rgb" in want) or sgbm,
             depth=need_depth and not sgbm,
             max_depth_m=c.max_depth_m,
         )
-        K = pinhole_intrinsics(c.width, c.height, c.fovy_deg)
+        K = self.intrinsics(camera)
         out = []
         depth = left.depth
         right_img = None
         if right:
-            right_img = r.render(self.data, HEAD_RIGHT_CAM, c.width, c.height, rgb=True, depth=False).rgb
+            right_img = r.render(self.data, HEAD_RIGHT_CAM, *self.render_size(camera), rgb=True, depth=False).rgb
         if sgbm:
             if left.rgb is None or right_img is None:
                 raise RuntimeError("SGBM needs both head images")
             depth = self.stereo().depth(left.rgb, right_img)
         if depth is not None:
-            depth = add_depth_noise(depth, c.depth_noise_std_m, self._noise_rng)
+            depth = self._letterbox(camera, add_depth_noise(depth, c.depth_noise_std_m, self._noise_rng))
         pointmap = None
         if "pointmap" in want and depth is not None:
             pointmap = depth_to_pointmap(depth, K)
@@ -417,7 +442,7 @@ class SimPlant:
                 camera_id=camera,
                 intrinsics=K,
                 T_base_camera=T_base_camera_pose7(self.data, self.idx.cameras[camera], base),
-                rgb=left.rgb if "rgb" in want else None,
+                rgb=self._letterbox(camera, left.rgb) if "rgb" in want else None,
                 depth=depth if "depth" in want else None,
                 pointmap=pointmap,
                 render_ms=(time.perf_counter() - t0) * 1e3,  # the whole capture: renders, matching, noise
@@ -429,7 +454,7 @@ class SimPlant:
                     camera_id=HEAD_RIGHT_CAM,
                     intrinsics=K,
                     T_base_camera=T_base_camera_pose7(self.data, self.idx.cameras[HEAD_RIGHT_CAM], base),
-                    rgb=right_img,
+                    rgb=self._letterbox(HEAD_RIGHT_CAM, right_img),
                 )
             )
         return out

@@ -368,10 +368,13 @@ class SimPlant:
             w, hh = self.render_size(HEAD_LEFT_CAM)
             fx = pinhole_intrinsics(w, hh, self.rig[HEAD_LEFT_CAM].fovy_deg if self.rig else h.fovy_deg).fx
             s = self.cfg.stereo
-            baseline = self.rig[HEAD_RIGHT_CAM].T_body_camera[:3, 3] - self.rig[HEAD_LEFT_CAM].T_body_camera[:3, 3]
+            baseline = s.baseline_m
+            if self.rig is not None:
+                d = self.rig[HEAD_RIGHT_CAM].T_body_camera[:3, 3] - self.rig[HEAD_LEFT_CAM].T_body_camera[:3, 3]
+                baseline = float(np.linalg.norm(d))
             self._stereo = StereoDepth(
                 fx,
-                float(np.linalg.norm(baseline)) if self.rig is not None else s.baseline_m,
+                baseline,
                 num_disparities=s.num_disparities,
                 block_size=s.block_size,
                 max_depth_m=h.max_depth_m,

@@ -1,9 +1,9 @@
 """The RB-Y1M model: where the MJCF comes from, every name the code depends on, and the edits shared by the
 sim and the WBC (planar holonomic base, TCP and head sites), done with ``mujoco.MjSpec``.
 
-MJCF resolution order: explicit path (config) -> ``$HOMMI_RBY1_MJCF`` -> the ``mujoco-menagerie`` package's
-``rainbow_robotics_rby1`` robot, entry ``rby1m_1.2`` (``mm.get(...).spec(...)``; downloads on first use, needs
-internet). Tests and CI set ``HOMMI_RBY1_MJCF``.
+MJCF resolution order: explicit path (config) -> ``$HOMMI_RBY1_MJCF`` -> the copy shipped in the repository
+(``models/rby1m/model_v1.2.xml``: the upstream model with slimmed meshes, see its README). A path that is named
+but missing is an error, never a silent fall-through to the next source.
 
 Names live in one ``NameMap``; a model that lacks one fails with ``ModelError`` listing what is missing.
 """
@@ -69,33 +69,22 @@ TCP_RIGHT_SITE = "tcp_right"
 HEAD_SITE = "head"
 
 
-MENAGERIE_ROBOT = "rainbow_robotics_rby1"
-MENAGERIE_ENTRY = "rby1m_1.2"
+#: The RB-Y1M model shipped with the project (Apache-2.0, LICENSE and NOTICE beside it).
+BUNDLED_MJCF = Path(__file__).resolve().parents[1] / "models" / "rby1m" / "model_v1.2.xml"
 
 
-def resolve_mjcf(path: str | os.PathLike[str] | None = None) -> Path | None:
-    """The MJCF to load: ``path``, else ``$HOMMI_RBY1_MJCF``; None means "use the menagerie package"."""
-    candidate = path or os.environ.get(ENV_MJCF)
-    if not candidate:
-        return None
-    p = Path(candidate).expanduser()
+def resolve_mjcf(path: str | os.PathLike[str] | None = None) -> Path:
+    """The MJCF to load: ``path``, else ``$HOMMI_RBY1_MJCF``, else ``BUNDLED_MJCF``; ``ModelError`` if the
+    chosen file does not exist (named with where the path came from)."""
+    if path:
+        p, source = Path(path).expanduser(), "config"
+    elif os.environ.get(ENV_MJCF):
+        p, source = Path(os.environ[ENV_MJCF]).expanduser(), f"${ENV_MJCF}"
+    else:
+        p, source = BUNDLED_MJCF, "the copy in the repository"
     if not p.is_file():
-        raise ModelError(f"RB-Y1M MJCF {str(p)!r} does not exist (from {'config' if path else ENV_MJCF})")
-    return p
-
-
-def _menagerie_spec() -> mujoco.MjSpec:
-    try:
-        import mujoco_menagerie as mm  # type: ignore[import-not-found]
-    except ImportError as e:
-        raise ModelError(
-            f"no RB-Y1M model configured: set the config field 'mjcf' or ${ENV_MJCF} "
-            "(e.g. ../shared/models/rby1m/model_v1.2.xml), or install 'mujoco-menagerie'"
-        ) from e
-    try:  # downloads the robot on first use (needs internet)
-        return mm.get(MENAGERIE_ROBOT).spec(MENAGERIE_ENTRY)
-    except Exception as e:
-        raise ModelError(f"mujoco-menagerie could not provide {MENAGERIE_ROBOT}/{MENAGERIE_ENTRY}: {e}") from e
+        raise ModelError(f"RB-Y1M MJCF {str(p)!r} does not exist (from {source})")
+    return p.resolve()
 
 
 def detect_names(spec: mujoco.MjSpec) -> NameMap:
@@ -122,13 +111,10 @@ def missing_names(spec: mujoco.MjSpec, nm: NameMap) -> list[str]:
 def load_spec(path: str | os.PathLike[str] | None = None) -> tuple[mujoco.MjSpec, NameMap]:
     """Load the MJCF as an editable spec and check every name we depend on."""
     p = resolve_mjcf(path)
-    if p is None:
-        spec = _menagerie_spec()
-    else:
-        try:
-            spec = mujoco.MjSpec.from_file(str(p))
-        except Exception as e:
-            raise ModelError(f"cannot load MJCF {str(p)!r}: {e}") from e
+    try:
+        spec = mujoco.MjSpec.from_file(str(p))
+    except Exception as e:
+        raise ModelError(f"cannot load MJCF {str(p)!r}: {e}") from e
     return spec, detect_names(spec)
 
 
@@ -170,9 +156,3 @@ def add_frame_sites(spec: mujoco.MjSpec, nm: NameMap) -> None:
     s.name = HEAD_SITE
     s.size = np.array([0.01, 0.01, 0.01])
     s.group = 5
-
-
-def default_mjcf_for_tests() -> Path | None:
-    """``$HOMMI_RBY1_MJCF`` if set and present (tests use it to decide what they can load)."""
-    p = os.environ.get(ENV_MJCF)
-    return Path(p) if p and Path(p).is_file() else None

@@ -20,7 +20,6 @@ import subprocess
 import sys
 import threading
 import time
-from pathlib import Path
 from typing import Any
 
 import zenoh
@@ -163,7 +162,6 @@ def main(argv: list[str] | None = None) -> None:
     env = dict(os.environ)
     env.setdefault("MUJOCO_GL", "egl")
     env.setdefault("PYTHONUNBUFFERED", "1")
-    env.setdefault("HOMMI_RBY1_MJCF", str(Path(__file__).resolve().parents[2] / "shared/models/rby1m/model_v1.2.xml"))
     launcher = Launcher(args.config, services, args.set, env)
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())

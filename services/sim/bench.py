@@ -21,7 +21,6 @@ import json
 import os
 import sys
 import time
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -43,10 +42,6 @@ def bench_cameras() -> CamerasConfig:
 
 def _pct(a: list[float]) -> dict[str, float]:
     return {"p50": round(float(np.percentile(a, 50)), 2), "p99": round(float(np.percentile(a, 99)), 2)}
-
-
-#: Like deploy/launch.py: the model next to the checkout unless $HOMMI_RBY1_MJCF or --mjcf say otherwise.
-SHARED_MJCF = Path(__file__).resolve().parents[3] / "shared" / "models" / "rby1m" / "model_v1.2.xml"
 
 
 def run_profile(profile: str, scene: str, seconds: float, encode: bool, mjcf: str | None = None) -> dict[str, Any]:
@@ -125,9 +120,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scene", default="laundry", help="scene to simulate")
     ap.add_argument("--seconds", type=float, default=5.0, help="sim seconds per profile")
     ap.add_argument("--encode", action="store_true", help="also msgpack-encode every message")
-    ap.add_argument("--mjcf", default=None, help=f"RB-Y1M MJCF (default ${ENV_MJCF}, else {SHARED_MJCF})")
+    ap.add_argument("--mjcf", default=None, help=f"RB-Y1M MJCF (default ${ENV_MJCF}, else the repository's copy)")
     args = ap.parse_args(argv)
-    mjcf = args.mjcf or os.environ.get(ENV_MJCF) or (str(SHARED_MJCF) if SHARED_MJCF.is_file() else None)
+    mjcf = args.mjcf
     for profile in args.profiles.split(","):
         if profile not in ("light", "full"):
             print(f"error: unknown profile {profile!r}; valid: 'full', 'light'", file=sys.stderr)

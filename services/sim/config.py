@@ -184,7 +184,10 @@ class GripperConfig(_Section):
 class SimConfig(ServiceConfig):
     """MuJoCo simulation of the RB-Y1M and its cameras, on the robot interface (same keys as the driver)."""
 
-    mjcf: str | None = Field(default=None, description="RB-Y1M MJCF; None = $HOMMI_RBY1_MJCF, then menagerie")
+    mjcf: str | None = Field(
+        default=None,
+        description="RB-Y1M MJCF; None = $HOMMI_RBY1_MJCF, else the repository's copy (models/rby1m)",
+    )
     scene: str = Field(default="empty", description=f"task scene, one of {', '.join(SCENES)}")
     seed: int = Field(default=0, ge=0, description="seeds the scene layout, camera jitter and depth noise")
     physics_dt: float = Field(default=0.002, gt=0, le=0.01, description="physics step (s); 0.002 = 500 Hz")

@@ -177,8 +177,6 @@ def _decimate_from_source(
     spec: mujoco.MjSpec, meshes: dict[str, mujoco.MjsMesh]
 ) -> dict[str, tuple[np.ndarray, np.ndarray, int]]:
     """Compile the meshes alone (fast), then decimate each in its asset frame."""
-    import fast_simplification
-
     tmp = mujoco.MjSpec()
     for name, mesh in meshes.items():
         m = tmp.add_mesh()
@@ -197,19 +195,29 @@ def _decimate_from_source(
         R = np.zeros(9)
         mujoco.mju_quat2Mat(R, model.mesh_quat[i])
         v = v @ R.reshape(3, 3).T + model.mesh_pos[i]  # back to the asset's frame
-        u, inv = np.unique(v.round(6), axis=0, return_inverse=True)
-        fw = inv.reshape(-1)[f]
-        fw = fw[(fw[:, 0] != fw[:, 1]) & (fw[:, 1] != fw[:, 2]) & (fw[:, 0] != fw[:, 2])]
-        best_v, best_f = u, fw
-        if len(fw) > _MIN_FACES:
-            for r in _REDUCTIONS:
-                v2, f2 = fast_simplification.simplify(u, fw, target_reduction=r, agg=7, preserve_border=True)
-                if len(f2) and _box_error(u, v2, f2) < _MAX_BOX_ERROR_M:
-                    best_v, best_f = v2, f2
-                    break
-        used, remap = np.unique(best_f, return_inverse=True)
-        out[name] = (best_v[used].astype(np.float32), remap.reshape(-1, 3).astype(np.int32), int(fn))
+        best_v, best_f = decimate_mesh(v, f)
+        out[name] = (best_v.astype(np.float32), best_f.astype(np.int32), int(fn))
     return out
+
+
+def decimate_mesh(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Weld vertices (1 um), then the strongest of 90 / 80 / 60 % reduction whose bounding box stays within
+    5 mm of the original; meshes of at most 200 faces stay as they are. Returns (vertices, faces) with unused
+    vertices removed. Also builds the in-repo RB-Y1M model (``tools/slim_rby1m.py``)."""
+    import fast_simplification
+
+    u, inv = np.unique(np.asarray(v, dtype=np.float64).round(6), axis=0, return_inverse=True)
+    fw = inv.reshape(-1)[np.asarray(f, dtype=np.int64)]
+    fw = fw[(fw[:, 0] != fw[:, 1]) & (fw[:, 1] != fw[:, 2]) & (fw[:, 0] != fw[:, 2])]
+    best_v, best_f = u, fw
+    if len(fw) > _MIN_FACES:
+        for r in _REDUCTIONS:
+            v2, f2 = fast_simplification.simplify(u, fw, target_reduction=r, agg=7, preserve_border=True)
+            if len(f2) and _box_error(u, v2, f2) < _MAX_BOX_ERROR_M:
+                best_v, best_f = v2, f2
+                break
+    used, remap = np.unique(best_f, return_inverse=True)
+    return best_v[used], remap.reshape(-1, 3)
 
 
 def _box_error(ref: np.ndarray, v: np.ndarray, f: np.ndarray) -> float:

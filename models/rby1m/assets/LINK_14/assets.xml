@@ -1,0 +1,21 @@
+<mujoco>
+    <mesh file="LINK_14.obj"/>
+    <mesh file="LINK_14_collision_0.obj"/>
+    <mesh file="LINK_14_collision_1.obj"/>
+    <mesh file="LINK_14_collision_2.obj"/>
+    <mesh file="LINK_14_collision_3.obj"/>
+    <mesh file="LINK_14_collision_4.obj"/>
+    <mesh file="LINK_14_collision_5.obj"/>
+    <mesh file="LINK_14_collision_6.obj"/>
+    <mesh file="LINK_14_collision_7.obj"/>
+    <mesh file="LINK_14_collision_8.obj"/>
+    <mesh file="LINK_14_collision_9.obj"/>
+    <mesh file="LINK_14_collision_10.obj"/>
+    <mesh file="LINK_14_collision_11.obj"/>
+    <mesh file="LINK_14_collision_12.obj"/>
+    <mesh file="LINK_14_collision_13.obj"/>
+    <mesh file="LINK_14_collision_14.obj"/>
+    <mesh file="LINK_14_collision_15.obj"/>
+    <mesh file="LINK_14_collision_16.obj"/>
+    <mesh file="LINK_14_collision_17.obj"/>
+</mujoco>

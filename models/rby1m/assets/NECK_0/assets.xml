@@ -1,0 +1,4 @@
+<mujoco>
+    <mesh file="NECK_0.obj"/>
+    <mesh file="NECK_0_hull.obj"/>
+</mujoco>

@@ -38,6 +38,84 @@ HEAD_FORWARD_AXIS = (1.0, 0.0, 0.0)
 #: Approach direction of a gripper in its TCP frame (the arm lies on +z).
 TCP_APPROACH_AXIS = (0.0, 0.0, -1.0)
 
+# ------------------------------------------------------------------------------------------------ robot facts
+# Every number the sim, the WBC and the driver share lives here once (services read these as defaults).
+
+#: Joint velocity limits (rad/s). Torso and arms: the vendor URDF (rby1-sdk ``models/rby1m/urdf/model_v1.2.urdf``):
+#: torso_0..2 120 deg/s, torso_3..5 180 deg/s, arm joints 0..3 180 deg/s, 4..5 360 deg/s, 6 120 deg/s (the HoMMI
+#: authors' config uses 180 deg/s for torso_2 and 360 deg/s for arm_6; the URDF is followed here). Neck: 180 deg/s.
+#: The MJCF carries no velocity limits.
+JOINT_VELOCITY_LIMITS: dict[str, float] = {
+    **{f"torso_{i}": 2.0943951 for i in range(3)},
+    **{f"torso_{i}": 3.14159265 for i in range(3, 6)},
+    **{
+        f"{side}_arm_{i}": v
+        for side in ("left", "right")
+        for i, v in enumerate((3.14159265, 3.14159265, 3.14159265, 3.14159265, 6.28318531, 6.28318531, 2.0943951))
+    },
+    "head_0": 3.14,
+    "head_1": 3.14,
+}
+
+#: Mecanum base limits in the base frame: translation speed |(vx, vy)| (m/s), yaw rate |wz| (rad/s), and the
+#: acceleration its velocity reference follows (m/s^2, rad/s^2; the sim's values: not yet measured on the robot).
+BASE_MAX_LINEAR_VELOCITY = 1.0
+BASE_MAX_ANGULAR_VELOCITY = 1.0
+BASE_MAX_LINEAR_ACC = 1.0
+BASE_MAX_ANGULAR_ACC = 2.0
+
+#: Neck position limits (rad) of the RB-Y1 SDK (``head_1`` positive looks down); the custom camera bracket's pitch
+#: stop (paper appendix) may narrow them further per robot.
+NECK_LIMITS: dict[str, tuple[float, float]] = {"head_0": (-0.523, 0.523), "head_1": (-0.35, 1.57)}
+
+#: Head camera (left image of the neck stereo pair) optical centre in the neck-tilt link frame (m; x forward,
+#: z up) and its downward pitch on the bracket (deg). The gaze is aimed from this point.
+HEAD_CAMERA_POS: tuple[float, float, float] = (0.06, 0.0, 0.05)
+HEAD_CAMERA_PITCH_DEG = 0.0
+#: Wrist camera in the last arm link's frame (m; fingers point along -z, open along x) and its tilt toward the
+#: fingers (deg). Mirror-free: the same offset on both arms (the clamp sits on the link's +y side).
+WRIST_CAMERA_POS: tuple[float, float, float] = (0.0, 0.09, -0.15)
+WRIST_CAMERA_PITCH_DEG = 20.0
+
+#: The nominal, human-matched start pose (deg) the robot is ramped to before it accepts commands; the WBC takes
+#: its nominal posture, CoM reference and frozen joints from it (paper: q_nom = the initial pose, set to match
+#: the human posture of the demonstrations). The paper gives no per-task values; the HoMMI authors use one pose
+#: for every task (rby1-wbc ``config/wbc.yaml`` ``init_position``), so every preset maps to it. Unnamed joints 0.
+NOMINAL_POSE_DEG: dict[str, float] = {
+    "torso_1": 45.0,
+    "torso_2": -90.0,
+    "torso_3": 45.0,
+    "left_arm_1": 5.0,
+    "left_arm_3": -120.0,
+    "left_arm_5": 55.0,
+    "left_arm_6": -90.0,
+    "right_arm_1": -5.0,
+    "right_arm_3": -120.0,
+    "right_arm_5": 55.0,
+    "right_arm_6": 90.0,
+    "head_1": 35.0,
+}
+NOMINAL_POSES_DEG: dict[str, dict[str, float]] = {
+    "laundry": NOMINAL_POSE_DEG,
+    "delivery": NOMINAL_POSE_DEG,
+    "tablescape": NOMINAL_POSE_DEG,
+}
+
+
+def velocity_limits(names: tuple[str, ...] = COMMAND_JOINTS) -> np.ndarray:
+    """``JOINT_VELOCITY_LIMITS`` as an array in ``names`` order (rad/s)."""
+    return np.array([JOINT_VELOCITY_LIMITS[n] for n in names], dtype=np.float64)
+
+
+def nominal_pose(preset: str) -> np.ndarray:
+    """The nominal pose of a task preset in COMMAND_JOINTS order (rad); ``ModelError`` names the valid presets."""
+    if preset not in NOMINAL_POSES_DEG:
+        raise ModelError(f"no nominal pose for preset {preset!r}; valid: {options(NOMINAL_POSES_DEG)}")
+    q = np.zeros(len(COMMAND_JOINTS))
+    for name, deg in NOMINAL_POSES_DEG[preset].items():
+        q[COMMAND_JOINTS.index(name)] = np.radians(deg)
+    return q
+
 
 @dataclass(frozen=True)
 class NameMap:

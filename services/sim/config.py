@@ -11,7 +11,18 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 from common.config import ServiceConfig
 from common.errors import options
-from common.robot_model import COMMAND_JOINTS, GRIPPER_WIDTH_MAX
+from common.robot_model import (
+    BASE_MAX_ANGULAR_ACC,
+    BASE_MAX_ANGULAR_VELOCITY,
+    BASE_MAX_LINEAR_ACC,
+    BASE_MAX_LINEAR_VELOCITY,
+    COMMAND_JOINTS,
+    GRIPPER_WIDTH_MAX,
+    HEAD_CAMERA_PITCH_DEG,
+    HEAD_CAMERA_POS,
+    WRIST_CAMERA_PITCH_DEG,
+    WRIST_CAMERA_POS,
+)
 
 CameraId = Literal["head", "wrist_left", "wrist_right"]
 StreamKind = Literal["rgb", "depth", "pointmap"]
@@ -113,25 +124,34 @@ class MountConfig(_Section):
     """Where the cameras sit on the robot (metres in the named link's frame)."""
 
     head_pos: tuple[float, float, float] = Field(
-        default=(0.06, 0.0, 0.05), description="stereo pair centre in the neck-tilt link frame (x forward)"
+        default=HEAD_CAMERA_POS,
+        description="left head camera in the neck-tilt link frame (x forward); default common.robot_model",
     )
-    head_pitch_deg: float = Field(default=0.0, ge=-60, le=60, description="downward tilt of the pair on the neck")
+    head_pitch_deg: float = Field(
+        default=HEAD_CAMERA_PITCH_DEG, ge=-60, le=60, description="downward tilt of the pair on the neck"
+    )
     wrist_pos: tuple[float, float, float] = Field(
-        default=(0.0, 0.09, -0.15),
+        default=WRIST_CAMERA_POS,
         description="wrist camera in the last arm link's frame (fingers point along -z, open along x)",
     )
     wrist_pitch_deg: float = Field(
-        default=20.0, ge=-60, le=60, description="tilt of the wrist camera toward the fingers"
+        default=WRIST_CAMERA_PITCH_DEG, ge=-60, le=60, description="tilt of the wrist camera toward the fingers"
     )
 
 
 class BaseConfig(_Section):
-    """Holonomic base limits (base frame) and the velocity servo that tracks them."""
+    """Holonomic base limits (base frame; defaults: the robot's, ``common.robot_model``) and its velocity servo."""
 
-    max_lin_vel: float = Field(default=1.0, gt=0, description="max |(vx, vy)| in m/s (commands are clamped)")
-    max_ang_vel: float = Field(default=1.0, gt=0, description="max |wz| in rad/s")
-    max_lin_acc: float = Field(default=1.0, gt=0, description="max linear acceleration of the base (m/s^2)")
-    max_ang_acc: float = Field(default=2.0, gt=0, description="max angular acceleration of the base (rad/s^2)")
+    max_lin_vel: float = Field(
+        default=BASE_MAX_LINEAR_VELOCITY, gt=0, description="max |(vx, vy)| in m/s (commands are clamped)"
+    )
+    max_ang_vel: float = Field(default=BASE_MAX_ANGULAR_VELOCITY, gt=0, description="max |wz| in rad/s")
+    max_lin_acc: float = Field(
+        default=BASE_MAX_LINEAR_ACC, gt=0, description="max linear acceleration of the base (m/s^2)"
+    )
+    max_ang_acc: float = Field(
+        default=BASE_MAX_ANGULAR_ACC, gt=0, description="max angular acceleration of the base (rad/s^2)"
+    )
     servo_hz: float = Field(default=10.0, gt=0, le=50, description="bandwidth of the base velocity servo")
 
 
@@ -145,9 +165,12 @@ class JointServoConfig(_Section):
         description="move the servo reference linearly to each new target over the control step (RB-Y1 streaming "
         "with minimum_time = period); False = step the reference at once",
     )
-    # Covers the RB-Y1M's fastest joints (wrists 360 deg/s = 6.283 rad/s), so the WBC's commands (0.9 x the
-    # robot's limits, up to 5.65 rad/s) are never clamped: clamped_dq only counts commands beyond the robot.
-    max_velocity: float = Field(default=6.3, gt=0, description="velocity feed-forward clamp (rad/s; arm max 360 deg/s)")
+    slew_limit: bool = Field(
+        default=True,
+        description="limit joint targets to v_max x dt (+ margin) from the measured position and the base to its "
+        "acceleration limit (common.robot_interface); velocity feed-forward is clamped to the robot's per-joint "
+        "limits (common.robot_model.JOINT_VELOCITY_LIMITS)",
+    )
     gravity_compensation: bool = Field(default=True, description="compensate gravity on the robot's links")
     limits: dict[str, tuple[float, float]] = Field(
         default_factory=dict, description="tighter joint limits (rad) than the model's, by joint name"

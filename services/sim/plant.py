@@ -5,22 +5,23 @@ The service wires it to zenoh; tests and closed-loop WBC tests use it in-process
     plant = SimPlant(SimConfig(scene="laundry", seed=3))
     state = plant.state()                     # RobotState at plant.t_ns
     plant.step(command)                       # validate + apply a RobotCommand, advance one control step
-    plant.apply(command, 0.01)                # the same, as services.wbc.plant.Plant (with .state(t_ns))
+    plant.apply(command, 0.01)                # the same, as common.robot_interface.Plant (with .state(t_ns))
     images = plant.capture("head")            # rendered images (+ "head_right" when stereo output is on)
 
 Determinism: everything advances from ``reset(seed)`` on integer sim time; physics is single-threaded MuJoCo;
 rendering never touches physics state; noise generators are seeded from the seed. The same seed and command
 sequence give bit-identical states.
 
-Commands (see ``commands``): joint targets go to position servos (with ``kv * dq`` velocity feed-forward); the
-servo reference moves linearly from the previous target to the new one over the control step, so a target is
-reached at the end of the step as the RB-Y1's streamed joint commands do with ``minimum_time`` = the period;
-the base-frame velocity goes through an acceleration-limited reference that drives base-frame velocity servos
-(their forces act along the base's current axes, i.e. the command is rotated into the world by the current yaw
-at every physics step), and gripper widths go to the finger servos. Watchdog: when no valid command
-arrived for ``watchdog_s`` of sim time, joint and gripper targets are held and the base reference ramps to zero
-under the acceleration limit; the next valid command ends the hold. A ``mode="hold"`` command applies its joint
-and gripper targets but zeroes the base velocity and feed-forward.
+Commands pass the robot interface's gate (``common.robot_interface.CommandGate``: layout, clamping, slew limit
+against the measured state, watchdog), exactly as on the driver. Joint targets go to position servos (with
+``kv * dq`` velocity feed-forward); the servo reference moves linearly from the previous target to the new one
+over the control step, so a target is reached at the end of the step as the RB-Y1's streamed joint commands do
+with ``minimum_time`` = the period; the base-frame velocity goes through an acceleration-limited reference that
+drives base-frame velocity servos (their forces act along the base's current axes, i.e. the command is rotated
+into the world by the current yaw at every physics step), and gripper widths go to the finger servos.
+Watchdog: when no valid command arrived for ``watchdog_s`` of sim time, joint and gripper targets are held and
+the base reference ramps to zero under the acceleration limit; the next valid command ends the hold.
+A ``mode="hold"`` command applies its joint and gripper targets but zeroes the base velocity and feed-forward.
 """
 
 from __future__ import annotations
@@ -35,10 +36,10 @@ import numpy as np
 
 from common.errors import ModelError
 from common.pointmap import depth_to_pointmap
-from common.robot_model import COMMAND_JOINTS, NameMap
+from common.robot_interface import CheckedCommand, CommandGate, CommandLimits, Measured, SlewLimits
+from common.robot_model import COMMAND_JOINTS, NameMap, velocity_limits
 from common.schemas import RobotCommand, RobotState
 from services.sim.cameras import CameraRenderer, T_base_camera_pose7, add_depth_noise, pinhole_intrinsics
-from services.sim.commands import CheckedCommand, CommandLimits, CommandRejected, check_command
 from services.sim.config import SimConfig
 from services.sim.frames import CameraImages
 from services.sim.model import HEAD_LEFT_CAM, HEAD_RIGHT_CAM, RobotIndex, build_robot_spec, tune_gains
@@ -86,7 +87,12 @@ class SimPlant:
         self.physics_dt_ns = round(cfg.physics_dt * 1e9)
         self.control_dt_ns = cfg.substeps * self.physics_dt_ns
         self.counters: dict[str, int] = {}
-        self.last_reject = ""
+        self.gate = CommandGate(
+            self.limits,
+            SlewLimits.for_robot(cfg.control_dt) if cfg.joints.slew_limit else None,
+            round(cfg.watchdog_s * 1e9),
+            counters=self.counters,
+        )
         self._renderer: CameraRenderer | None = None
         self._stereo: StereoDepth | None = None
         self._q0 = self._initial_q()
@@ -108,7 +114,7 @@ class SimPlant:
         return CommandLimits(
             q_lo=lo,
             q_hi=hi,
-            dq_max=cfg.joints.max_velocity,
+            dq_max=velocity_limits(),
             lin_vel_max=cfg.base.max_lin_vel,
             ang_vel_max=cfg.base.max_ang_vel,
             width_min=cfg.gripper.width_min,
@@ -146,11 +152,9 @@ class SimPlant:
         self._v_target = np.zeros(3)
         self._v_ref = np.zeros(3)
         self._w_target = np.full(2, self.cfg.gripper.initial_width)
-        self._last_cmd_ns = self.t_ns
-        self._watchdog = False
         self._hold_cmd = False
-        self.last_command: CheckedCommand | None = None
         self.counters.clear()
+        self.gate.reset(self.t_ns)
         self._write_ctrl()
         return start
 
@@ -168,44 +172,42 @@ class SimPlant:
         self.counters[name] = self.counters.get(name, 0) + n
 
     def apply_command(self, cmd: RobotCommand) -> CheckedCommand | None:
-        """Validate, clamp and take over a command; ``None`` (counted) if its layout is refused."""
-        try:
-            c = check_command(cmd, self.limits)
-        except CommandRejected as e:
-            self.count("command_rejected_layout")
-            self.last_reject = str(e)
+        """Pass a command through the gate (layout, clamping, slew limit against the measured state) and take
+        it over; ``None`` (counted) if its layout is refused."""
+        c = self.gate.accept(cmd, Measured(self.q(), self.base_velocity()), self.t_ns)
+        if c is None:
             if self.counters["command_rejected_layout"] <= 5:
-                log.warning("command rejected", extra={"error": str(e)})
+                log.warning("command rejected", extra={"error": self.gate.last_reject})
             return None
-        for name in c.clamped:
-            self.count(name)
-        self.count("commands_applied")
         self._q_target = c.q
         self._w_target = c.gripper_widths
         self._hold_cmd = c.hold
-        self._dq_ff = np.zeros_like(c.dq) if c.hold else c.dq
-        self._v_target = np.zeros(3) if c.hold else c.base_velocity
-        self._last_cmd_ns = self.t_ns
-        self._watchdog = False
-        self.last_command = c
+        self._dq_ff = c.dq
+        self._v_target = c.base_velocity
         return c
+
+    @property
+    def last_command(self) -> CheckedCommand | None:
+        return self.gate.last
+
+    @property
+    def last_reject(self) -> str:
+        return self.gate.last_reject
 
     @property
     def holding(self) -> bool:
         """Watchdog hold or a commanded hold is in effect."""
-        return self._watchdog or self._hold_cmd
+        return self.gate.holding or self._hold_cmd
 
     @property
     def watchdog_active(self) -> bool:
-        return self._watchdog
+        return self.gate.holding
 
     def _check_watchdog(self) -> None:
-        if not self._watchdog and self.t_ns - self._last_cmd_ns > round(self.cfg.watchdog_s * 1e9):
-            self._watchdog = True
+        if self.gate.poll(self.t_ns):
             self._v_target = np.zeros(3)
             self._dq_ff = np.zeros(len(COMMAND_JOINTS))
-            self.count("watchdog_holds")
-            log.info("watchdog hold", extra={"t_ns": self.t_ns, "since_ns": self._last_cmd_ns})
+            log.info("watchdog hold", extra={"t_ns": self.t_ns, "since_ns": self.gate.watchdog.last_ns})
 
     def _write_ctrl(self) -> None:
         d, idx = self.data, self.idx
@@ -263,14 +265,14 @@ class SimPlant:
         self.steps += 1
 
     def apply(self, command: RobotCommand, dt_s: float) -> None:
-        """``services.wbc.plant.Plant`` protocol: apply ``command`` and advance ``dt_s`` seconds."""
+        """``common.robot_interface.Plant`` protocol: apply ``command`` and advance ``dt_s`` seconds."""
         self.step(command, dt_s)
 
     def set_time(self, t_ns: int) -> None:
         """Re-anchor sim time (wall mode: start at the host clock, or skip ahead after falling behind).
 
         The jump is invisible to the watchdog, which counts sim time only."""
-        self._last_cmd_ns += t_ns - self.t_ns
+        self.gate.watchdog.shift(t_ns - self.t_ns)
         self.t_ns = t_ns
 
     # ------------------------------------------------------------------------------------------ state
@@ -310,7 +312,7 @@ class SimPlant:
 
     def state(self, t_ns: int | None = None, *, seq: int = 0) -> RobotState:
         """The measured state now (at ``plant.t_ns``), joints in COMMAND_JOINTS order; ``t_ns`` only overrides
-        the stamp. ``state(t_ns)`` + ``apply(command, dt_s)`` is ``services.wbc.plant.Plant``'s protocol."""
+        the stamp. ``state(t_ns)`` + ``apply(command, dt_s)`` is ``common.robot_interface.Plant``'s protocol."""
         d, idx = self.data, self.idx
         return RobotState(
             seq=seq,

@@ -5,11 +5,12 @@ Public API (no zenoh): ``WbcConfig``, ``build_ik_model``, ``WholeBodyController`
 The service is ``services.wbc.service.run``; the benchmark ``python -m services.wbc.bench``.
 """
 
+from common.robot_interface import Plant
 from services.wbc.config import WbcConfig
 from services.wbc.controller import StateError, StepInfo, WholeBodyController
 from services.wbc.ik_model import IkModel, build_ik_model
 from services.wbc.invariants import InvariantMonitor, InvariantReport
-from services.wbc.plant import READY_POSE, KinematicPlant, Plant
+from services.wbc.plant import READY_POSE, KinematicPlant
 from services.wbc.rollout import RolloutLog, rollout
 
 __all__ = [

@@ -35,12 +35,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from common import codec
+from common.robot_interface import Plant
 from common.schemas import RobotState
 from services.wbc.config import PRESETS, WbcConfig
 from services.wbc.controller import WholeBodyController
 from services.wbc.ik_model import IkModel, build_ik_model
 from services.wbc.invariants import InvariantMonitor
-from services.wbc.plant import KinematicPlant, Plant
+from services.wbc.plant import KinematicPlant
 from services.wbc.trajectories import REFERENCE_TRAJECTORIES, Start, Trajectory, targets_for
 
 if TYPE_CHECKING:

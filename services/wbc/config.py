@@ -17,24 +17,23 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 from common.config import ServiceConfig, deep_merge, read_yaml
 from common.errors import ConfigError, options
-from common.robot_model import BODY_JOINTS
+from common.robot_model import (
+    BASE_MAX_ANGULAR_ACC,
+    BASE_MAX_ANGULAR_VELOCITY,
+    BASE_MAX_LINEAR_ACC,
+    BASE_MAX_LINEAR_VELOCITY,
+    BODY_JOINTS,
+    JOINT_VELOCITY_LIMITS,
+    NECK_LIMITS,
+)
 
 PRESET_DIR = Path(__file__).resolve().parent / "presets"
 PRESETS = ("laundry", "delivery", "tablescape")
 Preset = Literal["laundry", "delivery", "tablescape"]
 
-#: RB-Y1M joint velocity limits in rad/s from the vendor URDF (rby1-sdk ``models/rby1m/urdf/model_v1.2.urdf``):
-#: torso_0..2 120 deg/s, torso_3..5 180 deg/s, arm joints 0..3 180 deg/s, 4..5 360 deg/s, 6 120 deg/s.
-#: The MJCF carries no velocity limits, so they come from here; the IK uses ``velocity_scale`` times these.
-RBY1_JOINT_VELOCITY_LIMITS: dict[str, float] = {
-    **{f"torso_{i}": 2.0943951 for i in range(3)},
-    **{f"torso_{i}": 3.14159265 for i in range(3, 6)},
-    **{
-        f"{side}_arm_{i}": v
-        for side in ("left", "right")
-        for i, v in enumerate((3.14159265, 3.14159265, 3.14159265, 3.14159265, 6.28318531, 6.28318531, 2.0943951))
-    },
-}
+#: The torso and arm entries of ``common.robot_model.JOINT_VELOCITY_LIMITS`` (rad/s, vendor URDF); the IK uses
+#: ``velocity_scale`` times these.
+RBY1_JOINT_VELOCITY_LIMITS: dict[str, float] = {j: JOINT_VELOCITY_LIMITS[j] for j in BODY_JOINTS}
 
 
 class IkWeights(BaseModel):
@@ -66,14 +65,16 @@ class NeckConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     head_0_range: tuple[float, float] = Field(
-        default=(-0.523, 0.523), description="yaw limits (rad); intersected with the model's joint range"
+        default=NECK_LIMITS["head_0"],
+        description="yaw limits (rad; default the SDK's, common.robot_model); intersected with the model's range",
     )
     head_1_range: tuple[float, float] = Field(
-        default=(-0.35, 1.57),
+        default=NECK_LIMITS["head_1"],
         description="pitch limits (rad, positive looks down); intersected with the model's range",
     )
     max_velocity: tuple[float, float] = Field(
-        default=(3.14, 3.14), description="(yaw, pitch) speed limits (rad/s) before velocity_scale"
+        default=(JOINT_VELOCITY_LIMITS["head_0"], JOINT_VELOCITY_LIMITS["head_1"]),
+        description="(yaw, pitch) speed limits (rad/s) before velocity_scale",
     )
 
     @field_validator("head_0_range", "head_1_range")
@@ -144,25 +145,27 @@ class WbcConfig(ServiceConfig):
     frozen_torso_joints: tuple[str, ...] = Field(
         default=("torso_0", "torso_4", "torso_5"), description="torso joints held at zero velocity (exact)"
     )
-    base_max_linear: float = Field(default=1.0, gt=0, description="base translation speed limit (m/s, base frame)")
+    base_max_linear: float = Field(
+        default=BASE_MAX_LINEAR_VELOCITY, gt=0, description="base translation speed limit (m/s, base frame)"
+    )
     base_linear_shape: Literal["disc", "box"] = Field(
         default="disc",
         description="'disc': |(vx, vy)| <= limit (16-gon inside the disc; what the robot interface clamps); "
         "'box': |vx|, |vy| <= limit each",
     )
-    base_max_angular: float = Field(default=1.0, gt=0, description="base |wz| limit (rad/s)")
+    base_max_angular: float = Field(default=BASE_MAX_ANGULAR_VELOCITY, gt=0, description="base |wz| limit (rad/s)")
     base_max_linear_acc: float = Field(
-        default=1.0,
+        default=BASE_MAX_LINEAR_ACC,
         gt=0,
-        description="base acceleration limit |d(vx, vy)/dt| (m/s^2, base frame): the RB-Y1M base's, as the robot "
-        "interface applies it (the sim's base.max_lin_acc default); every command's base velocity stays within "
+        description="base acceleration limit |d(vx, vy)/dt| (m/s^2, base frame): the RB-Y1M base's "
+        "(common.robot_model), as the robot interface applies it; every command's base velocity stays within "
         "this x dt of the previous command's (16-gon inside the disc), so it is realisable",
     )
     base_max_angular_acc: float = Field(
-        default=2.0,
+        default=BASE_MAX_ANGULAR_ACC,
         gt=0,
-        description="base yaw acceleration limit |dwz/dt| (rad/s^2): the RB-Y1M base's (the sim's "
-        "base.max_ang_acc default), applied like base_max_linear_acc",
+        description="base yaw acceleration limit |dwz/dt| (rad/s^2): the RB-Y1M base's (common.robot_model), "
+        "applied like base_max_linear_acc",
     )
     config_limit_gain: float = Field(
         default=0.95, gt=0, le=1, description="fraction of the distance to a joint limit closable per tick"

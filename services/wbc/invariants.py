@@ -19,10 +19,10 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from common.robot_interface import Plant
 from common.robot_model import BODY_JOINTS
 from common.schemas import RobotCommand
 from services.wbc.controller import UPRIGHT_JOINTS, WholeBodyController
-from services.wbc.plant import Plant
 
 F64 = NDArray[np.float64]
 

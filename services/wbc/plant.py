@@ -1,7 +1,5 @@
-"""What the controller drives in closed loop, and a kinematic test plant.
-
-``Plant`` is the small protocol a rollout needs: a ``RobotState`` at a time, and a ``RobotCommand`` applied
-over one period. The physics sim (``services.sim``) or a recorded-robot replay can implement it too.
+"""A kinematic test plant for the controller (the protocol it implements, ``Plant``, is
+``common.robot_interface.Plant``, shared with the physics sim).
 
 ``KinematicPlant`` is a *test plant*, not a simulator: it integrates the commanded joint and base velocities
 exactly on the IK model (perfect tracking, no dynamics, no contacts), which is what tests and the bench need
@@ -11,7 +9,6 @@ to check the controller's own guarantees.
 from __future__ import annotations
 
 import math
-from typing import Protocol
 
 import mujoco
 import numpy as np
@@ -35,14 +32,6 @@ READY_POSE: dict[str, float] = {
     "left_arm_3": math.radians(-90.0),
     "right_arm_3": math.radians(-90.0),
 }
-
-
-class Plant(Protocol):
-    """A robot (or model of one) that a rollout can close the loop around."""
-
-    def state(self, t_ns: int) -> RobotState: ...
-
-    def apply(self, command: RobotCommand, dt_s: float) -> None: ...
 
 
 def _yaw_quat(yaw: float) -> F64:

@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from common.robot_interface import Plant
 from common.schemas import RobotCommand, WbcTarget
 from services.wbc.controller import WholeBodyController
-from services.wbc.plant import Plant
 
 F64 = NDArray[np.float64]
 TickHook = Callable[[int, WholeBodyController, Plant, RobotCommand], None]

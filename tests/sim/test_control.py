@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from common.robot_model import COMMAND_JOINTS
+from common.robot_model import COMMAND_JOINTS, velocity_limits
 from services.sim.plant import SimPlant
-from tests.sim.conftest import command
+from tests.sim.conftest import command, sim_config
 
 DT = 0.01
 JOINT_TOL_RAD = 1e-3  # steady state after 0.5 s
@@ -152,7 +152,7 @@ def test_gripper_and_feed_forward_clamped_and_counted(plant: SimPlant) -> None:
     c = plant.last_command
     assert c is not None
     np.testing.assert_array_equal(c.gripper_widths, (plant.cfg.gripper.width_max, plant.cfg.gripper.width_min))
-    assert np.abs(c.dq).max() == plant.cfg.joints.max_velocity
+    np.testing.assert_array_equal(np.abs(c.dq), velocity_limits())
 
 
 def test_commands_in_another_joint_order_are_reordered(plant: SimPlant) -> None:
@@ -185,10 +185,53 @@ def test_unknown_joint_layouts_rejected_and_counted(plant: SimPlant, names: tupl
 
 
 def test_plant_protocol_of_the_wbc(plant: SimPlant) -> None:
-    """``state(t_ns)`` stamps, ``apply(command, dt_s)`` advances dt_s (services.wbc.plant.Plant's protocol)."""
+    """``state(t_ns)`` stamps, ``apply(command, dt_s)`` advances dt_s (common.robot_interface.Plant's protocol)."""
     t0 = plant.t_ns
     plant.apply(command(plant, v=(0.2, 0.0, 0.0)), 0.02)
     assert plant.t_ns == t0 + 20_000_000
     assert plant.state(123).capture_ns == 123 and plant.state().capture_ns == plant.t_ns
     with pytest.raises(ValueError, match="multiple of physics_dt"):
         plant.apply(command(plant), 0.003)
+
+
+def test_hostile_command_every_joint_at_its_limit_and_50_m_s_cannot_make_the_robot_explode(plant: SimPlant) -> None:
+    """A valid RobotCommand from an outside publisher: every joint at its upper limit, base 50 m/s forward.
+    Before the slew limit this drove the base to 9.4 m/s, a TCP to 84 m/s and joints to 140 rad/s. The gate
+    clamps it to the limits and to v_max dt (+ margin) from the measured state, so the robot moves at most at
+    its own speed limits (measured: joints <= 0.93 x limit, base 1.0 m/s, TCP 4.7 m/s, <= 1.4 mrad servo
+    overshoot at the joint limits)."""
+    n = len(COMMAND_JOINTS)
+    hostile = command(plant, q=plant.limits.q_hi.copy(), v=(50.0, 0.0, 0.0))
+    vmax = velocity_limits()
+    prev = np.asarray(plant.state().ee_left)[:3]
+    tcp_speed = base_speed = speed_ratio = overshoot = 0.0
+    for _ in range(300):
+        plant.step(hostile)
+        s = plant.state()
+        q = np.asarray(s.q)
+        speed_ratio = max(speed_ratio, float(np.max(np.abs(np.asarray(s.dq)) / vmax)))
+        overshoot = max(overshoot, float(np.max(np.maximum(q - plant.limits.q_hi, plant.limits.q_lo - q))))
+        base_speed = max(base_speed, float(np.hypot(*np.asarray(s.base_velocity)[:2])))
+        ee = np.asarray(s.ee_left)[:3]
+        tcp_speed = max(tcp_speed, float(np.linalg.norm(ee - prev)) / DT)
+        prev = ee
+    assert speed_ratio <= 1.0
+    assert overshoot < 2e-3
+    assert base_speed <= plant.cfg.base.max_lin_vel * 1.01
+    assert tcp_speed < 6.0
+    assert plant.counters["slew_q"] > 0 and plant.counters["slew_base"] > 0
+    assert n == len(plant.limits.q_hi)
+
+
+def test_without_the_slew_limit_the_hostile_command_explodes() -> None:
+    """The reproduction: the same command with ``joints.slew_limit`` off drives joints far past their speed."""
+    p = SimPlant(sim_config(joints={"slew_limit": False}))
+    try:
+        hostile = command(p, q=p.limits.q_hi.copy(), v=(50.0, 0.0, 0.0))
+        worst = 0.0
+        for _ in range(100):
+            p.step(hostile)
+            worst = max(worst, float(np.max(np.abs(np.asarray(p.state().dq)) / velocity_limits())))
+        assert worst > 5.0
+    finally:
+        p.close()

@@ -18,7 +18,8 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from common.robot_model import BODY_JOINTS, COMMAND_JOINTS
+from common.robot_interface import Plant
+from common.robot_model import BODY_JOINTS, COMMAND_JOINTS, velocity_limits
 from common.schemas import RobotCommand, WbcTarget
 from services.sim.config import CameraConfig, CamerasConfig, SimConfig
 from services.sim.plant import SimPlant
@@ -26,7 +27,6 @@ from services.wbc.config import WbcConfig
 from services.wbc.controller import UPRIGHT_JOINTS, WholeBodyController
 from services.wbc.ik_model import IkModel
 from services.wbc.invariants import InvariantMonitor
-from services.wbc.plant import Plant
 from services.wbc.rollout import RolloutLog, rollout
 from services.wbc.trajectories import REFERENCE_TRAJECTORIES, Start, rotate_local, targets_for
 from tests.wbc.helpers import MS, TARGET_PERIOD_NS, constant_stream, shifted, target
@@ -186,14 +186,14 @@ def test_guarantees_hold_in_closed_loop_against_the_physics_sim(ik: IkModel, sim
 
 
 def test_the_sim_command_limits_cover_the_controllers() -> None:
-    """The sim's velocity feed-forward clamp covers every joint velocity the WBC may command (0.9 x the
-    RB-Y1M limits, the wrist's 360 deg/s included), so ``clamped_dq`` stays silent in normal operation."""
+    """The robot interface clamps velocity feed-forward to the robot's per-joint limits, which the WBC's
+    commands (0.9 x the same limits, from the same module) never reach, so ``clamped_dq`` stays silent in
+    normal operation; base limits and accelerations come from the one robot model too."""
     wbc, sim_cfg = WbcConfig(), SimConfig()
-    most = max(wbc.joint_velocity_limits.values()) * wbc.velocity_scale
-    assert sim_cfg.joints.max_velocity >= max(wbc.joint_velocity_limits.values()) > most
+    vmax = dict(zip(COMMAND_JOINTS, velocity_limits(), strict=True))
+    assert all(vmax[j] > v * wbc.velocity_scale for j, v in wbc.joint_velocity_limits.items())
     assert sim_cfg.base.max_lin_vel >= wbc.base_max_linear * wbc.velocity_scale
     assert sim_cfg.base.max_ang_vel >= wbc.base_max_angular * wbc.velocity_scale
-    # The WBC's base acceleration limits are the robot's, which the sim models by default.
     assert (wbc.base_max_linear_acc, wbc.base_max_angular_acc) == (sim_cfg.base.max_lin_acc, sim_cfg.base.max_ang_acc)
 
 

@@ -12,14 +12,14 @@ FILE      ?=
 BASE_PYTHON ?= python3
 
 .PHONY: venv up test test-fast lint format bench bench-codec bench-sim bench-wbc bench-bridge bench-policy \
-        bench-record record replay info router clean
+        bench-record bench-cameras record replay info router clean
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(BASE_PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	# torch/torchvision first, pinned to the builds this machine keeps on disk (no multi-GB download).
 	$(PY) -m pip install -q torch==2.14.1 torchvision==0.29.1
-	$(PY) -m pip install -q -e ".[dev,policy,record,bench]"
+	$(PY) -m pip install -q -e ".[dev,policy,record,bench,cameras]"
 	# openpi-client only for the transport baseline of bench-bridge; it pins numpy<2, its codec does not need it.
 	$(PY) -m pip install -q --no-deps "openpi-client==0.1.2"
 	@touch $(STAMP)
@@ -48,7 +48,7 @@ format: venv
 	$(PY) -m ruff format .
 
 ## Benchmarks print one JSON object per line on stdout.
-bench: bench-codec bench-sim bench-wbc bench-bridge bench-policy bench-record
+bench: bench-codec bench-sim bench-wbc bench-bridge bench-policy bench-record bench-cameras
 
 bench-codec: venv
 	@$(PY) -m common.bench_codec
@@ -67,6 +67,9 @@ bench-policy: venv
 
 bench-record: venv
 	@$(PY) -m services.recorder.bench
+
+bench-cameras: venv
+	@$(PY) -m services.drivers.cameras.bench
 
 record: venv
 	$(PY) -m services.recorder.record --config $(CONFIG) $(if $(FILE),--out $(FILE))

@@ -349,6 +349,7 @@ class FakeVideoCapture:
         self.props: dict[int, float] = {}
         self.released = False
         self._next: int | None = None
+        self._t0 = 0
         self.exposures: list[int] = []
 
     def isOpened(self) -> bool:  # noqa: N802 (OpenCV's name)
@@ -367,14 +368,18 @@ class FakeVideoCapture:
         return self.props.get(prop, 0.0)
 
     def read(self) -> tuple[bool, np.ndarray | None]:
+        """The newest frame that has arrived (one V4L2 buffer: older ones are gone), else wait for the next."""
         if not self.isOpened():
             return False, None
         period = round(1e9 / float(self.props.get(self._cv2.CAP_PROP_FPS, 20.0)))
         if self._next is None:
-            self._next = self.clock.now_ns()
-        exposure = self._next
-        self._next += period
+            self._t0 = self.clock.now_ns()
+            self._next = 0
+        now = self.clock.now_ns()
+        k = max(self._next, (now - self.transfer_ns - self._t0) // period)
+        exposure = self._t0 + k * period
         self.clock.advance_to(exposure + self.transfer_ns)
+        self._next = k + 1
         if self.unplugged:
             return False, None
         self.exposures.append(exposure)

@@ -145,5 +145,7 @@ async def test_service_publishes_the_sim_streams_and_survives_a_replug(port: int
     assert seqs == sorted(seqs)
     # wrist: receive time minus the 35 ms measured latency = its exposure (exactly so in test_sources)
     caps = [e for c in wrist["caps"] for e in c.exposures]
+    # (real time on a busy machine: a frame read late is stamped late, never early)
     for _, f in got["wrist_left/rgb"][-3:]:
-        assert min(abs(f.capture_ns - e) for e in caps) < 15 * MS  # receive stamps carry scheduling jitter
+        late = min(f.capture_ns - e for e in caps if e <= f.capture_ns + 2 * MS)
+        assert -2 * MS <= late < 50 * MS

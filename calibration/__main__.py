@@ -58,7 +58,9 @@ def cmd_solve(a: argparse.Namespace) -> dict[str, object]:
     calib = solve(ds, kin, limits=_limits(a.set), previous=previous, progress=not a.quiet)
     summary = {
         "cameras": {k: {"rms_px": round(c.rms_px, 4), "views": c.views} for k, c in calib.cameras.items()},
-        "stereo": {k: {"rms_px": round(s.rms_px, 4), "baseline_m": round(s.baseline_m, 5)} for k, s in calib.stereo.items()},
+        "stereo": {
+            k: {"rms_px": round(s.rms_px, 4), "baseline_m": round(s.baseline_m, 5)} for k, s in calib.stereo.items()
+        },
         "mounts": {
             k: {"rot_rms_deg": round(m.rot_rms_deg, 4), "trans_rms_mm": round(m.trans_rms_mm, 3)}
             for k, m in calib.mounts.items()

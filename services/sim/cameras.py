@@ -164,7 +164,9 @@ def calibrated_rig(path: str, head_right: str = "head_right") -> dict[str, RigCa
         if o.stereo is not None:
             pair = calib.pair(o.stereo)
             rect = rectify_pair(calib.camera(pair.left), calib.camera(pair.right), pair)
-            rig[head_right] = RigCamera(head_right, link, T @ make_T(np.eye(3), np.array([rect.baseline_m, 0, 0])), o.view)
+            rig[head_right] = RigCamera(
+                head_right, link, T @ make_T(np.eye(3), np.array([rect.baseline_m, 0, 0])), o.view
+            )
     return rig
 
 

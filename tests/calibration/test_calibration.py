@@ -3,8 +3,9 @@
 (with the robot model's forward kinematics), refusal to write a poor fit, and the file format.
 
 Stated tolerances (15-18 views, 0.1-0.4 px detection noise from rendering): focal lengths within 0.5 %,
-principal point within 2 px, over the area the board covered the fitted model maps pixels within 1 px RMS (2.5 px worst) of the true one; stereo
-rotation within 0.05 deg, baseline within 1 mm; hand-eye rotation within 0.3 deg, translation within 3 mm.
+principal point within 2 px, and over the area the board covered the fitted model maps pixels within 1 px RMS
+(2.5 px worst) of the true one; stereo rotation within 0.05 deg, baseline within 1 mm; hand-eye rotation within
+0.3 deg, translation within 3 mm.
 """
 
 from __future__ import annotations
@@ -23,7 +24,14 @@ from calibration.intrinsics import board_pose, calibrate_intrinsics, normalized_
 from calibration.stereo_pair import calibrate_pair
 from calibration.synthetic import SyntheticCamera, board_plane, board_views, project, rot_xyz
 from calibration.synthetic_rig import T_left_right, head_camera, wrist_camera
-from common.calibration import BoardSpec, CalibrationFile, CameraIntrinsics, PoorCalibration, load_calibration, save_calibration
+from common.calibration import (
+    BoardSpec,
+    CalibrationFile,
+    CameraIntrinsics,
+    PoorCalibration,
+    load_calibration,
+    save_calibration,
+)
 from common.errors import ConfigError
 from common.geometry import T_inv, make_T, pose7_to_T, rotation_angle
 
@@ -72,6 +80,7 @@ def test_intrinsics_recover_the_camera(cam: CameraIntrinsics, distance: tuple[fl
     assert rms < 1.0 and worst < 2.5
 
 
+@pytest.mark.integration  # renders ~20 views (10-25 s on 2 busy cores)
 def test_stereo_extrinsics_recover_the_pair() -> None:
     cam = head_camera(0.375)
     T_lr = T_left_right()
@@ -99,6 +108,7 @@ def _link_poses(n: int, rng: np.random.Generator, spread_deg: float = 25.0) -> l
     ]
 
 
+@pytest.mark.integration  # renders ~20 views (10-25 s on 2 busy cores)
 def test_hand_eye_static_board_recovers_the_mount() -> None:
     """Rendered views of a board fixed in the base, seen from a camera on a moving link."""
     cam = head_camera(0.375)
@@ -133,8 +143,10 @@ def test_hand_eye_board_on_link_recovers_both_unknowns() -> None:
     X = make_T(rot_xyz((-100, 0, -90)), np.array([0.06, 0.05, 0.06]))  # camera in head link
     Y = make_T(rot_xyz((0, 0, 45)), np.array([0.02, -0.1, 0.15]))  # board in gripper link
     heads = _link_poses(15, rng, 15.0)
-    grippers = [H @ make_T(rot_xyz(tuple(rng.uniform(-30, 30, 3))), np.array([0.6, 0, -0.2]) + rng.uniform(-0.1, 0.1, 3))
-                for H in heads]  # fmt: skip
+    grippers = [
+        H @ make_T(rot_xyz(tuple(rng.uniform(-30, 30, 3))), np.array([0.6, 0, -0.2]) + rng.uniform(-0.1, 0.1, 3))
+        for H in heads
+    ]
     T_cb = [T_inv(H @ X) @ G @ Y for H, G in zip(heads, grippers, strict=True)]
     res = board_on_link(heads, grippers, T_cb)
     np.testing.assert_allclose(res.T_link_camera, X, atol=1e-6)
@@ -146,7 +158,7 @@ def test_hand_eye_refuses_degenerate_motion() -> None:
     from calibration.intrinsics import CalibrationError
 
     T = [make_T(np.eye(3), np.array([0.0, 0, z])) for z in (0.0, 0.1, 0.2, 0.3)]
-    with pytest.raises(CalibrationError, match="rotated at most 0.0 deg"):
+    with pytest.raises(CalibrationError, match=r"rotated at most 0\.0 deg"):
         static_board(T, T)
 
 
@@ -172,6 +184,7 @@ def test_model_kinematics_agrees_with_the_sim(mjcf_path: Path) -> None:
         plant.close()
 
 
+@pytest.mark.integration  # renders ~20 views (10-25 s on 2 busy cores)
 def test_solve_writes_a_good_file_and_refuses_a_poor_one(tmp_path: Path) -> None:
     """End to end through the CLI: a head-camera dataset (intrinsics only) solves and writes; the same
     dataset with a tight RMS limit writes nothing and exits 1."""
@@ -201,19 +214,34 @@ def test_calibration_file_round_trip_and_validation(tmp_path: Path) -> None:
     from calibration.synthetic_rig import synthetic_calibration
 
     c = synthetic_calibration(0.5)
-    c = c.model_copy(update={"cameras": {k: v.model_copy(update={"rms_px": 0.2, "views": 20, "coverage": 0.6})
-                                         for k, v in c.cameras.items()},
-                             "stereo": {"head": c.stereo["head"].model_copy(update={"views": 20})}})  # fmt: skip
+    c = c.model_copy(
+        update={
+            "cameras": {
+                k: v.model_copy(update={"rms_px": 0.2, "views": 20, "coverage": 0.6}) for k, v in c.cameras.items()
+            },
+            "stereo": {"head": c.stereo["head"].model_copy(update={"views": 20})},
+        }
+    )
     with pytest.raises(PoorCalibration, match=r"mounts.head_left: 0 views|mounts"):
-        save_calibration(c.model_copy(update={"mounts": {"head_left": c.mounts["head_left"].model_copy(
-            update={"method": "static_board", "rot_rms_deg": 2.0})}}), tmp_path / "x.yaml")  # fmt: skip
+        save_calibration(
+            c.model_copy(
+                update={
+                    "mounts": {
+                        "head_left": c.mounts["head_left"].model_copy(
+                            update={"method": "static_board", "rot_rms_deg": 2.0}
+                        )
+                    }
+                }
+            ),
+            tmp_path / "x.yaml",
+        )
     p = save_calibration(c, tmp_path / "rby1.yaml")
     assert load_calibration(p) == c
     raw = p.read_text().replace("model: fisheye", "model: fisheyes", 1)
     (tmp_path / "bad.yaml").write_text(raw)
-    with pytest.raises(ConfigError, match="bad.yaml' is invalid: cameras.wrist_left.model"):
+    with pytest.raises(ConfigError, match=r"bad\.yaml' is invalid: cameras\.wrist_left\.model"):
         load_calibration(tmp_path / "bad.yaml")
-    with pytest.raises(ValueError, match="mounts.nope: unknown camera"):
+    with pytest.raises(ValueError, match=r"mounts\.nope: unknown camera"):
         CalibrationFile.model_validate({**c.model_dump(), "mounts": {"nope": c.mounts["head_left"].model_dump()}})
     with pytest.raises(ValueError, match="takes \\(4,\\) coefficients"):
         c.cameras["wrist_left"].model_copy(update={"dist": [0.0] * 5}).model_validate(

@@ -38,7 +38,9 @@ def _scene() -> list[Plane]:
     rng = np.random.default_rng(1)
     return [
         Plane(make_T(np.eye(3), np.array([-1.6, -1.1, 1.2])), random_texture((2200, 3200), rng, 1.5), (3.2, 2.2)),
-        Plane(make_T(rot_xyz((0, 25, 0)), np.array([-0.5, -0.1, 0.7])), random_texture((800, 800), rng, 1.5), (0.4, 0.4)),
+        Plane(
+            make_T(rot_xyz((0, 25, 0)), np.array([-0.5, -0.1, 0.7])), random_texture((800, 800), rng, 1.5), (0.4, 0.4)
+        ),
     ]
 
 
@@ -57,8 +59,16 @@ def main(argv: list[str] | None = None) -> None:
     wrist = SyntheticCamera(calib.cameras["wrist_left"], 1).render(np.eye(4), planes).image
     v = calib.outputs["head"].view
     K = inner_K(v)
-    vc = CameraIntrinsics(model="pinhole", width=v.width, height=v.inner_height, fx=K[0, 0], fy=K[1, 1],
-                          cx=K[0, 2], cy=K[1, 2], dist=[0, 0, 0, 0, 0])  # fmt: skip
+    vc = CameraIntrinsics(
+        model="pinhole",
+        width=v.width,
+        height=v.inner_height,
+        fx=K[0, 0],
+        fy=K[1, 1],
+        cx=K[0, 2],
+        cy=K[1, 2],
+        dist=[0, 0, 0, 0, 0],
+    )
     rect = rectify_pair(calib.cameras["head_left"], calib.cameras["head_right"], calib.stereo["head"])
     truth = letterbox(SyntheticCamera(vc, 1).render(rect.T_left_rect, planes, depth=True).depth, v)  # type: ignore[arg-type]
     print(f"scene rendered in {time.perf_counter() - t0:.1f} s", file=sys.stderr)

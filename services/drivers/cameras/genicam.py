@@ -135,8 +135,8 @@ class GenICamCamera:
             serials = [str(getattr(d, "serial_number", "?")) for d in h.device_info_list]
             if self.cfg.serial not in serials:
                 raise CameraNotFound(
-                    f"camera {self.name}: no device with serial {self.cfg.serial!r}; devices found: {serials or 'none'} "
-                    f"(producers: {self.producers})"
+                    f"camera {self.name}: no device with serial {self.cfg.serial!r}; "
+                    f"devices found: {serials or 'none'} (producers: {self.producers})"
                 )
             try:
                 ia = h.create({"serial_number": self.cfg.serial})

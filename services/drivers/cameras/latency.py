@@ -226,13 +226,26 @@ def main(argv: list[str] | None = None) -> None:
         clock = WallClock()
         source = default_source_factory(cfg, clock.now_ns)(a.camera, cfg.sources[a.camera], "free_run")
         timing = CameraTiming(stamp=stamp, latency_ms=0.0)
-        reader = CameraReader(source, FrameTimer(timing, DeviceClock() if stamp == "device" else None),
-                              now_ns=clock.now_ns, read_timeout_s=0.5, stall_s=3.0)  # fmt: skip
+        reader = CameraReader(
+            source,
+            FrameTimer(timing, DeviceClock() if stamp == "device" else None),
+            now_ns=clock.now_ns,
+            read_timeout_s=0.5,
+            stall_s=3.0,
+        )
         stim: Stimulus = ScreenStimulus() if a.stimulus == "screen" else SerialRtsLed(a.stimulus.removeprefix("led:"))
         roi = tuple(int(x) for x in a.roi.split(",")) if a.roi else None
         try:
-            est = measure(reader, stim, clock.now_ns, toggles=a.toggles, rng=np.random.default_rng(), roi=roi,  # type: ignore[arg-type]
-                          period_s=1.0 / cfg.rate_hz, stimulus_latency_ns=round(a.stimulus_latency_ms * 1e6))  # fmt: skip
+            est = measure(
+                reader,
+                stim,
+                clock.now_ns,
+                toggles=a.toggles,
+                rng=np.random.default_rng(),
+                roi=roi,  # type: ignore[arg-type]
+                period_s=1.0 / cfg.rate_hz,
+                stimulus_latency_ns=round(a.stimulus_latency_ms * 1e6),
+            )
         finally:
             stim.close()
             reader.close()

@@ -113,7 +113,9 @@ class CameraPipeline:
         st = cfg.stereo
         for name, kinds in cfg.streams.items():
             if name not in calib.outputs:
-                raise ConfigError(f"streams.{name}: not an output of the calibration; outputs: {options(calib.outputs)}")
+                raise ConfigError(
+                    f"streams.{name}: not an output of the calibration; outputs: {options(calib.outputs)}"
+                )
             o = calib.outputs[name]
             if o.stereo is not None:
                 pair = calib.pair(o.stereo)
@@ -159,7 +161,9 @@ class CameraPipeline:
             raise ConfigError(f"camera {cam} feeds two outputs ({self._side[cam][0]}, {output}); one each")
         src_cfg = self.cfg.sources.get(cam)
         if src_cfg is None:
-            raise ConfigError(f"output {output} needs camera {cam!r}: add it to 'sources' (have {options(self.cfg.sources)})")
+            raise ConfigError(
+                f"output {output} needs camera {cam!r}: add it to 'sources' (have {options(self.cfg.sources)})"
+            )
         intr = self.calib.camera(cam)
         if isinstance(src_cfg, UvcSource) and (src_cfg.width, src_cfg.height) != (intr.width, intr.height):
             raise ConfigError(

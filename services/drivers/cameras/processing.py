@@ -82,13 +82,17 @@ class StereoOutput:
         if margin_px is None:
             margin_px = m.max_disparity + 1 if isinstance(m, SgbmMatcher) else 0
         self.margin_px = int(margin_px)  # at the depth resolution
-        self.stereo = StereoDepth(dview.fx, rect.baseline_m, matcher=m, min_depth_m=min_depth_m, max_depth_m=max_depth_m)
+        self.stereo = StereoDepth(
+            dview.fx, rect.baseline_m, matcher=m, min_depth_m=min_depth_m, max_depth_m=max_depth_m
+        )
         # Both images rectified once at full view resolution, with the margin (scaled) on the left.
         self._margin_full = round(self.margin_px / depth_scale) if self.need_depth else 0
         size = (o.view.width + self._margin_full, o.view.inner_height)
         K = inner_K(o.view, self._margin_full)
         self._und_left = Undistorter(left, K, size, rect.R_left, supersample=supersample)
-        self._und_right = Undistorter(right, K, size, rect.R_right, supersample=supersample) if self.need_depth else None
+        self._und_right = (
+            Undistorter(right, K, size, rect.R_right, supersample=supersample) if self.need_depth else None
+        )
         self.raw_shape = (left.height, left.width)
 
     def process(self, left: np.ndarray, right: np.ndarray | None) -> Products:

@@ -56,7 +56,7 @@ class CameraReader:
         self.stall_ns = int(stall_s * 1e9)
         self.reconnect_ns = int(reconnect_s * 1e9)
         self.clock_sync_ns = int(clock_sync_s * 1e9)
-        self.on_error = on_error or (lambda text: log.error(text))
+        self.on_error = on_error or (log.error)
         self.state: ReaderState = "closed"
         self.counts = dict.fromkeys(COUNTERS, 0)
         self.last_error = ""

@@ -203,7 +203,7 @@ class FakeGenICamDevice:
             self._check_plugged()
             now = self.clock.now_ns()
             self.run_until(now + 1)
-            for p in ([self.primary] if self.primary is not None else []):
+            for p in [self.primary] if self.primary is not None else []:
                 p.run_until(now + 1)
             ready = [f for f in self._pending if f.deliver_ns <= now]
             if ready:
@@ -352,7 +352,7 @@ class FakeVideoCapture:
         self._t0 = 0
         self.exposures: list[int] = []
 
-    def isOpened(self) -> bool:  # noqa: N802 (OpenCV's name)
+    def isOpened(self) -> bool:
         return self.present and not self.unplugged and not self.released
 
     def set(self, prop: int, value: float) -> bool:

@@ -22,7 +22,9 @@ def planes() -> list[Plane]:
     rng = np.random.default_rng(1)
     return [
         Plane(make_T(np.eye(3), np.array([-1.6, -0.2, WALL_Z_M])), random_texture((1100, 1600), rng, 1.2), (3.2, 2.2)),
-        Plane(make_T(rot_xyz((0, 25, 0)), np.array([-0.5, -0.1, 0.7])), random_texture((600, 600), rng, 1.2), (0.4, 0.4)),
+        Plane(
+            make_T(rot_xyz((0, 25, 0)), np.array([-0.5, -0.1, 0.7])), random_texture((600, 600), rng, 1.2), (0.4, 0.4)
+        ),
         Plane(make_T(np.eye(3), np.array([-8.0, -6.0, 5.0])), random_texture((800, 800), rng, 1.2), (16.0, 5.8)),
     ]
 
@@ -47,8 +49,16 @@ def head_truth_depth() -> np.ndarray:
     c = calib()
     v = c.outputs["head"].view
     K = inner_K(v)
-    vc = CameraIntrinsics(model="pinhole", width=v.width, height=v.inner_height, fx=K[0, 0], fy=K[1, 1],
-                          cx=K[0, 2], cy=K[1, 2], dist=[0, 0, 0, 0, 0])  # fmt: skip
+    vc = CameraIntrinsics(
+        model="pinhole",
+        width=v.width,
+        height=v.inner_height,
+        fx=K[0, 0],
+        fy=K[1, 1],
+        cx=K[0, 2],
+        cy=K[1, 2],
+        dist=[0, 0, 0, 0, 0],
+    )
     rect = rectify_pair(c.cameras["head_left"], c.cameras["head_right"], c.stereo["head"])
     d = SyntheticCamera(vc, 1).render(rect.T_left_rect, planes(), depth=True).depth
     assert d is not None

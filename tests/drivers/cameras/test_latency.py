@@ -3,6 +3,8 @@ latency is recovered (stated: within 2 ms at 20 Hz with 40 toggles)."""
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -34,7 +36,7 @@ def _simulated(latency_ms: float, n: int, seed: int) -> tuple[list, list]:
         lit = 0.0
         state = False
         edges = [(0, False), *toggles, (10**18, False)]
-        for (s0, st), (s1, _) in zip(edges[:-1], edges[1:], strict=True):
+        for (s0, st), (s1, _) in itertools.pairwise(edges):
             overlap = max(0.0, min(hi, s1) - max(lo, s0))
             lit += overlap * st
             state = st if s0 <= m else state
@@ -83,10 +85,23 @@ def test_measure_through_a_uvc_camera_finds_its_transfer_latency() -> None:
     def render(t: int) -> np.ndarray:
         return np.full((48, 64, 3), 230 if led.lit_at(t) else 20, np.uint8)
 
-    cam = UvcCamera("wrist_left", UvcSource(device="/dev/fake0", width=64, height=48), rate_hz=20.0,
-                    now_ns=clock.now_ns, capture_factory=lambda d: FakeVideoCapture(clock, render, transfer_ns=30 * MS))  # fmt: skip
+    cam = UvcCamera(
+        "wrist_left",
+        UvcSource(device="/dev/fake0", width=64, height=48),
+        rate_hz=20.0,
+        now_ns=clock.now_ns,
+        capture_factory=lambda d: FakeVideoCapture(clock, render, transfer_ns=30 * MS),
+    )
     reader = CameraReader(cam, FrameTimer(CameraTiming(stamp="receive", latency_ms=0.0)), now_ns=clock.now_ns)
-    est = measure(reader, led, clock.now_ns, toggles=40, rng=np.random.default_rng(3), roi=(16, 16, 32, 32),
-                  period_s=0.05, sleep=lambda s: clock.advance(round(s * 1e9)))  # fmt: skip
+    est = measure(
+        reader,
+        led,
+        clock.now_ns,
+        toggles=40,
+        rng=np.random.default_rng(3),
+        roi=(16, 16, 32, 32),
+        period_s=0.05,
+        sleep=lambda s: clock.advance(round(s * 1e9)),
+    )
     assert est.samples >= 38
     assert abs(est.latency_ms - 30.0) < 2.0, est

@@ -17,7 +17,7 @@ from calibration.synthetic_rig import T_wrist
 from common.calibration import TRAINING_VIEWS, CalibrationFile
 from common.camera_geometry import rectify_pair, view_intrinsics
 from common.errors import ConfigError
-from common.geometry import T_inv, pose7_to_T, transform_points
+from common.geometry import pose7_to_T, transform_points
 from common.pointmap import valid_points
 from common.schemas import RobotState
 from common.stereo import RectifiedPair, make_matcher, register_matcher
@@ -33,9 +33,18 @@ IDENT = np.array([0.0, 0, 0, 1, 0, 0, 0])
 
 def robot_state(capture_ns: int, ee_left: np.ndarray) -> RobotState:
     return RobotState(
-        seq=0, capture_ns=capture_ns, joint_names=(), q=np.zeros(0), dq=np.zeros(0), base_pose=IDENT,
-        base_velocity=np.zeros(3), ee_left=ee_left, ee_right=IDENT, head_pose=IDENT, gripper_widths=np.zeros(2),
-    )  # fmt: skip
+        seq=0,
+        capture_ns=capture_ns,
+        joint_names=(),
+        q=np.zeros(0),
+        dq=np.zeros(0),
+        base_pose=IDENT,
+        base_velocity=np.zeros(3),
+        ee_left=ee_left,
+        ee_right=IDENT,
+        head_pose=IDENT,
+        gripper_widths=np.zeros(2),
+    )
 
 
 @pytest.fixture(scope="module")
@@ -136,9 +145,13 @@ class _NoSource:
 
 def _pipeline(calib: CalibrationFile, **kw: Any) -> CameraPipeline:
     return CameraPipeline(
-        _cfg(**kw), calib, now_ns=lambda: 0, on_frame=lambda k, f: None, on_error=lambda t: None,
+        _cfg(**kw),
+        calib,
+        now_ns=lambda: 0,
+        on_frame=lambda k, f: None,
+        on_error=lambda t: None,
         source_factory=lambda name, src, role: _NoSource(),  # type: ignore[arg-type,return-value]
-    )  # fmt: skip
+    )
 
 
 def test_frames_carry_the_camera_pose_at_capture_time() -> None:
@@ -148,7 +161,9 @@ def test_frames_carry_the_camera_pose_at_capture_time() -> None:
     pipe = _pipeline(c)
     ms = 1_000_000
     for k, x in ((0, 0.0), (1, 0.1)):  # the left wrist moves 10 cm along base x between two states 10 ms apart
-        pipe.add_state(robot_state(capture_ns=1000 * ms + 10 * k * ms, ee_left=np.array([0.4 + x, 0.2, 0.9, 1, 0, 0, 0])))
+        pipe.add_state(
+            robot_state(capture_ns=1000 * ms + 10 * k * ms, ee_left=np.array([0.4 + x, 0.2, 0.9, 1, 0, 0, 0]))
+        )
     img = np.zeros((360, 640, 3), np.uint8)
     f = TimedFrame("wrist_left", 7, 1005 * ms, RawFrame(img, 1040 * ms))
     frames = pipe.process("wrist_left", (f, None))
@@ -168,11 +183,15 @@ def test_pipeline_refuses_incomplete_configs() -> None:
     c = scene.calib()
     with pytest.raises(ConfigError, match="needs camera 'head_right': add it to 'sources'"):
         CameraPipeline(
-            CamerasConfig(calibration="x", sources={"head_left": {"kind": "genicam", "serial": "L"}},
-                          streams={"head": ["depth"]}),
-            c, now_ns=lambda: 0, on_frame=lambda k, f: None, on_error=lambda t: None,
+            CamerasConfig(
+                calibration="x", sources={"head_left": {"kind": "genicam", "serial": "L"}}, streams={"head": ["depth"]}
+            ),
+            c,
+            now_ns=lambda: 0,
+            on_frame=lambda k, f: None,
+            on_error=lambda t: None,
             source_factory=lambda n, s, r: _NoSource(),  # type: ignore[arg-type,return-value]
-        )  # fmt: skip
+        )
     with pytest.raises(ConfigError, match="not an output of the calibration"):
         _pipeline(c.model_copy(update={"outputs": {"head": c.outputs["head"]}}))
     no_timing = c.model_copy(
@@ -182,11 +201,20 @@ def test_pipeline_refuses_incomplete_configs() -> None:
         _pipeline(no_timing)
     with pytest.raises(ConfigError, match="capture 640x480 but the calibration is for 640x360"):
         CameraPipeline(
-            _cfg().model_copy(update={"sources": {**_cfg().sources, "wrist_left": _cfg().sources["wrist_left"]
-                                                  .model_copy(update={"height": 480})}}),
-            c, now_ns=lambda: 0, on_frame=lambda k, f: None, on_error=lambda t: None,
+            _cfg().model_copy(
+                update={
+                    "sources": {
+                        **_cfg().sources,
+                        "wrist_left": _cfg().sources["wrist_left"].model_copy(update={"height": 480}),
+                    }
+                }
+            ),
+            c,
+            now_ns=lambda: 0,
+            on_frame=lambda k, f: None,
+            on_error=lambda t: None,
             source_factory=lambda n, s, r: _NoSource(),  # type: ignore[arg-type,return-value]
-        )  # fmt: skip
+        )
 
 
 # ------------------------------------------------------------------------------------------ matcher plug-ins
@@ -209,9 +237,12 @@ def make_oracle(pair: RectifiedPair, opts: dict[str, Any]) -> OracleMatcher:
 
 def test_matcher_plugin_by_module_path_sets_the_depth() -> None:
     out = StereoOutput(
-        scene.calib(), "head", streams=("depth",), matcher="tests.drivers.cameras.test_pipeline:make_oracle",
+        scene.calib(),
+        "head",
+        streams=("depth",),
+        matcher="tests.drivers.cameras.test_pipeline:make_oracle",
         matcher_options={"disparity_px": 20.0},
-    )  # fmt: skip
+    )
     prod = out.process(*scene.head_images())
     want = out.view.fx * out.baseline_m / 20.0
     inner = prod.depth[64:-64]
@@ -223,7 +254,7 @@ def test_matcher_registry_names_and_errors() -> None:
     pair = RectifiedPair(64, 48, 50.0, 0.1)
     register_matcher("oracle_test", make_oracle)
     assert isinstance(make_matcher("oracle_test", pair, {"disparity_px": 3}), OracleMatcher)
-    with pytest.raises(ConfigError, match="unknown stereo matcher 'foundation'; valid: .*'sgbm'"):
+    with pytest.raises(ConfigError, match=r"unknown stereo matcher 'foundation'; valid: .*'sgbm'"):
         make_matcher("foundation", pair)
     with pytest.raises(ConfigError, match="cannot be loaded"):
         make_matcher("no.such.module:factory", pair)

@@ -33,17 +33,27 @@ IDENT = np.array([0.0, 0, 0, 1, 0, 0, 0])
 
 def _calibration(tmp: Path) -> Path:
     c = scene.calib()
-    small = {"head": OutputStream(stereo="head", view=training_view(128)),
-             "wrist_left": OutputStream(camera="wrist_left", view=training_view(96))}  # fmt: skip
+    small = {
+        "head": OutputStream(stereo="head", view=training_view(128)),
+        "wrist_left": OutputStream(camera="wrist_left", view=training_view(96)),
+    }
     return save_calibration(c.model_copy(update={"outputs": small}), tmp / "rby1.yaml", check=False)
 
 
 def _state(t_ns: int, seq: int) -> RobotState:
     return RobotState(
-        seq=seq, capture_ns=t_ns, joint_names=(), q=np.zeros(0), dq=np.zeros(0), base_pose=IDENT,
-        base_velocity=np.zeros(3), ee_left=np.array([0.5, 0.2, 0.9, 1, 0, 0, 0]), ee_right=IDENT,
-        head_pose=np.array([0.1, 0, 1.4, 1, 0, 0, 0]), gripper_widths=np.zeros(2),
-    )  # fmt: skip
+        seq=seq,
+        capture_ns=t_ns,
+        joint_names=(),
+        q=np.zeros(0),
+        dq=np.zeros(0),
+        base_pose=IDENT,
+        base_velocity=np.zeros(3),
+        ee_left=np.array([0.5, 0.2, 0.9, 1, 0, 0, 0]),
+        ee_right=IDENT,
+        head_pose=np.array([0.1, 0, 1.4, 1, 0, 0, 0]),
+        gripper_widths=np.zeros(2),
+    )
 
 
 async def test_service_publishes_the_sim_streams_and_survives_a_replug(port: int, tmp_path: Path) -> None:
@@ -55,8 +65,9 @@ async def test_service_publishes_the_sim_streams_and_survives_a_replug(port: int
     wrist = {"present": True, "caps": []}
 
     def capture(device: str) -> FakeVideoCapture:
-        cap = FakeVideoCapture(clock, lambda t: wrist_img, width=640, height=360, transfer_ns=35 * MS,
-                               present=wrist["present"])  # fmt: skip
+        cap = FakeVideoCapture(
+            clock, lambda t: wrist_img, width=640, height=360, transfer_ns=35 * MS, present=wrist["present"]
+        )
         wrist["caps"].append(cap)
         return cap
 
@@ -64,8 +75,15 @@ async def test_service_publishes_the_sim_streams_and_survives_a_replug(port: int
         if name == "wrist_left":
             return UvcCamera(name, src, rate_hz=20.0, now_ns=clock.now_ns, capture_factory=capture)  # type: ignore[arg-type]
         h = FakeHarvester([left, right])
-        return GenICamCamera(name, src, producers=["/fake.cti"], role=role, rate_hz=20.0,  # type: ignore[arg-type]
-                             now_ns=clock.now_ns, harvester_factory=lambda: h)  # fmt: skip
+        return GenICamCamera(
+            name,
+            src,
+            producers=["/fake.cti"],
+            role=role,
+            rate_hz=20.0,  # type: ignore[arg-type]
+            now_ns=clock.now_ns,
+            harvester_factory=lambda: h,
+        )
 
     cfg = CamerasConfig(
         zenoh=client_config(port),
@@ -88,6 +106,7 @@ async def test_service_publishes_the_sim_streams_and_survives_a_replug(port: int
             stop = asyncio.Event()
             task: asyncio.Task[None] | None = None
             try:
+
                 def on(sample: zenoh.Sample) -> None:
                     f = codec.decode(sample.payload.to_bytes(), CameraFrame)
                     kind = str(sample.key_expr).rsplit("/", 1)[1]
@@ -104,8 +123,12 @@ async def test_service_publishes_the_sim_streams_and_survives_a_replug(port: int
                         await asyncio.sleep(0.01)
 
                 task = asyncio.create_task(states())
-                await wait_for(lambda: all(len(got.get(n, [])) >= 5 for n in
-                                           ("head/rgb", "head/depth", "head/pointmap", "wrist_left/rgb")), timeout=60)  # fmt: skip
+                await wait_for(
+                    lambda: all(
+                        len(got.get(n, [])) >= 5 for n in ("head/rgb", "head/depth", "head/pointmap", "wrist_left/rgb")
+                    ),
+                    timeout=60,
+                )
                 h = await asyncio.to_thread(query_health, s, k, "cameras")
                 assert h is not None and h.state == "ready"
                 # counters lag 0.1 s; unpaired frames happen here when a reader thread is starved (2 busy cores)
@@ -133,7 +156,9 @@ async def test_service_publishes_the_sim_streams_and_survives_a_replug(port: int
     head = [f for _, f in got["head/rgb"]]
     pm = got["head/pointmap"][-1][1]
     assert head[-1].intrinsics == view_intrinsics(training_view(128)) and head[-1].data.shape == (128, 128, 3)
-    assert pm.encoding == "xyz32f" and pm.data.shape == (128, 128, 3) and (pm.data[..., 2] > 0).mean() > 0.4  # 25 % letterbox, the far wall
+    assert (
+        pm.encoding == "xyz32f" and pm.data.shape == (128, 128, 3) and (pm.data[..., 2] > 0).mean() > 0.4
+    )  # 25 % letterbox, the far wall
     wr = got["wrist_left/rgb"][-1][1]
     assert wr.data.shape == (96, 96, 3) and tuple(wr.data[48, 48]) == (200, 100, 30)  # RGB order
     # capture times: device stamps of the left camera mapped to the robot clock, -2.5 ms latency corrected

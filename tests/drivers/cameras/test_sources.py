@@ -170,7 +170,7 @@ def test_receive_stamps_minus_latency_and_drops_from_frame_ids() -> None:
 def test_unplug_reports_once_and_reconnects_without_restart() -> None:
     clock = FakeClock()
     dev = FakeGenICamDevice("111", clock, colour_image)
-    cam, h = genicam_camera(clock, [dev], "111")
+    cam, _h = genicam_camera(clock, [dev], "111")
     errors: list[str] = []
     r = reader_for(cam, clock, CameraTiming(stamp="device", latency_ms=0.0), errors)
     before = poll_frames(r, clock, 5)
@@ -250,8 +250,13 @@ def test_uvc_camera_bgr_to_rgb_receive_timing_and_replug() -> None:
         caps.append(c)
         return c
 
-    cam = UvcCamera("wrist_left", UvcSource(device="/dev/fake0", width=64, height=48), rate_hz=RATE,
-                    now_ns=clock.now_ns, capture_factory=factory)  # fmt: skip
+    cam = UvcCamera(
+        "wrist_left",
+        UvcSource(device="/dev/fake0", width=64, height=48),
+        rate_hz=RATE,
+        now_ns=clock.now_ns,
+        capture_factory=factory,
+    )
     errors: list[str] = []
     r = reader_for(cam, clock, CameraTiming(stamp="receive", latency_ms=30.0), errors)
     fr = poll_frames(r, clock, 3)
@@ -271,7 +276,12 @@ def test_uvc_camera_bgr_to_rgb_receive_timing_and_replug() -> None:
 
 def test_uvc_resolution_mismatch_is_refused() -> None:
     clock = FakeClock()
-    cam = UvcCamera("w", UvcSource(device="/dev/fake0", width=1280, height=720), rate_hz=RATE, now_ns=clock.now_ns,
-                    capture_factory=lambda d: FakeVideoCapture(clock, colour_image))  # fmt: skip
+    cam = UvcCamera(
+        "w",
+        UvcSource(device="/dev/fake0", width=1280, height=720),
+        rate_hz=RATE,
+        now_ns=clock.now_ns,
+        capture_factory=lambda d: FakeVideoCapture(clock, colour_image),
+    )
     with pytest.raises(CameraNotFound, match="delivers 64x48, configured 1280x720"):
         cam.open()

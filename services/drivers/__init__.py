@@ -7,4 +7,5 @@ validation, clamping and command watchdog, so the WBC and the bridge cannot tell
 
 The RB-Y1 driver (rby1-sdk command stream + Dynamixel grippers + FLIR GigE cameras, tested through the SDK's
 interfaces with named fakes) is not built yet; until it is, the robot interface is served by the sim.
+Cameras: ``services.drivers.cameras`` (``python -m services.drivers.cameras``; see its README).
 """

@@ -20,7 +20,7 @@ from common.calibration import (
     StereoPairCalibration,
 )
 from common.geometry import T_to_pose7, make_T
-from common.robot_model import SDK_NAMES
+from common.robot_model import HEAD_CAMERA_PITCH_DEG, HEAD_CAMERA_POS, SDK_NAMES
 
 #: link frame (x forward, y left, z up) -> OpenCV optical frame (x right, y down, z forward)
 R_LINK_OPTICAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
@@ -60,8 +60,10 @@ def wrist_camera(scale: float = 1.0) -> CameraIntrinsics:
 
 
 def T_head_left() -> np.ndarray:
-    """Left head camera in the neck-tilt link: 6 cm forward, half the baseline left, 6 cm up, 10 deg down."""
-    return make_T(R_LINK_OPTICAL @ rot_xyz((-10.0, 0.0, 0.0)), np.array([0.06, HEAD_BASELINE_M / 2, 0.06]))
+    """Left head camera in the neck-tilt link: the model's nominal pair centre and pitch
+    (``common.robot_model.HEAD_CAMERA_POS``/``_PITCH_DEG``), half the baseline to the left (+y)."""
+    pos = np.array(HEAD_CAMERA_POS) + np.array([0.0, HEAD_BASELINE_M / 2, 0.0])
+    return make_T(R_LINK_OPTICAL @ rot_xyz((-HEAD_CAMERA_PITCH_DEG, 0.0, 0.0)), pos)
 
 
 def T_left_right() -> np.ndarray:

@@ -20,7 +20,13 @@ from common.calibration import (
     StereoPairCalibration,
 )
 from common.geometry import T_to_pose7, make_T
-from common.robot_model import HEAD_CAMERA_PITCH_DEG, HEAD_CAMERA_POS, SDK_NAMES
+from common.robot_model import (
+    HEAD_CAMERA_PITCH_DEG,
+    HEAD_CAMERA_POS,
+    SDK_NAMES,
+    WRIST_CAMERA_PITCH_DEG,
+    WRIST_CAMERA_POS,
+)
 
 #: link frame (x forward, y left, z up) -> OpenCV optical frame (x right, y down, z forward)
 R_LINK_OPTICAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
@@ -60,10 +66,9 @@ def wrist_camera(scale: float = 1.0) -> CameraIntrinsics:
 
 
 def T_head_left() -> np.ndarray:
-    """Left head camera in the neck-tilt link: the model's nominal pair centre and pitch
-    (``common.robot_model.HEAD_CAMERA_POS``/``_PITCH_DEG``), half the baseline to the left (+y)."""
-    pos = np.array(HEAD_CAMERA_POS) + np.array([0.0, HEAD_BASELINE_M / 2, 0.0])
-    return make_T(R_LINK_OPTICAL @ rot_xyz((-HEAD_CAMERA_PITCH_DEG, 0.0, 0.0)), pos)
+    """Left head camera in the neck-tilt link at the model's nominal position and pitch
+    (``common.robot_model.HEAD_CAMERA_POS``/``HEAD_CAMERA_PITCH_DEG``)."""
+    return make_T(R_LINK_OPTICAL @ rot_xyz((-HEAD_CAMERA_PITCH_DEG, 0.0, 0.0)), np.array(HEAD_CAMERA_POS))
 
 
 def T_left_right() -> np.ndarray:
@@ -72,9 +77,10 @@ def T_left_right() -> np.ndarray:
 
 
 def T_wrist() -> np.ndarray:
-    """Wrist camera in the last arm link: 9 cm off the axis, 15 cm back, looking along the fingers (-z)."""
-    R = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]]) @ rot_xyz((-20.0, 0.0, 0.0))
-    return make_T(R, np.array([0.0, 0.09, -0.15]))
+    """Wrist camera in the last arm link at the model's nominal mount (``common.robot_model.WRIST_CAMERA_POS``),
+    looking along the fingers (-z), tilted ``WRIST_CAMERA_PITCH_DEG`` toward them."""
+    R = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]]) @ rot_xyz((-WRIST_CAMERA_PITCH_DEG, 0.0, 0.0))
+    return make_T(R, np.array(WRIST_CAMERA_POS))
 
 
 def synthetic_calibration(scale: float = 1.0, robot_id: str = "rby1") -> CalibrationFile:

@@ -90,3 +90,17 @@ def test_rgb_pixels_and_points_correspond(ingested) -> None:
         assert iou > 0.85, (k, iou)
         # letterbox: 64 black rows top and bottom in the RGB, 32 empty rows in the pointmap
         assert rgb[:60].max() == 0 and rgb[-60:].max() == 0 and np.all(pm[:32] == 0) and np.all(pm[-32:] == 0)
+
+
+def test_dataset_feeds_the_training_set(ingested) -> None:
+    """The ingested human episode goes through the learning side's loader (issue 11) into model inputs."""
+    from hommi.config import get_config
+    from hommi.data.sampler import SamplerConfig
+    from hommi.data.samples import TrainingSet
+
+    _, out = ingested
+    cfg = get_config("tiny").model
+    ts = TrainingSet([str(out)], cfg, SamplerConfig(val_ratio=0.0))
+    assert len(ts.split.train) > 0
+    sample = ts.sample(ts.split.train, 0)
+    assert all(np.all(np.isfinite(v)) for v in sample.values() if np.issubdtype(np.asarray(v).dtype, np.floating))

@@ -104,3 +104,20 @@ def test_dataset_feeds_the_training_set(ingested) -> None:
     assert len(ts.split.train) > 0
     sample = ts.sample(ts.split.train, 0)
     assert all(np.all(np.isfinite(v)) for v in sample.values() if np.issubdtype(np.asarray(v).dtype, np.floating))
+
+
+def test_task_labels_become_the_episode_task(copy_src, tmp_path) -> None:
+    import json
+
+    from hommi.data.ingest.config import IngestConfig
+    from hommi.data.ingest.run import ingest
+
+    src = copy_src()
+    p = next(src.rglob("*_demonstration_head.json"))
+    d = json.loads(p.read_text())
+    d["taskNames"] = ["fold the towel", "fold the towel"]
+    p.write_text(json.dumps(d))
+    out = tmp_path / "t.zarr"
+    res = ingest(src, out, IngestConfig(workers=1), progress=False)
+    assert [e.status for e in res.episodes] == ["written"]
+    assert Dataset(out).episodes[0].meta.task == "fold the towel"

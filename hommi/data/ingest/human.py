@@ -307,7 +307,12 @@ def plan_demonstration(demo: Demonstration, cfg: IngestConfig, *, root: Path | N
 
     paths = demo_inputs(demo)
     srcs = [SourceFile(path=_rel(p, root), sha256=_sha256(p), size_bytes=p.stat().st_size) for p in paths]
+    # task labels: the voice host's, else head > left > right (iPhUMI label stage)
+    label_src = next((r for r in recs.values() if r.meta.isVoiceHost), None) or next(
+        recs[s] for s in ("head", "left", "right") if s in recs
+    )
     info.update(
+        tasks=list(dict.fromkeys(label_src.meta.taskNames)),
         clock_reference=ref,
         look_at_rule=cfg.look_at_rule,
         look_at_filled_steps=int(bad.sum()),

@@ -129,6 +129,7 @@ def meta_for(plan: EpisodePlan, cfg: IngestConfig, origin: str = "human") -> Epi
     return EpisodeMeta(
         name=plan.name,
         origin=origin,
+        task="; ".join(plan.info.get("tasks", [])),
         source_files=tuple(plan.source_files),
         ingest_config=cfg.model_dump(mode="json"),
         extra={

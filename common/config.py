@@ -22,6 +22,30 @@ from common.keys import check_id
 C = TypeVar("C", bound="ServiceConfig")
 
 
+class TlsConfig(BaseModel):
+    """mTLS for every zenoh link of this process (``deploy.certs`` makes the files, ``make certs``).
+
+    ``{service}`` in ``cert``/``key`` becomes the process's service name, so one ``common`` section gives each
+    service its own identity (the certificate's CN is the subject of the router's ACL, ``deploy.acl``).
+    """
+
+    model_config = ConfigDict(extra="forbid")
+
+    ca: str = Field(description="PEM file of the CA that signs every peer (root_ca_certificate)")
+    cert: str = Field(description="PEM certificate of this process, e.g. certs/{service}.pem")
+    key: str = Field(description="PEM private key of this process, e.g. certs/{service}.key")
+    verify_name: bool = Field(default=True, description="check the router certificate's names against the endpoint")
+    close_link_on_expiration: bool = Field(
+        default=False, description="drop a link when its peer's certificate expires (else only new links fail)"
+    )
+
+    def for_service(self, service: str | None) -> TlsConfig:
+        if service is None and ("{service}" in self.cert or "{service}" in self.key):
+            raise ConfigError(f"tls.cert/tls.key name {{service}} ({self.cert!r}) but no service name was given")
+        s = service or ""
+        return self.model_copy(update={"cert": self.cert.format(service=s), "key": self.key.format(service=s)})
+
+
 class ZenohConfig(BaseModel):
     """How this process joins the zenoh network."""
 
@@ -36,6 +60,7 @@ class ZenohConfig(BaseModel):
     open_retry_s: float = Field(
         default=15.0, ge=0, description="keep retrying to open the session (router not up yet) for this long"
     )
+    tls: TlsConfig | None = Field(default=None, description="mTLS (endpoints must then be tls/...); None: plain tcp")
     extra: dict[str, Any] = Field(default_factory=dict, description="raw zenoh config keys (JSON5 paths -> values)")
 
 

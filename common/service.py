@@ -50,8 +50,9 @@ _CONGESTION = {"drop": zenoh.CongestionControl.DROP, "block": zenoh.CongestionCo
 ENCODING = "application/msgpack"
 
 
-def zenoh_config(z: ZenohConfig) -> zenoh.Config:
-    """A zenoh ``Config`` from our typed section (scouting off unless asked)."""
+def zenoh_config(z: ZenohConfig, service: str | None = None) -> zenoh.Config:
+    """A zenoh ``Config`` from our typed section (scouting off unless asked). ``service`` names the process for
+    ``{service}`` in the TLS certificate paths."""
     import json
 
     cfg = zenoh.Config()
@@ -64,9 +65,46 @@ def zenoh_config(z: ZenohConfig) -> zenoh.Config:
     cfg.insert_json5("transport/shared_memory/enabled", json.dumps(z.shared_memory))
     cfg.insert_json5("transport/link/tx/lease", json.dumps(z.lease_ms))
     cfg.insert_json5("transport/link/tx/keep_alive", json.dumps(4))
+    for k, v in tls_settings(z, service).items():
+        cfg.insert_json5(k, json.dumps(v))
     for k, v in z.extra.items():
         cfg.insert_json5(k, json.dumps(v))
     return cfg
+
+
+def tls_settings(z: ZenohConfig, service: str | None = None) -> dict[str, Any]:
+    """The zenoh config keys for mTLS (empty without ``z.tls``); checks endpoints and files first.
+
+    Both sides send a certificate (``enable_mtls`` on the client too, or it never presents one) and only tls
+    links are allowed (``transport/link/protocols``), so a plain-tcp endpoint fails at open instead of silently
+    bypassing the ACL.
+    """
+    from pathlib import Path
+
+    endpoints = [*z.connect, *z.listen]
+    if z.tls is None:
+        bad = [e for e in endpoints if e.startswith(("tls/", "quic/"))]
+        if bad:
+            raise ConfigError(f"endpoints {bad} need zenoh.tls (ca, cert, key); see deploy/robot.yaml")
+        return {}
+    plain = [e for e in endpoints if not e.startswith("tls/")]
+    if plain:
+        raise ConfigError(f"zenoh.tls is set but endpoints {plain} are not tls/...; mTLS needs every link on tls")
+    t = z.tls.for_service(service)
+    for what, path in (("ca", t.ca), ("cert", t.cert), ("key", t.key)):
+        if not Path(path).is_file():
+            raise ConfigError(f"zenoh.tls.{what}: {path!r} does not exist (make certs, or python -m deploy.certs)")
+    tls: dict[str, Any] = {
+        "root_ca_certificate": t.ca,
+        "enable_mtls": True,
+        "verify_name_on_connect": t.verify_name,
+        "close_link_on_expiration": t.close_link_on_expiration,
+    }
+    if z.listen or z.mode == "router":
+        tls |= {"listen_certificate": t.cert, "listen_private_key": t.key}
+    if z.connect:
+        tls |= {"connect_certificate": t.cert, "connect_private_key": t.key}
+    return {"transport/link/tls": tls, "transport/link/protocols": ["tls"]}
 
 
 class Inbox(Generic[M]):
@@ -400,13 +438,14 @@ def query_health(session: zenoh.Session, keys: Keys, service: str, timeout: floa
 ServiceMain = Callable[[Runtime, C], Awaitable[None]]
 
 
-async def open_session(z: ZenohConfig) -> zenoh.Session:
+async def open_session(z: ZenohConfig, service: str | None = None) -> zenoh.Session:
     """Open the process's zenoh session, retrying while the router is not reachable yet (boot order, restarts)."""
     deadline = time.monotonic() + z.open_retry_s
     delay = 0.1
+    zenoh_config(z, service)  # config errors (endpoints, missing certificates) fail at once, not after retries
     while True:
         try:
-            return await asyncio.to_thread(zenoh.open, zenoh_config(z))
+            return await asyncio.to_thread(zenoh.open, zenoh_config(z, service))
         except zenoh.ZError as e:
             if time.monotonic() + delay > deadline:
                 raise ConfigError(f"cannot open a zenoh session to {z.connect} ({z.mode}): {e}") from e
@@ -424,7 +463,7 @@ async def serve(
     for sig in (signal.SIGINT, signal.SIGTERM):
         with contextlib.suppress(NotImplementedError, RuntimeError):
             loop.add_signal_handler(sig, stop.set)
-    session = await open_session(cfg.zenoh)
+    session = await open_session(cfg.zenoh, name)
     rt: Runtime | None = None
     rc = 0
     try:

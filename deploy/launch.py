@@ -186,8 +186,9 @@ def main(argv: list[str] | None = None) -> None:
     session = None
     try:
         launcher.start(router=not args.external_router)
-        zc = ZenohConfig(mode="client", connect=common.zenoh.connect)
-        session = zenoh.open(zenoh_config(zc))
+        # the launcher watches as the 'monitor' identity (its certificate when the deployment uses mTLS)
+        zc = ZenohConfig(mode="client", connect=common.zenoh.connect, tls=common.zenoh.tls)
+        session = zenoh.open(zenoh_config(zc, "monitor"))
         sub = session.declare_subscriber(keys.robot_state, on_state)
         t_start = time.monotonic()
         while not stop.is_set():

@@ -1,16 +1,23 @@
 # Robot workstation (real RB-Y1): router, driver, WBC and bridge run here; the policy server may run here or on
 # a GPU box (deploy/gpu_box.yaml) as a client of this router. Use zenohd in production:
-#   zenohd -c deploy/zenohd.json5
+#   zenohd -c deploy/zenohd.json5          (or: python -m deploy.router --config deploy/robot.yaml)
+# Every link is mTLS: `make certs ROUTER_HOST=<robot IP>` writes certs/ (git-ignored); each service presents
+# certs/<service>.pem, whose CN is its identity in the router's ACL (deploy/acl.py: only the wbc puts robot
+# commands, only the driver puts state and frames, the policy server only reads observation windows and answers).
 common:
   robot_id: rby1
   clock: wall
   zenoh:
     mode: client
-    connect: ["tcp/127.0.0.1:7447"]
+    connect: ["tls/127.0.0.1:7447"]
     lease_ms: 1000          # a dead GPU-box link is noticed within ~1 s
+    tls: {ca: certs/ca.pem, cert: "certs/{service}.pem", key: "certs/{service}.key"}
 
 router:
-  listen: ["tcp/0.0.0.0:7447"]
+  listen: ["tls/0.0.0.0:7447"]
+  lease_ms: 1000
+  tls: {ca: certs/ca.pem, cert: "certs/{service}.pem", key: "certs/{service}.key"}
+  acl: {clients: [bridge]}
 
 wbc:
   preset: laundry

@@ -74,6 +74,10 @@ class ServiceConfig(BaseModel):
     clock: Literal["wall", "lockstep"] = "wall"
     lockstep_timeout_s: float = Field(default=10.0, gt=0, description="max wait for a lockstep tick or its inputs")
     zenoh: ZenohConfig = Field(default_factory=ZenohConfig)
+    test_clock_offset_ms: float = Field(
+        default=0.0,
+        description="TESTS ONLY: this process's wall clock reads this much ahead (a host whose clock is off)",
+    )
 
     @field_validator("robot_id")
     @classmethod

@@ -309,6 +309,9 @@ class Runtime:
             lc = LockstepClock(ack=self._send_ack, catch_up=self.wait_for_seqs, timeout_s=cfg.lockstep_timeout_s)
             self.clock = lc
             self.subscribe("clock", self.keys.clock, ClockMsg, Stream.CLOCK, on_message=lc.on_clock)
+        elif cfg.test_clock_offset_ms:
+            off = int(cfg.test_clock_offset_ms * 1e6)
+            self.clock = WallClock(lambda: time.monotonic_ns() + off)
         else:
             self.clock = WallClock()
         self._health_q = session.declare_queryable(self.keys.health(name), self._on_health_query)

@@ -10,6 +10,7 @@ from the held target into the plan over ``resume_blend_s`` so nothing jumps.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -28,6 +29,7 @@ from services.exec_bridge.history import FrameHistory, StateHistory
 from services.exec_bridge.schedule import ScheduledBuffer, interp_actions
 
 MS = 1_000_000
+log = logging.getLogger("hommi.exec_bridge")
 
 
 @dataclass
@@ -85,6 +87,7 @@ class ExecBridge:
         self.hold_reason: str | None = "waiting"
         self.resume_from: tuple[int, np.ndarray] | None = None  # (start time, held action)
         self.had_chunk = False
+        self._warned: dict[str, int] = {}
         # metrics
         self.rtt_ms = Window(200, 2)
         self.anchor_age_ms = Window(200, 0)
@@ -220,14 +223,22 @@ class ExecBridge:
         self.count("requests")
 
     def on_reply(self, chunk: ActionChunk, now_ns: int) -> bool:
-        """Merge a reply into the plan if it answers the latest request; False if rejected (counted)."""
+        """Merge a reply into the plan if it answers the latest request; False if rejected (counted).
+
+        Only a reply that really answers the in-flight request (same client, request id and anchor) ends it: a
+        forged or duplicate reply with a guessed request id is rejected and the real one is still awaited.
+        """
         fl = self.in_flight
         if fl is None or chunk.request_id != fl.request_id or chunk.client_id != self.cfg.client_id:
             self.count("replies_late")
             return False
+        if chunk.anchor_ns != fl.anchor_ns:
+            self._reject("replies_invalid", "reply anchor does not match the request", chunk, sent=fl.anchor_ns)
+            return False
         self.in_flight = None
-        if chunk.anchor_ns != fl.anchor_ns or (self.meta is not None and chunk.dt_ns != self.meta.dt_ns):
-            self.count("replies_invalid")
+        meta = self.meta
+        if meta is not None and (chunk.dt_ns != meta.dt_ns or chunk.actions.shape[0] > meta.action_horizon):
+            self._reject("replies_invalid", "reply dt or length does not match the policy metadata", chunk)
             return False
         self.rtt_ms.add((now_ns - fl.sent_ns) / MS)
         if chunk.status != "ok":
@@ -236,9 +247,12 @@ class ExecBridge:
         try:
             al.unpack(chunk.actions)  # rejects degenerate rotations
         except ValueError:
-            self.count("replies_invalid")
+            self._reject("replies_invalid", "reply has degenerate rotations", chunk)
             return False
-        res = self.buffer.merge(chunk.times_ns(), chunk.actions, now_ns, self.exec_latency_ns)
+        actions = self._bounded(chunk)
+        if actions is None:
+            return False
+        res = self.buffer.merge(chunk.times_ns(), actions, now_ns, self.exec_latency_ns)
         self.count("replies")
         self.count("stale_dropped", res.dropped_stale)
         if res.kept == 0:
@@ -246,6 +260,52 @@ class ExecBridge:
         else:
             self.had_chunk = True
         return True
+
+    def _bounded(self, chunk: ActionChunk) -> np.ndarray | None:
+        """Edge checks of a schema-valid chunk against the measured robot: every TCP target within
+        ``max_tcp_distance_m`` of the base (else the chunk is rejected), every look-at point at least
+        ``min_gaze_distance_m`` from the head (else pushed out to it along the same ray, or straight ahead of the
+        head if it sits on it). Returns the actions to merge, or None."""
+        st = self.states.latest
+        if st is None:
+            return chunk.actions
+        a = np.array(chunk.actions, dtype=np.float64)
+        base = np.asarray(st.base_pose[:3])
+        far = 0.0
+        for sl in (al.LEFT_POS, al.RIGHT_POS):
+            far = max(far, float(np.max(np.linalg.norm(a[:, sl] - base, axis=1))))
+        if far > self.cfg.max_tcp_distance_m:
+            self._reject(
+                "replies_out_of_reach",
+                "reply puts a TCP target out of reach: chunk rejected",
+                chunk,
+                distance_m=round(far, 3),
+                limit_m=self.cfg.max_tcp_distance_m,
+            )
+            return None
+        head = np.asarray(st.head_pose[:3])
+        d = a[:, al.LOOK_AT] - head
+        dist = np.linalg.norm(d, axis=1)
+        near = dist < self.cfg.min_gaze_distance_m
+        if near.any():
+            ahead = gaze_of(st, 1.0) - head
+            for i in np.flatnonzero(near):
+                u = d[i] / dist[i] if dist[i] > 1e-6 else ahead / np.linalg.norm(ahead)
+                a[i, al.LOOK_AT] = head + self.cfg.min_gaze_distance_m * u
+            self.count("lookat_clamped", int(near.sum()))
+            self._warn("lookat_clamped", "look-at point at the head: moved out", min_distance_m=float(dist.min()))
+        return a
+
+    def _reject(self, counter: str, text: str, chunk: ActionChunk, **extra: object) -> None:
+        self.count(counter)
+        self._warn(counter, text, request_id=chunk.request_id, model_id=chunk.model_id, **extra)
+
+    def _warn(self, kind: str, text: str, **extra: object) -> None:
+        """A log line per kind of edge event: the first 5, then every 100th (the counters count all)."""
+        n = self._warned.get(kind, 0) + 1
+        self._warned[kind] = n
+        if n <= 5 or n % 100 == 0:
+            log.warning(text, extra={"kind": kind, "count": n, **extra})
 
     # -------------------------------------------------------------------------------------------- targets
     def _hold_reason(self, now_ns: int) -> str | None:

@@ -58,6 +58,17 @@ class ExecBridgeConfig(ServiceConfig):
         description="lockstep only: a reply counts as arrived this much sim time after sending",
     )
     meta_timeout_s: float = Field(default=5.0, gt=0)
+    max_tcp_distance_m: float = Field(
+        default=2.5, gt=0, description="a chunk with a TCP target farther than this from the base is rejected"
+    )
+    min_gaze_distance_m: float = Field(
+        default=0.3, gt=0, description="look-at points closer than this to the head are pushed out to it"
+    )
+    duplicate_wait_s: float = Field(
+        default=3.0,
+        ge=0,
+        description="at start, wait this long for another live exec_bridge of this robot to go away, then refuse",
+    )
     lockstep_policy_startup_s: float = Field(
         default=120.0,
         ge=0,

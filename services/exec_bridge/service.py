@@ -22,6 +22,7 @@ from common.errors import DecodeError, PolicyError, TopicTimeout
 from common.keys import Stream
 from common.schemas import ActionChunk, CameraFrame, ObservationWindow, PolicyMeta, RobotState, WbcTarget
 from common.service import Runtime
+from common.stats import Window
 from services.exec_bridge.bridge import ExecBridge
 from services.exec_bridge.config import ExecBridgeConfig
 
@@ -39,7 +40,30 @@ def fetch_meta(session: zenoh.Session, key: str, timeout: float) -> PolicyMeta |
     return None
 
 
+def other_bridge_live(session: zenoh.Session, key: str, timeout: float) -> bool:
+    return any(r.ok is not None for r in session.liveliness().get(key, timeout=timeout))
+
+
+async def refuse_if_duplicate(rt: Runtime, cfg: ExecBridgeConfig) -> None:
+    """One bridge drives a robot's WBC: if another exec_bridge of this robot is live (a second bridge, with the
+    same client id or not), wait ``duplicate_wait_s`` for it to go (a restart whose predecessor's lease has not
+    expired yet), then refuse to start. The first bridge is never disturbed."""
+    key = rt.keys.live(rt.name)
+    deadline = asyncio.get_running_loop().time() + cfg.duplicate_wait_s
+    while await asyncio.to_thread(other_bridge_live, rt.session, key, 0.5):
+        if asyncio.get_running_loop().time() >= deadline:
+            rt.count("refused_duplicate")
+            raise PolicyError(
+                f"another exec_bridge is live for robot {rt.keys.robot_id!r} ({key}); a robot has one bridge "
+                f"(client {cfg.client_id!r} would share or fight over its WBC targets): refusing to start"
+            )
+        await asyncio.sleep(0.2)
+
+
 async def run(rt: Runtime, cfg: ExecBridgeConfig) -> None:
+    if rt._token is None:  # started by `python -m services.exec_bridge` (live_on_start=False)
+        await refuse_if_duplicate(rt, cfg)
+        rt.declare_live()
     bridge = ExecBridge(cfg, rt.count)
     rt.add_health_metrics(bridge.metrics)
     loop = asyncio.get_running_loop()
@@ -65,16 +89,23 @@ async def run(rt: Runtime, cfg: ExecBridgeConfig) -> None:
 
     # Liveliness of the policy server -> handshake events, handled on the loop.
     live_key = rt.keys.live(cfg.policy_service)
-    live_events: asyncio.Queue[bool] = asyncio.Queue()
+    live_events: asyncio.Queue[tuple[bool, int]] = asyncio.Queue()
+    lost_to_hold = Window(200, 0)
+    lost_at: list[int] = []  # robot time of an unanswered "server gone" decision
 
     def on_live(sample: zenoh.Sample) -> None:
         alive = sample.kind == zenoh.SampleKind.PUT
         with contextlib.suppress(RuntimeError):
-            loop.call_soon_threadsafe(live_events.put_nowait, alive)
+            loop.call_soon_threadsafe(live_events.put_nowait, (alive, rt.clock.now_ns()))
+
+    rt.add_health_metrics(lambda: lost_to_hold.summary("lost_to_hold_ms"))
 
     live_sub = rt.session.liveliness().declare_subscriber(live_key, on_live, history=True)
 
-    async def handle_live(alive: bool, now: int) -> None:
+    async def handle_live(event: tuple[bool, int], now: int) -> None:
+        alive, decided_ns = event
+        if not alive and bridge.alive:
+            lost_at.append(decided_ns)
         meta = None
         if alive:
             meta = await asyncio.to_thread(fetch_meta, rt.session, rt.keys.policy_meta, cfg.meta_timeout_s)
@@ -125,6 +156,10 @@ async def run(rt: Runtime, cfg: ExecBridgeConfig) -> None:
             hold = bridge.poll(now)
             if hold is not None:
                 tgt_out.put(hold)
+            if lost_at and bridge.hold_reason == "policy_lost":
+                # the server was declared gone at lost_at[0]; the hold is out (now, or already by an earlier hold)
+                lost_to_hold.add((rt.clock.now_ns() - lost_at[0]) / 1e6)
+                lost_at.clear()
             idx = tick.t_ns // tick_ns
             if idx % per_target == 0:
                 tgt = bridge.target(tick.t_ns, now)

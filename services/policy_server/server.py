@@ -31,6 +31,7 @@ from services.policy_server.backend import PolicyBackend, make_backend
 from services.policy_server.config import PolicyServerConfig
 
 log = logging.getLogger("hommi.policy_server")
+RATE_BURST = 10  # windows a client may send back to back before max_request_hz applies
 
 
 class _Pending:
@@ -54,20 +55,66 @@ class PolicyServer:
         self.infer_ms = Window(cfg.stats_window, cfg.stats_skip)
         self.total_ms = Window(cfg.stats_window, cfg.stats_skip)
         self.last_request: dict[str, int] = {}
+        self.last_rx: dict[str, float] = {}
+        self._bucket: dict[str, tuple[float, float]] = {}
+        self._warned: dict[tuple[str, str], int] = {}
         rt.add_health_metrics(lambda: {**self.infer_ms.summary("infer_ms"), **self.total_ms.summary("total_ms")})
 
     # ------------------------------------------------------------------------------------------ requests
     def on_obs(self, obs: ObservationWindow) -> None:
-        last = self.last_request.get(obs.client_id, -1)
+        now = time.monotonic()
+        client = obs.client_id
+        last = self.last_request.get(client, -1)
         if obs.request_id <= last:
-            self.rt.count("requests_out_of_order")
+            if now - self.last_rx.get(client, now) < self.cfg.client_restart_s:
+                self.rt.count("requests_out_of_order")
+                self._warn("requests_out_of_order", client, request_id=obs.request_id, last=last)
+                return
+            self.rt.count("client_restarts")  # its ids started over after a silence: a restarted client
+            log.info("client restarted", extra={"client": client, "request_id": obs.request_id, "last": last})
+        if not self._take_token(client, now):
+            self.rt.count("requests_rate_limited")
+            self._warn("requests_rate_limited", client, max_request_hz=self.cfg.max_request_hz)
             return
-        self.last_request[obs.client_id] = obs.request_id
-        if obs.client_id in self.pending:
+        self.last_request[client] = obs.request_id
+        self.last_rx[client] = now
+        if client in self.pending:
             self.rt.count("requests_superseded")
-        self.pending[obs.client_id] = _Pending(obs, time.monotonic())
+        self.pending[client] = _Pending(obs, now)
         self.rt.count("requests")
         self.wake.set()
+
+    def _take_token(self, client: str, now: float) -> bool:
+        """Per-client token bucket: ``max_request_hz`` sustained, bursts of ``RATE_BURST``."""
+        tokens, t = self._bucket.get(client, (float(RATE_BURST), now))
+        tokens = min(float(RATE_BURST), tokens + (now - t) * self.cfg.max_request_hz)
+        ok = tokens >= 1.0
+        self._bucket[client] = (tokens - 1.0 if ok else tokens, now)
+        return ok
+
+    def mismatch(self, obs: ObservationWindow, key_client: str) -> None:
+        """A window on policy/obs/<a> that names client <b>: its reply would go to <b>'s key. Rejected."""
+        self.rt.count("requests_key_mismatch")
+        self._warn("requests_key_mismatch", key_client, named=obs.client_id)
+
+    def on_unknown_client(self, sample: zenoh.Sample) -> None:
+        """zenoh thread: a window on policy/obs/<client> for a client not served. Counted, never decoded."""
+        client = str(sample.key_expr).rsplit("/", 1)[-1]
+        if client in self.cfg.clients:
+            return
+        with contextlib.suppress(RuntimeError):
+            self.rt.loop.call_soon_threadsafe(self._unknown, client, len(sample.payload))
+
+    def _unknown(self, client: str, nbytes: int) -> None:
+        self.rt.count("requests_unknown_client")
+        self._warn("requests_unknown_client", client, bytes=nbytes, served=self.cfg.clients)
+
+    def _warn(self, kind: str, client: str, **extra: object) -> None:
+        """A log line per kind and client: the first 5, then every 100th (the counters count all)."""
+        n = self._warned.get((kind, client), 0) + 1
+        self._warned[(kind, client)] = n
+        if n <= 5 or n % 100 == 0:
+            log.warning(kind.replace("_", " "), extra={"client": client, "count": n, **extra})
 
     def _outbox(self, client: str) -> Outbox[ActionChunk]:
         out = self.outboxes.get(client)
@@ -186,15 +233,29 @@ async def run(rt: Runtime, cfg: PolicyServerConfig) -> None:
         reply_with(query, lambda: server.meta(ready))
 
     queryable = rt.session.declare_queryable(rt.keys.policy_meta, on_meta)
+    unknown_sub = None
     try:
-        rt.subscribe(
-            "obs",
-            rt.keys.policy_obs_any,
-            ObservationWindow,
-            Stream.POLICY_OBS,
-            on_message=server.on_obs,
-            seq_of=lambda o: o.request_id,
-        )
+        if cfg.clients:
+            # Served clients only: a window of another client is counted by its key and never decoded.
+            for client in cfg.clients:
+                rt.subscribe(
+                    f"obs_{client}",
+                    rt.keys.policy_obs(client),
+                    ObservationWindow,
+                    Stream.POLICY_OBS,
+                    on_message=lambda o, c=client: server.on_obs(o) if o.client_id == c else server.mismatch(o, c),
+                    seq_of=lambda o: o.request_id,
+                )
+            unknown_sub = rt.session.declare_subscriber(rt.keys.policy_obs_any, server.on_unknown_client)
+        else:
+            rt.subscribe(
+                "obs",
+                rt.keys.policy_obs_any,
+                ObservationWindow,
+                Stream.POLICY_OBS,
+                on_message=server.on_obs,
+                seq_of=lambda o: o.request_id,
+            )
         if cfg.warmup:
             t0 = time.monotonic()
             await loop.run_in_executor(server.pool, backend.warmup)
@@ -207,4 +268,7 @@ async def run(rt: Runtime, cfg: PolicyServerConfig) -> None:
     finally:
         with contextlib.suppress(Exception):
             queryable.undeclare()
+        if unknown_sub is not None:
+            with contextlib.suppress(Exception):
+                unknown_sub.undeclare()
         server.pool.shutdown(wait=False, cancel_futures=True)

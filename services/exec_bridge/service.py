@@ -145,11 +145,20 @@ async def run(rt: Runtime, cfg: ExecBridgeConfig) -> None:
             # Lockstep: the reply is due at sent + latency; wait for it so the run is deterministic.
             fl = bridge.in_flight
             if rt.clock.lockstep and fl is not None and now >= fl.sent_ns + lat_ns and bridge.alive:
-                try:
-                    chunk = await replies.get(timeout=cfg.request_timeout_ms / 1e3)
-                    bridge.on_reply(chunk, now)
-                except TopicTimeout:
-                    rt.count("lockstep_reply_timeouts")
+                # wait for the reply, but not past a liveliness change (a server gone mid-request)
+                deadline = loop.time() + cfg.request_timeout_ms / 1e3
+                while True:
+                    try:
+                        bridge.on_reply(await replies.get(timeout=0.01), now)
+                        break
+                    except TopicTimeout:
+                        if not live_events.empty():
+                            break
+                        if loop.time() >= deadline:
+                            rt.count("lockstep_reply_timeouts")
+                            break
+                while not live_events.empty():
+                    await handle_live(live_events.get_nowait(), now)
             if not rt.clock.lockstep or fl is None or now >= fl.sent_ns + lat_ns:
                 while (chunk := replies.take()) is not None:
                     bridge.on_reply(chunk, now)

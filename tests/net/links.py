@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 import yaml
+import zenoh
 
 from common.keys import Keys
 from common.schemas import ActionChunk, WbcTarget
@@ -40,7 +41,7 @@ def remote_policy_config(
 
 
 @contextlib.contextmanager
-def remote_pipeline(tmp: Path, **cfg_kw: Any) -> Iterator[tuple[FaultProxy, Path, Recording]]:
+def remote_pipeline(tmp: Path, **cfg_kw: Any) -> Iterator[tuple[FaultProxy, Path, Recording, zenoh.Session]]:
     """A router, a fault proxy in front of it for the policy server, and a recording of targets/states/chunks.
     Run the launcher on the yielded config inside the block."""
     port = free_port()
@@ -48,7 +49,7 @@ def remote_pipeline(tmp: Path, **cfg_kw: Any) -> Iterator[tuple[FaultProxy, Path
     with router_proc(port), session(port) as s, FaultProxy(("127.0.0.1", port), seed=7) as fp:
         subs = rec.attach(s, KEYS)
         try:
-            yield fp, remote_policy_config(tmp, port, fp.port, **cfg_kw), rec
+            yield fp, remote_policy_config(tmp, port, fp.port, **cfg_kw), rec, s
         finally:
             for sub in subs:
                 sub.undeclare()

@@ -375,9 +375,13 @@ class ExecBridge:
             sample = self.buffer.sample(tau)
             if sample is None:
                 reason = "buffer_dry" if self.had_chunk else "waiting"
+            elif tau < now_ns + self.exec_latency_ns:
+                # This tick ran so late (a loaded host) that the plan's point is no longer reachable in time:
+                # hold instead of sending it (nothing stale is executed; counted as what it is).
+                self.count("late_tick_holds")
+                reason = "stale_action"
             elif (
-                tau < now_ns + self.exec_latency_ns
-                or sample.t_lo < sample.arrival_lo + self.exec_latency_ns
+                sample.t_lo < sample.arrival_lo + self.exec_latency_ns
                 or sample.t_hi < sample.arrival_hi + self.exec_latency_ns
             ):
                 # Defence in depth: merge already dropped these, so this never fires unless logic is broken.

@@ -85,8 +85,9 @@ def terminate(p: subprocess.Popen[bytes], sig: int = signal.SIGTERM) -> float:
 
 class FakeRobot:
     """Publishes RobotState at 100 Hz and head RGB at 20 Hz on the robot clock (host monotonic) — a stand-in for
-    the sim/driver with analytically known values (tests.exec_bridge.synth). With ``follow_targets`` its TCPs sit
-    at the latest WbcTarget's poses (a perfectly tracking fake robot), so a hold really holds it."""
+    the sim/driver with analytically known values (tests.exec_bridge.synth), standing still at its t=0 poses.
+    With ``follow_targets`` its TCPs sit at the latest WbcTarget's poses (a perfectly tracking fake robot), so a
+    hold really holds it."""
 
     def __init__(
         self,
@@ -126,9 +127,13 @@ class FakeRobot:
         pubs = {c: self.s.declare_publisher(self.keys.camera(c, "rgb")) for c in self.cams}
         k = 0
         t_start = time.monotonic_ns()
+        s0 = state_at(0, 0)
+        rest = {"base_pose": s0.base_pose, "ee_left": s0.ee_left, "ee_right": s0.ee_right}
         while not self.stop.is_set():
             now = time.monotonic_ns()
-            upd: dict[str, object] = {"capture_ns": now}
+            # standing still (hands at their start poses, base at the origin) unless it follows the targets: a
+            # physically possible robot, so the bridge's reach check (TCP targets near the base) holds
+            upd: dict[str, object] = {"capture_ns": now, **rest}
             if self.follow is not None:
                 upd |= {"ee_left": self.follow[0], "ee_right": self.follow[1]}
             pub_state.put(codec.encode(state_at(now - t_start, k).model_copy(update=upd)))

@@ -59,7 +59,7 @@ def test_look_at_point_at_the_head_is_pushed_out_to_the_minimum_distance() -> No
     head = np.asarray(b.states.latest.head_pose[:3])  # type: ignore[union-attr]
     a = np.array(ch.actions)
     a[:, al.LOOK_AT] = head  # exactly at the head: no direction at all
-    a[3, al.LOOK_AT] = head + [0.05, 0.0, 0.0]  # 5 cm ahead: a direction, too close
+    a[3, al.LOOK_AT] = head + np.array([0.05, 0.0, 0.0])  # 5 cm ahead: a direction, too close
     assert b.on_reply(ch.model_copy(update={"actions": a}), NOW)
     look = b.buffer.a[:, al.LOOK_AT]
     d = np.linalg.norm(look - head, axis=1)

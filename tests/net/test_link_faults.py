@@ -127,7 +127,7 @@ def _watch_first_hold(s: zenoh.Session) -> tuple[list[float], object]:
 def test_two_second_partition_holds_then_resumes_without_a_jump(tmp_path: Path) -> None:
     with remote_pipeline(tmp_path, name="partition") as (fp, cfg, rec, s):
         live = LiveLog(s)
-        first_hold, sub = _watch_first_hold(s)
+        first_hold, _sub = _watch_first_hold(s)
         t = _when_chunks(rec, 15, lambda: fp.partition(2.0))
         summary = run(cfg, 8.0)
         t.join(1)
@@ -140,7 +140,7 @@ def test_two_second_partition_holds_then_resumes_without_a_jump(tmp_path: Path) 
 def test_reset_in_the_middle_of_an_action_chunk(tmp_path: Path) -> None:
     with remote_pipeline(tmp_path, name="reset") as (fp, cfg, rec, s):
         live = LiveLog(s)
-        first_hold, sub = _watch_first_hold(s)
+        first_hold, _sub = _watch_first_hold(s)
         # chunks (~6 KB) go up from the server; nothing else it sends is that large
         t = _when_chunks(rec, 15, lambda: fp.reset(min_read=4000, direction="up"))
         summary = run(cfg, 6.0)

@@ -12,14 +12,14 @@ FILE      ?=
 BASE_PYTHON ?= python3
 
 .PHONY: venv up test test-fast lint format bench bench-codec bench-sim bench-wbc bench-bridge bench-policy \
-        bench-record record replay info router clean
+        bench-record record replay info router certs soak clean
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(BASE_PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	# torch/torchvision first, pinned to the builds this machine keeps on disk (no multi-GB download).
 	$(PY) -m pip install -q torch==2.14.1 torchvision==0.29.1
-	$(PY) -m pip install -q -e ".[dev,policy,record,bench]"
+	$(PY) -m pip install -q -e ".[dev,policy,record,bench,net]"
 	# openpi-client only for the transport baseline of bench-bridge; it pins numpy<2, its codec does not need it.
 	$(PY) -m pip install -q --no-deps "openpi-client==0.1.2"
 	@touch $(STAMP)
@@ -80,6 +80,19 @@ info: venv
 
 router: venv
 	$(PY) -m deploy.router --config $(CONFIG)
+
+## Development CA + one mTLS certificate per service into certs/ (git-ignored); ROUTER_HOST="192.0.2.10 robot.lan"
+## adds the names the GPU box dials. RENEW=1 re-issues every certificate from the same CA (rotation).
+ROUTER_HOST ?=
+RENEW ?=
+certs: venv
+	$(PY) -m deploy.certs --out certs $(foreach h,$(ROUTER_HOST),--router-host $(h)) $(if $(RENEW),--renew)
+	$(PY) -m deploy.certs --out certs --check
+
+## Soak: the one-host pipeline in real time with periodic faults; prints a JSON summary (`make soak DURATION=600`).
+SOAK_ARGS ?=
+soak: venv
+	MUJOCO_GL=egl $(PY) -m deploy.soak --config $(CONFIG) --duration $(or $(DURATION),600) $(SOAK_ARGS)
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache

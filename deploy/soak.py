@@ -90,7 +90,7 @@ def _window(client: str, request_id: int = 0) -> ObservationWindow:
     )
 
 
-def soak_config(src: str, out_dir: Path, router_port: int, proxy_port: int, small: bool) -> Path:
+def soak_config(src: str, out_dir: Path, router_port: int, proxy_port: int, small: bool, scene: str) -> Path:
     cfg = read_yaml(src)
     if cfg.get("common", {}).get("clock", "wall") != "wall":
         raise SystemExit("error: the soak runs in real time: use a wall-clock config (deploy/sim.yaml)")
@@ -101,10 +101,16 @@ def soak_config(src: str, out_dir: Path, router_port: int, proxy_port: int, smal
     ps = cfg.setdefault("policy_server", {})
     ps["zenoh"] = {"connect": [f"tcp/127.0.0.1:{proxy_port}"], "shared_memory": False, "lease_ms": 1000}
     ps["clients"] = [cfg.get("exec_bridge", {}).get("client_id", "bridge")]
+    # An open floor: the scripted motion drifts forward, and minutes of it would walk the robot into the furniture
+    # of a task scene (its base blocked, the plan out of reach, every chunk rejected: measured in the laundry
+    # scene after ~40 s). The scripted backend's drift is switched off for the same reason.
+    cfg.setdefault("sim", {})["scene"] = scene
     if small:
-        cfg.setdefault("sim", {})["cameras"] = SMALL_CAMERAS
-        cfg["sim"]["scene"] = "empty"
+        cfg["sim"]["cameras"] = SMALL_CAMERAS
         ps["backend"] = {"name": "scripted", "options": {"obs_spec": SMALL_SPEC}}
+    backend = ps.setdefault("backend", {"name": "scripted"})
+    if backend.get("name", "scripted") == "scripted":
+        backend.setdefault("options", {})["base_speed_mps"] = 0.0
     p = out_dir / "soak.yaml"
     p.write_text(yaml.safe_dump(cfg))
     return p
@@ -215,7 +221,7 @@ class Soak:
     def run(self) -> int:
         args = self.args
         self.proxy.start()
-        cfg = soak_config(args.config, self.tmp, self.router_port, self.proxy.port, args.small)
+        cfg = soak_config(args.config, self.tmp, self.router_port, self.proxy.port, args.small, args.scene)
         env = dict(os.environ)
         env.setdefault("MUJOCO_GL", "egl")
         env.setdefault("PYTHONUNBUFFERED", "1")
@@ -338,6 +344,7 @@ class Soak:
             "unrecovered": self.unrecovered,
             "stale_executed": bc.get("stale_executed", 0),
             "late_tick_holds": bc.get("late_tick_holds", 0),
+            "lost_to_hold_ms_max": bridge.metrics.get("lost_to_hold_ms_max") if bridge is not None else None,
             "crashes": self.crashes,
             "crashes_total": sum(self.crashes.values()),
             "malformed_sent": self.malformed_sent,
@@ -361,7 +368,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--duration", type=float, default=600.0, help="seconds of soak after warm-up")
     ap.add_argument("--fault-every", type=float, default=20.0, help="seconds between faults")
     ap.add_argument("--restart-after", type=float, default=2.0, help="kill_server: restart after this long")
-    ap.add_argument("--small", action="store_true", help="small cameras, empty scene (CI)")
+    ap.add_argument("--small", action="store_true", help="small cameras and policy inputs (CI)")
+    ap.add_argument("--scene", default="empty", help="sim scene (default: an open floor, see soak_config)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--startup-timeout", type=float, default=180.0)
     args = ap.parse_args(argv)

@@ -5,22 +5,23 @@ The service wires it to zenoh; tests and closed-loop WBC tests use it in-process
     plant = SimPlant(SimConfig(scene="laundry", seed=3))
     state = plant.state()                     # RobotState at plant.t_ns
     plant.step(command)                       # validate + apply a RobotCommand, advance one control step
-    plant.apply(command, 0.01)                # the same, as services.wbc.plant.Plant (with .state(t_ns))
+    plant.apply(command, 0.01)                # the same, as common.robot_interface.Plant (with .state(t_ns))
     images = plant.capture("head")            # rendered images (+ "head_right" when stereo output is on)
 
 Determinism: everything advances from ``reset(seed)`` on integer sim time; physics is single-threaded MuJoCo;
 rendering never touches physics state; noise generators are seeded from the seed. The same seed and command
 sequence give bit-identical states.
 
-Commands (see ``commands``): joint targets go to position servos (with ``kv * dq`` velocity feed-forward); the
-servo reference moves linearly from the previous target to the new one over the control step, so a target is
-reached at the end of the step as the RB-Y1's streamed joint commands do with ``minimum_time`` = the period;
-the base-frame velocity goes through an acceleration-limited reference that drives base-frame velocity servos
-(their forces act along the base's current axes, i.e. the command is rotated into the world by the current yaw
-at every physics step), and gripper widths go to the finger servos. Watchdog: when no valid command
-arrived for ``watchdog_s`` of sim time, joint and gripper targets are held and the base reference ramps to zero
-under the acceleration limit; the next valid command ends the hold. A ``mode="hold"`` command applies its joint
-and gripper targets but zeroes the base velocity and feed-forward.
+Commands pass the robot interface's gate (``common.robot_interface.CommandGate``: layout, clamping, slew limit
+against the measured state, watchdog), exactly as on the driver. Joint targets go to position servos (with
+``kv * dq`` velocity feed-forward); the servo reference moves linearly from the previous target to the new one
+over the control step, so a target is reached at the end of the step as the RB-Y1's streamed joint commands do
+with ``minimum_time`` = the period; the base-frame velocity goes through an acceleration-limited reference that
+drives base-frame velocity servos (their forces act along the base's current axes, i.e. the command is rotated
+into the world by the current yaw at every physics step), and gripper widths go to the finger servos.
+Watchdog: when no valid command arrived for ``watchdog_s`` of sim time, joint and gripper targets are held and
+the base reference ramps to zero under the acceleration limit; the next valid command ends the hold.
+A ``mode="hold"`` command applies its joint and gripper targets but zeroes the base velocity and feed-forward.
 """
 
 from __future__ import annotations
@@ -35,16 +36,23 @@ import numpy as np
 
 from common.errors import ModelError
 from common.pointmap import depth_to_pointmap
-from common.robot_model import COMMAND_JOINTS, NameMap
-from common.schemas import RobotCommand, RobotState
-from services.sim.cameras import CameraRenderer, T_base_camera_pose7, add_depth_noise, pinhole_intrinsics
-from services.sim.commands import CheckedCommand, CommandLimits, CommandRejected, check_command
+from common.robot_interface import CheckedCommand, CommandGate, CommandLimits, Measured, SlewLimits
+from common.robot_model import COMMAND_JOINTS, NameMap, velocity_limits
+from common.schemas import Intrinsics, RobotCommand, RobotState
+from common.stereo import StereoDepth
+from services.sim.cameras import (
+    CameraRenderer,
+    RigCamera,
+    T_base_camera_pose7,
+    add_depth_noise,
+    calibrated_rig,
+    pinhole_intrinsics,
+)
 from services.sim.config import SimConfig
 from services.sim.frames import CameraImages
 from services.sim.model import HEAD_LEFT_CAM, HEAD_RIGHT_CAM, RobotIndex, build_robot_spec, tune_gains
 from services.sim.render_profile import DecimationReport, apply_render_profile
 from services.sim.scenes import Evaluation, Scene, StartPose, make_scene
-from services.sim.stereo import StereoDepth
 
 log = logging.getLogger("hommi.sim.plant")
 
@@ -86,9 +94,15 @@ class SimPlant:
         self.physics_dt_ns = round(cfg.physics_dt * 1e9)
         self.control_dt_ns = cfg.substeps * self.physics_dt_ns
         self.counters: dict[str, int] = {}
-        self.last_reject = ""
+        self.gate = CommandGate(
+            self.limits,
+            SlewLimits.for_robot(cfg.control_dt) if cfg.joints.slew_limit else None,
+            round(cfg.watchdog_s * 1e9),
+            counters=self.counters,
+        )
         self._renderer: CameraRenderer | None = None
         self._stereo: StereoDepth | None = None
+        self.rig: dict[str, RigCamera] | None = calibrated_rig(cfg.calibration) if cfg.calibration else None
         self._q0 = self._initial_q()
         self.reset()
         inertia = tune_gains(self.model, self.data, self.idx, cfg)
@@ -108,7 +122,7 @@ class SimPlant:
         return CommandLimits(
             q_lo=lo,
             q_hi=hi,
-            dq_max=cfg.joints.max_velocity,
+            dq_max=velocity_limits(),
             lin_vel_max=cfg.base.max_lin_vel,
             ang_vel_max=cfg.base.max_ang_vel,
             width_min=cfg.gripper.width_min,
@@ -146,11 +160,9 @@ class SimPlant:
         self._v_target = np.zeros(3)
         self._v_ref = np.zeros(3)
         self._w_target = np.full(2, self.cfg.gripper.initial_width)
-        self._last_cmd_ns = self.t_ns
-        self._watchdog = False
         self._hold_cmd = False
-        self.last_command: CheckedCommand | None = None
         self.counters.clear()
+        self.gate.reset(self.t_ns)
         self._write_ctrl()
         return start
 
@@ -168,44 +180,42 @@ class SimPlant:
         self.counters[name] = self.counters.get(name, 0) + n
 
     def apply_command(self, cmd: RobotCommand) -> CheckedCommand | None:
-        """Validate, clamp and take over a command; ``None`` (counted) if its layout is refused."""
-        try:
-            c = check_command(cmd, self.limits)
-        except CommandRejected as e:
-            self.count("command_rejected_layout")
-            self.last_reject = str(e)
+        """Pass a command through the gate (layout, clamping, slew limit against the measured state) and take
+        it over; ``None`` (counted) if its layout is refused."""
+        c = self.gate.accept(cmd, Measured(self.q(), self.base_velocity()), self.t_ns)
+        if c is None:
             if self.counters["command_rejected_layout"] <= 5:
-                log.warning("command rejected", extra={"error": str(e)})
+                log.warning("command rejected", extra={"error": self.gate.last_reject})
             return None
-        for name in c.clamped:
-            self.count(name)
-        self.count("commands_applied")
         self._q_target = c.q
         self._w_target = c.gripper_widths
         self._hold_cmd = c.hold
-        self._dq_ff = np.zeros_like(c.dq) if c.hold else c.dq
-        self._v_target = np.zeros(3) if c.hold else c.base_velocity
-        self._last_cmd_ns = self.t_ns
-        self._watchdog = False
-        self.last_command = c
+        self._dq_ff = c.dq
+        self._v_target = c.base_velocity
         return c
+
+    @property
+    def last_command(self) -> CheckedCommand | None:
+        return self.gate.last
+
+    @property
+    def last_reject(self) -> str:
+        return self.gate.last_reject
 
     @property
     def holding(self) -> bool:
         """Watchdog hold or a commanded hold is in effect."""
-        return self._watchdog or self._hold_cmd
+        return self.gate.holding or self._hold_cmd
 
     @property
     def watchdog_active(self) -> bool:
-        return self._watchdog
+        return self.gate.holding
 
     def _check_watchdog(self) -> None:
-        if not self._watchdog and self.t_ns - self._last_cmd_ns > round(self.cfg.watchdog_s * 1e9):
-            self._watchdog = True
+        if self.gate.poll(self.t_ns):
             self._v_target = np.zeros(3)
             self._dq_ff = np.zeros(len(COMMAND_JOINTS))
-            self.count("watchdog_holds")
-            log.info("watchdog hold", extra={"t_ns": self.t_ns, "since_ns": self._last_cmd_ns})
+            log.info("watchdog hold", extra={"t_ns": self.t_ns, "since_ns": self.gate.watchdog.last_ns})
 
     def _write_ctrl(self) -> None:
         d, idx = self.data, self.idx
@@ -263,14 +273,14 @@ class SimPlant:
         self.steps += 1
 
     def apply(self, command: RobotCommand, dt_s: float) -> None:
-        """``services.wbc.plant.Plant`` protocol: apply ``command`` and advance ``dt_s`` seconds."""
+        """``common.robot_interface.Plant`` protocol: apply ``command`` and advance ``dt_s`` seconds."""
         self.step(command, dt_s)
 
     def set_time(self, t_ns: int) -> None:
         """Re-anchor sim time (wall mode: start at the host clock, or skip ahead after falling behind).
 
         The jump is invisible to the watchdog, which counts sim time only."""
-        self._last_cmd_ns += t_ns - self.t_ns
+        self.gate.watchdog.shift(t_ns - self.t_ns)
         self.t_ns = t_ns
 
     # ------------------------------------------------------------------------------------------ state
@@ -310,7 +320,7 @@ class SimPlant:
 
     def state(self, t_ns: int | None = None, *, seq: int = 0) -> RobotState:
         """The measured state now (at ``plant.t_ns``), joints in COMMAND_JOINTS order; ``t_ns`` only overrides
-        the stamp. ``state(t_ns)`` + ``apply(command, dt_s)`` is ``services.wbc.plant.Plant``'s protocol."""
+        the stamp. ``state(t_ns)`` + ``apply(command, dt_s)`` is ``common.robot_interface.Plant``'s protocol."""
         d, idx = self.data, self.idx
         return RobotState(
             seq=seq,
@@ -337,14 +347,36 @@ class SimPlant:
             self._renderer = CameraRenderer(self.model, self.cfg.render_profile)
         return self._renderer
 
+    def render_size(self, camera: str) -> tuple[int, int]:
+        """(width, height) a camera is rendered at (the calibrated view's content rows, or the config's size)."""
+        if self.rig is not None:
+            return self.rig[camera].width, self.rig[camera].height
+        c = getattr(self.cfg.cameras, "head" if camera == HEAD_RIGHT_CAM else camera)
+        return c.width, c.height
+
+    def intrinsics(self, camera: str) -> Intrinsics:
+        """What a camera's published frames carry (letterboxed view with a calibration file)."""
+        if self.rig is not None:
+            return self.rig[camera].intrinsics()
+        c = getattr(self.cfg.cameras, "head" if camera == HEAD_RIGHT_CAM else camera)
+        return pinhole_intrinsics(c.width, c.height, c.fovy_deg)
+
+    def _letterbox(self, camera: str, a: np.ndarray | None) -> np.ndarray | None:
+        return a if self.rig is None or a is None else self.rig[camera].letterbox(a)
+
     def stereo(self) -> StereoDepth:
         if self._stereo is None:
             h = self.cfg.cameras.head
-            K = pinhole_intrinsics(h.width, h.height, h.fovy_deg)
+            w, hh = self.render_size(HEAD_LEFT_CAM)
+            fx = pinhole_intrinsics(w, hh, self.rig[HEAD_LEFT_CAM].fovy_deg if self.rig else h.fovy_deg).fx
             s = self.cfg.stereo
+            baseline = s.baseline_m
+            if self.rig is not None:
+                d = self.rig[HEAD_RIGHT_CAM].T_body_camera[:3, 3] - self.rig[HEAD_LEFT_CAM].T_body_camera[:3, 3]
+                baseline = float(np.linalg.norm(d))
             self._stereo = StereoDepth(
-                K.fx,
-                s.baseline_m,
+                fx,
+                baseline,
                 num_disparities=s.num_disparities,
                 block_size=s.block_size,
                 max_depth_m=h.max_depth_m,
@@ -357,10 +389,9 @@ class SimPlant:
         for cam in CAPTURE_CAMERAS:
             c = getattr(self.cfg.cameras, cam)
             if c.enabled:
-                self.renderer.render(self.data, cam, c.width, c.height, rgb=True, depth=True)
+                self.renderer.render(self.data, cam, *self.render_size(cam), rgb=True, depth=True)
         if self.cfg.stereo.depth_source == "sgbm" or self.cfg.stereo.publish_right:
-            h = self.cfg.cameras.head
-            self.renderer.render(self.data, HEAD_RIGHT_CAM, h.width, h.height, rgb=True)
+            self.renderer.render(self.data, HEAD_RIGHT_CAM, *self.render_size(HEAD_RIGHT_CAM), rgb=True)
             self.stereo()
 
     def capture_kinds(self, camera: str) -> dict[str, tuple[str, ...]]:
@@ -390,24 +421,23 @@ class SimPlant:
         left = r.render(
             self.data,
             camera,
-            c.width,
-            c.height,
+            *self.render_size(camera),
             rgb=("rgb" in want) or sgbm,
             depth=need_depth and not sgbm,
             max_depth_m=c.max_depth_m,
         )
-        K = pinhole_intrinsics(c.width, c.height, c.fovy_deg)
+        K = self.intrinsics(camera)
         out = []
         depth = left.depth
         right_img = None
         if right:
-            right_img = r.render(self.data, HEAD_RIGHT_CAM, c.width, c.height, rgb=True, depth=False).rgb
+            right_img = r.render(self.data, HEAD_RIGHT_CAM, *self.render_size(camera), rgb=True, depth=False).rgb
         if sgbm:
             if left.rgb is None or right_img is None:
                 raise RuntimeError("SGBM needs both head images")
             depth = self.stereo().depth(left.rgb, right_img)
         if depth is not None:
-            depth = add_depth_noise(depth, c.depth_noise_std_m, self._noise_rng)
+            depth = self._letterbox(camera, add_depth_noise(depth, c.depth_noise_std_m, self._noise_rng))
         pointmap = None
         if "pointmap" in want and depth is not None:
             pointmap = depth_to_pointmap(depth, K)
@@ -417,7 +447,7 @@ class SimPlant:
                 camera_id=camera,
                 intrinsics=K,
                 T_base_camera=T_base_camera_pose7(self.data, self.idx.cameras[camera], base),
-                rgb=left.rgb if "rgb" in want else None,
+                rgb=self._letterbox(camera, left.rgb) if "rgb" in want else None,
                 depth=depth if "depth" in want else None,
                 pointmap=pointmap,
                 render_ms=(time.perf_counter() - t0) * 1e3,  # the whole capture: renders, matching, noise
@@ -429,7 +459,7 @@ class SimPlant:
                     camera_id=HEAD_RIGHT_CAM,
                     intrinsics=K,
                     T_base_camera=T_base_camera_pose7(self.data, self.idx.cameras[HEAD_RIGHT_CAM], base),
-                    rgb=right_img,
+                    rgb=self._letterbox(HEAD_RIGHT_CAM, right_img),
                 )
             )
         return out

@@ -247,12 +247,19 @@ class Outbox(Generic[M]):
             express=qos.express,
         )
         self.last_seq = -1
+        self._last_payload: bytes | None = None
+
+    def republish(self) -> None:
+        """Send the last message again (lockstep: for a consumer that subscribed after it was sent)."""
+        if self._last_payload is not None:
+            self._pub.put(self._last_payload)
 
     def put(self, msg: M) -> int:
         if not isinstance(msg, self.schema):
             raise TypeError(f"{self.key} carries {self.schema.SCHEMA}, got {type(msg).__name__}")
         payload = codec.encode(msg)
         self._pub.put(payload)
+        self._last_payload = payload
         self.sent += 1
         self.bytes += len(payload)
         seq = getattr(msg, "seq", None)
@@ -299,6 +306,7 @@ class Runtime:
         self._token: Any = None
         self._seq_event = asyncio.Event()
         self._extra_health: list[Callable[[], dict[str, float]]] = []
+        self._acked_step = -1
         self.clock: Clock
         self.clock_master = clock_master
         if clock_master:
@@ -359,6 +367,14 @@ class Runtime:
                 await asyncio.wait_for(self._seq_event.wait(), left)
 
     def _send_ack(self, msg: ClockMsg) -> None:
+        if msg.step == self._acked_step:
+            # The sim re-published this tick: someone has not acknowledged it, maybe a participant that subscribed
+            # late and waits for a seq we sent before it listened (the bridge's first target, with a WBC slow to
+            # start). Re-send our last messages, as the sim does for its own keys; consumers dedupe by seq.
+            for o in self.outboxes.values():
+                if o is not self._ack_out:
+                    o.republish()
+        self._acked_step = msg.step
         seqs = {o.key: o.last_seq for o in self.outboxes.values() if o.last_seq >= 0 and o is not self._ack_out}
         self._ack_out.put(ClockAck(service=self.name, t_ns=msg.t_ns, step=msg.step, seqs=seqs))
 

@@ -89,7 +89,8 @@ ROLES: dict[str, tuple[Grant, ...]] = {
         Grant("publish", ("bridge/target", "policy/obs/{client}")),
         Grant("subscribe", ("sensors/camera/**", "state/robot", "policy/actions/{client}")),
         Grant("query", ("policy/meta",)),
-        Grant("watch", ("live/policy_server",)),
+        # the policy server's token, and its own role's: a second bridge refuses to start
+        Grant("watch", ("live/policy_server", "live/exec_bridge")),
     ),
     "policy_server": (
         *_service("policy_server"),

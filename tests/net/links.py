@@ -76,12 +76,16 @@ def tcp_steps_m(rec: Recording, every_ns: int = 100_000_000) -> np.ndarray:
     return np.array(out)
 
 
-def target_track(rec: Recording) -> list[tuple[int, bool, tuple[float, ...]]]:
+def target_track(rec: Recording) -> list[tuple[int, int, bool, tuple[float, ...]]]:
+    """The targets as the WBC takes them: one per seq (a participant re-sends its last message when the sim
+    re-publishes a tick, and consumers dedupe by seq)."""
+    out: dict[int, tuple[int, int, bool, tuple[float, ...]]] = {}
     with rec.lock:
-        return [
-            (t.start_ns, t.hold, tuple(np.round(np.concatenate([t.ee_left, t.ee_right, t.look_at]), 12)))
-            for t in rec.targets
-        ]
+        for t in rec.targets:
+            pose = tuple(np.round(np.concatenate([t.ee_left, t.ee_right, t.look_at]), 12))
+            row = (t.seq, t.start_ns, t.hold, pose)
+            assert out.setdefault(t.seq, row) == row, f"target seq {t.seq} sent twice with different content"
+    return [out[k] for k in sorted(out)]
 
 
 def chunk_track(rec: Recording) -> list[tuple[int, int, bytes]]:

@@ -28,6 +28,7 @@ def secure_lockstep_config(tmp: Path, port: int, certs: Path) -> Path:
     cfg = yaml.safe_load(path.read_text())
     cfg["common"]["zenoh"]["connect"] = [f"tls/127.0.0.1:{port}"]
     cfg["common"]["zenoh"]["tls"] = tls(certs).model_dump()
+    cfg["common"]["lockstep_timeout_s"] = 60.0  # a loaded 2-core machine can take long to load the sim
     path.write_text(yaml.safe_dump(cfg))
     return path
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import time
 
 import zenoh
 
@@ -31,13 +32,19 @@ _KIND_KEY = {"rgb": "rgb", "pointmap": "pointmap"}
 
 
 def fetch_meta(session: zenoh.Session, key: str, timeout: float) -> PolicyMeta | None:
-    for reply in session.get(key, timeout=timeout):
-        if reply.ok is not None:
-            try:
-                return codec.decode(reply.ok.payload.to_bytes(), PolicyMeta)
-            except DecodeError as e:
-                log.warning("bad policy meta", extra={"error": str(e)})
-    return None
+    """The policy's metadata, asking again until ``timeout``: right after a reconnect the server's liveliness
+    token can reach the router before its queryable does, and a query then returns no reply at once."""
+    deadline = time.monotonic() + timeout
+    while True:
+        for reply in session.get(key, timeout=max(0.05, deadline - time.monotonic())):
+            if reply.ok is not None:
+                try:
+                    return codec.decode(reply.ok.payload.to_bytes(), PolicyMeta)
+                except DecodeError as e:
+                    log.warning("bad policy meta", extra={"error": str(e)})
+        if time.monotonic() >= deadline:
+            return None
+        time.sleep(0.05)
 
 
 def other_bridge_live(session: zenoh.Session, key: str, timeout: float) -> bool:

@@ -119,11 +119,18 @@ async def run(rt: Runtime, cfg: ExecBridgeConfig) -> None:
             if meta is None:
                 rt.error("policy server is live but its metadata query failed")
                 alive = False
+        was_alive = bridge.alive
         try:
             bridge.set_policy(alive, meta, now)
         except PolicyError as e:
             rt.error(str(e))
             bridge.set_policy(False, None, now)
+        if was_alive and not bridge.alive:
+            # hold now, even if the server is back before the next tick (a reset link reconnects in ms): the
+            # plan was flushed with it
+            hold = bridge.poll(now)
+            if hold is not None:
+                tgt_out.put(hold)
         log.info(
             "policy server " + ("ready" if bridge.alive else "gone"),
             extra={"model_id": meta.model_id if meta else None},

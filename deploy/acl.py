@@ -18,7 +18,8 @@ more than the obvious message per right (measured with eclipse-zenoh 1.10, ``tes
 - token K: ``liveliness_token`` ingress. watch K: ``declare_liveliness_subscriber`` and ``liveliness_query``
   ingress, ``liveliness_token`` egress.
 
-Roles (``ROLES``): the wbc alone puts robot commands; the sim or the driver alone put state and camera frames;
+Roles (``ROLES``, one per service name): the wbc alone puts robot commands; the sim or the drivers (``rby1``: state,
+``cameras``: frames) alone put state and camera frames;
 the policy server reads observation windows and puts action chunks and its meta/health, nothing else (no
 cameras, no commands); the exec_bridge puts targets and observation windows. ``monitor`` (the launcher, ops
 tools) reads state, targets, chunks, health and liveliness; ``recorder`` reads everything. A subject with no
@@ -72,10 +73,17 @@ ROLES: dict[str, tuple[Grant, ...]] = {
         Grant("publish", (*ROBOT_OUT, "sim/scene", "clock")),
         Grant("subscribe", ("robot/command", "clock/ack/*")),
     ),
-    "driver": (
-        *_service("driver"),
-        Grant("publish", ROBOT_OUT),
+    # the real robot: services.drivers.rby1 (state, commands; its reset queryable) and services.drivers.cameras
+    "rby1": (
+        *_service("rby1"),
+        Grant("publish", ("state/robot",)),
         Grant("subscribe", ("robot/command",)),
+        Grant("serve", ("reset/rby1",)),
+    ),
+    "cameras": (
+        *_service("cameras"),
+        Grant("publish", ("sensors/camera/**",)),
+        Grant("subscribe", ("state/robot",)),
     ),
     "wbc": (
         *_service("wbc"),

@@ -3,7 +3,7 @@
 #   zenohd -c deploy/zenohd.json5          (or: python -m deploy.router --config deploy/robot.yaml)
 # Every link is mTLS: `make certs ROUTER_HOST=<robot IP>` writes certs/ (git-ignored); each service presents
 # certs/<service>.pem, whose CN is its identity in the router's ACL (deploy/acl.py: only the wbc puts robot
-# commands, only the driver puts state and frames, the policy server only reads observation windows and answers).
+# commands, only the drivers put state and frames, the policy server only reads observation windows and answers).
 common:
   robot_id: rby1
   clock: wall

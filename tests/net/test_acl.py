@@ -68,7 +68,11 @@ def test_zenoh_accepts_the_acl_and_rejects_a_broken_one() -> None:
         ("policy_server", "put", "ingress", f"{P}/robot/command", False),
         ("sim", "put", "ingress", f"{P}/robot/command", False),
         ("sim", "put", "ingress", f"{P}/state/robot", True),
-        ("driver", "put", "ingress", f"{P}/sensors/camera/head/rgb", True),
+        ("cameras", "put", "ingress", f"{P}/sensors/camera/head/rgb", True),
+        ("cameras", "put", "ingress", f"{P}/state/robot", False),
+        ("rby1", "put", "ingress", f"{P}/state/robot", True),
+        ("rby1", "put", "ingress", f"{P}/sensors/camera/head/rgb", False),
+        ("rby1", "declare_subscriber", "ingress", f"{P}/robot/command", True),
         ("wbc", "put", "ingress", f"{P}/state/robot", False),
         ("policy_server", "put", "ingress", f"{P}/state/robot", False),
         ("policy_server", "declare_subscriber", "ingress", f"{P}/sensors/camera/head/rgb", False),
@@ -97,8 +101,8 @@ def test_only_the_named_roles_may_put_commands_state_and_frames() -> None:
     acl = build_acl("rby1")
     puts = {
         f"{P}/robot/command": {"wbc"},
-        f"{P}/state/robot": {"sim", "driver"},
-        f"{P}/sensors/camera/head/rgb": {"sim", "driver"},
+        f"{P}/state/robot": {"sim", "rby1"},
+        f"{P}/sensors/camera/head/rgb": {"sim", "cameras"},
         f"{P}/bridge/target": {"exec_bridge"},
         f"{P}/policy/actions/bridge": {"policy_server"},
     }

@@ -14,6 +14,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import time
 
 import zenoh
 
@@ -22,6 +23,7 @@ from common.errors import DecodeError, PolicyError, TopicTimeout
 from common.keys import Stream
 from common.schemas import ActionChunk, CameraFrame, ObservationWindow, PolicyMeta, RobotState, WbcTarget
 from common.service import Runtime
+from common.stats import Window
 from services.exec_bridge.bridge import ExecBridge
 from services.exec_bridge.config import ExecBridgeConfig
 
@@ -30,16 +32,45 @@ _KIND_KEY = {"rgb": "rgb", "pointmap": "pointmap"}
 
 
 def fetch_meta(session: zenoh.Session, key: str, timeout: float) -> PolicyMeta | None:
-    for reply in session.get(key, timeout=timeout):
-        if reply.ok is not None:
-            try:
-                return codec.decode(reply.ok.payload.to_bytes(), PolicyMeta)
-            except DecodeError as e:
-                log.warning("bad policy meta", extra={"error": str(e)})
-    return None
+    """The policy's metadata, asking again until ``timeout``: right after a reconnect the server's liveliness
+    token can reach the router before its queryable does, and a query then returns no reply at once."""
+    deadline = time.monotonic() + timeout
+    while True:
+        for reply in session.get(key, timeout=max(0.05, deadline - time.monotonic())):
+            if reply.ok is not None:
+                try:
+                    return codec.decode(reply.ok.payload.to_bytes(), PolicyMeta)
+                except DecodeError as e:
+                    log.warning("bad policy meta", extra={"error": str(e)})
+        if time.monotonic() >= deadline:
+            return None
+        time.sleep(0.05)
+
+
+def other_bridge_live(session: zenoh.Session, key: str, timeout: float) -> bool:
+    return any(r.ok is not None for r in session.liveliness().get(key, timeout=timeout))
+
+
+async def refuse_if_duplicate(rt: Runtime, cfg: ExecBridgeConfig) -> None:
+    """One bridge drives a robot's WBC: if another exec_bridge of this robot is live (a second bridge, with the
+    same client id or not), wait ``duplicate_wait_s`` for it to go (a restart whose predecessor's lease has not
+    expired yet), then refuse to start. The first bridge is never disturbed."""
+    key = rt.keys.live(rt.name)
+    deadline = asyncio.get_running_loop().time() + cfg.duplicate_wait_s
+    while await asyncio.to_thread(other_bridge_live, rt.session, key, 0.5):
+        if asyncio.get_running_loop().time() >= deadline:
+            rt.count("refused_duplicate")
+            raise PolicyError(
+                f"another exec_bridge is live for robot {rt.keys.robot_id!r} ({key}); a robot has one bridge "
+                f"(client {cfg.client_id!r} would share or fight over its WBC targets): refusing to start"
+            )
+        await asyncio.sleep(0.2)
 
 
 async def run(rt: Runtime, cfg: ExecBridgeConfig) -> None:
+    if rt._token is None:  # started by `python -m services.exec_bridge` (live_on_start=False)
+        await refuse_if_duplicate(rt, cfg)
+        rt.declare_live()
     bridge = ExecBridge(cfg, rt.count)
     rt.add_health_metrics(bridge.metrics)
     loop = asyncio.get_running_loop()
@@ -65,27 +96,41 @@ async def run(rt: Runtime, cfg: ExecBridgeConfig) -> None:
 
     # Liveliness of the policy server -> handshake events, handled on the loop.
     live_key = rt.keys.live(cfg.policy_service)
-    live_events: asyncio.Queue[bool] = asyncio.Queue()
+    live_events: asyncio.Queue[tuple[bool, int]] = asyncio.Queue()
+    lost_to_hold = Window(200, 0)
+    lost_at: list[int] = []  # robot time of an unanswered "server gone" decision
 
     def on_live(sample: zenoh.Sample) -> None:
         alive = sample.kind == zenoh.SampleKind.PUT
         with contextlib.suppress(RuntimeError):
-            loop.call_soon_threadsafe(live_events.put_nowait, alive)
+            loop.call_soon_threadsafe(live_events.put_nowait, (alive, rt.clock.now_ns()))
+
+    rt.add_health_metrics(lambda: lost_to_hold.summary("lost_to_hold_ms"))
 
     live_sub = rt.session.liveliness().declare_subscriber(live_key, on_live, history=True)
 
-    async def handle_live(alive: bool, now: int) -> None:
+    async def handle_live(event: tuple[bool, int], now: int) -> None:
+        alive, decided_ns = event
+        if not alive and bridge.alive:
+            lost_at.append(decided_ns)
         meta = None
         if alive:
             meta = await asyncio.to_thread(fetch_meta, rt.session, rt.keys.policy_meta, cfg.meta_timeout_s)
             if meta is None:
                 rt.error("policy server is live but its metadata query failed")
                 alive = False
+        was_alive = bridge.alive
         try:
             bridge.set_policy(alive, meta, now)
         except PolicyError as e:
             rt.error(str(e))
             bridge.set_policy(False, None, now)
+        if was_alive and not bridge.alive:
+            # hold now, even if the server is back before the next tick (a reset link reconnects in ms): the
+            # plan was flushed with it
+            hold = bridge.poll(now)
+            if hold is not None:
+                tgt_out.put(hold)
         log.info(
             "policy server " + ("ready" if bridge.alive else "gone"),
             extra={"model_id": meta.model_id if meta else None},
@@ -114,17 +159,30 @@ async def run(rt: Runtime, cfg: ExecBridgeConfig) -> None:
             # Lockstep: the reply is due at sent + latency; wait for it so the run is deterministic.
             fl = bridge.in_flight
             if rt.clock.lockstep and fl is not None and now >= fl.sent_ns + lat_ns and bridge.alive:
-                try:
-                    chunk = await replies.get(timeout=cfg.request_timeout_ms / 1e3)
-                    bridge.on_reply(chunk, now)
-                except TopicTimeout:
-                    rt.count("lockstep_reply_timeouts")
+                # wait for the reply, but not past a liveliness change (a server gone mid-request)
+                deadline = loop.time() + cfg.request_timeout_ms / 1e3
+                while True:
+                    try:
+                        bridge.on_reply(await replies.get(timeout=0.01), now)
+                        break
+                    except TopicTimeout:
+                        if not live_events.empty():
+                            break
+                        if loop.time() >= deadline:
+                            rt.count("lockstep_reply_timeouts")
+                            break
+                while not live_events.empty():
+                    await handle_live(live_events.get_nowait(), now)
             if not rt.clock.lockstep or fl is None or now >= fl.sent_ns + lat_ns:
                 while (chunk := replies.take()) is not None:
                     bridge.on_reply(chunk, now)
             hold = bridge.poll(now)
             if hold is not None:
                 tgt_out.put(hold)
+            if lost_at and bridge.hold_reason == "policy_lost":
+                # the server was declared gone at lost_at[0]; the hold is out (now, or already by an earlier hold)
+                lost_to_hold.add((rt.clock.now_ns() - lost_at[0]) / 1e6)
+                lost_at.clear()
             idx = tick.t_ns // tick_ns
             if idx % per_target == 0:
                 tgt = bridge.target(tick.t_ns, now)

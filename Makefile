@@ -19,7 +19,7 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install -q --upgrade pip
 	# torch/torchvision first, pinned to the builds this machine keeps on disk (no multi-GB download).
 	$(PY) -m pip install -q torch==2.14.1 torchvision==0.29.1
-	$(PY) -m pip install -q -e ".[dev,policy,record,bench]"
+	$(PY) -m pip install -q -e ".[dev,policy,record,bench,robot]"
 	# openpi-client only for the transport baseline of bench-bridge; it pins numpy<2, its codec does not need it.
 	$(PY) -m pip install -q --no-deps "openpi-client==0.1.2"
 	@touch $(STAMP)

@@ -14,6 +14,7 @@ Layout (``<robot>`` is the robot id, ``<cam>`` a camera id, ``<svc>`` a service 
     hommi/@v1/<robot>/sim/scene                                   SceneStatus     sim
     hommi/@v1/<robot>/live/<svc>                                  liveliness token of each service
     hommi/@v1/<robot>/health/<svc>                                Health          queryable of each service
+    hommi/@v1/<robot>/reset/<svc>                                 Health          queryable: explicit fault reset
 
 The ``@v1`` chunk is verbatim in Zenoh, so wildcards never cross protocol versions.
 """
@@ -152,6 +153,10 @@ class Keys:
 
     def health(self, service: str) -> str:
         return f"{self.prefix}/health/{check_id(service, 'service name')}"
+
+    def reset(self, service: str) -> str:
+        """Queryable of a service that needs an explicit reset after a fault (the RB-Y1 driver)."""
+        return f"{self.prefix}/reset/{check_id(service, 'service name')}"
 
     @property
     def all(self) -> str:

@@ -3,7 +3,8 @@
     python -m deploy.launch --config deploy/sim.yaml                 # until Ctrl-C
     python -m deploy.launch --config deploy/sim.yaml --duration 30   # 30 s of sim time, then a JSON summary
 
-Order: router, then sim, wbc, exec_bridge, policy_server. Ctrl-C (or SIGTERM) stops the services, then the
+Order: router, then the config's ``launch.services`` (default sim, wbc, exec_bridge, policy_server; the robot
+workstation's deploy/robot.yaml lists rby1, wbc, exec_bridge). Ctrl-C (or SIGTERM) stops the services, then the
 router, within 2 s (SIGTERM, then SIGKILL for stragglers). With ``--duration`` the launcher follows the robot
 clock on the state stream, collects every service's health, prints one JSON summary as the last stdout line and
 exits non-zero if a service errored or crashed, or the bridge executed a stale action.
@@ -33,6 +34,9 @@ from common.schemas import RobotState
 from common.service import query_health, zenoh_config
 
 SERVICES = ("sim", "wbc", "exec_bridge", "policy_server")
+#: Every service the launcher can start, by name -> module (``services.<name>`` unless listed here).
+MODULES = {"rby1": "services.drivers.rby1"}
+KNOWN = (*SERVICES, *MODULES)
 STOP_GRACE_S = 1.5
 
 
@@ -82,7 +86,7 @@ class Launcher:
         if not _wait_port(host, port, 10.0):
             raise HommiError(f"router did not open {listen[0]} within 10 s")
         for s in self.services:
-            self.spawn(s, f"services.{s}")
+            self.spawn(s, MODULES.get(s, f"services.{s}"))
 
     def poll_crashes(self) -> None:
         for name, p in self.procs.items():
@@ -145,15 +149,22 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(prog="python -m deploy.launch", description=__doc__.split("\n\n")[0])
     ap.add_argument("--config", required=True, help="deployment YAML (sections: common, router, sim, ...)")
     ap.add_argument("--duration", type=float, default=0.0, help="seconds of sim time to run, then summarise")
-    ap.add_argument("--services", default=",".join(SERVICES), help="comma-separated services to start")
+    ap.add_argument(
+        "--services", default="", help="comma-separated services to start (default: the config's launch.services)"
+    )
     ap.add_argument("--set", action="append", default=[], metavar="SVC:KEY=VALUE", help="e.g. sim:scene=laundry")
     ap.add_argument("--startup-timeout", type=float, default=120.0, help="max wall seconds until sim time moves")
     ap.add_argument("--external-router", action="store_true", help="do not start a router (one is already up)")
     args = ap.parse_args(argv)
-    services = [s for s in args.services.split(",") if s]
-    unknown = set(services) - set(SERVICES)
+    try:
+        listed = (read_yaml(args.config).get("launch") or {}).get("services", list(SERVICES))
+    except HommiError as e:
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(2)
+    services = [s for s in args.services.split(",") if s] or list(listed)
+    unknown = set(services) - set(KNOWN)
     if unknown:
-        print(f"error: unknown services {sorted(unknown)}; valid: {list(SERVICES)}", file=sys.stderr)
+        print(f"error: unknown services {sorted(unknown)}; valid: {list(KNOWN)}", file=sys.stderr)
         sys.exit(2)
     try:
         common = load_config(ServiceConfig, "launcher", args.config)

@@ -1,6 +1,7 @@
-# Robot workstation (real RB-Y1): router, driver, WBC and bridge run here; the policy server may run here or on
-# a GPU box (deploy/gpu_box.yaml) as a client of this router. Use zenohd in production:
-#   zenohd -c deploy/zenohd.json5
+# Robot workstation (real RB-Y1M): `make up CONFIG=deploy/robot.yaml` starts router, driver (rby1), WBC and bridge
+# here; the policy server runs on the GPU box (deploy/gpu_box.yaml) as a client of this router, or add
+# policy_server to launch.services to run it here. Use zenohd in production: zenohd -c deploy/zenohd.json5
+# Bring-up checklist: README.md "Bring-up on the real robot".
 common:
   robot_id: rby1
   clock: wall
@@ -9,8 +10,21 @@ common:
     connect: ["tcp/127.0.0.1:7447"]
     lease_ms: 1000          # a dead GPU-box link is noticed within ~1 s
 
+launch:
+  services: [rby1, wbc, exec_bridge]   # started in this order after the router (deploy.launch)
+
 router:
   listen: ["tcp/0.0.0.0:7447"]
+
+rby1:
+  address: "192.168.30.1:50051"   # the robot's gRPC address (Rainbow's simulator image: localhost:50051)
+  preset: laundry                 # ramp to this task's nominal pose (common.robot_model.NOMINAL_POSES_DEG)
+  time_scale: 1.0                 # first motions: 0.2-0.5 (README bring-up checklist)
+  reset_fault_on_start: false     # a faulted control manager at start is an error: clear the cause first
+  watchdog_s: 0.1                 # the authors' 100 ms driver watchdog
+  grippers:
+    enabled: true
+    device: /dev/rby1_gripper
 
 wbc:
   preset: laundry

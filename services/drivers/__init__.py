@@ -5,6 +5,7 @@ A driver offers exactly what ``services.sim`` offers (``common.keys``): it publi
 ``sensors/camera/<cam>/{rgb,depth,pointmap}``, and consumes ``RobotCommand`` on ``robot/command`` with the same
 validation, clamping and command watchdog, so the WBC and the bridge cannot tell the two apart.
 
-The RB-Y1 driver (rby1-sdk command stream + Dynamixel grippers + FLIR GigE cameras, tested through the SDK's
-interfaces with named fakes) is not built yet; until it is, the robot interface is served by the sim.
+The validation, clamping, slew limit and watchdog are ``common.robot_interface.CommandGate``, shared with the
+sim. ``services.drivers.rby1``: the RB-Y1M through rby1-sdk (command stream, state stream, Dynamixel grippers),
+tested through the SDK's interfaces with named fakes (``tests/drivers``). The FLIR cameras are not served yet.
 """

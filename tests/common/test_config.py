@@ -56,12 +56,19 @@ def test_errors_name_the_field(tmp_path: Path) -> None:
 
 def test_deploy_configs_are_valid_for_every_service() -> None:
     from common.config import read_yaml
+    from services.drivers.rby1.config import Rby1DriverConfig
     from services.exec_bridge.config import ExecBridgeConfig
     from services.policy_server.config import PolicyServerConfig
     from services.sim.config import SimConfig
     from services.wbc.config import WbcConfig
 
-    classes = {"sim": SimConfig, "wbc": WbcConfig, "exec_bridge": ExecBridgeConfig, "policy_server": PolicyServerConfig}
+    classes = {
+        "sim": SimConfig,
+        "wbc": WbcConfig,
+        "exec_bridge": ExecBridgeConfig,
+        "policy_server": PolicyServerConfig,
+        "rby1": Rby1DriverConfig,
+    }
     repo = Path(__file__).resolve().parents[2]
     files = sorted((repo / "deploy").glob("*.yaml"))
     assert {f.name for f in files} >= {"sim.yaml", "lockstep.yaml", "robot.yaml", "gpu_box.yaml"}

@@ -254,6 +254,11 @@ class WbcTarget(Message):
     gripper_widths: Vec2
     hold: bool = False
     hold_reason: str = ""
+    head_pose: Pose7 | None = Field(
+        default=None,
+        description="optional 6-DoF head frame target (neck-tilt link, odometry): the WBC then tracks it as an "
+        "SE(3) task with the neck in the IK instead of the look-at controller (the paper's rgb_only baseline)",
+    )
 
 
 class RobotCommand(Message):

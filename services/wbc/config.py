@@ -117,6 +117,20 @@ class CollisionConfig(BaseModel):
         return self
 
 
+class TargetStepConfig(BaseModel):
+    """Incremental target safety (the authors' 5 cm / 20 deg rule; ``services.wbc.target_step``)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    mode: Literal["clamp", "reject", "off"] = Field(
+        default="clamp",
+        description="a hand target farther than the bound from the measured hand pose: 'clamp' it onto the bound, "
+        "'reject' the target (the authors), or 'off'",
+    )
+    max_translation_m: float = Field(default=0.05, gt=0, description="bound on the position step (m)")
+    max_rotation_deg: float = Field(default=20.0, gt=0, le=180, description="bound on the rotation step (deg)")
+
+
 class WbcConfig(ServiceConfig):
     """Whole-body controller: 10 Hz hand-eye targets -> 100 Hz whole-body commands (paper's mink QP)."""
 
@@ -168,7 +182,20 @@ class WbcConfig(ServiceConfig):
         "applied like base_max_linear_acc",
     )
     config_limit_gain: float = Field(
-        default=0.95, gt=0, le=1, description="fraction of the distance to a joint limit closable per tick"
+        default=0.3,
+        gt=0,
+        le=1,
+        description="fraction of the distance to a joint limit closable per tick (mink's and the authors' 0.95 "
+        "lets a joint arrive at its limit at full speed, and position servos overshoot it: a target 3 m above the "
+        "hand put 34 % of the sim's states past a limit, by up to 14 mrad; 0.3 = a 33 ms exponential approach "
+        "the servos follow)",
+    )
+    joint_limit_margin: float = Field(
+        default=0.001,
+        ge=0,
+        le=0.05,
+        description="joint position commands stay this far inside the model's limits (rad): room for the servos' "
+        "steady error under load",
     )
     com_limit_gain: float = Field(
         default=0.85, gt=0, le=1, description="fraction of the slack to the CoM bound usable per tick"
@@ -191,6 +218,7 @@ class WbcConfig(ServiceConfig):
     nominal_posture: dict[str, float] | None = Field(
         default=None, description="q_nom per torso/arm joint (rad); None = the initial pose (paper)"
     )
+    target_step: TargetStepConfig = Field(default_factory=TargetStepConfig)
     collision: CollisionConfig = Field(default_factory=CollisionConfig)
     neck: NeckConfig = Field(default_factory=NeckConfig)
     target_timeout_s: float = Field(

@@ -59,6 +59,7 @@ from services.wbc.limits import (
 )
 from services.wbc.neck import NeckController, NeckLimits
 from services.wbc.output_check import OutputCheck, OutputLimits
+from services.wbc.target_step import exceeds, limit_pose_step
 from services.wbc.tasks import (
     CurrentPostureTask,
     JointSumTask,
@@ -87,6 +88,8 @@ COUNTERS = (
     "collision_scaled",
     "collision_stop",
     "collision_recovery_dropped",
+    "target_step_clamped",
+    "target_step_rejected",
 )
 #: Step scales the collision guard tries before it stops the body for a tick.
 GUARD_SCALES = (0.5, 0.25, 0.125)
@@ -265,8 +268,9 @@ class WholeBodyController:
         qp_vmax = {j: cfg.joint_velocity_limits[j] * cfg.velocity_scale for j in BODY_JOINTS if j not in frozen}
         lower = np.full(nv, -np.inf)
         upper = np.full(nv, np.inf)
-        lower[body_dofs] = self.ik.body_lower
-        upper[body_dofs] = self.ik.body_upper
+        margin = cfg.joint_limit_margin
+        lower[body_dofs] = self.ik.body_lower + margin
+        upper[body_dofs] = self.ik.body_upper - margin
         qadr_of_dof = np.zeros(nv, dtype=np.int64)
         qadr_of_dof[body_dofs] = self.ik.body_qadr
         qadr_of_dof[self.ik.base_dofadr] = self.ik.base_qadr
@@ -300,8 +304,8 @@ class WholeBodyController:
                 nv,
                 body_dofs[free],
                 self.ik.body_qadr[free],
-                self.ik.body_lower[free],
-                self.ik.body_upper[free],
+                self.ik.body_lower[free] + margin,
+                self.ik.body_upper[free] - margin,
                 vmax[free],
                 cfg.config_limit_gain,
             ),
@@ -331,8 +335,8 @@ class WholeBodyController:
         """The look-at neck controller and the output check over every commanded value."""
         cfg = self.cfg
         nr = self.ik.neck.range
-        neck_lo = np.maximum(nr[:, 0], [cfg.neck.head_0_range[0], cfg.neck.head_1_range[0]])
-        neck_hi = np.minimum(nr[:, 1], [cfg.neck.head_0_range[1], cfg.neck.head_1_range[1]])
+        neck_lo = np.maximum(nr[:, 0], [cfg.neck.head_0_range[0], cfg.neck.head_1_range[0]]) + cfg.joint_limit_margin
+        neck_hi = np.minimum(nr[:, 1], [cfg.neck.head_0_range[1], cfg.neck.head_1_range[1]]) - cfg.joint_limit_margin
         if np.any(neck_lo >= neck_hi):
             raise ModelError(f"neck limits are empty after intersecting config and model: {neck_lo}..{neck_hi}")
         neck_vmax = np.array(cfg.neck.max_velocity) * cfg.velocity_scale
@@ -407,15 +411,45 @@ class WholeBodyController:
         if target.seq <= self._last_target_seq and target.start_ns <= self._last_target_start_ns:
             self.counters["stale_targets"] += 1
             return False
+        now = target.start_ns if received_ns is None else received_ns
+        limited = self._step_limited(target, now)
+        if limited is None:
+            return False
+        target = limited
         self._last_target_seq = target.seq
         self._last_target_start_ns = target.start_ns
-        now = target.start_ns if received_ns is None else received_ns
         self._last_target_rx_ns = now
         self.counters["targets"] += 1
         self._hold_target = target.hold
         if not target.hold:
             self.interp.push(target, now)
         return True
+
+    def _step_limited(self, target: WbcTarget, now_ns: int) -> WbcTarget | None:
+        """The incremental target safety (``target_step``) against the current hand command: where the
+        interpolated command is now (the start of the new segment), or the measured hands before the first
+        target. None = rejected."""
+        ts = self.cfg.target_step
+        if ts.mode == "off" or not self._initialized or target.hold:
+            return target
+        max_m, max_rad = ts.max_translation_m, math.radians(ts.max_rotation_deg)
+        if self.interp.active and self._mode == "track":
+            now = self.interp.sample(now_ns)
+            cur_l, cur_r = now.ee_left, now.ee_right
+        else:
+            cur_l, cur_r = self.tcp_poses()
+        want = (np.asarray(target.ee_left), np.asarray(target.ee_right))
+        if ts.mode == "reject":
+            if exceeds(want[0], cur_l, max_m, max_rad) or exceeds(want[1], cur_r, max_m, max_rad):
+                self.counters["target_step_rejected"] += 1
+                return None
+            return target
+        left, cl = limit_pose_step(want[0], cur_l, max_m, max_rad)
+        right, cr = limit_pose_step(want[1], cur_r, max_m, max_rad)
+        if not (cl or cr):
+            return target
+        self.counters["target_step_clamped"] += 1
+        return target.model_copy(update={"ee_left": left, "ee_right": right})
 
     @property
     def mode(self) -> str:

@@ -1,11 +1,12 @@
 """Temporal command interpolation (paper appendix "Temporal Command Interpolation").
 
-A target received at ``t0`` with duration ``T`` is blended with the previous one by
-``alpha(t) = min(1, (t - t0) / T)``: positions (and the look-at point) lerp, rotations slerp, gripper widths
-are linear. The "previous" end of a segment is where the interpolated command *was* when the new target took
-over, which equals the previous target when targets arrive on schedule (the paper's case) and avoids a jump
-when one arrives early. ``reseed`` restarts the active segment from a given pose at a given time, which is
-how the controller resumes after a hold without a jump.
+A target received at ``t0`` (its ``start_ns``, or the receive time if it arrives late: the paper's and the
+authors' t0) with duration ``T`` is blended with the previous one by ``alpha(t) = min(1, (t - t0) / T)``:
+positions (and the look-at point) lerp, rotations slerp, gripper widths are linear. The "previous" end of a
+segment is where the interpolated command *was* when the new target took over, which equals the previous target
+when targets arrive on schedule (the paper's case) and avoids a jump when one arrives early or late.
+``reseed`` restarts the active segment from a given pose at a given time, which is how the controller resumes
+after a hold without a jump.
 """
 
 from __future__ import annotations
@@ -66,6 +67,8 @@ class TargetInterpolator:
         self._goal: HandEye | None = None
         self._t0_ns = 0
         self._duration_ns = 1
+        #: the active target's 6-DoF head pose (head-task mode), tracked as given (not interpolated)
+        self.head_pose: F64 | None = None
 
     @property
     def active(self) -> bool:
@@ -81,12 +84,15 @@ class TargetInterpolator:
         return self._t0_ns, self._duration_ns
 
     def push(self, target: WbcTarget, now_ns: int) -> None:
-        """Make ``target`` the goal; the segment starts where the command is at ``now_ns``."""
+        """Make ``target`` the goal; the segment starts where the command is at ``now_ns``, at
+        ``t0 = max(start_ns, now_ns)``: a target received late starts its interpolation when it is received (the
+        paper's t0 and the authors'), so it never jumps the goal; one received early waits for its start."""
         goal = HandEye.of(target)
         self._start = self.sample(now_ns) if self._goal is not None else goal
         self._goal = goal
-        self._t0_ns = target.start_ns
+        self._t0_ns = max(target.start_ns, now_ns)
         self._duration_ns = target.duration_ns
+        self.head_pose = None if target.head_pose is None else np.array(target.head_pose, dtype=np.float64)
 
     def reseed(self, start: HandEye, now_ns: int) -> None:
         """Restart the active segment from ``start`` no earlier than ``now_ns`` (resume without a jump)."""

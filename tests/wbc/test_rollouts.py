@@ -124,7 +124,9 @@ def test_arms_crossing_keeps_proxies_at_d_safe(ik: IkModel) -> None:
 @pytest.mark.parametrize("shape", ["disc", "box"])
 def test_base_velocity_is_bounded_in_the_base_frame(ik: IkModel, shape: str) -> None:
     yaw = 0.8
-    ctrl, plant, start = make(ik, plant_kw={"base_xyyaw": (0.0, 0.0, yaw)}, base_linear_shape=shape)
+    ctrl, plant, start = make(
+        ik, plant_kw={"base_xyyaw": (0.0, 0.0, yaw)}, base_linear_shape=shape, target_step={"mode": "off"}
+    )  # the stream is faster than the 5 cm step bound on purpose
     # Drag both hands 2 m along world x within 1 s: faster than the base may go.
     stream = []
     for k in range(20):

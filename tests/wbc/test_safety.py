@@ -43,7 +43,7 @@ def _running_away(start_left: np.ndarray, start_right: np.ndarray, n: int = 15) 
 
 
 def test_watchdog_holds_pose_ramps_base_and_resumes_without_a_jump(ik: IkModel) -> None:
-    ctrl, plant, start = make(ik)
+    ctrl, plant, start = make(ik, target_step={"mode": "off"})  # a stream faster than the 5 cm step bound
     stream = _running_away(start.ee_left, start.ee_right)
     n = 300  # the watchdog fires at 1.7 s; the base needs < 0.9 s to stop from <= 0.9 m/s at 1 m/s^2
     log = rollout(ctrl, plant, stream, n)
@@ -234,13 +234,13 @@ def test_start_in_self_collision_moves_out_not_deeper(ik: IkModel) -> None:
 
 
 def test_base_ramp_rate_is_configurable_up_to_the_acceleration_limit(ik: IkModel) -> None:
-    ctrl, plant, start = make(ik, hold_base_decel_linear=0.5)
+    ctrl, plant, start = make(ik, hold_base_decel_linear=0.5, target_step={"mode": "off"})
     log = rollout(ctrl, plant, _running_away(start.ee_left, start.ee_right), 400)
     i0 = log.reason.index("watchdog")
     steps = -np.diff(log.base_velocity[i0 - 1 :, 0])
     assert steps.max() == pytest.approx(0.5 * ctrl.dt, abs=1e-9)
     assert math.isclose(float(log.base_velocity[-1, 0]), 0.0)
-    ctrl, plant, start = make(ik, base_max_linear_acc=10.0, hold_base_decel_linear=10.0)  # a faster base
+    ctrl, plant, start = make(ik, base_max_linear_acc=10.0, hold_base_decel_linear=10.0, target_step={"mode": "off"})
     log = rollout(ctrl, plant, _running_away(start.ee_left, start.ee_right), 200)
     steps = -np.diff(log.base_velocity[log.reason.index("watchdog") - 1 :, 0])
     assert steps.max() == pytest.approx(10.0 * ctrl.dt, abs=1e-9)

@@ -272,7 +272,7 @@ def test_base_velocity_is_bounded_in_the_base_frame_against_the_sim(ik: IkModel,
     follows every command, and its measured base velocity stays within the bound."""
     sim.reset()
     sim.set_base_pose(0.0, 0.0, 0.8)
-    ctrl = WholeBodyController(WbcConfig(), ik)
+    ctrl = WholeBodyController(WbcConfig(target_step={"mode": "off"}), ik)  # faster than the step bound
     start = _start(sim)
     stream = []
     for k in range(20):

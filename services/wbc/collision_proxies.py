@@ -2,8 +2,10 @@
 
 The link capsules are the vendor's own collision model (rby1-sdk ``models/rby1m/urdf/model_v1.2.urdf``
 ``<collision>`` capsules; the MJCF carries them untyped in class ``in-model-collision``). Added here: a box
-for the mobile base (bounds of its collision meshes), a sphere on the neck pivot for the head (valid at any
-neck angle; enlarge it for a bigger camera bracket) and a capsule across each gripper's fingers.
+for the mobile base (bounds of its collision meshes), a sphere on the neck pivot for the head and the stereo
+camera bracket (valid at any neck angle: it reaches past the farther camera of the pair), a capsule across each
+gripper's fingers and a box for each wrist camera (the FLIR BFS body with its lens, on its clamp at
+``common.robot_model.WRIST_CAMERA_POS``), as the authors' model has ``*_col_*`` geoms for the wrist cameras.
 Sizes follow MuJoCo: capsule ``(radius, half-length)`` along the geom's z axis, box half-extents, sphere
 radius. ``quat`` is wxyz in the body frame.
 
@@ -12,8 +14,11 @@ Pairs (paper): (base + torso + head) vs each arm, and left arm vs right arm.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
+
+from common.robot_model import HEAD_CAMERA_POS, WRIST_CAMERA_PITCH_DEG, WRIST_CAMERA_POS
 
 #: Rotates a geom's z axis onto the body's x axis (``rpy = 0 pi/2 0`` in the URDF).
 Z_TO_X = (0.707107, 0.0, 0.707107, 0.0)
@@ -37,6 +42,19 @@ class Proxy:
     group: Group = "body"
 
 
+#: Wrist camera box orientation: its z axis along the camera's optical axis (the link's -z tilted by the pitch
+#: toward the fingers, about the link's x axis).
+WRIST_CAMERA_QUAT = (
+    math.cos(math.radians(WRIST_CAMERA_PITCH_DEG) / 2),
+    math.sin(math.radians(WRIST_CAMERA_PITCH_DEG) / 2),
+    0.0,
+    0.0,
+)
+#: Head proxy radius: the neck links' meshes (farthest vertex 0.084 m from the pivot) and the stereo bracket
+#: (camera centres at HEAD_CAMERA_POS +- half the 0.10 m baseline, with 0.03 m of camera body around each).
+HEAD_RADIUS = max(0.09, math.hypot(HEAD_CAMERA_POS[0], 0.05, HEAD_CAMERA_POS[2]) + 0.03)
+
+
 def _arm(side: Literal["left", "right"]) -> list[Proxy]:
     s = 1.0 if side == "left" else -1.0
     g: Group = "left_arm" if side == "left" else "right_arm"
@@ -50,6 +68,8 @@ def _arm(side: Literal["left", "right"]) -> list[Proxy]:
         Proxy(f"{side}_hand", f"{p}5", "capsule", (0.075, 0.11065), (0.0, 0.0, -0.08565), IDENTITY, g),
         # Fingers: up to 0.1 m apart along the last link's x axis, 0.20-0.26 m below its origin.
         Proxy(f"{side}_fingers", f"{p}6", "capsule", (0.025, 0.04), (0.0, 0.0, -0.228), Z_TO_X, g),
+        # Wrist camera: a 29 mm cube body plus a ~30 mm lens along its optical axis, tilted toward the fingers.
+        Proxy(f"{side}_wrist_camera", f"{p}6", "box", (0.02, 0.02, 0.035), WRIST_CAMERA_POS, WRIST_CAMERA_QUAT, g),
     ]
 
 
@@ -60,9 +80,8 @@ PROXIES: tuple[Proxy, ...] = (
     Proxy("torso_upper", "link_torso_2", "capsule", (0.095, 0.08), (0.025, 0.0, 0.23)),
     Proxy("torso_waist", "link_torso_4", "capsule", (0.105, 0.1), (-0.07, 0.0, 0.0385), Z_TO_X),
     Proxy("chest", "link_torso_5", "capsule", (0.155, 0.0675), (0.0, 0.0, 0.0075)),
-    # Centred on the pan/tilt pivot, so it is right at every neck angle (the IK model welds the neck at zero);
-    # r = 0.09 covers the neck links' meshes (farthest vertex 0.084 m from the pivot).
-    Proxy("head", "link_head_2", "sphere", (0.09,)),
+    # Centred on the pan/tilt pivot, so it is right at every neck angle (the IK model welds the neck at zero).
+    Proxy("head", "link_head_2", "sphere", (HEAD_RADIUS,)),
     *_arm("left"),
     *_arm("right"),
 )

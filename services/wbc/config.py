@@ -77,6 +77,12 @@ class NeckConfig(BaseModel):
         description="(yaw, pitch) speed limits (rad/s) before velocity_scale",
     )
 
+    aim_from_camera: bool = Field(
+        default=True,
+        description="aim the gaze from the head camera's optical centre (common.robot_model.HEAD_CAMERA_POS, "
+        "HEAD_CAMERA_PITCH_DEG); False = from the neck pivot",
+    )
+
     @field_validator("head_0_range", "head_1_range")
     @classmethod
     def _ordered(cls, v: tuple[float, float]) -> tuple[float, float]:

@@ -41,6 +41,8 @@ from common.robot_model import (
     COMMAND_JOINTS,
     GRIPPER_WIDTH_MAX,
     HEAD,
+    HEAD_CAMERA_PITCH_DEG,
+    HEAD_CAMERA_POS,
     HEAD_SITE,
     TCP_LEFT_SITE,
     TCP_RIGHT_SITE,
@@ -340,7 +342,12 @@ class WholeBodyController:
         if np.any(neck_lo >= neck_hi):
             raise ModelError(f"neck limits are empty after intersecting config and model: {neck_lo}..{neck_hi}")
         neck_vmax = np.array(cfg.neck.max_velocity) * cfg.velocity_scale
-        self.neck = NeckController(NeckLimits(neck_lo, neck_hi, neck_vmax), self.dt)
+        self.neck = NeckController(
+            NeckLimits(neck_lo, neck_hi, neck_vmax),
+            self.dt,
+            camera_pos=HEAD_CAMERA_POS if cfg.neck.aim_from_camera else (0.0, 0.0, 0.0),
+            camera_pitch=math.radians(HEAD_CAMERA_PITCH_DEG) if cfg.neck.aim_from_camera else 0.0,
+        )
         cmd_index = {j: i for i, j in enumerate(COMMAND_JOINTS)}
         self.check = OutputCheck(
             OutputLimits(

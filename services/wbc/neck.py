@@ -11,6 +11,13 @@ zero neck angles) the tilt link's forward axis (its x axis, the camera's z) is
 ``head_0 = atan2(f_y, f_x)`` and ``head_1 = atan2(-f_z, hypot(f_x, f_y))`` (positive pitch looks down).
 The roll the construction leaves in ``R_t`` is not reachable by a pan-tilt neck and is dropped.
 The result is clamped to the neck's position limits, then rate-limited from the last command.
+
+The gaze is aimed from the head camera's optical centre (``common.robot_model.HEAD_CAMERA_POS`` in the tilt
+link, pitched down by ``HEAD_CAMERA_PITCH_DEG``), not from the neck pivot: in training the look-at point is
+where the camera's centre ray meets the scene, and aiming from the pivot is off by about atan(0.05 / d) (2.9 deg
+at 1 m, 5.7 deg at 0.5 m). The camera centre moves with the neck angles, so the angles are found by a short
+fixed-point iteration (angles -> camera centre -> angles; the offset is small against the gaze distance, so it
+contracts: a few rounds reach 1e-9 rad at 0.5 m).
 """
 
 from __future__ import annotations
@@ -60,23 +67,51 @@ class NeckLimits:
     max_velocity: F64  # (2,) rad/s, already scaled
 
 
-class NeckController:
-    """Look-at point -> neck position command (position and velocity limited)."""
+#: Fixed-point rounds of the camera-centre correction (at most; stops when the angles change < 1e-9 rad).
+CAMERA_ROUNDS = 12
 
-    def __init__(self, limits: NeckLimits, dt: float) -> None:
+
+class NeckController:
+    """Look-at point -> neck position command (position and velocity limited), aimed from the camera centre
+    ``camera_pos`` (m, neck-tilt link frame) whose optical axis is pitched ``camera_pitch`` (rad) below the link's
+    x axis; ``camera_pos = 0, camera_pitch = 0`` aims from the pivot."""
+
+    def __init__(
+        self,
+        limits: NeckLimits,
+        dt: float,
+        camera_pos: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        camera_pitch: float = 0.0,
+    ) -> None:
         self.limits = limits
         self.dt = dt
+        self.camera_pos = np.asarray(camera_pos, dtype=np.float64)
+        self.camera_pitch = float(camera_pitch)
         self.degenerate = 0  # look-at points that coincided with the head
 
+    def camera_centre(self, pivot: F64, R_world_pan: F64, neck_q: F64) -> F64:
+        """The camera's optical centre in the world at neck angles ``neck_q``."""
+        return pivot + R_world_pan @ rot_z(float(neck_q[0])) @ rot_y(float(neck_q[1])) @ self.camera_pos
+
     def desired(self, head_pos: F64, R_world_pan: F64, neck_q: F64, look_at: F64) -> F64:
-        """Unclamped neck angles that point the head at ``look_at`` (current angles if degenerate)."""
-        R_cur = head_rotation(R_world_pan, neck_q)
-        try:
-            R_t = look_at_rotation(head_pos, look_at, R_cur)
-        except ValueError:
-            self.degenerate += 1
-            return np.array(neck_q, dtype=np.float64)
-        return neck_angles_for(R_world_pan, R_t, fallback_yaw=float(neck_q[0]))
+        """Unclamped neck angles that point the camera's optical axis at ``look_at`` from its centre (``head_pos``
+        is the neck pivot); the current angles if the point is degenerate."""
+        q = np.array(neck_q, dtype=np.float64)
+        for _ in range(CAMERA_ROUNDS if self.camera_pos.any() else 1):
+            c = self.camera_centre(head_pos, R_world_pan, q)
+            R_cur = head_rotation(R_world_pan, q)
+            try:
+                R_t = look_at_rotation(c, look_at, R_cur)
+            except ValueError:
+                self.degenerate += 1
+                return np.array(neck_q, dtype=np.float64)
+            view = neck_angles_for(R_world_pan, R_t, fallback_yaw=float(q[0]))
+            q_new = np.array([view[0], view[1] - self.camera_pitch])
+            done = float(np.max(np.abs(q_new - q))) < 1e-9
+            q = q_new
+            if done:
+                break
+        return q
 
     def step(self, head_pos: F64, R_world_pan: F64, neck_q: F64, look_at: F64, last_cmd: F64) -> tuple[F64, F64]:
         """(position command, velocity) for this tick, moving from ``last_cmd`` (which is within limits)."""

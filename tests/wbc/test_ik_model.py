@@ -50,8 +50,9 @@ def test_only_proxies_collide_and_pairs_survive_minks_filters(ik: IkModel) -> No
     assert all(m.geom_contype[g] == PROXY_COLLISION_BIT == m.geom_conaffinity[g] for g in range(m.ngeom))
     lim = mink.CollisionAvoidanceLimit(m, ik.collision_pairs(), 0.85, 0.01, 0.02)
     n = len(lim.geom_id_pairs)
-    # body(7) x arm(7) twice plus arm x arm, minus the parent/child pairs mink drops (shoulders vs chest/head).
-    assert 120 <= n <= 2 * 49 + 49
+    # body(7) x arm(8: links, fingers, wrist camera) twice plus arm x arm, minus the parent/child pairs mink
+    # drops (shoulders vs chest/head).
+    assert 150 <= n <= 2 * 7 * 8 + 8 * 8
     groups = {m.geom(g).name: grp for grp, names in ik.proxy_groups.items() for g in [m.geom(x).id for x in names]}
     kinds = {tuple(sorted((groups[m.geom(a).name], groups[m.geom(b).name]))) for a, b in lim.geom_id_pairs}
     assert kinds == {("body", "left_arm"), ("body", "right_arm"), ("left_arm", "right_arm")}
@@ -113,3 +114,18 @@ def test_neck_layout_is_checked(mjcf_path: object) -> None:
     spec.joint("head_1").axis = np.array([1.0, 0.0, 0.0])
     with pytest.raises(ModelError, match="head_1 axis"):
         _neck_geometry(spec, nm)
+
+
+def test_wrist_camera_and_head_bracket_proxies_cover_the_camera_mounts(ik: IkModel) -> None:
+    """The wrist camera proxy contains the camera centre of the sim/robot mount (common.robot_model), and the
+    head sphere contains both stereo camera centres at every neck angle (it is centred on the pivot)."""
+    from common.robot_model import HEAD_CAMERA_POS, WRIST_CAMERA_POS
+    from services.wbc.collision_proxies import HEAD_RADIUS
+
+    m = ik.model
+    for side in ("left", "right"):
+        g = m.geom(f"wbc_proxy_{side}_wrist_camera")
+        assert m.body(int(g.bodyid[0])).name == f"link_{side}_arm_6"
+        np.testing.assert_allclose(g.pos, WRIST_CAMERA_POS)
+    for dy in (-0.05, 0.05):  # the pair's baseline is 0.10 m
+        assert np.linalg.norm(np.add(HEAD_CAMERA_POS, (0.0, dy, 0.0))) + 0.02 < HEAD_RADIUS

@@ -102,3 +102,27 @@ def test_neck_command_is_clamped_and_rate_limited() -> None:
 
 def test_body_joint_order_assumption() -> None:
     assert BODY_JOINTS[:6] == tuple(f"torso_{i}" for i in range(6))
+
+
+@pytest.mark.parametrize("pitch_deg", [0.0, 15.0])
+def test_gaze_is_aimed_from_the_camera_optical_centre(pitch_deg: float) -> None:
+    """The camera's optical axis (from its centre, HEAD_CAMERA_POS in the tilt link, pitched down) passes
+    through the look-at point; aiming from the pivot instead misses it by degrees at 0.6 m."""
+    from common.robot_model import HEAD_CAMERA_POS
+    from services.wbc.neck import NeckController, NeckLimits, rot_y, rot_z
+
+    lim = NeckLimits(np.array([-3.0, -3.0]), np.array([3.0, 3.0]), np.array([1e3, 1e3]))
+    pitch = np.radians(pitch_deg)
+    ctrl = NeckController(lim, 0.01, camera_pos=HEAD_CAMERA_POS, camera_pitch=pitch)
+    pivot, R_pan, look = np.array([0.1, 0.0, 1.4]), np.eye(3), np.array([0.55, 0.25, 0.9])
+
+    def miss_deg(q: np.ndarray) -> float:
+        c = ctrl.camera_centre(pivot, R_pan, q)
+        axis = R_pan @ rot_z(q[0]) @ rot_y(q[1] + pitch) @ np.array([1.0, 0.0, 0.0])
+        d = (look - c) / np.linalg.norm(look - c)
+        return float(np.degrees(np.arccos(min(1.0, axis @ d))))
+
+    q = ctrl.desired(pivot, R_pan, np.zeros(2), look)
+    assert miss_deg(q) < 1e-3
+    from_pivot = NeckController(lim, 0.01).desired(pivot, R_pan, np.zeros(2), look)
+    assert miss_deg(from_pivot - np.array([0.0, pitch])) > 2.0

@@ -357,3 +357,30 @@ def test_bench_closes_the_loop_on_the_sim(ik: IkModel, sim: SimPlant) -> None:
     res = run_trajectory(WbcConfig(), ik, BY_NAME["shake"], sim=SimPlants(None, plant=sim))
     assert res.violations == {} and res.counters["violations"] == 0 and res.plant_counters == {}
     assert len(res.tick_ms) == 320 and max(res.pos_err_mm) < TRACK_MAX_MM
+
+
+@pytest.mark.parametrize("step_mode", ["clamp", "off"])
+def test_a_target_3_m_above_the_hand_keeps_every_joint_within_its_limits(
+    ik: IkModel, sim: SimPlant, step_mode: str
+) -> None:
+    """A valid but hostile target: the left hand 3 m up, held for 4 s. Before: 34 % of the measured states past a
+    model joint limit, by up to 14 mrad (limit gain 0.95, no margin). Now the joints approach a limit at gain 0.3
+    and stay 1 mrad inside it, so the physical servos never cross it (with and without the target step limit)."""
+    sim.reset()
+    ctrl = WholeBodyController(WbcConfig(target_step={"mode": step_mode}), ik)
+    s = sim.state()
+    left = np.array(s.ee_left)
+    left[2] += 3.0
+    stream = constant_stream(left, np.array(s.ee_right), 4.0, t0_ns=sim.t_ns)
+    lo, hi = sim.limits.q_lo, sim.limits.q_hi
+    margins: list[float] = []
+
+    def hook(i: int, c: WholeBodyController, p: Plant, cmd: RobotCommand) -> None:
+        q = sim.q()
+        margins.append(float(np.min(np.minimum(q - lo, hi - q))))
+
+    rollout(ctrl, sim, stream, 400, t0_ns=sim.t_ns, on_tick=hook)
+    assert min(margins) >= 0.0, f"a joint went {-min(margins) * 1e3:.3f} mrad past its limit"
+    assert ctrl.counters["violations"] == 0
+    if step_mode == "clamp":
+        assert ctrl.counters["target_step_clamped"] >= 39

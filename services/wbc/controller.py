@@ -399,6 +399,7 @@ class WholeBodyController:
         self._hold_target = False
         self._resume_ns = 0
         self._prev_goal: HandEye | None = None
+        self._unchecked: WbcTarget | None = None
         self._seq = 0
         self._state_index: dict[tuple[str, ...], _StateIndex] = {}
         self.q_nominal: F64 | None = None
@@ -419,6 +420,8 @@ class WholeBodyController:
             self.counters["stale_targets"] += 1
             return False
         now = target.start_ns if received_ns is None else received_ns
+        if not self._initialized and self.cfg.target_step.mode != "off" and not target.hold:
+            self._unchecked = target  # checked against the measured hands at the first tick
         limited = self._step_limited(target, now)
         if limited is None:
             return False
@@ -457,6 +460,17 @@ class WholeBodyController:
             return target
         self.counters["target_step_clamped"] += 1
         return target.model_copy(update={"ee_left": left, "ee_right": right})
+
+    def _check_first_target(self, target: WbcTarget, t_ns: int) -> None:
+        """A target that arrived before the first state was taken unchecked: bound it now, against the
+        measured hands (or drop it when rejected)."""
+        self._unchecked = None
+        if self.interp.goal is None or not self.interp.active:
+            return
+        limited = self._step_limited(target, t_ns)
+        self.interp.clear()
+        if limited is not None:
+            self.interp.push(limited, t_ns)
 
     @property
     def mode(self) -> str:
@@ -523,6 +537,8 @@ class WholeBodyController:
         t_start = time.perf_counter()
         self.counters["ticks"] += 1
         base, seed, neck_meas = self._seed(state)
+        if self._unchecked is not None:
+            self._check_first_target(self._unchecked, t_ns)
         pos_err, rot_err = self._tracking_error()
         reason = self._hold_reason(state, t_ns)
         tracked = self._track(t_ns, base, seed, neck_meas) if reason is None else _Tracked(reason=reason)

@@ -123,6 +123,20 @@ class CollisionConfig(BaseModel):
         return self
 
 
+class HeadTaskConfig(BaseModel):
+    """6-DoF head tracking inside the IK (the paper's rgb_only baseline and the authors' controller): with
+    ``enabled`` the IK model keeps the neck joints; a WbcTarget that carries ``head_pose`` is then tracked as an
+    SE(3) FrameTask on the head frame with the neck in the QP, instead of the look-at controller (targets without
+    it keep the look-at neck). The paper keeps the head out of the IK because 6-DoF head poses are kinematically
+    infeasible for a 2-DoF neck and pull the torso and the hands; this mode reproduces that failure."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    enabled: bool = Field(default=False, description="keep the neck joints in the IK model and accept head_pose")
+    position_cost: float = Field(default=1e4, ge=0, description="head frame position cost (the hands' w_p)")
+    orientation_cost: float = Field(default=1e4, ge=0, description="head frame orientation cost (the hands' w_o)")
+
+
 class TargetStepConfig(BaseModel):
     """Incremental target safety (the authors' 5 cm / 20 deg rule; ``services.wbc.target_step``)."""
 
@@ -225,6 +239,7 @@ class WbcConfig(ServiceConfig):
         default=None, description="q_nom per torso/arm joint (rad); None = the initial pose (paper)"
     )
     target_step: TargetStepConfig = Field(default_factory=TargetStepConfig)
+    head_task: HeadTaskConfig = Field(default_factory=HeadTaskConfig)
     collision: CollisionConfig = Field(default_factory=CollisionConfig)
     neck: NeckConfig = Field(default_factory=NeckConfig)
     target_timeout_s: float = Field(

@@ -92,6 +92,8 @@ COUNTERS = (
     "collision_recovery_dropped",
     "target_step_clamped",
     "target_step_rejected",
+    "head_task_ticks",
+    "head_pose_ignored",
 )
 #: Step scales the collision guard tries before it stops the body for a tick.
 GUARD_SCALES = (0.5, 0.25, 0.125)
@@ -186,7 +188,13 @@ class WholeBodyController:
 
     def __init__(self, cfg: WbcConfig, ik: IkModel | None = None) -> None:
         self.cfg = cfg
-        self.ik = ik if ik is not None else build_ik_model(cfg.mjcf)
+        self.ik = ik if ik is not None else build_ik_model(cfg.mjcf, keep_neck=cfg.head_task.enabled)
+        self.has_neck = self.ik.neck_dofadr is not None
+        if self.has_neck != cfg.head_task.enabled:
+            raise ModelError(
+                f"head_task.enabled={cfg.head_task.enabled} needs an IK model "
+                f"{'with' if cfg.head_task.enabled else 'without'} the neck joints (build_ik_model(keep_neck=...))"
+            )
         self.dt = cfg.dt
         model = self.ik.model
         self.model = model
@@ -199,6 +207,7 @@ class WholeBodyController:
         self.constraints = self._build_equalities()
         self.limits = self._build_inequalities()
         self._build_neck_and_gate()
+        self._build_head_task()
         self._jac = np.zeros((6, self.ik.nv))
         self._brake_shift = np.zeros(self.ik.nv)  # only the base entries are ever set
         self._arm_chains: list[tuple[int, NDArray[np.int64], NDArray[np.int64]]] = []
@@ -231,6 +240,8 @@ class WholeBodyController:
         cur_cost[body_dofs] = w.w_curr
         cur_cost[self.ik.base_dofadr[:2]] = w.w_base_pos
         cur_cost[self.ik.base_dofadr[2]] = w.w_base_ori
+        if self.ik.neck_dofadr is not None:
+            cur_cost[self.ik.neck_dofadr] = w.w_curr  # damps the neck in head-task mode (frozen otherwise)
         self.current = CurrentPostureTask(model, cost=cur_cost)
         self.torso_offset = TorsoOffset(self.ik)
         self.com = TorsoOverBaseTask(self.torso_offset, w.w_com, np.zeros(2), gain=cfg.com_gain)
@@ -363,6 +374,25 @@ class WholeBodyController:
             cfg.output_tolerance,
         )
 
+    def _build_head_task(self) -> None:
+        """Head-task mode (``head_task``): a FrameTask on the head and the neck's box limit, used on ticks whose
+        goal has a head pose; on every other tick the neck DoFs are frozen in the QP (look-at controller)."""
+        self.head_task: mink.FrameTask | None = None
+        self.constraints_head = self.constraints
+        self.limits_head = self.limits
+        ik = self.ik
+        if ik.neck_dofadr is None or ik.neck_qadr is None:
+            return
+        hc = self.cfg.head_task
+        self.head_task = mink.FrameTask(HEAD_SITE, "site", hc.position_cost, hc.orientation_cost, gain=self.cfg.ee_gain)
+        lim = self.neck.limits
+        box = JointBoxLimit(
+            ik.nv, ik.neck_dofadr, ik.neck_qadr, lim.lower, lim.upper, lim.max_velocity, self.cfg.config_limit_gain
+        )
+        self.constraints_head = list(self.constraints)
+        self.constraints = [*self.constraints, mink.DofFreezingTask(self.model, list(ik.neck_dofadr))]
+        self.limits_head = [*self.limits, box]
+
     def _elementary_moves(self, nv: int, qp_vmax: dict[str, float]) -> tuple[F64, F64]:
         """Feasible unit directions for the CoM bound's reachable step: single free DoFs, and pairwise
         differences within the zero-sum group (those respect both equality constraints)."""
@@ -400,6 +430,7 @@ class WholeBodyController:
         self._resume_ns = 0
         self._prev_goal: HandEye | None = None
         self._unchecked: WbcTarget | None = None
+        self._head_active = False
         self._seq = 0
         self._state_index: dict[tuple[str, ...], _StateIndex] = {}
         self.q_nominal: F64 | None = None
@@ -574,10 +605,27 @@ class WholeBodyController:
         seed = np.clip(body_meas, self.ik.body_lower, self.ik.body_upper)
         if np.any(np.abs(seed - body_meas) > self.cfg.output_tolerance):
             self.counters["seed_clamped"] += 1
-        self.configuration.update(self.ik.q_from(base, seed))
+        self.configuration.update(self.ik.q_from(base, seed, self._neck_seed(neck_meas)))
         if not self._initialized:
             self._initialize(seed, neck_meas, np.asarray(state.gripper_widths))
         return base, seed, neck_meas
+
+    def _neck_seed(self, neck_meas: F64 | None) -> F64 | None:
+        """The neck angles the IK model (with the neck) is evaluated at: measured, clamped into the limits."""
+        if not self.has_neck:
+            return None
+        lim = self.neck.limits
+        if neck_meas is not None:
+            return np.clip(neck_meas, lim.lower, lim.upper)
+        return self._last.neck_q.copy() if self._last is not None else np.clip(np.zeros(2), lim.lower, lim.upper)
+
+    def _head_mode(self, goal: HandEye) -> bool:
+        if goal.head_pose is None:
+            return False
+        if self.head_task is None:
+            self.counters["head_pose_ignored"] += 1
+            return False
+        return True
 
     def _track(self, t_ns: int, base: F64, seed: F64, neck_meas: F64 | None) -> _Tracked:
         """Interpolate, solve, guard, add the neck, check. ``command`` is None when the tick must hold."""
@@ -625,6 +673,12 @@ class WholeBodyController:
     def _solve(self, goal: HandEye) -> F64 | None:
         self.ee_left.set_target(mink.SE3(wxyz_xyz=np.concatenate([goal.ee_left[3:7], goal.ee_left[:3]])))
         self.ee_right.set_target(mink.SE3(wxyz_xyz=np.concatenate([goal.ee_right[3:7], goal.ee_right[:3]])))
+        self._head_active = self._head_mode(goal)
+        if self._head_active:
+            assert self.head_task is not None and goal.head_pose is not None
+            hp = goal.head_pose
+            self.head_task.set_target(mink.SE3(wxyz_xyz=np.concatenate([hp[3:7], hp[:3]])))
+            self.counters["head_task_ticks"] += 1
         assert self._last is not None
         self.base_limit.set_previous(self._last.base_velocity)
         self._brake_nominal(self._last.base_velocity)
@@ -642,15 +696,16 @@ class WholeBodyController:
         return self._exact_equalities(v)
 
     def _solve_qp(self) -> F64 | None:
+        head = self._head_active and self.head_task is not None
         try:
             v = mink.solve_ik(
                 self.configuration,
-                self.tasks,
+                [*self.tasks, self.head_task] if head else self.tasks,
                 self.dt,
                 self.cfg.solver,
                 damping=self.cfg.damping,
-                limits=self.limits,
-                constraints=self.constraints,
+                limits=self.limits_head if head else self.limits,
+                constraints=self.constraints_head if head else self.constraints,
                 **self._solver_kwargs,
             )
         except mink.NoSolutionFound:
@@ -746,16 +801,22 @@ class WholeBodyController:
         c, s = math.cos(base[2]), math.sin(base[2])
         base_velocity = np.array([c * vx + s * vy, -s * vx + c * vy, wz])
         data = self.configuration.data
-        neck_now = neck_meas if neck_meas is not None else self._last.neck_q
-        deg_before = self.neck.degenerate
-        neck_q, neck_dq = self.neck.step(
-            data.site_xpos[self._site_head],
-            data.xmat[self.ik.pan_body_id].reshape(3, 3),
-            neck_now,
-            goal.look_at,
-            self._last.neck_q,
-        )
-        self.counters["lookat_degenerate"] += self.neck.degenerate - deg_before
+        if self._head_active and self.ik.neck_dofadr is not None:
+            neck_dq = v[self.ik.neck_dofadr].copy()
+            neck_q = np.clip(
+                data.qpos[self.ik.neck_qadr] + neck_dq * self.dt, self.neck.limits.lower, self.neck.limits.upper
+            )
+        else:
+            neck_now = neck_meas if neck_meas is not None else self._last.neck_q
+            deg_before = self.neck.degenerate
+            neck_q, neck_dq = self.neck.step(
+                data.site_xpos[self._site_head],
+                self.ik.pan_frame(data),
+                neck_now,
+                goal.look_at,
+                self._last.neck_q,
+            )
+            self.counters["lookat_degenerate"] += self.neck.degenerate - deg_before
         widths = np.clip(goal.gripper_widths, 0.0, GRIPPER_WIDTH_MAX)
         return np.concatenate([q_body, neck_q]), np.concatenate([v_body, neck_dq]), base_velocity, widths
 

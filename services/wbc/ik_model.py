@@ -8,6 +8,9 @@
   a shared contype/conaffinity bit so mink keeps their pairs.
 
 ``nv`` = 3 + 6 + 14 = 23. Index arrays are in ``common.robot_model.BODY_JOINTS`` order (torso, left, right).
+With ``keep_neck=True`` (the WBC's head-task mode, ``WbcConfig.head_task``) the neck joints stay (nv = 25,
+``neck_qadr``/``neck_dofadr`` set): the head frame then moves with them, and the controller either freezes them
+(look-at mode) or solves for them (6-DoF head tracking).
 """
 
 from __future__ import annotations
@@ -77,6 +80,10 @@ class IkModel:
     neck: NeckGeometry
     pan_body_id: int
     proxy_groups: dict[str, list[str]] = field(default_factory=dict)
+    neck_qadr: I64 | None = None  # (2,) head_0, head_1 when the neck joints are kept
+    neck_dofadr: I64 | None = None
+    R_pan_zero: F64 | None = None  # (3, 3) pan body in its parent at zero neck angles (kept neck only)
+    pan_parent_id: int = 0
 
     @property
     def nv(self) -> int:
@@ -98,12 +105,21 @@ class IkModel:
         """Geom-name groups for ``mink.CollisionAvoidanceLimit``."""
         return [(self.proxy_groups[a], self.proxy_groups[b]) for a, b in PAIRS]
 
-    def q_from(self, base_xyyaw: F64, body_q: F64) -> F64:
-        """Full IK configuration from the base pose (x, y, yaw) and the body joints (BODY_JOINTS order)."""
+    def q_from(self, base_xyyaw: F64, body_q: F64, neck_q: F64 | None = None) -> F64:
+        """Full IK configuration from the base pose (x, y, yaw), the body joints (BODY_JOINTS order) and, in a
+        model with the neck, the neck angles (default zero)."""
         q = np.zeros(self.nq)
         q[self.base_qadr] = base_xyyaw
         q[self.body_qadr] = body_q
+        if self.neck_qadr is not None and neck_q is not None:
+            q[self.neck_qadr] = neck_q
         return q
+
+    def pan_frame(self, data: mujoco.MjData) -> F64:
+        """World orientation of the neck-pan body at zero neck angles (what the look-at controller turns)."""
+        if self.R_pan_zero is None:
+            return data.xmat[self.pan_body_id].reshape(3, 3)
+        return data.xmat[self.pan_parent_id].reshape(3, 3) @ self.R_pan_zero
 
 
 def _neck_geometry(spec: mujoco.MjSpec, nm: NameMap) -> NeckGeometry:
@@ -133,7 +149,7 @@ def _neck_geometry(spec: mujoco.MjSpec, nm: NameMap) -> NeckGeometry:
     return NeckGeometry(pan_body=pan_body.name, tilt_body=tilt_body.name, range=rng)
 
 
-def _strip(spec: mujoco.MjSpec, nm: NameMap) -> None:
+def _strip(spec: mujoco.MjSpec, nm: NameMap, keep_neck: bool = False) -> None:
     """Remove everything the QP does not need: actuators, equalities, geoms, assets, wheels, fingers, neck."""
     for group in (spec.actuators, spec.sensors, spec.equalities, spec.excludes, spec.pairs, spec.keys):
         for el in list(group):
@@ -151,8 +167,9 @@ def _strip(spec: mujoco.MjSpec, nm: NameMap) -> None:
             raise ModelError(f"joint {jname!r} not found in the MJCF")
         body = j.parent
         spec.delete(body)
-    for ours in HEAD:
-        spec.delete(spec.joint(nm.joint(ours)))
+    if not keep_neck:
+        for ours in HEAD:
+            spec.delete(spec.joint(nm.joint(ours)))
 
 
 def _add_proxies(spec: mujoco.MjSpec) -> dict[str, list[str]]:
@@ -182,13 +199,14 @@ def _add_proxy(spec: mujoco.MjSpec, p: Proxy) -> None:
     g.density = 0.0
 
 
-def build_ik_model(mjcf: str | None = None) -> IkModel:
-    """Load the MJCF (``common.robot_model.resolve_mjcf``) and build the IK model."""
+def build_ik_model(mjcf: str | None = None, keep_neck: bool = False) -> IkModel:
+    """Load the MJCF (``common.robot_model.resolve_mjcf``) and build the IK model (with the neck joints when
+    ``keep_neck``)."""
     spec, nm = load_spec(mjcf)
     neck = _neck_geometry(spec, nm)
     make_planar_base(spec, nm)
     add_frame_sites(spec, nm)
-    _strip(spec, nm)
+    _strip(spec, nm, keep_neck)
     groups = _add_proxies(spec)
     try:
         model = spec.compile()
@@ -206,7 +224,8 @@ def index_model(model: mujoco.MjModel, nm: NameMap, neck: NeckGeometry, groups: 
 
     base_ids = [jid(n) for n in PLANAR_BASE]
     body_ids = [jid(nm.joint(n)) for n in BODY_JOINTS]
-    if model.nv != len(base_ids) + len(body_ids):
+    neck_ids = [i for i in (mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, nm.joint(n)) for n in HEAD) if i >= 0]
+    if model.nv != len(base_ids) + len(body_ids) + len(neck_ids):
         extra = sorted({model.joint(i).name for i in range(model.njnt)} - set(PLANAR_BASE) - set(nm.joints.values()))
         raise ModelError(f"IK model has unexpected joints {extra}; expected base, torso and arms only")
     for site in (TCP_LEFT_SITE, TCP_RIGHT_SITE, HEAD_SITE):
@@ -221,6 +240,17 @@ def index_model(model: mujoco.MjModel, nm: NameMap, neck: NeckGeometry, groups: 
         a.setflags(write=False)
         return a
 
+    pan_id = int(model.body(neck.pan_body).id)
+    extra: dict[str, object] = {}
+    if neck_ids:
+        R = np.empty(9)
+        mujoco.mju_quat2Mat(R, model.body_quat[pan_id])
+        extra = {
+            "neck_qadr": arr([int(model.jnt_qposadr[i]) for i in neck_ids]),
+            "neck_dofadr": arr([int(model.jnt_dofadr[i]) for i in neck_ids]),
+            "R_pan_zero": R.reshape(3, 3),
+            "pan_parent_id": int(model.body_parentid[pan_id]),
+        }
     rng = model.jnt_range[body_ids].copy()
     lower, upper = rng[:, 0].copy(), rng[:, 1].copy()
     for a in (lower, upper):
@@ -237,6 +267,7 @@ def index_model(model: mujoco.MjModel, nm: NameMap, neck: NeckGeometry, groups: 
         base_body_id=int(model.body(nm.base_body).id),
         torso_body_id=int(model.body(nm.torso_top_body).id),
         neck=neck,
-        pan_body_id=int(model.body(neck.pan_body).id),
+        pan_body_id=pan_id,
         proxy_groups=groups,
+        **extra,  # type: ignore[arg-type]
     )

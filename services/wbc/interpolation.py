@@ -30,6 +30,7 @@ class HandEye:
     ee_right: F64
     look_at: F64
     gripper_widths: F64
+    head_pose: F64 | None = None  # 6-DoF head target (head-task mode), pose7 in odometry
 
     @staticmethod
     def of(target: WbcTarget) -> HandEye:
@@ -38,6 +39,7 @@ class HandEye:
             np.array(target.ee_right, dtype=np.float64),
             np.array(target.look_at, dtype=np.float64),
             np.array(target.gripper_widths, dtype=np.float64),
+            None if target.head_pose is None else np.array(target.head_pose, dtype=np.float64),
         )
 
     def blend(self, other: HandEye, alpha: float) -> HandEye:
@@ -46,11 +48,15 @@ class HandEye:
             return self
         if alpha >= 1.0:
             return other
+        head = other.head_pose
+        if head is not None and self.head_pose is not None:
+            head = pose7_interp(self.head_pose, head, alpha)
         return HandEye(
             pose7_interp(self.ee_left, other.ee_left, alpha),
             pose7_interp(self.ee_right, other.ee_right, alpha),
             (1.0 - alpha) * self.look_at + alpha * other.look_at,
             (1.0 - alpha) * self.gripper_widths + alpha * other.gripper_widths,
+            head,
         )
 
 
@@ -67,8 +73,6 @@ class TargetInterpolator:
         self._goal: HandEye | None = None
         self._t0_ns = 0
         self._duration_ns = 1
-        #: the active target's 6-DoF head pose (head-task mode), tracked as given (not interpolated)
-        self.head_pose: F64 | None = None
 
     @property
     def active(self) -> bool:
@@ -92,7 +96,6 @@ class TargetInterpolator:
         self._goal = goal
         self._t0_ns = max(target.start_ns, now_ns)
         self._duration_ns = target.duration_ns
-        self.head_pose = None if target.head_pose is None else np.array(target.head_pose, dtype=np.float64)
 
     def reseed(self, start: HandEye, now_ns: int) -> None:
         """Restart the active segment from ``start`` no earlier than ``now_ns`` (resume without a jump)."""

@@ -8,6 +8,12 @@ within the bound, and proxy distances >= d_safe.
 
 The measured checks are exact by default (right for ``KinematicPlant``); for a physics plant pass tolerances
 (``sum_tol``, ``frozen_tol``, ``com_tol``, ``collision_tol``) that state how far the plant may deviate.
+
+Independent of the controller under test: joint ranges come from the MJCF (and the SDK neck limits,
+``common.robot_model``), velocity limits are the robot's (``common.robot_model``) x the paper's 0.9, the frozen
+joints and the CoM bound b = 0.08 m are the paper's, the base limits the robot's, r* is the torso offset the
+monitor measures itself at the first tick, and the proxy pairs are built from ``collision_proxies`` with mink's
+own pair filter. A controller whose limits, weights or proxies were configured wrongly is therefore caught.
 """
 
 from __future__ import annotations
@@ -15,16 +21,33 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import mink
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
 from common.robot_interface import Plant
-from common.robot_model import BODY_JOINTS
+from common.robot_model import (
+    BASE_MAX_ANGULAR_ACC,
+    BASE_MAX_ANGULAR_VELOCITY,
+    BASE_MAX_LINEAR_ACC,
+    BASE_MAX_LINEAR_VELOCITY,
+    BODY_JOINTS,
+    COMMAND_JOINTS,
+    HEAD,
+    NECK_LIMITS,
+    velocity_limits,
+)
 from common.schemas import RobotCommand
 from services.wbc.controller import UPRIGHT_JOINTS, WholeBodyController
 
 F64 = NDArray[np.float64]
+#: The paper's numbers the monitor checks against (P:651-656 velocity safety factor, P:652 frozen torso joints,
+#: P:662 the delivery task's fixed pitch joints, P:684 the CoM bound).
+PAPER_VELOCITY_SCALE = 0.9
+PAPER_FROZEN = ("torso_0", "torso_4", "torso_5")
+PAPER_COM_BOUND = (0.08, 0.08)
+D_SAFE = 0.01  # P:658
 
 
 @dataclass
@@ -70,21 +93,33 @@ class InvariantMonitor:
         self.frozen_tol = frozen_tol
         self.com_tol = tol if com_tol is None else com_tol
         self.collision_tol = collision_tol
-        self.check_collision = check_collision and controller.collision is not None
+        self.check_collision = check_collision
         self.check_com = check_com
         self.report = InvariantReport()
-        lim = controller.check.limits
-        self._dq_max = lim.dq_max
-        self._q_lo, self._q_hi = lim.q_lower, lim.q_upper
-        self._base_max = lim.base_max
-        self._base_speed = lim.base_speed_max
-        self._base_step = lim.base_step_max
+        ik, cfg = controller.ik, controller.cfg
+        frozen = PAPER_FROZEN + (UPRIGHT_JOINTS if cfg.upright == "fixed" else ())
+        self._dq_max = velocity_limits() * PAPER_VELOCITY_SCALE
+        self._dq_max[[COMMAND_JOINTS.index(j) for j in frozen]] = 0.0
+        neck = ik.neck.range
+        neck_lo = np.maximum(neck[:, 0], [NECK_LIMITS[j][0] for j in HEAD])
+        neck_hi = np.minimum(neck[:, 1], [NECK_LIMITS[j][1] for j in HEAD])
+        self._q_lo = np.concatenate([ik.body_lower, neck_lo])
+        self._q_hi = np.concatenate([ik.body_upper, neck_hi])
+        self._base_max = np.array([BASE_MAX_LINEAR_VELOCITY, BASE_MAX_LINEAR_VELOCITY, BASE_MAX_ANGULAR_VELOCITY])
+        self._base_max = self._base_max * PAPER_VELOCITY_SCALE
+        # The translation bound's shape is an interpretation of the paper's "0.9 x 1 m/s" (README): a disc bounds
+        # the speed, a box each axis (both are checked against the robot's 1 m/s x 0.9).
+        disc = cfg.base_linear_shape == "disc"
+        self._base_speed = BASE_MAX_LINEAR_VELOCITY * PAPER_VELOCITY_SCALE if disc else None
+        self._base_step = np.array([BASE_MAX_LINEAR_ACC, BASE_MAX_ANGULAR_ACC]) * controller.dt
+        self._com_bound = np.array(PAPER_COM_BOUND)
+        self._com_ref: F64 | None = None
+        self._pairs = mink.CollisionAvoidanceLimit(ik.model, ik.collision_pairs()).geom_id_pairs
         self._prev_bv: F64 | None = None
         self._cmd_sum = np.array([BODY_JOINTS.index(j) for j in UPRIGHT_JOINTS])
         self._cmd_sum0: float | None = None
-        ik = controller.ik
         self._sum_q = np.array([ik.body_qadr[BODY_JOINTS.index(j)] for j in UPRIGHT_JOINTS])
-        self._frozen_q = np.array([ik.body_qadr[BODY_JOINTS.index(j)] for j in controller.frozen_joints])
+        self._frozen_q = np.array([ik.body_qadr[BODY_JOINTS.index(j)] for j in frozen])
         self._sum0: float | None = None
         self._frozen0: F64 | None = None
         self._fromto = np.zeros(6)
@@ -144,23 +179,25 @@ class InvariantMonitor:
         if fm > self.frozen_tol:
             self._flag("frozen_joint", f"moved by {fm:.3e}")
         if self.check_com:
-            e = np.abs(c.torso_offset.value(c.configuration) - c.com_target) - np.array(c.cfg.weights.b_xy)
+            d = c.torso_offset.value(c.configuration)
+            if self._com_ref is None:
+                self._com_ref = d.copy()  # r*: the offset at the initial pose (the paper), measured here
+            e = np.abs(d - self._com_ref) - self._com_bound
             r.com_excess = max(r.com_excess, float(e.max()))
             if e.max() > self.com_tol:
                 self._flag("com_bound", f"outside by {e.max():.3e} m")
         if self.check_collision:
             d = self.min_proxy_distance()
             r.min_proxy_distance = min(r.min_proxy_distance, d)
-            if d < c.cfg.collision.d_safe - self.collision_tol:
+            if d < D_SAFE - self.collision_tol:
                 self._flag("collision", f"proxy distance {d:.4f} m < d_safe")
         r.ticks += 1
 
     def min_proxy_distance(self, distmax: float = 0.2) -> float:
         """Smallest distance over the controller's collision pairs at its current configuration."""
         c = self.c
-        assert c.collision is not None
         best = distmax
-        for a, b in c.collision.geom_id_pairs:
+        for a, b in self._pairs:
             d = mujoco.mj_geomDistance(c.model, c.configuration.data, a, b, distmax, self._fromto)
             best = min(best, d)
         return best

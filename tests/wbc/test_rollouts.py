@@ -196,3 +196,14 @@ def test_acceleration_limited_base_follows_the_hands_without_overshoot(ik: IkMod
     steps = np.abs(np.diff(log.base_velocity, axis=0))
     assert np.hypot(steps[:, 0], steps[:, 1]).max() <= ctrl.cfg.base_max_linear_acc * ctrl.dt + 1e-9
     assert np.nanmax(log.pos_err_mm) < 1.0
+
+
+def test_the_invariant_monitor_catches_a_misconfigured_controller(ik: IkModel) -> None:
+    """The monitor's limits are the robot's x the paper's 0.9, not the controller's: a controller configured
+    with velocity_scale 1.0 passes its own output check but is flagged on a fast motion."""
+    ctrl, plant, start = make(ik, velocity_scale=1.0, target_step={"mode": "off"})
+    mon = InvariantMonitor(ctrl, check_collision=False)
+    stream = constant_stream(shifted(start.ee_left, dz=0.3), shifted(start.ee_right, dz=0.3), 1.0)
+    rollout(ctrl, plant, stream, 60, on_tick=mon)
+    assert ctrl.counters["violations"] == 0  # the controller's own gate accepts its commands
+    assert mon.report.violations.get("joint_velocity", 0) > 0

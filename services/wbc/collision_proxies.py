@@ -4,7 +4,7 @@ The link capsules are the vendor's own collision model (rby1-sdk ``models/rby1m/
 ``<collision>`` capsules; the MJCF carries them untyped in class ``in-model-collision``). Added here: a box
 for the mobile base (bounds of its collision meshes), a sphere on the neck pivot for the head and the stereo
 camera bracket (valid at any neck angle: it reaches past the farther camera of the pair), a capsule across each
-gripper's fingers and a box for each wrist camera (the FLIR BFS body with its lens, on its clamp at
+gripper's fingers and a capsule for each wrist camera (the FLIR BFS body with its lens, on its clamp at
 ``common.robot_model.WRIST_CAMERA_POS``), as the authors' model has ``*_col_*`` geoms for the wrist cameras.
 Sizes follow MuJoCo: capsule ``(radius, half-length)`` along the geom's z axis, box half-extents, sphere
 radius. ``quat`` is wxyz in the body frame.
@@ -42,7 +42,7 @@ class Proxy:
     group: Group = "body"
 
 
-#: Wrist camera box orientation: its z axis along the camera's optical axis (the link's -z tilted by the pitch
+#: Wrist camera proxy orientation: its z axis along the camera's optical axis (the link's -z tilted by the pitch
 #: toward the fingers, about the link's x axis).
 WRIST_CAMERA_QUAT = (
     math.cos(math.radians(WRIST_CAMERA_PITCH_DEG) / 2),
@@ -68,8 +68,9 @@ def _arm(side: Literal["left", "right"]) -> list[Proxy]:
         Proxy(f"{side}_hand", f"{p}5", "capsule", (0.075, 0.11065), (0.0, 0.0, -0.08565), IDENTITY, g),
         # Fingers: up to 0.1 m apart along the last link's x axis, 0.20-0.26 m below its origin.
         Proxy(f"{side}_fingers", f"{p}6", "capsule", (0.025, 0.04), (0.0, 0.0, -0.228), Z_TO_X, g),
-        # Wrist camera: a 29 mm cube body plus a ~30 mm lens along its optical axis, tilted toward the fingers.
-        Proxy(f"{side}_wrist_camera", f"{p}6", "box", (0.02, 0.02, 0.035), WRIST_CAMERA_POS, WRIST_CAMERA_QUAT, g),
+        # Wrist camera: a 29 mm cube body plus a ~30 mm lens along its optical axis, tilted toward the fingers; a
+        # capsule (radius 22 mm, 70 mm long overall) contains both and keeps the contact normals smooth.
+        Proxy(f"{side}_wrist_camera", f"{p}6", "capsule", (0.022, 0.013), WRIST_CAMERA_POS, WRIST_CAMERA_QUAT, g),
     ]
 
 

@@ -7,5 +7,6 @@ validation, clamping and command watchdog, so the WBC and the bridge cannot tell
 
 The validation, clamping, slew limit and watchdog are ``common.robot_interface.CommandGate``, shared with the
 sim. ``services.drivers.rby1``: the RB-Y1M through rby1-sdk (command stream, state stream, Dynamixel grippers),
-tested through the SDK's interfaces with named fakes (``tests/drivers``). The FLIR cameras are not served yet.
+tested through the SDK's interfaces with named fakes (``tests/drivers``).
+Cameras: ``services.drivers.cameras`` (``python -m services.drivers.cameras``; see its README).
 """

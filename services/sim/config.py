@@ -207,7 +207,10 @@ class GripperConfig(_Section):
 class SimConfig(ServiceConfig):
     """MuJoCo simulation of the RB-Y1M and its cameras, on the robot interface (same keys as the driver)."""
 
-    mjcf: str | None = Field(default=None, description="RB-Y1M MJCF; None = $HOMMI_RBY1_MJCF, then menagerie")
+    mjcf: str | None = Field(
+        default=None,
+        description="RB-Y1M MJCF; None = $HOMMI_RBY1_MJCF, else the repository's copy (models/rby1m)",
+    )
     scene: str = Field(default="empty", description=f"task scene, one of {', '.join(SCENES)}")
     seed: int = Field(default=0, ge=0, description="seeds the scene layout, camera jitter and depth noise")
     physics_dt: float = Field(default=0.002, gt=0, le=0.01, description="physics step (s); 0.002 = 500 Hz")
@@ -218,6 +221,12 @@ class SimConfig(ServiceConfig):
     )
     render_profile: Literal["light", "full"] = Field(
         default="light", description="light: decimated visuals, no shadows/reflections/skybox/MSAA; full: as modelled"
+    )
+    calibration: str | None = Field(
+        default=None,
+        description="the robot's camera calibration file (python -m calibration): camera mounts, stereo baseline "
+        "and letterboxed views come from it (the same as the camera driver's) instead of 'mounts', "
+        "'stereo.baseline_m' and each camera's width/height/fovy_deg; None = those config fields",
     )
     cameras: CamerasConfig = Field(default_factory=CamerasConfig)
     stereo: StereoConfig = Field(default_factory=StereoConfig)

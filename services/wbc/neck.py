@@ -22,6 +22,7 @@ contracts: a few rounds reach 1e-9 rad at 0.5 m).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -96,22 +97,36 @@ class NeckController:
     def desired(self, head_pos: F64, R_world_pan: F64, neck_q: F64, look_at: F64) -> F64:
         """Unclamped neck angles that point the camera's optical axis at ``look_at`` from its centre (``head_pos``
         is the neck pivot); the current angles if the point is degenerate."""
-        q = np.array(neck_q, dtype=np.float64)
-        for _ in range(CAMERA_ROUNDS if self.camera_pos.any() else 1):
-            c = self.camera_centre(head_pos, R_world_pan, q)
-            R_cur = head_rotation(R_world_pan, q)
+        if not self.camera_pos.any() and self.camera_pitch == 0.0:
+            R_cur = head_rotation(R_world_pan, neck_q)
             try:
-                R_t = look_at_rotation(c, look_at, R_cur)
+                R_t = look_at_rotation(head_pos, look_at, R_cur)
             except ValueError:
                 self.degenerate += 1
                 return np.array(neck_q, dtype=np.float64)
-            view = neck_angles_for(R_world_pan, R_t, fallback_yaw=float(q[0]))
-            q_new = np.array([view[0], view[1] - self.camera_pitch])
-            done = float(np.max(np.abs(q_new - q))) < 1e-9
-            q = q_new
+            return neck_angles_for(R_world_pan, R_t, fallback_yaw=float(neck_q[0]))
+        # In the pan frame (origin at the pivot): camera centre c(h) = Rz(h0) Ry(h1) p; the view direction
+        # f = l - c(h) gives h0 = atan2(f_y, f_x), h1 = atan2(-f_z, |f_xy|) - pitch (what neck_angles_for does
+        # with R_t's z axis; the roll never matters). Scalar math: this runs every tick.
+        lx, ly, lz = (float(v) for v in R_world_pan.T @ (np.asarray(look_at, dtype=np.float64) - head_pos))
+        px, py, pz = (float(v) for v in self.camera_pos)
+        h0, h1 = float(neck_q[0]), float(neck_q[1])
+        for _ in range(CAMERA_ROUNDS):
+            c1, s1 = math.cos(h1), math.sin(h1)
+            x, z = c1 * px + s1 * pz, -s1 * px + c1 * pz
+            c0, s0 = math.cos(h0), math.sin(h0)
+            fx, fy, fz = lx - (c0 * x - s0 * py), ly - (s0 * x + c0 * py), lz - z
+            horiz = math.hypot(fx, fy)
+            if horiz + abs(fz) < 1e-6:
+                self.degenerate += 1
+                return np.array(neck_q, dtype=np.float64)
+            n0 = math.atan2(fy, fx) if horiz > 1e-9 else h0
+            n1 = math.atan2(-fz, horiz) - self.camera_pitch
+            done = abs(n0 - h0) < 1e-9 and abs(n1 - h1) < 1e-9
+            h0, h1 = n0, n1
             if done:
                 break
-        return q
+        return np.array([h0, h1])
 
     def step(self, head_pos: F64, R_world_pan: F64, neck_q: F64, look_at: F64, last_cmd: F64) -> tuple[F64, F64]:
         """(position command, velocity) for this tick, moving from ``last_cmd`` (which is within limits)."""

@@ -70,3 +70,14 @@ def running(driver: Rby1Driver, clock: ManualClock) -> fake.FakeRobot:
             break
     assert driver.phase == "running", driver.fault_reason
     return fake.ROBOTS[-1]
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Hardware tests run only when asked for (``-m hardware``); any other selection (``make test``,
+    ``-m "not integration"``) deselects them, so they never run by accident."""
+    if "hardware" in (config.getoption("markexpr") or "") and "not hardware" not in config.getoption("markexpr"):
+        return
+    keep = [i for i in items if i.get_closest_marker("hardware") is None]
+    if len(keep) != len(items):
+        config.hook.pytest_deselected(items=[i for i in items if i.get_closest_marker("hardware") is not None])
+        items[:] = keep

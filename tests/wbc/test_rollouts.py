@@ -124,7 +124,9 @@ def test_arms_crossing_keeps_proxies_at_d_safe(ik: IkModel) -> None:
 @pytest.mark.parametrize("shape", ["disc", "box"])
 def test_base_velocity_is_bounded_in_the_base_frame(ik: IkModel, shape: str) -> None:
     yaw = 0.8
-    ctrl, plant, start = make(ik, plant_kw={"base_xyyaw": (0.0, 0.0, yaw)}, base_linear_shape=shape)
+    ctrl, plant, start = make(
+        ik, plant_kw={"base_xyyaw": (0.0, 0.0, yaw)}, base_linear_shape=shape, target_step={"mode": "off"}
+    )  # the stream is faster than the 5 cm step bound on purpose
     # Drag both hands 2 m along world x within 1 s: faster than the base may go.
     stream = []
     for k in range(20):
@@ -194,3 +196,14 @@ def test_acceleration_limited_base_follows_the_hands_without_overshoot(ik: IkMod
     steps = np.abs(np.diff(log.base_velocity, axis=0))
     assert np.hypot(steps[:, 0], steps[:, 1]).max() <= ctrl.cfg.base_max_linear_acc * ctrl.dt + 1e-9
     assert np.nanmax(log.pos_err_mm) < 1.0
+
+
+def test_the_invariant_monitor_catches_a_misconfigured_controller(ik: IkModel) -> None:
+    """The monitor's limits are the robot's x the paper's 0.9, not the controller's: a controller configured
+    with velocity_scale 1.0 passes its own output check but is flagged on a fast motion."""
+    ctrl, plant, start = make(ik, velocity_scale=1.0, target_step={"mode": "off"})
+    mon = InvariantMonitor(ctrl, check_collision=False)
+    stream = constant_stream(shifted(start.ee_left, dz=0.3), shifted(start.ee_right, dz=0.3), 1.0)
+    rollout(ctrl, plant, stream, 60, on_tick=mon)
+    assert ctrl.counters["violations"] == 0  # the controller's own gate accepts its commands
+    assert mon.report.violations.get("joint_velocity", 0) > 0

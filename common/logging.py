@@ -47,3 +47,23 @@ def setup_logging(service: str, level: str = "info") -> logging.Logger:
 
 def get_logger(name: str) -> logging.Logger:
     return logging.getLogger(f"hommi.{name}")
+
+
+class RepeatedWarnings:
+    """Warnings about an event that may repeat at a peer's rate (hostile or broken input): per ``kind``, the first
+    ``first`` lines, then every ``every``-th, each with its running ``count`` (the event's counter counts all)."""
+
+    def __init__(self, logger: logging.Logger, first: int = 5, every: int = 100) -> None:
+        self.logger = logger
+        self.first = first
+        self.every = every
+        self.seen: dict[str, int] = {}
+
+    def warn(self, kind: str, text: str, **extra: Any) -> bool:
+        """Count one ``kind`` event; log ``text`` with ``extra`` if it is one of those shown. True if logged."""
+        n = self.seen.get(kind, 0) + 1
+        self.seen[kind] = n
+        if n <= self.first or n % self.every == 0:
+            self.logger.warning(text, extra={"kind": kind, "count": n, **extra})
+            return True
+        return False

@@ -220,6 +220,61 @@ def make_planar_base(spec: mujoco.MjSpec, nm: NameMap) -> None:
         j.frictionloss = 0.0
 
 
+@dataclass(frozen=True)
+class ArmReach:
+    """A sphere fixed to the base that an arm's TCP can never leave, whatever its torso and arm joints do.
+
+    ``centre`` is in the base body's frame (m), ``radius`` in metres. From the model's kinematic chain (the
+    triangle inequality, link by link): ``|TCP - centre| <= radius`` in every configuration. A target outside the
+    sphere (plus the distance the base can travel meanwhile) cannot be reached."""
+
+    centre: tuple[float, float, float]
+    radius: float
+
+    def centre_in(self, base_pos: np.ndarray, base_rot: np.ndarray) -> np.ndarray:
+        """The centre in the frame ``base_pos``/``base_rot`` (3,) / (3, 3) place the base body in."""
+        return np.asarray(base_pos, dtype=np.float64) + np.asarray(base_rot, dtype=np.float64) @ self.centre
+
+
+def arm_reach(model: mujoco.MjModel, base_body: str, tcp_site: str) -> ArmReach:
+    """The reach sphere of the TCP site ``tcp_site`` around the base body ``base_body`` of a compiled model.
+
+    Walking from the site to the base: each body's origin lies at most ``|body_pos| + 2 sum |hinge anchor|``
+    (+ the largest slide travel) from its parent's, and the site at ``|site_pos|`` from its body. The first body
+    below the base contributes its anchor terms only: when its joints turn about its own origin (every RB-Y1M
+    joint does) that origin is fixed in the base frame and is the centre. A ball joint, a free joint or an
+    unlimited slide on the chain has no bound: ``ModelError``."""
+    base_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, base_body)
+    site_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, tcp_site)
+    if base_id < 0 or site_id < 0:
+        raise ModelError(f"arm_reach: no body {base_body!r} or no site {tcp_site!r} in the model")
+    radius = float(np.linalg.norm(model.site_pos[site_id]))
+    b = int(model.site_bodyid[site_id])
+    root = -1
+    while b != base_id:
+        if b == 0:
+            raise ModelError(f"arm_reach: site {tcp_site!r} is not below body {base_body!r}")
+        parent = int(model.body_parentid[b])
+        if parent != base_id:
+            radius += float(np.linalg.norm(model.body_pos[b]))
+        else:
+            root = b
+        for j in range(int(model.body_jntadr[b]), int(model.body_jntadr[b] + model.body_jntnum[b])):
+            jtype = model.jnt_type[j]
+            if jtype == mujoco.mjtJoint.mjJNT_HINGE:
+                radius += 2.0 * float(np.linalg.norm(model.jnt_pos[j]))
+            elif jtype == mujoco.mjtJoint.mjJNT_SLIDE and model.jnt_limited[j]:
+                radius += float(np.max(np.abs(model.jnt_range[j])))
+            else:
+                name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j)
+                raise ModelError(f"arm_reach: joint {name!r} on the chain to {tcp_site!r} has no bounded reach")
+        b = parent
+    if root < 0:  # the site sits on the base itself
+        return ArmReach(tuple(float(v) for v in model.site_pos[site_id]), 0.0)  # type: ignore[arg-type]
+    c = model.body_pos[root]
+    return ArmReach((float(c[0]), float(c[1]), float(c[2])), radius)
+
+
 def add_frame_sites(spec: mujoco.MjSpec, nm: NameMap) -> None:
     """Add the TCP sites (one per gripper) and a head site at the neck-tilt link origin."""
     for site_name, body_name in ((TCP_LEFT_SITE, nm.left_ee_body), (TCP_RIGHT_SITE, nm.right_ee_body)):

@@ -25,6 +25,7 @@ the interpolation from the commanded pose, so tracking resumes without a jump.
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from dataclasses import dataclass
@@ -36,6 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from common.errors import HommiError, ModelError, options
+from common.logging import RepeatedWarnings
 from common.robot_model import (
     BODY_JOINTS,
     COMMAND_JOINTS,
@@ -46,6 +48,8 @@ from common.robot_model import (
     HEAD_SITE,
     TCP_LEFT_SITE,
     TCP_RIGHT_SITE,
+    ArmReach,
+    arm_reach,
 )
 from common.schemas import RobotCommand, RobotState, WbcTarget
 from common.stats import Window
@@ -70,6 +74,7 @@ from services.wbc.tasks import (
     TorsoOverBaseTask,
 )
 
+log = logging.getLogger("hommi.wbc")
 F64 = NDArray[np.float64]
 HoldReason = Literal["no_target", "target_hold", "watchdog", "stale_state", "infeasible", "violation"]
 UPRIGHT_JOINTS = ("torso_1", "torso_2", "torso_3")
@@ -92,6 +97,7 @@ COUNTERS = (
     "collision_recovery_dropped",
     "target_step_clamped",
     "target_step_rejected",
+    "targets_out_of_reach",
     "head_task_ticks",
     "head_pose_ignored",
 )
@@ -203,6 +209,11 @@ class WholeBodyController:
         self._site_left = int(model.site(TCP_LEFT_SITE).id)
         self._site_right = int(model.site(TCP_RIGHT_SITE).id)
         self._site_head = int(model.site(HEAD_SITE).id)
+        #: The sphere around the base each TCP can never leave (from the model's kinematic chain).
+        self.reach: dict[str, ArmReach] = {
+            "left": arm_reach(model, self.ik.names.base_body, TCP_LEFT_SITE),
+            "right": arm_reach(model, self.ik.names.base_body, TCP_RIGHT_SITE),
+        }
         self.tasks = self._build_costs()
         self.constraints = self._build_equalities()
         self.limits = self._build_inequalities()
@@ -438,6 +449,7 @@ class WholeBodyController:
         self._upright_sum0 = 0.0
         self.com_target = np.zeros(2)
         self.counters: dict[str, int] = dict.fromkeys(COUNTERS, 0)
+        self.warnings = RepeatedWarnings(log)
         self.stats = ControllerStats.create(self.cfg.stats_window)
         self.last_info: StepInfo | None = None
 
@@ -451,8 +463,11 @@ class WholeBodyController:
             self.counters["stale_targets"] += 1
             return False
         now = target.start_ns if received_ns is None else received_ns
-        if not self._initialized and self.cfg.target_step.mode != "off" and not target.hold:
-            self._unchecked = target  # checked against the measured hands at the first tick
+        if not target.hold:
+            if self._initialized:
+                self._check_reach(target, now)
+            else:
+                self._unchecked = target  # checked against the measured robot at the first tick
         limited = self._step_limited(target, now)
         if limited is None:
             return False
@@ -493,15 +508,47 @@ class WholeBodyController:
         return target.model_copy(update={"ee_left": left, "ee_right": right})
 
     def _check_first_target(self, target: WbcTarget, t_ns: int) -> None:
-        """A target that arrived before the first state was taken unchecked: bound it now, against the
-        measured hands (or drop it when rejected)."""
+        """A target that arrived before the first state was taken unchecked: check its reach and bound its step
+        now, against the measured robot (or drop it when rejected)."""
         self._unchecked = None
-        if self.interp.goal is None or not self.interp.active:
+        self._check_reach(target, t_ns)
+        if self.cfg.target_step.mode == "off" or self.interp.goal is None or not self.interp.active:
             return
         limited = self._step_limited(target, t_ns)
         self.interp.clear()
         if limited is not None:
             self.interp.push(limited, t_ns)
+
+    def _check_reach(self, target: WbcTarget, now_ns: int) -> bool:
+        """True if both hands of ``target`` can be reached at all by the end of its segment: each TCP target
+        within its arm's reach sphere (``common.robot_model.arm_reach``) around where the base is now, grown by
+        what the base can travel until the segment ends (its speed limits, plus one tick: the base pose is the
+        last state's). Otherwise counted (``targets_out_of_reach``, once per target) and logged (rate-limited).
+        The target itself is still taken: the step bound (``target_step``), the QP's velocity limits and the
+        output check keep the robot inside its limits while it goes as far toward it as it can."""
+        data = self.configuration.data
+        bid = self.ik.base_body_id
+        base_pos, base_rot = data.xpos[bid], data.xmat[bid].reshape(3, 3)
+        horizon_s = max(0, target.start_ns + target.duration_ns - now_ns) / 1e9 + self.dt
+        far: list[dict[str, object]] = []
+        for side, pose in (("left", target.ee_left), ("right", target.ee_right)):
+            reach = self.reach[side]
+            lever = math.hypot(reach.centre[0], reach.centre[1])  # how far a base turn moves the centre
+            allowance = horizon_s * (self.cfg.base_max_linear + self.cfg.base_max_angular * lever)
+            limit = reach.radius + allowance
+            dist = _dist(np.asarray(pose[:3], dtype=np.float64), reach.centre_in(base_pos, base_rot))
+            if dist > limit:
+                far.append({"hand": side, "distance_m": round(dist, 3), "reach_m": round(limit, 3)})
+        if not far:
+            return True
+        self.counters["targets_out_of_reach"] += 1
+        self.warnings.warn(
+            "targets_out_of_reach",
+            "target out of reach: tracking toward it within the step and velocity limits",
+            seq=target.seq,
+            hands=far,
+        )
+        return False
 
     @property
     def mode(self) -> str:

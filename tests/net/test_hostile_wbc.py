@@ -2,10 +2,13 @@
 target 10 m out of reach and a look-at point at the head. On the kinematic test plant for 3 s: every command
 finite, joints inside their ranges, joint and base speeds inside their limits, and the event counted.
 
-The counting of an unreachable target is the WBC's job (issue 14, services/wbc): that part is a strict xfail
-until the controller names it; the bridge already rejects such chunks (``replies_out_of_reach``)."""
+The WBC counts a target outside an arm's reach sphere (``common.robot_model.arm_reach``, grown by the base's
+travel in the segment) as ``targets_out_of_reach`` and logs it (rate-limited); the bridge already rejects such
+chunks (``replies_out_of_reach``)."""
 
 from __future__ import annotations
+
+import logging
 
 import numpy as np
 import pytest
@@ -69,10 +72,21 @@ def test_target_far_out_of_reach_keeps_the_robot_inside_its_limits(ik: IkModel) 
     assert travel <= ctrl.cfg.base_max_linear * SECONDS + 1e-6
 
 
-@pytest.mark.xfail(strict=True, reason="issue 14: the WBC does not count/log a target it cannot reach")
-def test_target_far_out_of_reach_is_counted(ik: IkModel) -> None:
-    ctrl, _, _ = _run(ik, far=True, look_at_head=False)
+def test_target_far_out_of_reach_is_counted(ik: IkModel, caplog: pytest.LogCaptureFixture) -> None:
+    with caplog.at_level(logging.WARNING, logger="hommi.wbc"):
+        ctrl, _, _ = _run(ik, far=True, look_at_head=False)
     assert any(v > 0 for k, v in ctrl.counters.items() if "reach" in k), ctrl.counters
+    assert ctrl.counters["targets_out_of_reach"] == ctrl.counters["targets"] == int(SECONDS * 10)
+    lines = [r for r in caplog.records if getattr(r, "kind", "") == "targets_out_of_reach"]
+    assert 1 <= len(lines) <= 5, len(lines)  # rate-limited: 30 events, the first 5 logged
+    assert "out of reach" in lines[0].getMessage()
+    hands = {h["hand"] for h in lines[0].hands}  # type: ignore[attr-defined]
+    assert hands == {"left", "right"}
+
+
+def test_reachable_targets_are_not_counted(ik: IkModel) -> None:
+    ctrl, _, _ = _run(ik, far=False, look_at_head=False)
+    assert ctrl.counters["targets"] == int(SECONDS * 10) and ctrl.counters["targets_out_of_reach"] == 0
 
 
 def test_look_at_point_at_the_head_is_bounded_and_counted(ik: IkModel) -> None:

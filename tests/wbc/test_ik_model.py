@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from common.errors import ModelError
-from common.robot_model import BODY_JOINTS, HEAD, PLANAR_BASE, load_spec
+from common.robot_model import BODY_JOINTS, HEAD, PLANAR_BASE, arm_reach, load_spec
 from services.wbc.collision_proxies import PROXIES, PROXY_COLLISION_BIT
 from services.wbc.ik_model import IkModel, _neck_geometry
 from services.wbc.plant import READY_POSE
@@ -129,3 +129,35 @@ def test_wrist_camera_and_head_bracket_proxies_cover_the_camera_mounts(ik: IkMod
         np.testing.assert_allclose(g.pos, WRIST_CAMERA_POS)
     for dy in (-0.05, 0.05):  # the pair's baseline is 0.10 m
         assert np.linalg.norm(np.add(HEAD_CAMERA_POS, (0.0, dy, 0.0))) + 0.02 < HEAD_RADIUS
+
+
+@pytest.mark.parametrize("site", ["tcp_left", "tcp_right"])
+def test_arm_reach_bounds_every_configuration_and_is_tight(ik: IkModel, site: str) -> None:
+    """``arm_reach`` from the model's chain: no sampled configuration (any base pose, joints anywhere in their
+    ranges) puts the TCP outside the sphere, and the farthest sample comes within 10 % of its radius (a bound
+    twice too large would count nothing)."""
+    m = ik.model
+    reach = arm_reach(m, ik.names.base_body, site)
+    assert 1.5 < reach.radius < 2.5 and reach.centre[2] > 0.0
+    data = mujoco.MjData(m)
+    rng = np.random.default_rng(7)
+    sid = m.site(site).id
+    farthest = 0.0
+    for _ in range(2000):
+        data.qpos[:] = ik.q_from(rng.uniform(-3.0, 3.0, 3), rng.uniform(ik.body_lower, ik.body_upper))
+        mujoco.mj_kinematics(m, data)
+        c = reach.centre_in(data.xpos[ik.base_body_id], data.xmat[ik.base_body_id].reshape(3, 3))
+        farthest = max(farthest, float(np.linalg.norm(data.site_xpos[sid] - c)))
+    assert farthest <= reach.radius
+    assert farthest > 0.9 * reach.radius, (farthest, reach.radius)
+
+
+def test_arm_reach_rejects_an_unbounded_chain() -> None:
+    spec = mujoco.MjSpec()
+    base = spec.worldbody.add_body(name="base")
+    arm = base.add_body(name="arm", pos=[0.0, 0.0, 0.5])
+    arm.add_joint(name="ball", type=mujoco.mjtJoint.mjJNT_BALL)
+    arm.add_site(name="tcp", pos=[0.3, 0.0, 0.0])
+    arm.add_geom(size=[0.01, 0.0, 0.0])
+    with pytest.raises(ModelError, match="ball"):
+        arm_reach(spec.compile(), "base", "tcp")

@@ -37,6 +37,7 @@ def _run(ik: IkModel, names: list[str], preset: str) -> None:
             assert r.torso_sum_drift <= 1e-9
         assert log.track_fraction == 1.0, set(log.reason)
         assert ctrl.counters["infeasible"] == 0 and ctrl.counters["violations"] == 0
+        assert ctrl.counters["targets_out_of_reach"] == 0, name  # far reaches, walks and bends are reachable
 
 
 @pytest.mark.parametrize(

@@ -106,3 +106,34 @@ def test_the_damping_reaches_the_solver(ik: IkModel, monkeypatch: pytest.MonkeyP
     monkeypatch.setattr(mink, "solve_ik", spy)
     _first_tick(ik, damping=3e-6)
     assert seen == [3e-6]
+
+
+def test_out_of_reach_counts_a_hand_just_past_the_sphere_and_not_one_inside(ik: IkModel) -> None:
+    """At the boundary: a target at the reach radius plus the base's travel in the segment is counted only once
+    it lies beyond it (one hand suffices)."""
+    ctrl, plant, start = make(ik)
+    ctrl.set_target(target(1, 0, start.ee_left, start.ee_right), received_ns=0)
+    ctrl.step(plant.state(0), 0)
+    reach = ctrl.reach["left"]
+    data = ctrl.configuration.data
+    centre = reach.centre_in(data.xpos[ik.base_body_id], data.xmat[ik.base_body_id].reshape(3, 3))
+    horizon_s = 0.1 + ctrl.dt  # a segment received at its start, plus one tick
+    limit = reach.radius + ctrl.cfg.base_max_linear * horizon_s
+    u = (start.ee_left[:3] - centre) / np.linalg.norm(start.ee_left[:3] - centre)
+    inside = start.ee_left.copy()
+    inside[:3] = centre + (limit - 0.01) * u
+    outside = start.ee_left.copy()
+    outside[:3] = centre + (limit + 0.01) * u
+    ctrl.set_target(target(2, 100 * MS, inside, start.ee_right), received_ns=100 * MS)
+    assert ctrl.counters["targets_out_of_reach"] == 0
+    ctrl.set_target(target(3, 200 * MS, outside, start.ee_right), received_ns=200 * MS)
+    assert ctrl.counters["targets_out_of_reach"] == 1
+
+
+def test_a_first_target_out_of_reach_is_counted_at_the_first_tick(ik: IkModel) -> None:
+    """Received before any state (nothing to compare with yet): checked when the first state arrives."""
+    ctrl, plant, start = make(ik, target_step={"mode": "off"})
+    ctrl.set_target(target(1, 0, shifted(start.ee_left, dx=10.0), start.ee_right), received_ns=0)
+    assert ctrl.counters["targets_out_of_reach"] == 0
+    ctrl.step(plant.state(0), 0)
+    assert ctrl.counters["targets_out_of_reach"] == 1

@@ -88,7 +88,9 @@ class NeckController:
         self.dt = dt
         self.camera_pos = np.asarray(camera_pos, dtype=np.float64)
         self.camera_pitch = float(camera_pitch)
-        self.degenerate = 0  # look-at points that coincided with the head
+        self.degenerate = 0  # look-at points at the head: inside the camera centre's sphere around the pivot
+        #: Look-at points this close to the pivot (m) are degenerate: the camera centre's distance from it.
+        self._inner_radius = float(np.linalg.norm(self.camera_pos)) + 1e-6
 
     def camera_centre(self, pivot: F64, R_world_pan: F64, neck_q: F64) -> F64:
         """The camera's optical centre in the world at neck angles ``neck_q``."""
@@ -110,6 +112,12 @@ class NeckController:
         # with R_t's z axis; the roll never matters). Scalar math: this runs every tick.
         lx, ly, lz = (float(v) for v in R_world_pan.T @ (np.asarray(look_at, dtype=np.float64) - head_pos))
         px, py, pz = (float(v) for v in self.camera_pos)
+        if math.sqrt(lx * lx + ly * ly + lz * lz) <= self._inner_radius:
+            # Not outside the sphere the camera centre moves on: a camera that looks away from the pivot (as
+            # mounted) cannot aim its optical axis at it (the iteration would flip between opposite directions,
+            # e.g. for a point at the pivot).
+            self.degenerate += 1
+            return np.array(neck_q, dtype=np.float64)
         h0, h1 = float(neck_q[0]), float(neck_q[1])
         for _ in range(CAMERA_ROUNDS):
             c1, s1 = math.cos(h1), math.sin(h1)

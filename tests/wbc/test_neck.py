@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from common.geometry import look_at_rotation
-from common.robot_model import BODY_JOINTS, HEAD_SITE
+from common.robot_model import BODY_JOINTS, HEAD_CAMERA_POS, HEAD_SITE
 from services.wbc.ik_model import IkModel
 from services.wbc.neck import R_LINK_CAMERA, NeckController, NeckLimits, head_rotation, neck_angles_for
 from services.wbc.plant import READY_POSE
@@ -45,6 +45,24 @@ def test_look_at_coincident_point_is_counted_and_holds_the_neck() -> None:
     q = ctl.desired(np.zeros(3), np.eye(3), np.array([0.2, 0.1]), np.zeros(3))
     np.testing.assert_allclose(q, [0.2, 0.1])
     assert ctl.degenerate == 1
+
+
+@pytest.mark.parametrize(
+    ("look_at", "degenerate"), [((0.0, 0.0, 0.0), 1), ((0.05, 0.0, 0.02), 1), ((0.5, 0.0, 0.0), 0)]
+)
+def test_look_at_point_inside_the_camera_centre_sphere_is_counted(
+    look_at: tuple[float, float, float], degenerate: int
+) -> None:
+    """Aimed from the camera centre (0.06, 0, 0.05) m off the pivot: a point at the pivot, or anywhere nearer to
+    it than the camera centre, cannot be looked at; counted, the neck keeps its angles. 0.5 m ahead can."""
+    lim = NeckLimits(np.array([-0.5, -0.3]), np.array([0.5, 1.5]), np.array([3.0, 3.0]))
+    ctl = NeckController(lim, 0.01, camera_pos=HEAD_CAMERA_POS)
+    q = ctl.desired(np.zeros(3), np.eye(3), np.array([0.2, 0.1]), np.array(look_at))
+    assert ctl.degenerate == degenerate
+    if degenerate:
+        np.testing.assert_allclose(q, [0.2, 0.1])
+    else:
+        assert abs(q[0]) < 1e-9 and q[1] > 0.0  # straight ahead, down to the pivot height (the camera sits above)
 
 
 @pytest.mark.parametrize(

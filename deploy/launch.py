@@ -4,7 +4,7 @@
     python -m deploy.launch --config deploy/sim.yaml --duration 30   # 30 s of sim time, then a JSON summary
 
 Order: router, then the config's ``launch.services`` (default sim, wbc, exec_bridge, policy_server; the robot
-workstation's deploy/robot.yaml lists rby1, wbc, exec_bridge). Ctrl-C (or SIGTERM) stops the services, then the
+workstation's deploy/robot.yaml lists rby1, cameras, wbc, exec_bridge). Ctrl-C (or SIGTERM) stops the services, then the
 router, within 2 s (SIGTERM, then SIGKILL for stragglers). With ``--duration`` the launcher follows the robot
 clock on the state stream, collects every service's health, prints one JSON summary as the last stdout line and
 exits non-zero if a service errored or crashed, or the bridge executed a stale action.
@@ -34,7 +34,7 @@ from common.service import query_health, zenoh_config
 
 SERVICES = ("sim", "wbc", "exec_bridge", "policy_server")
 #: Every service the launcher can start, by name -> module (``services.<name>`` unless listed here).
-MODULES = {"rby1": "services.drivers.rby1"}
+MODULES = {"rby1": "services.drivers.rby1", "cameras": "services.drivers.cameras"}
 KNOWN = (*SERVICES, *MODULES)
 STOP_GRACE_S = 1.5
 

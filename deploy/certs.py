@@ -8,7 +8,8 @@
 Each service certificate's subject common name (CN) is the service name; the router's ACL
 (``deploy.acl``) grants rights by that CN, so a key file *is* the service's identity: give each host only the
 keys of the services it runs (the GPU box gets ``policy_server.key``, never ``wbc.key``). Names are service names
-(``python -m services.drivers.rby1`` is ``rby1``). The router
+(``python -m services.drivers.rby1`` is ``rby1``), plus ``operator``: the person who resets the robot after a fault
+(``python -m services.drivers.rby1.reset``; its key stays on the operator's machine). The router
 certificate carries the addresses clients dial (``localhost``, ``127.0.0.1``, ``::1`` plus ``--router-host``) as
 subjectAltNames, since zenoh checks the name on connect.
 
@@ -40,7 +41,18 @@ from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 from common.keys import check_id
 
 #: every identity the ACL knows (``deploy.acl.ROLES``) gets a certificate by default
-DEFAULT_NAMES = ("router", "sim", "rby1", "cameras", "wbc", "exec_bridge", "policy_server", "monitor", "recorder")
+DEFAULT_NAMES = (
+    "router",
+    "sim",
+    "rby1",
+    "cameras",
+    "wbc",
+    "exec_bridge",
+    "policy_server",
+    "monitor",
+    "recorder",
+    "operator",
+)
 ROUTER_NAME = "router"
 LOCAL_HOSTS = ("localhost", "127.0.0.1", "::1")
 WARN_DAYS = 14

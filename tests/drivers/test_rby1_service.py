@@ -21,23 +21,10 @@ from services.drivers.rby1.config import Rby1DriverConfig
 from services.drivers.rby1.service import run
 from tests.conftest import free_port
 from tests.drivers import fake_rby1_sdk as fake
+from tests.drivers.state_thread import FakeStateThread
 from tests.harness import client_config, router, running, wait_for
 
 pytestmark = pytest.mark.integration
-
-
-class Emitter:
-    """The SDK's state thread: one state every 10 ms while running."""
-
-    def __init__(self) -> None:
-        self.stop = threading.Event()
-        self.thread = threading.Thread(target=self._loop, daemon=True)
-        self.thread.start()
-
-    def _loop(self) -> None:
-        while not self.stop.wait(0.01):
-            if fake.ROBOTS and fake.ROBOTS[-1].state_cb is not None:
-                fake.ROBOTS[-1].emit(0.01)
 
 
 async def test_driver_service_end_to_end(mjcf_path: Any) -> None:
@@ -62,7 +49,7 @@ async def test_driver_service_end_to_end(mjcf_path: Any) -> None:
     async def main(rt: Runtime, c: Rby1DriverConfig) -> None:
         await run(rt, c, rby=fake)
 
-    emitter = Emitter()
+    emitter = FakeStateThread()
     try:
         with router(port) as r:
             sub = r.declare_subscriber(keys.robot_state, on_state)
@@ -96,7 +83,7 @@ async def test_driver_service_end_to_end(mjcf_path: Any) -> None:
                 await wait_for(lambda: robot.t > t_release + 0.015, timeout=10.0)  # the driver saw it released
                 replies = await asyncio.to_thread(lambda: list(r.get(keys.reset("rby1"), timeout=10.0)))
                 reply = codec.decode(replies[0].ok.payload.to_bytes(), Health)
-                assert reply.state in ("ready", "holding", "fault")
+                assert reply.state in ("ready", "holding") and reply.counters["resets"] == 1  # the reset's outcome
                 await wait_for(lambda: states[-1].mode in ("ok", "hold"), timeout=10.0)
                 t0 = time.monotonic()
                 n0 = len(states)
@@ -105,6 +92,5 @@ async def test_driver_service_end_to_end(mjcf_path: Any) -> None:
                 assert rate > 50  # ~100 Hz from the emitter thread; the rate itself is the SDK's (rate_hz)
             sub.undeclare()
     finally:
-        emitter.stop.set()
-        emitter.thread.join(1.0)
+        emitter.close()
     assert robot.streams[0].cancelled and ("disconnect", ()) in robot.calls  # ordered stop on shutdown

@@ -108,3 +108,24 @@ def test_only_the_named_roles_may_put_commands_state_and_frames() -> None:
     }
     for key, who in puts.items():
         assert {r for r in ROLES if _allowed(acl, r, "put", "ingress", key)} == who, key
+
+
+def test_only_the_operator_may_query_the_reset_and_serve_it_only_the_driver() -> None:
+    acl = build_acl("rby1")
+    key = f"{P}/reset/rby1"
+    assert {r for r in ROLES if _allowed(acl, r, "query", "ingress", key)} == {"operator"}
+    assert {r for r in ROLES if _allowed(acl, r, "declare_queryable", "ingress", key)} == {"rby1"}
+    for message, k in (
+        ("put", f"{P}/robot/command"),
+        ("declare_subscriber", f"{P}/sensors/camera/head/rgb"),
+        ("query", f"{P}/policy/meta"),
+        ("liveliness_token", f"{P}/live/operator"),
+    ):
+        assert not _allowed(acl, "operator", message, "ingress", k), (message, k)
+    assert _allowed(acl, "operator", "query", "ingress", f"{P}/health/rby1")
+
+
+def test_every_role_has_a_certificate_by_default() -> None:
+    from deploy.certs import DEFAULT_NAMES, ROUTER_NAME
+
+    assert set(DEFAULT_NAMES) == {ROUTER_NAME, *ROLES}

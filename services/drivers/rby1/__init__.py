@@ -8,7 +8,8 @@
 | ``grippers.py`` | Dynamixel grippers: homing, width calibration, current-limited position control |
 | ``kinematics.py`` | TCP and head poses of the measured robot (MuJoCo FK on the shared model) |
 | ``driver.py`` | ``Rby1Driver``: bring-up, ramp to the nominal pose, state mapping, command path, faults, reset, stop |
-| ``service.py`` | the zenoh service |
+| ``service.py`` | the zenoh service (answers ``reset/rby1``: the explicit reset after a fault) |
+| ``reset.py`` | ``python -m services.drivers.rby1.reset``: the operator's reset CLI (the ``operator`` certificate) |
 
 Nothing here imports ``rby1_sdk`` at import time: the SDK module is passed in (``sdk.import_sdk()`` or, in
 tests, ``tests/drivers/fake_rby1_sdk.py``).

@@ -65,6 +65,7 @@ async def run(rt: Runtime, cfg: Rby1DriverConfig, *, rby: Any = None) -> None:
                 await asyncio.to_thread(driver.reset)
             except BringUpError as e:
                 rt.error(f"reset refused: {e}")
+            rt.state = _health_state(driver)  # the reply tells the outcome, not the state of the last tick
             reply_with(query, rt.health)
 
     reset_task = asyncio.create_task(serve_resets())

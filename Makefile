@@ -11,7 +11,7 @@ PYTEST_ARGS ?=
 FILE      ?=
 BASE_PYTHON ?= python3
 
-.PHONY: venv up test test-fast lint format bench bench-codec bench-sim bench-wbc bench-bridge bench-policy \
+.PHONY: venv up test test-fast lint format bench bench-codec bench-sim bench-wbc bench-wbc-sim bench-bridge bench-policy \
         bench-record bench-train bench-ingest bench-cameras ingest record replay info router train certs soak clean
 
 $(STAMP): pyproject.toml
@@ -58,6 +58,10 @@ bench-sim: venv
 
 bench-wbc: venv
 	@$(PY) -m services.wbc.bench
+
+## The WBC bench with its loop closed around the physics sim (tools/: it needs both services)
+bench-wbc-sim: venv
+	@$(PY) -m tools.bench_wbc_on_sim
 
 bench-bridge: venv
 	@$(PY) -m services.exec_bridge.bench

@@ -12,9 +12,10 @@ service (``common.service.Inbox``), so it is timed separately (``state_decode_p5
 ``KinematicPlant`` and the invariant monitor counts violations; both are outside the timed region.
 
 Tracking error: per tick the worse hand's TCP error against the target the previous tick commanded.
-``--plant sim`` closes the timed loop around the MuJoCo physics sim instead (``services.sim.SimPlant``, empty
-scene, nothing rendered; the invariant monitor then allows the stated physics tolerances for what it measures
-on the plant, ``SIM_TOLERANCES``); the 500 Hz check always runs on the kinematic plant (it times the loop).
+Another plant closes the timed loop when ``main`` is given a ``PlantSource``: ``python -m tools.bench_wbc_on_sim``
+runs this bench around the MuJoCo physics sim (a service the WBC may not import, so that half lives in
+``tools/``) and prints the same JSON line with ``"plant": "sim"``; the 500 Hz check always runs on the kinematic
+plant (it times the loop).
 500 Hz: the same loop (``rate_hz=500``) paced on an absolute 2 ms schedule (sleep, then spin) over part of the
 set; it sustains 500 Hz if the paced p99 is under 2 ms and at most 1 % of the ticks end after their deadline
 (on a shared, non-real-time machine some misses are preemptions by other processes; ``missed_500hz`` counts
@@ -29,8 +30,9 @@ import json
 import math
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -44,12 +46,22 @@ from services.wbc.invariants import InvariantMonitor
 from services.wbc.plant import KinematicPlant
 from services.wbc.trajectories import REFERENCE_TRAJECTORIES, Start, Trajectory, targets_for
 
-if TYPE_CHECKING:
-    from services.sim.plant import SimPlant
 
-#: InvariantMonitor tolerances for quantities measured on the physics plant (see tests/wbc/test_sim_rollouts.py):
-#: locked torso joints and the torso pitch sum (rad), CoM bound (m), proxy distances (m, servo overshoot).
-SIM_TOLERANCES: dict[str, Any] = {"sum_tol": 2e-3, "frozen_tol": 2e-3, "com_tol": 2e-3, "collision_tol": 5e-3}
+class PlantSource(Protocol):
+    """A plant other than ``KinematicPlant`` for the timed set (``tools/bench_wbc_on_sim.py``: the physics sim)."""
+
+    #: the JSON's ``plant`` value, and ``<name>_counters`` holds what ``counters`` reports
+    name: str
+    #: InvariantMonitor tolerances for what the monitor measures on this plant
+    tolerances: dict[str, Any]
+
+    def fresh(self) -> tuple[Plant, Start, int]:
+        """The plant reset for one trajectory, its start TCP poses and its clock (ns)."""
+        ...
+
+    def counters(self) -> dict[str, int]:
+        """What the plant clamped or rejected since the last ``fresh`` (nothing expected)."""
+        ...
 
 
 @dataclass
@@ -66,26 +78,6 @@ class RunResult:
     plant_counters: dict[str, int] | None = None
 
 
-class SimPlants:
-    """One reusable physics plant for the sim mode (building it takes seconds; ``reset`` between runs)."""
-
-    def __init__(self, mjcf: str | None, plant: SimPlant | None = None) -> None:
-        if plant is None:
-            from services.sim.config import CameraConfig, CamerasConfig, SimConfig
-            from services.sim.plant import SimPlant
-
-            off = CameraConfig(enabled=False)
-            plant = SimPlant(SimConfig(mjcf=mjcf, cameras=CamerasConfig(head=off, wrist_left=off, wrist_right=off)))
-        self.plant = plant
-
-    def fresh(self) -> tuple[Plant, Start, int]:
-        p = self.plant
-        p.reset()
-        s = p.state()
-        bp = np.asarray(s.base_pose)
-        return p, Start(np.array(s.ee_left), np.array(s.ee_right), np.array([bp[0], bp[1], 0.0])), p.t_ns
-
-
 def run_trajectory(
     cfg: WbcConfig,
     ik: IkModel,
@@ -93,18 +85,18 @@ def run_trajectory(
     *,
     paced: bool = False,
     monitor: bool = True,
-    sim: SimPlants | None = None,
+    plants: PlantSource | None = None,
 ) -> RunResult:
     ctrl = WholeBodyController(cfg, ik)
     plant: Plant
-    if sim is None:
+    if plants is None:
         plant = KinematicPlant(ik)
         s0 = plant.state(0)
         start, t0 = Start(np.array(s0.ee_left), np.array(s0.ee_right)), 0
     else:
-        plant, start, t0 = sim.fresh()
+        plant, start, t0 = plants.fresh()
     targets = targets_for(traj, start, t0_ns=t0)
-    tol: dict[str, Any] = SIM_TOLERANCES if sim is not None else {}
+    tol: dict[str, Any] = plants.tolerances if plants is not None else {}
     mon = InvariantMonitor(ctrl, **tol) if monitor else None
     period_ns = cfg.period_ns
     steps = int(traj.duration_s * cfg.rate_hz) + int(0.2 * cfg.rate_hz)
@@ -146,8 +138,8 @@ def run_trajectory(
         res.violations = dict(mon.report.violations)
         res.min_proxy_distance = mon.report.min_proxy_distance
     res.counters = dict(ctrl.counters)
-    if sim is not None:
-        res.plant_counters = {k: n for k, n in sim.plant.counters.items() if k != "commands_applied"}
+    if plants is not None:
+        res.plant_counters = plants.counters()
     return res
 
 
@@ -163,17 +155,19 @@ def _pct(a: list[float], q: float) -> float:
     return float(np.percentile(np.array(a), q)) if a else math.nan
 
 
-def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(prog="python -m services.wbc.bench", description=__doc__.split("\n")[0])
+def main(
+    argv: list[str] | None = None,
+    plant_source: Callable[[WbcConfig], PlantSource] | None = None,
+    prog: str = "python -m services.wbc.bench",
+) -> None:
+    """The bench CLI; ``plant_source`` builds the plant the timed set runs on (default: the kinematic plant)."""
+    p = argparse.ArgumentParser(prog=prog, description=(__doc__ or "").split("\n")[0])
     p.add_argument("--preset", default="laundry", choices=PRESETS)
     p.add_argument("--solver", default="daqp", choices=("daqp", "proxqp"))
     p.add_argument("--mjcf", default=None, help="RB-Y1M MJCF (default $HOMMI_RBY1_MJCF)")
     p.add_argument("--trajectories", type=int, default=len(REFERENCE_TRAJECTORIES), help="use the first N")
     p.add_argument("--paced-trajectories", type=int, default=4, help="how many run paced at 500 Hz")
     p.add_argument("--repeat", type=int, default=1, help="run the timed set this many times")
-    p.add_argument(
-        "--plant", default="kinematic", choices=("kinematic", "sim"), help="what the timed set closes the loop on"
-    )
     args = p.parse_args(argv)
 
     cfg = WbcConfig(preset=args.preset, solver=args.solver, mjcf=args.mjcf)
@@ -185,8 +179,8 @@ def main(argv: list[str] | None = None) -> None:
     gc.collect()
     gc.freeze()  # as the service does after start-up: long-lived objects leave the GC's scans
 
-    sim = SimPlants(cfg.mjcf) if args.plant == "sim" else None
-    results = [run_trajectory(cfg, ik, tr, sim=sim) for _ in range(args.repeat) for tr in trajs]
+    plants = plant_source(cfg) if plant_source is not None else None
+    results = [run_trajectory(cfg, ik, tr, plants=plants) for _ in range(args.repeat) for tr in trajs]
     cfg500 = cfg.model_copy(update={"rate_hz": 500.0})
     paced = [run_trajectory(cfg500, ik, tr, paced=True, monitor=False) for tr in trajs[: args.paced_trajectories]]
 
@@ -225,7 +219,7 @@ def main(argv: list[str] | None = None) -> None:
         "trajectories": len(trajs),
         "preset": args.preset,
         "solver": args.solver,
-        "plant": args.plant,
+        "plant": plants.name if plants is not None else "kinematic",
         "violation_kinds": kinds,
         "output_check_rejections": counters.get("violations", 0),
         "infeasible": counters.get("infeasible", 0),
@@ -236,12 +230,12 @@ def main(argv: list[str] | None = None) -> None:
         "missed_500hz": missed,
         "missed_500hz_fraction": round(missed_frac, 5),
     }
-    if sim is not None:
+    if plants is not None:
         clamped: dict[str, int] = {}
         for r in results:
             for k, n in (r.plant_counters or {}).items():
                 clamped[k] = clamped.get(k, 0) + n
-        out["sim_counters"] = clamped  # anything the sim clamped or rejected (nothing expected)
+        out[f"{plants.name}_counters"] = clamped  # anything the plant clamped or rejected (nothing expected)
     print(json.dumps(out))
     sys.stdout.flush()
 

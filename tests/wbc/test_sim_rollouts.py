@@ -351,10 +351,11 @@ def test_watchdog_holds_and_resumes_without_a_jump_against_the_sim(ik: IkModel, 
 
 
 def test_bench_closes_the_loop_on_the_sim(ik: IkModel, sim: SimPlant) -> None:
-    """``python -m services.wbc.bench --plant sim``: the timed loop around the physics plant."""
-    from services.wbc.bench import SimPlants, run_trajectory
+    """``python -m tools.bench_wbc_on_sim``: the WBC bench's timed loop around the physics plant."""
+    from services.wbc.bench import run_trajectory
+    from tools.bench_wbc_on_sim import SimPlants
 
-    res = run_trajectory(WbcConfig(), ik, BY_NAME["shake"], sim=SimPlants(None, plant=sim))
+    res = run_trajectory(WbcConfig(), ik, BY_NAME["shake"], plants=SimPlants(None, plant=sim))
     assert res.violations == {} and res.counters["violations"] == 0 and res.plant_counters == {}
     assert len(res.tick_ms) == 320 and max(res.pos_err_mm) < TRACK_MAX_MM
 

@@ -62,9 +62,11 @@ class WallClock:
         return self._now()
 
     async def sleep_until(self, t_ns: int) -> None:
+        """Sleep until ``t_ns``; a time already past still yields to the event loop once. A loop that runs behind
+        its schedule (every tick overrunning on a loaded host) otherwise never yields: signals (Ctrl-C), incoming
+        messages and every other task wait until it catches up."""
         dt = (t_ns - self._now()) / 1e9
-        if dt > 0:
-            await asyncio.sleep(dt)
+        await asyncio.sleep(dt if dt > 0 else 0)
 
     def ticker(self, period_ns: int) -> WallTicker:
         return WallTicker(self, period_ns)

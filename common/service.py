@@ -15,13 +15,14 @@ import argparse
 import asyncio
 import contextlib
 import logging
+import os
 import signal
 import sys
 import threading
 import time
 from collections import deque
 from collections.abc import Awaitable, Callable
-from typing import Any, Generic, TypeVar
+from typing import Any, Generic, NoReturn, TypeVar
 
 import zenoh
 
@@ -536,10 +537,24 @@ def main(name: str, cfg_cls: type[C], run: ServiceMain[C], argv: list[str] | Non
         logging.getLogger(f"hommi.{name}").error("service could not start", extra={"error": str(e)})
         print(f"error: {e}", file=sys.stderr)
         sys.exit(1)
-    # zenoh's threads are joined by session.close(); exit promptly.
-    sys.stdout.flush()
-    sys.stderr.flush()
-    sys.exit(rc)
+    exit_now(rc)
+
+
+def exit_now(rc: int) -> NoReturn:
+    """End a process whose teardown is done (``serve`` returned: the service's own cleanup ran, its zenoh session
+    is closed; or a tool that closed what it opened): flush the logs and stdio, then ``os._exit``.
+
+    Skipped: the interpreter's finalisation (tearing down numpy, scipy, mujoco, pydantic, zenoh, ... module by
+    module; joining worker threads left idle, e.g. an inference pool). Measured on the shared 2-core VM (CPU from
+    the end of ``serve`` to exit, wait4 rusage): exec_bridge 0.13 s, policy_server 0.10 s, wbc 0.04 s; at load 15
+    that was 0.9-1.5 s of wall time, and `make up` killed services that had stopped cleanly 15 ms after Ctrl-C
+    because finalising outlasted their 1.5 s grace (tests/integration/test_launcher.py)."""
+    logging.shutdown()
+    with contextlib.suppress(Exception):
+        sys.stdout.flush()
+    with contextlib.suppress(Exception):
+        sys.stderr.flush()
+    os._exit(rc)
 
 
 def thread_name() -> str:

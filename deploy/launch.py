@@ -4,15 +4,16 @@
     python -m deploy.launch --config deploy/sim.yaml --duration 30   # 30 s of sim time, then a JSON summary
 
 Order: router, then the config's ``launch.services`` (default sim, wbc, exec_bridge, policy_server; the robot
-workstation's deploy/robot.yaml lists rby1, cameras, wbc, exec_bridge). Ctrl-C (or SIGTERM) stops the services, then the
-router, within 2 s (SIGTERM, then SIGKILL for stragglers). With ``--duration`` the launcher follows the robot
-clock on the state stream, collects every service's health, prints one JSON summary as the last stdout line and
-exits non-zero if a service errored or crashed, or the bridge executed a stale action.
+workstation's deploy/robot.yaml lists rby1, cameras, wbc, exec_bridge). Ctrl-C (or SIGTERM) stops the services,
+then the router: SIGTERM, and SIGKILL for whatever still runs ``STOP_GRACE_S`` (1.5 s) later. With ``--duration``
+the launcher follows the robot clock on the state stream, collects every service's health, prints one JSON summary
+as the last stdout line and exits non-zero if a service errored or crashed, or the bridge executed a stale action.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import signal
@@ -30,7 +31,7 @@ from common.config import ServiceConfig, ZenohConfig, load_config, read_yaml
 from common.errors import DecodeError, HommiError
 from common.keys import Keys
 from common.schemas import RobotState
-from common.service import query_health, zenoh_config
+from common.service import exit_now, query_health, zenoh_config
 
 SERVICES = ("sim", "wbc", "exec_bridge", "policy_server")
 #: Every service the launcher can start, by name -> module (``services.<name>`` unless listed here).
@@ -94,27 +95,40 @@ class Launcher:
                 self.crashed[name] = rc
 
     def shutdown(self) -> dict[str, int | None]:
-        order = [s for s in reversed(self.services) if s in self.procs] + (["router"] if "router" in self.procs else [])
-        for name in order:
-            p = self.procs.get(name)
-            if p is not None and p.poll() is None:
-                p.send_signal(signal.SIGTERM)
-                if name == "router":
-                    break
+        """SIGTERM every service at once, the router once they are gone; whatever still runs at the grace deadline
+        (``STOP_GRACE_S`` after the first SIGTERM) gets SIGKILL, all of them at once, and is then reaped.
+
+        Killing and reaping one straggler after the other added up each one's teardown (a killed process with a
+        large address space takes a while to go on a loaded host); the router is last, so services close their
+        sessions on a live router."""
+        services = [s for s in reversed(self.services) if s in self.procs]
+        for name in services:
+            self._signal(name, signal.SIGTERM)
         deadline = time.monotonic() + STOP_GRACE_S
-        for name in order:
-            p = self.procs.get(name)
-            if p is None:
-                continue
-            if name == "router" and p.poll() is None:
-                # Services first: the router goes once they are gone (or the grace period ran out).
-                p.send_signal(signal.SIGTERM)
-            try:
-                p.wait(max(0.0, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+        self._wait(services, deadline)
+        if "router" in self.procs:
+            self._signal("router", signal.SIGTERM)
+            self._wait(["router"], deadline)
+        stragglers = [n for n, p in self.procs.items() if p.poll() is None]
+        for name in stragglers:
+            self._signal(name, signal.SIGKILL)
+        for name in stragglers:
+            self.procs[name].wait()
         return {n: p.returncode for n, p in self.procs.items()}
+
+    def _signal(self, name: str, sig: signal.Signals) -> None:
+        p = self.procs[name]
+        if p.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                p.send_signal(sig)
+
+    def _wait(self, names: list[str], deadline: float) -> None:
+        """Until every one of ``names`` has exited or ``deadline`` (monotonic s) has passed."""
+        for name in names:
+            try:
+                self.procs[name].wait(max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                return
 
 
 def _summary(
@@ -225,12 +239,14 @@ def main(argv: list[str] | None = None) -> None:
         rc = 1
     finally:
         codes = launcher.shutdown()
+        # who stopped by itself (0) and who had to be killed (-9): one line on stderr, the summary stays on stdout
+        print(json.dumps({"launcher": "stopped", "exit_codes": codes}), file=sys.stderr, flush=True)
         if session is not None:
             session.close()
     if summary is not None:
         summary["exit_codes"] = codes
         print(json.dumps(summary), flush=True)
-    sys.exit(rc)
+    exit_now(rc)  # every child reaped, the session closed: skip the interpreter's finalisation
 
 
 if __name__ == "__main__":

@@ -34,7 +34,7 @@ from common.errors import HommiError
 from common.keys import Keys
 from common.logging import setup_logging
 from common.schemas import Health
-from common.service import reply_with, zenoh_config
+from common.service import exit_now, reply_with, zenoh_config
 from deploy.acl import build_acl
 from deploy.zenoh_audit import ZenohLogAudit
 
@@ -208,6 +208,7 @@ def main(argv: list[str] | None = None) -> None:
         log.info("router stopped", extra={"counters": audit.counters()})
         if pipe is not None:
             pipe.close()
+    exit_now(0)  # session closed, log pipe drained: skip the interpreter's finalisation
 
 
 if __name__ == "__main__":

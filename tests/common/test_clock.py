@@ -77,6 +77,22 @@ async def test_wall_ticker_keeps_absolute_schedule_and_counts_overruns() -> None
     assert (await ticker.__anext__()).t_ns == 80  # skipped ahead, no burst
 
 
+async def test_wall_ticker_yields_to_the_loop_even_when_every_tick_overruns() -> None:
+    """A loop body longer than the period (a loaded host): each tick still lets the event loop run the callbacks
+    that are ready (a signal handler, a message delivered from zenoh's thread) before the next tick."""
+    now = [0]
+    clock = WallClock(now=lambda: now[0])
+    ran: list[int] = []
+    loop = asyncio.get_running_loop()
+    ticker = clock.ticker(10)
+    for _ in range(5):
+        tick = await ticker.__anext__()
+        loop.call_soon(ran.append, tick.index)  # becomes ready during this tick's (synchronous) body
+        now[0] += 25  # the body takes 2.5 periods: the next tick is already due
+    await ticker.__anext__()
+    assert ran == [0, 1, 2, 3, 4]
+
+
 async def test_wall_clock_sleep_is_real() -> None:
     c = WallClock()
     t0 = c.now_ns()

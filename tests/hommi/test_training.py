@@ -52,6 +52,7 @@ def test_training_refuses_a_random_init_dinov3(tmp_path: Path, data: Path) -> No
 
 
 @pytest.mark.integration
+@pytest.mark.timeout(900)  # ~1 min on an idle 2-core machine; 5.5 min measured under load 20
 def test_tiny_trains_then_samples_the_training_trajectories(tmp_path: Path) -> None:
     """Memorisation through the real pipeline (dataset -> Trainer -> checkpoint -> DDIM + un-normalise): one
     sample from each of two episodes with different goals (targets ~65 mm apart on average over the horizon).

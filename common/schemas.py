@@ -329,8 +329,21 @@ class Health(Message):
     errors: list[str] = Field(default_factory=list)
 
 
+class SceneGeom(WireModel):
+    """One primitive shape of a scene body, in that body's frame (MuJoCo ``geom_size`` semantics)."""
+
+    body: Name
+    kind: Literal["box", "sphere", "capsule", "ellipsoid", "cylinder"]
+    size: Vec3 = Field(
+        description="box, ellipsoid: half sizes; sphere: (radius, 0, 0); capsule, cylinder: (radius, half length, 0) "
+        "(m)"
+    )
+    pose: Pose7 = Field(description="the shape in its body's frame")
+    rgba: Arr("float64", (4,)) = Field(description="colour, 0..1")  # type: ignore[valid-type]
+
+
 class SceneStatus(Message):
-    """The sim's task scene and its success predicate."""
+    """The sim's task scene and its success predicate; ``geoms`` and ``bodies`` let a viewer draw the scene."""
 
     SCHEMA: ClassVar[str] = "SceneStatus"
 
@@ -339,6 +352,10 @@ class SceneStatus(Message):
     t_ns: int = Field(ge=0)
     success: bool
     detail: dict[str, float] = Field(default_factory=dict)
+    geoms: list[SceneGeom] = Field(default_factory=list, description="the scene's shapes (static, in body frames)")
+    bodies: dict[Name, Pose7] = Field(
+        default_factory=dict, description="pose in odometry of every body in ``geoms`` at ``t_ns`` ('world' too)"
+    )
 
 
 ALL_MESSAGES: tuple[type[Message], ...] = (

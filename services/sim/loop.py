@@ -21,6 +21,7 @@ import numpy as np
 from common.schemas import CameraFrame, RobotCommand, RobotState, SceneStatus
 from services.sim.frames import CameraSchedule, to_messages
 from services.sim.plant import CAPTURE_CAMERAS, SimPlant
+from services.sim.scene_geometry import body_poses, scene_shapes
 
 
 @dataclass
@@ -47,6 +48,7 @@ class SimLoop:
         self._status_every_ns = round(1e9 / self.cfg.scene_status_hz)
         self._next_status_ns = plant.t_ns
         self.last_success: bool | None = None
+        self.scene_geoms, self._scene_bodies = scene_shapes(plant.model, plant.idx.robot_bodies)
         self.render_history: dict[str, deque[float]] = {}
         self.schedules: dict[str, CameraSchedule] = {}
         for i, cam in enumerate(CAPTURE_CAMERAS):
@@ -81,7 +83,15 @@ class SimLoop:
         if t >= self._next_status_ns:
             self._next_status_ns = t + self._status_every_ns
             ev = p.evaluate()
-            out.status = SceneStatus(scene=p.scene.name, seed=p.seed, t_ns=t, success=ev.success, detail=ev.detail)
+            out.status = SceneStatus(
+                scene=p.scene.name,
+                seed=p.seed,
+                t_ns=t,
+                success=ev.success,
+                detail=ev.detail,
+                geoms=self.scene_geoms,
+                bodies=body_poses(p.model, p.data, self._scene_bodies),
+            )
             out.status_changed = ev.success != self.last_success
             self.last_success = ev.success
         return out

@@ -9,17 +9,21 @@ DURATION  ?=
 SET       ?=
 PYTEST_ARGS ?=
 FILE      ?=
+VIZ       ?=
+DATASET   ?=
+EPISODE   ?= 0
+VIZ_ARGS  ?=
 BASE_PYTHON ?= python3
 
 .PHONY: venv up test test-fast lint format bench bench-codec bench-sim bench-wbc bench-bridge bench-policy \
-        bench-record record replay info router clean
+        bench-record record replay info router viz clean
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(BASE_PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	# torch/torchvision first, pinned to the builds this machine keeps on disk (no multi-GB download).
 	$(PY) -m pip install -q torch==2.14.1 torchvision==0.29.1
-	$(PY) -m pip install -q -e ".[dev,policy,record,bench]"
+	$(PY) -m pip install -q -e ".[dev,policy,record,bench,viz]"
 	# openpi-client only for the transport baseline of bench-bridge; it pins numpy<2, its codec does not need it.
 	$(PY) -m pip install -q --no-deps "openpi-client==0.1.2"
 	@touch $(STAMP)
@@ -28,9 +32,10 @@ venv: $(STAMP)
 
 ## The whole pipeline in simulation: router, sim, wbc, exec_bridge, policy_server (Ctrl-C stops all).
 ## `make up DURATION=30` runs 30 s of sim time and prints a JSON summary as the last line.
+## `make up VIZ=1` also starts the live viewer (it prints the address to open in a browser).
 up: venv
 	MUJOCO_GL=egl $(PY) -m deploy.launch --config $(CONFIG) $(if $(DURATION),--duration $(DURATION)) \
-		$(foreach s,$(SET),--set $(s))
+		$(if $(VIZ),--with viz) $(foreach s,$(SET),--set $(s))
 
 test: venv
 	MUJOCO_GL=egl $(PY) -m pytest $(PYTEST_ARGS)
@@ -77,6 +82,16 @@ replay: venv
 info: venv
 	@test -n "$(FILE)" || (echo "usage: make info FILE=run.mcap" >&2; exit 2)
 	$(PY) -m services.recorder.info $(FILE)
+
+## See it (rerun, served to a browser; the address is printed):
+##   make viz                          the running pipeline (a router and services already up: `make up`)
+##   make viz FILE=run.mcap            a recording, scrubbable on its robot-time timeline
+##   make viz DATASET=d.zarr.zip EPISODE=3   a dataset episode
+## VIZ_ARGS="--save out.rrd" writes a rerun file instead of serving (FILE, DATASET).
+viz: venv
+	@if [ -n "$(FILE)" ]; then $(PY) -m tools.viz --file $(FILE) $(VIZ_ARGS); \
+	elif [ -n "$(DATASET)" ]; then $(PY) -m tools.viz --dataset $(DATASET) --episode $(EPISODE) $(VIZ_ARGS); \
+	else MUJOCO_GL=egl $(PY) -m services.viz --config $(CONFIG) $(VIZ_ARGS); fi
 
 router: venv
 	$(PY) -m deploy.router --config $(CONFIG)

@@ -33,6 +33,7 @@ from common.schemas import RobotState
 from common.service import query_health, zenoh_config
 
 SERVICES = ("sim", "wbc", "exec_bridge", "policy_server")
+OPTIONAL_SERVICES = ("viz",)  # started after the pipeline with --with (``make up VIZ=1``)
 STOP_GRACE_S = 1.5
 
 
@@ -146,12 +147,14 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--config", required=True, help="deployment YAML (sections: common, router, sim, ...)")
     ap.add_argument("--duration", type=float, default=0.0, help="seconds of sim time to run, then summarise")
     ap.add_argument("--services", default=",".join(SERVICES), help="comma-separated services to start")
+    ap.add_argument("--with", dest="extra", action="append", default=[], choices=OPTIONAL_SERVICES, help="also start")
     ap.add_argument("--set", action="append", default=[], metavar="SVC:KEY=VALUE", help="e.g. sim:scene=laundry")
     ap.add_argument("--startup-timeout", type=float, default=120.0, help="max wall seconds until sim time moves")
     ap.add_argument("--external-router", action="store_true", help="do not start a router (one is already up)")
     args = ap.parse_args(argv)
     services = [s for s in args.services.split(",") if s]
-    unknown = set(services) - set(SERVICES)
+    services += [s for s in args.extra if s not in services]
+    unknown = set(services) - set(SERVICES) - set(OPTIONAL_SERVICES)
     if unknown:
         print(f"error: unknown services {sorted(unknown)}; valid: {list(SERVICES)}", file=sys.stderr)
         sys.exit(2)

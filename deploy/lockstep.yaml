@@ -32,3 +32,7 @@ policy_server:
   clock: wall
   backend:
     name: scripted
+
+viz:
+  # The viewer never follows the sim clock (it must never make the sim wait): `make up VIZ=1`.
+  clock: wall

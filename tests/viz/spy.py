@@ -46,7 +46,8 @@ class RecordingSpy:
     def last(self, path: str, kind: type | None = None) -> Any:
         found = self.at(path, kind)
         if not found:
-            raise KeyError(f"nothing{' of ' + kind.__name__ if kind else ''} logged at {path!r}; have {sorted(self.paths())}")
+            what = f" of {kind.__name__}" if kind else ""
+            raise KeyError(f"nothing{what} logged at {path!r}; have {sorted(self.paths())}")
         return found[-1].entity
 
     def texts(self, prefix: str = "events") -> list[tuple[str, str]]:

@@ -140,8 +140,10 @@ def test_web_viewer_draws_the_robot_and_the_cameras_and_follows_sim_time(tmp_pat
             clock.wait_past(t1 + 2_000_000_000, 240.0)  # two more seconds of sim time
             _say(t0, f"sim time {clock.t_ns / 1e9:.2f} s")
             later = b.wait_for(
-                lambda im: browser.changed(crop(first, WORLD_REGION), crop(im, WORLD_REGION)) > 0.01
-                and browser.changed(crop(first, HEAD_REGION), crop(im, HEAD_REGION)) > 0.01,
+                lambda im: (
+                    browser.changed(crop(first, WORLD_REGION), crop(im, WORLD_REGION)) > 0.01
+                    and browser.changed(crop(first, HEAD_REGION), crop(im, HEAD_REGION)) > 0.01
+                ),
                 timeout_s=120.0,
             )
             b.screenshot(ARTEFACTS / "browser_later.png")

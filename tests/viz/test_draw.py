@@ -77,7 +77,7 @@ def test_raw_images_with_jpeg_off_and_unknown_cameras_ignored() -> None:
 
 
 def test_rates_are_bounded_in_robot_time() -> None:
-    d, spy = drawer(state_hz=20.0)
+    d, _ = drawer(state_hz=20.0)
     drawn = sum(d.state(synth.state(k * 10 * MS, seq=k)) for k in range(100))  # 1 s of 100 Hz states
     assert drawn == 20
     assert len(d.history) == 100  # every state still places frames

@@ -23,7 +23,8 @@ def project_modules() -> list[str]:
             if parts[-1] == "__init__":
                 parts = parts[:-1]
             name = ".".join(parts)
-            if parts[-1] == "__main__" or name.startswith(DRAWING) and name not in ("viz.config",):
+            drawing = name.startswith(DRAWING) and name != "viz.config"
+            if parts[-1] == "__main__" or drawing:
                 continue
             out.append(name)
     return out
@@ -40,14 +41,18 @@ def test_importing_the_project_never_imports_rerun() -> None:
         "print(len(bad)); print(bad[:5])\n"
         "sys.exit(1 if bad else 0)\n"
     )
-    p = subprocess.run([sys.executable, "-c", code], cwd=REPO, env=env(), capture_output=True, text=True, timeout=300)
+    p = subprocess.run(
+        [sys.executable, "-c", code], cwd=REPO, env=env(), capture_output=True, text=True, timeout=300, check=False
+    )
     assert p.returncode == 0, f"rerun was imported: {p.stdout} {p.stderr[-2000:]}"
 
 
 def test_the_drawing_modules_do_import_rerun() -> None:
     """The check above can fail: the drawing code really pulls rerun in."""
     code = "import sys, viz.draw; sys.exit(0 if 'rerun' in sys.modules else 1)"
-    p = subprocess.run([sys.executable, "-c", code], cwd=REPO, env=env(), capture_output=True, text=True, timeout=120)
+    p = subprocess.run(
+        [sys.executable, "-c", code], cwd=REPO, env=env(), capture_output=True, text=True, timeout=120, check=False
+    )
     assert p.returncode == 0, p.stderr[-2000:]
 
 

@@ -34,7 +34,8 @@ def _items(steps: int = 50) -> list[tuple[str, object, int]]:
         out.append((KEYS.robot_state, synth.state(t, base_x=0.01 * k, seq=k), t))
         if k % 5 == 0:
             rgb, pm = synth.head_frames(t, seq=k // 5)
-            pending += [(t + 40 * MS, rgb, KEYS.camera("head", "rgb")), (t + 40 * MS, pm, KEYS.camera("head", "pointmap"))]
+            pending += [(t + 40 * MS, rgb, KEYS.camera("head", "rgb"))]
+            pending += [(t + 40 * MS, pm, KEYS.camera("head", "pointmap"))]
         for item in [p for p in pending if p[0] <= t]:
             out.append((item[2], item[1], t))
             pending.remove(item)
@@ -66,7 +67,9 @@ def test_save_rrd_writes_a_file_rerun_reads(tmp_path: Path) -> None:
     rrd = tmp_path / "rrd" / "episode_0.rrd"
     s = save_rrd(mcap, rrd, cfg=DrawConfig(robot=False))
     assert s.drawn > 0 and rrd.stat().st_size > 10_000
-    p = subprocess.run([str(RERUN_CLI), "rrd", "verify", str(rrd)], capture_output=True, text=True, timeout=120)
+    p = subprocess.run(
+        [str(RERUN_CLI), "rrd", "verify", str(rrd)], capture_output=True, text=True, timeout=120, check=False
+    )
     assert p.returncode == 0, p.stdout + p.stderr
 
 
@@ -80,6 +83,7 @@ def test_the_cli_saves_a_recording(tmp_path: Path) -> None:
         capture_output=True,
         text=True,
         timeout=120,
+        check=False,
     )
     assert p.returncode == 0, p.stderr[-2000:]
     assert rrd.is_file() and '"drawn"' in p.stdout
@@ -93,5 +97,6 @@ def test_the_cli_names_a_missing_file(tmp_path: Path) -> None:
         capture_output=True,
         text=True,
         timeout=120,
+        check=False,
     )
     assert p.returncode == 1 and "does not exist" in p.stderr

@@ -64,30 +64,35 @@ def test_the_service_draws_a_live_robot_counts_rejects_and_prints_its_address(tm
         "health_period_s=0.3",
         f"save={tmp_path / 'live.rrd'}",
     ]
-    with router_proc(port), session(port) as s, FakeRobot(s, KEYS, cams=("head", "wrist_left")):
-        with proc(service_args("services.viz", port, *sets)) as p:
-            deadline = time.monotonic() + 60
-            h = None
-            while time.monotonic() < deadline:
-                h = query_health(s, KEYS, "viz", timeout=1.0)
-                if h is not None and h.counters.get("drawn_state", 0) > 5 and h.counters.get("drawn_rgb_head", 0) > 2:
-                    break
-                assert p.poll() is None, p.stderr.read().decode()[-3000:] if p.stderr else ""
-                time.sleep(0.3)
-            assert h is not None and h.state == "ready", h
-            pub = s.declare_publisher(KEYS.robot_state)
-            for _ in range(3):
-                pub.put(b"\x93not a message")
-            deadline = time.monotonic() + 20
-            while h.counters.get("rejected", 0) < 1 and time.monotonic() < deadline:
-                time.sleep(0.3)
-                h = query_health(s, KEYS, "viz", timeout=1.0) or h
-            assert h.counters["rejected"] >= 1
-            assert h.metrics["state_received"] > h.counters["drawn_state"]  # 100 Hz in, at most 20 Hz drawn
-            pub.undeclare()
-            p.terminate()
-            p.wait(10)
-            err = p.stderr.read().decode() if p.stderr else ""
+    robot = ("head", "wrist_left")
+    with (
+        router_proc(port),
+        session(port) as s,
+        FakeRobot(s, KEYS, cams=robot),
+        proc(service_args("services.viz", port, *sets)) as p,
+    ):
+        deadline = time.monotonic() + 60
+        h = None
+        while time.monotonic() < deadline:
+            h = query_health(s, KEYS, "viz", timeout=1.0)
+            if h is not None and h.counters.get("drawn_state", 0) > 5 and h.counters.get("drawn_rgb_head", 0) > 2:
+                break
+            assert p.poll() is None, p.stderr.read().decode()[-3000:] if p.stderr else ""
+            time.sleep(0.3)
+        assert h is not None and h.state == "ready", h
+        pub = s.declare_publisher(KEYS.scene_status)  # a quiet key: on a busy one a newer sample replaces it
+        for _ in range(3):
+            pub.put(b"\x93not a message")
+        deadline = time.monotonic() + 20
+        while h.counters.get("rejected", 0) < 1 and time.monotonic() < deadline:
+            time.sleep(0.3)
+            h = query_health(s, KEYS, "viz", timeout=1.0) or h
+        assert h.counters["rejected"] >= 1
+        assert h.metrics["state_received"] > h.counters["drawn_state"]  # 100 Hz in, at most 20 Hz drawn
+        pub.undeclare()
+        p.terminate()
+        p.wait(10)
+        err = p.stderr.read().decode() if p.stderr else ""
     url = re.search(r"^viz: open (\S+)$", err, re.M)
     assert url and url.group(1).startswith(f"http://robot-ws:{web}/?url=rerun%2Bhttp%3A%2F%2Frobot-ws%3A{grpc}")
     assert (tmp_path / "live.rrd").stat().st_size > 1000

@@ -81,7 +81,7 @@ def run(args: argparse.Namespace) -> None:
         from viz.recording import draw_recording
         from viz.robot import RobotKinematics
 
-        drawer = Drawer(rec, cfg, RobotKinematics(cfg.mjcf) if cfg.robot else None)
+        drawer = Drawer(rec, cfg, RobotKinematics(cfg.mjcf, mesh_keep=cfg.mesh_keep) if cfg.robot else None)
         drawer.setup()
         summary: dict[str, object] = draw_recording(drawer, args.file).as_dict()
     else:

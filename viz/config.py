@@ -25,6 +25,9 @@ class DrawConfig(BaseModel):
     arm_mask: bool = Field(default=True, description="mark head points the policy's arm mask drops")
     robot: bool = Field(default=True, description="draw the robot from the MJCF meshes at the measured state")
     mjcf: str | None = Field(default=None, description="RB-Y1M MJCF (default: $HOMMI_RBY1_MJCF or menagerie)")
+    mesh_keep: float = Field(
+        default=0.3, gt=0, le=1, description="share of the robot's mesh triangles drawn (quadric decimation)"
+    )
     base_path_points: int = Field(default=4000, ge=2, description="the base path keeps this many points")
     base_path_step_m: float = Field(default=0.01, gt=0, description="a base path point every this many metres")
     image_plane_m: float = Field(default=0.15, gt=0, description="distance of the camera image planes in 3D (m)")

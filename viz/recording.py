@@ -99,8 +99,8 @@ def save_rrd(
     """
     cfg = cfg or DrawConfig()
     if robot is None and cfg.robot:
-        robot = RobotKinematics(cfg.mjcf)
-    rec = new_recording(recording_id=Path(mcap_path).stem)
+        robot = RobotKinematics(cfg.mjcf, mesh_keep=cfg.mesh_keep)
+    rec = new_recording(recording_id=Path(mcap_path).stem, flush_s=1.0)
     save_to(rec, rrd_path, blueprint.live_blueprint(cfg.cameras, time_panel="expanded"))
     drawer = Drawer(rec, cfg, robot)
     drawer.setup()

@@ -20,7 +20,7 @@ from common.errors import ModelError
 from common.geometry import quat_to_mat, yaw_of
 from common.robot_model import PLANAR_BASE, NameMap, add_frame_sites, load_spec, make_planar_base
 from common.schemas import RobotState
-from viz.shapes import TriMesh, merge, primitive_mesh
+from viz.shapes import TriMesh, decimate, merge, primitive_mesh
 
 
 @dataclass(frozen=True)
@@ -43,7 +43,9 @@ class BodyPoses:
 class RobotKinematics:
     """Forward kinematics of the shared RB-Y1M model at ``RobotState`` values."""
 
-    def __init__(self, mjcf: str | os.PathLike[str] | None = None) -> None:
+    def __init__(self, mjcf: str | os.PathLike[str] | None = None, *, mesh_keep: float = 1.0) -> None:
+        """``mesh_keep``: share of each visual mesh's triangles kept (quadric decimation; 1 = the MJCF's)."""
+        self.mesh_keep = mesh_keep
         spec, nm = load_spec(mjcf)
         make_planar_base(spec, nm)
         add_frame_sites(spec, nm)
@@ -98,6 +100,7 @@ class RobotKinematics:
             v0, nv = int(m.mesh_vertadr[mid]), int(m.mesh_vertnum[mid])
             f0, nf = int(m.mesh_faceadr[mid]), int(m.mesh_facenum[mid])
             mesh = TriMesh(m.mesh_vert[v0 : v0 + nv].astype(np.float32), m.mesh_face[f0 : f0 + nf].astype(np.uint32))
+            mesh = decimate(mesh, self.mesh_keep)
         else:
             mesh = primitive_mesh(gtype, m.geom_size[g])
             if mesh is None:

@@ -44,8 +44,12 @@ def default_host() -> str:
     return socket.gethostname() or "localhost"
 
 
-def new_recording(recording_id: str | None = None, app_id: str = APP_ID) -> rr.RecordingStream:
-    return rr.RecordingStream(app_id, recording_id=recording_id)
+def new_recording(recording_id: str | None = None, app_id: str = APP_ID, *, flush_s: float = 0.2) -> rr.RecordingStream:
+    """A recording stream that batches what is logged for ``flush_s`` before sending it: a viewer ingests each
+    batch per entity as one chunk, and many tiny chunks (rerun's default: every 8 ms) are what a browser on a
+    busy CPU falls behind on. Live, 0.2 s of added delay; files can batch longer."""
+    batching = rr.ChunkBatcherConfig(flush_tick=flush_s, flush_num_bytes=8 << 20)
+    return rr.RecordingStream(app_id, recording_id=recording_id, batcher_config=batching)
 
 
 def serve(
@@ -58,13 +62,16 @@ def serve(
     advertise_host: str | None = None,
     cors_allow_origin: list[str] | None = None,
     memory_limit: str = "512MiB",
+    newest_first: bool = False,
     save: str | Path | None = None,
 ) -> ViewerAddress:
     """Serve ``rec`` to browsers (and also write it to ``save`` if given); returns the addresses."""
     host = advertise_host or default_host()
     origins = sorted({f"http://{h}:*" for h in (host, "localhost", "127.0.0.1")} | set(cors_allow_origin or []))
     sinks: list[rr.GrpcServerSink | rr.FileSink] = [
-        rr.GrpcServerSink(bind, grpc_port, server_memory_limit=memory_limit, cors_allow_origin=origins)
+        rr.GrpcServerSink(
+            bind, grpc_port, server_memory_limit=memory_limit, newest_first=newest_first, cors_allow_origin=origins
+        )
     ]
     if save is not None:
         Path(save).parent.mkdir(parents=True, exist_ok=True)

@@ -29,6 +29,21 @@ class TriMesh:
         return TriMesh(self.vertices, self.faces, np.broadcast_to(c, (len(self.vertices), 4)).copy())
 
 
+def decimate(mesh: TriMesh, keep: float, min_faces: int = 200) -> TriMesh:
+    """Fewer triangles (``keep``: the share kept, 1 = all) by quadric decimation (fast-simplification); meshes
+    with fewer than ``min_faces`` are left alone. Colours must be assigned afterwards."""
+    if keep >= 1.0 or len(mesh.faces) < min_faces:
+        return mesh
+    import fast_simplification
+
+    v, f = fast_simplification.simplify(
+        mesh.vertices.astype(np.float32), mesh.faces.astype(np.int64), target_reduction=1.0 - keep, agg=7
+    )
+    if len(f) == 0:
+        return mesh
+    return TriMesh(np.asarray(v, np.float32), np.asarray(f, np.uint32))
+
+
 def merge(meshes: list[TriMesh]) -> TriMesh:
     """One mesh holding all of ``meshes`` (colours kept; a mesh without colours gets mid grey)."""
     verts, faces, colors = [], [], []

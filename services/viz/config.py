@@ -24,7 +24,10 @@ class VizConfig(ServiceConfig):
     cors_allow_origin: list[str] = Field(
         default_factory=list, description="extra browser origins allowed to read the stream (e.g. https://*.lab)"
     )
-    memory_limit: str = Field(default="512MiB", description="data the server keeps for late viewers (oldest dropped)")
+    memory_limit: str = Field(default="256MiB", description="data the server keeps for late viewers (oldest dropped)")
+    newest_first: bool = Field(
+        default=True, description="a viewer that connects late gets the newest data first (a live picture at once)"
+    )
     save: str | None = Field(default=None, description="also write everything drawn to this .rrd file")
     tick_hz: float = Field(default=20.0, gt=0, le=200, description="drawing loop rate (wall clock)")
     health_period_s: float = Field(default=1.0, gt=0, description="how often the services' health is queried")

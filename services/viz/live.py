@@ -85,6 +85,7 @@ class LiveViewer:
             advertise_host=cfg.advertise_host,
             cors_allow_origin=cfg.cors_allow_origin,
             memory_limit=cfg.memory_limit,
+            newest_first=cfg.newest_first,
             save=cfg.save,
         )
         table = stream_table(self.rt.keys, cfg)
@@ -125,7 +126,9 @@ class LiveViewer:
     # ------------------------------------------------------------------------------------------ threads
     def _draw_loop(self) -> None:
         try:
-            robot = RobotKinematics(self.cfg.draw.mjcf) if self.cfg.draw.robot else None
+            robot = (
+                RobotKinematics(self.cfg.draw.mjcf, mesh_keep=self.cfg.draw.mesh_keep) if self.cfg.draw.robot else None
+            )
             self.drawer = Drawer(self.rec, self.cfg.draw, robot)
             self.drawer.setup()
         except BaseException as e:  # the service reports it and stops

@@ -56,6 +56,8 @@ class Browser:
             opts.add_argument(a)
         opts.binary_location = shutil.which("chromium") or CHROMIUM
         self.driver = webdriver.Chrome(service=Service(shutil.which("chromedriver") or CHROMEDRIVER), options=opts)
+        # A starved renderer can leave a command unanswered: give up on it after 30 s (not 3 x 120 s) and retry.
+        self.driver.command_executor.client_config.timeout = 30
 
     def __enter__(self) -> Browser:
         return self
@@ -97,13 +99,14 @@ class Browser:
         """Screenshots until ``check(image)`` holds; TimeoutError with the last image's stats otherwise. A
         screenshot the busy renderer does not deliver in time (chromedriver gives up after 10 s) is retried."""
         from selenium.common.exceptions import TimeoutException
+        from urllib3.exceptions import HTTPError
 
         deadline = time.monotonic() + timeout_s
         img: np.ndarray | None = None
         while True:
             try:
                 img = self.screenshot()
-            except TimeoutException:
+            except (TimeoutException, HTTPError, TimeoutError):
                 img = None
             if img is not None and check(img):
                 return img

@@ -85,6 +85,8 @@ def _viz_config(tmp: Path, port: int, grpc: int, web: int) -> Path:
     cfg["common"]["lockstep_timeout_s"] = 60.0  # the browser shares the 2 cores: start-up can take a while
     cfg["viz"] = {**cfg.get("viz", {}), "bind": "127.0.0.1", "grpc_port": grpc, "web_port": web}
     cfg["viz"]["advertise_host"] = "127.0.0.1"
+    # Lighter than the defaults (the browser renders on the CPU next to the whole pipeline).
+    cfg["viz"]["draw"] = {"image_hz": 5.0, "points_hz": 2.0, "state_hz": 10.0, "points_grid": 48}
     path.write_text(yaml.safe_dump(cfg))
     return path
 

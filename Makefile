@@ -16,14 +16,14 @@ VIZ_ARGS  ?=
 BASE_PYTHON ?= python3
 
 .PHONY: venv up test test-fast lint format bench bench-codec bench-sim bench-wbc bench-bridge bench-policy \
-        bench-record record replay info router viz clean
+        bench-record bench-train bench-ingest bench-cameras ingest record replay info router train certs soak viz clean
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(BASE_PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	# torch/torchvision first, pinned to the builds this machine keeps on disk (no multi-GB download).
 	$(PY) -m pip install -q torch==2.14.1 torchvision==0.29.1
-	$(PY) -m pip install -q -e ".[dev,policy,record,bench,viz]"
+	$(PY) -m pip install -q -e ".[dev,policy,data,train,record,bench,cameras,net,robot,viz]"
 	# openpi-client only for the transport baseline of bench-bridge; it pins numpy<2, its codec does not need it.
 	$(PY) -m pip install -q --no-deps "openpi-client==0.1.2"
 	@touch $(STAMP)
@@ -46,13 +46,14 @@ test-fast: venv
 lint: venv
 	$(PY) -m ruff check .
 	$(PY) -m ruff format --check .
+	$(VENV)/bin/lint-imports --no-cache  # layers: common <- hommi, recording <- services, deploy (pyproject.toml)
 
 format: venv
 	$(PY) -m ruff check --fix .
 	$(PY) -m ruff format .
 
 ## Benchmarks print one JSON object per line on stdout.
-bench: bench-codec bench-sim bench-wbc bench-bridge bench-policy bench-record
+bench: bench-codec bench-sim bench-wbc bench-bridge bench-policy bench-record bench-train bench-ingest bench-cameras
 
 bench-codec: venv
 	@$(PY) -m common.bench_codec
@@ -67,10 +68,35 @@ bench-bridge: venv
 	@$(PY) -m services.exec_bridge.bench
 
 bench-policy: venv
-	@$(PY) -m services.policy_server.hommi.bench
+	@$(PY) -m services.policy_server.bench
 
 bench-record: venv
 	@$(PY) -m services.recorder.bench
+
+bench-ingest: venv
+	@$(PY) -m hommi.data.ingest.bench $(BENCH_ARGS)
+
+## Human demonstrations / robot runs -> dataset: `make ingest SRC=<iPhUMI export folder | run.mcap> OUT=<dataset.zarr>`
+## [ARGS="--set qa.max_speed_m_s=4"]; report in <OUT>.report/ (hommi/data/ingest/README.md).
+ingest: venv
+	@test -n "$(SRC)" -a "$(origin OUT)" != "file" || { echo "usage: make ingest SRC=<export folder or run.mcap> OUT=<dataset.zarr>" >&2; exit 2; }
+	$(PY) -m hommi.data.ingest "$(SRC)" "$(OUT)" $(ARGS)
+
+bench-train: venv
+	@$(PY) -m hommi.training.bench
+
+## Train a policy: `make train CONFIG=tiny DATA=data.zarr OUT=runs/x [SET="train.epochs=50"] [ARGS=--resume]`.
+## CONFIG is a preset (hommi, tiny, ...) or a YAML file; DATA may list several datasets (comma-separated).
+## Multi-GPU: `torchrun --nproc_per_node=8 -m hommi.training.train ...` (same arguments).
+TRAIN_CONFIG = $(if $(filter deploy/%,$(CONFIG)),hommi,$(CONFIG))
+OUT ?= runs/$(notdir $(basename $(TRAIN_CONFIG)))
+train: venv
+	@test -n "$(DATA)" || (echo "usage: make train CONFIG=hommi DATA=data.zarr [OUT=runs/x] [SET=...] [ARGS=...]" >&2; exit 2)
+	$(PY) -m hommi.training.train --config $(TRAIN_CONFIG) --data $(DATA) --out $(OUT) \
+		$(foreach s,$(SET),--set $(s)) $(ARGS)
+
+bench-cameras: venv
+	@$(PY) -m services.drivers.cameras.bench
 
 record: venv
 	$(PY) -m services.recorder.record --config $(CONFIG) $(if $(FILE),--out $(FILE))
@@ -81,7 +107,7 @@ replay: venv
 
 info: venv
 	@test -n "$(FILE)" || (echo "usage: make info FILE=run.mcap" >&2; exit 2)
-	$(PY) -m services.recorder.info $(FILE)
+	$(PY) -m recording.info $(FILE)
 
 ## See it (rerun, served to a browser; the address is printed):
 ##   make viz                          the running pipeline (a router and services already up: `make up`)
@@ -95,6 +121,19 @@ viz: venv
 
 router: venv
 	$(PY) -m deploy.router --config $(CONFIG)
+
+## Development CA + one mTLS certificate per service into certs/ (git-ignored); ROUTER_HOST="192.0.2.10 robot.lan"
+## adds the names the GPU box dials. RENEW=1 re-issues every certificate from the same CA (rotation).
+ROUTER_HOST ?=
+RENEW ?=
+certs: venv
+	$(PY) -m deploy.certs --out certs $(foreach h,$(ROUTER_HOST),--router-host $(h)) $(if $(RENEW),--renew)
+	$(PY) -m deploy.certs --out certs --check
+
+## Soak: the one-host pipeline in real time with periodic faults; prints a JSON summary (`make soak DURATION=600`).
+SOAK_ARGS ?=
+soak: venv
+	MUJOCO_GL=egl $(PY) -m deploy.soak --config $(CONFIG) --duration $(or $(DURATION),600) $(SOAK_ARGS)
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache

@@ -1,9 +1,9 @@
 """The RB-Y1M model: where the MJCF comes from, every name the code depends on, and the edits shared by the
 sim and the WBC (planar holonomic base, TCP and head sites), done with ``mujoco.MjSpec``.
 
-MJCF resolution order: explicit path (config) -> ``$HOMMI_RBY1_MJCF`` -> the ``mujoco-menagerie`` package's
-``rainbow_robotics_rby1`` robot, entry ``rby1m_1.2`` (``mm.get(...).spec(...)``; downloads on first use, needs
-internet). Tests and CI set ``HOMMI_RBY1_MJCF``.
+MJCF resolution order: explicit path (config) -> ``$HOMMI_RBY1_MJCF`` -> the copy shipped in the repository
+(``models/rby1m/model_v1.2.xml``: the upstream model with slimmed meshes, see its README). A path that is named
+but missing is an error, never a silent fall-through to the next source.
 
 Names live in one ``NameMap``; a model that lacks one fails with ``ModelError`` listing what is missing.
 """
@@ -38,6 +38,84 @@ HEAD_FORWARD_AXIS = (1.0, 0.0, 0.0)
 #: Approach direction of a gripper in its TCP frame (the arm lies on +z).
 TCP_APPROACH_AXIS = (0.0, 0.0, -1.0)
 
+# ------------------------------------------------------------------------------------------------ robot facts
+# Every number the sim, the WBC and the driver share lives here once (services read these as defaults).
+
+#: Joint velocity limits (rad/s). Torso and arms: the vendor URDF (rby1-sdk ``models/rby1m/urdf/model_v1.2.urdf``):
+#: torso_0..2 120 deg/s, torso_3..5 180 deg/s, arm joints 0..3 180 deg/s, 4..5 360 deg/s, 6 120 deg/s (the HoMMI
+#: authors' config uses 180 deg/s for torso_2 and 360 deg/s for arm_6; the URDF is followed here). Neck: 180 deg/s.
+#: The MJCF carries no velocity limits.
+JOINT_VELOCITY_LIMITS: dict[str, float] = {
+    **{f"torso_{i}": 2.0943951 for i in range(3)},
+    **{f"torso_{i}": 3.14159265 for i in range(3, 6)},
+    **{
+        f"{side}_arm_{i}": v
+        for side in ("left", "right")
+        for i, v in enumerate((3.14159265, 3.14159265, 3.14159265, 3.14159265, 6.28318531, 6.28318531, 2.0943951))
+    },
+    "head_0": 3.14,
+    "head_1": 3.14,
+}
+
+#: Mecanum base limits in the base frame: translation speed |(vx, vy)| (m/s), yaw rate |wz| (rad/s), and the
+#: acceleration its velocity reference follows (m/s^2, rad/s^2; the sim's values: not yet measured on the robot).
+BASE_MAX_LINEAR_VELOCITY = 1.0
+BASE_MAX_ANGULAR_VELOCITY = 1.0
+BASE_MAX_LINEAR_ACC = 1.0
+BASE_MAX_ANGULAR_ACC = 2.0
+
+#: Neck position limits (rad) of the RB-Y1 SDK (``head_1`` positive looks down); the custom camera bracket's pitch
+#: stop (paper appendix) may narrow them further per robot.
+NECK_LIMITS: dict[str, tuple[float, float]] = {"head_0": (-0.523, 0.523), "head_1": (-0.35, 1.57)}
+
+#: Head camera (left image of the neck stereo pair) optical centre in the neck-tilt link frame (m; x forward,
+#: z up) and its downward pitch on the bracket (deg). The gaze is aimed from this point.
+HEAD_CAMERA_POS: tuple[float, float, float] = (0.06, 0.0, 0.05)
+HEAD_CAMERA_PITCH_DEG = 0.0
+#: Wrist camera in the last arm link's frame (m; fingers point along -z, open along x) and its tilt toward the
+#: fingers (deg). Mirror-free: the same offset on both arms (the clamp sits on the link's +y side).
+WRIST_CAMERA_POS: tuple[float, float, float] = (0.0, 0.09, -0.15)
+WRIST_CAMERA_PITCH_DEG = 20.0
+
+#: The nominal, human-matched start pose (deg) the robot is ramped to before it accepts commands; the WBC takes
+#: its nominal posture, CoM reference and frozen joints from it (paper: q_nom = the initial pose, set to match
+#: the human posture of the demonstrations). The paper gives no per-task values; the HoMMI authors use one pose
+#: for every task (rby1-wbc ``config/wbc.yaml`` ``init_position``), so every preset maps to it. Unnamed joints 0.
+NOMINAL_POSE_DEG: dict[str, float] = {
+    "torso_1": 45.0,
+    "torso_2": -90.0,
+    "torso_3": 45.0,
+    "left_arm_1": 5.0,
+    "left_arm_3": -120.0,
+    "left_arm_5": 55.0,
+    "left_arm_6": -90.0,
+    "right_arm_1": -5.0,
+    "right_arm_3": -120.0,
+    "right_arm_5": 55.0,
+    "right_arm_6": 90.0,
+    "head_1": 35.0,
+}
+NOMINAL_POSES_DEG: dict[str, dict[str, float]] = {
+    "laundry": NOMINAL_POSE_DEG,
+    "delivery": NOMINAL_POSE_DEG,
+    "tablescape": NOMINAL_POSE_DEG,
+}
+
+
+def velocity_limits(names: tuple[str, ...] = COMMAND_JOINTS) -> np.ndarray:
+    """``JOINT_VELOCITY_LIMITS`` as an array in ``names`` order (rad/s)."""
+    return np.array([JOINT_VELOCITY_LIMITS[n] for n in names], dtype=np.float64)
+
+
+def nominal_pose(preset: str) -> np.ndarray:
+    """The nominal pose of a task preset in COMMAND_JOINTS order (rad); ``ModelError`` names the valid presets."""
+    if preset not in NOMINAL_POSES_DEG:
+        raise ModelError(f"no nominal pose for preset {preset!r}; valid: {options(NOMINAL_POSES_DEG)}")
+    q = np.zeros(len(COMMAND_JOINTS))
+    for name, deg in NOMINAL_POSES_DEG[preset].items():
+        q[COMMAND_JOINTS.index(name)] = np.radians(deg)
+    return q
+
 
 @dataclass(frozen=True)
 class NameMap:
@@ -69,33 +147,22 @@ TCP_RIGHT_SITE = "tcp_right"
 HEAD_SITE = "head"
 
 
-MENAGERIE_ROBOT = "rainbow_robotics_rby1"
-MENAGERIE_ENTRY = "rby1m_1.2"
+#: The RB-Y1M model shipped with the project (Apache-2.0, LICENSE and NOTICE beside it).
+BUNDLED_MJCF = Path(__file__).resolve().parents[1] / "models" / "rby1m" / "model_v1.2.xml"
 
 
-def resolve_mjcf(path: str | os.PathLike[str] | None = None) -> Path | None:
-    """The MJCF to load: ``path``, else ``$HOMMI_RBY1_MJCF``; None means "use the menagerie package"."""
-    candidate = path or os.environ.get(ENV_MJCF)
-    if not candidate:
-        return None
-    p = Path(candidate).expanduser()
+def resolve_mjcf(path: str | os.PathLike[str] | None = None) -> Path:
+    """The MJCF to load: ``path``, else ``$HOMMI_RBY1_MJCF``, else ``BUNDLED_MJCF``; ``ModelError`` if the
+    chosen file does not exist (named with where the path came from)."""
+    if path:
+        p, source = Path(path).expanduser(), "config"
+    elif os.environ.get(ENV_MJCF):
+        p, source = Path(os.environ[ENV_MJCF]).expanduser(), f"${ENV_MJCF}"
+    else:
+        p, source = BUNDLED_MJCF, "the copy in the repository"
     if not p.is_file():
-        raise ModelError(f"RB-Y1M MJCF {str(p)!r} does not exist (from {'config' if path else ENV_MJCF})")
-    return p
-
-
-def _menagerie_spec() -> mujoco.MjSpec:
-    try:
-        import mujoco_menagerie as mm  # type: ignore[import-not-found]
-    except ImportError as e:
-        raise ModelError(
-            f"no RB-Y1M model configured: set the config field 'mjcf' or ${ENV_MJCF} "
-            "(e.g. ../shared/models/rby1m/model_v1.2.xml), or install 'mujoco-menagerie'"
-        ) from e
-    try:  # downloads the robot on first use (needs internet)
-        return mm.get(MENAGERIE_ROBOT).spec(MENAGERIE_ENTRY)
-    except Exception as e:
-        raise ModelError(f"mujoco-menagerie could not provide {MENAGERIE_ROBOT}/{MENAGERIE_ENTRY}: {e}") from e
+        raise ModelError(f"RB-Y1M MJCF {str(p)!r} does not exist (from {source})")
+    return p.resolve()
 
 
 def detect_names(spec: mujoco.MjSpec) -> NameMap:
@@ -122,13 +189,10 @@ def missing_names(spec: mujoco.MjSpec, nm: NameMap) -> list[str]:
 def load_spec(path: str | os.PathLike[str] | None = None) -> tuple[mujoco.MjSpec, NameMap]:
     """Load the MJCF as an editable spec and check every name we depend on."""
     p = resolve_mjcf(path)
-    if p is None:
-        spec = _menagerie_spec()
-    else:
-        try:
-            spec = mujoco.MjSpec.from_file(str(p))
-        except Exception as e:
-            raise ModelError(f"cannot load MJCF {str(p)!r}: {e}") from e
+    try:
+        spec = mujoco.MjSpec.from_file(str(p))
+    except Exception as e:
+        raise ModelError(f"cannot load MJCF {str(p)!r}: {e}") from e
     return spec, detect_names(spec)
 
 
@@ -170,9 +234,3 @@ def add_frame_sites(spec: mujoco.MjSpec, nm: NameMap) -> None:
     s.name = HEAD_SITE
     s.size = np.array([0.01, 0.01, 0.01])
     s.group = 5
-
-
-def default_mjcf_for_tests() -> Path | None:
-    """``$HOMMI_RBY1_MJCF`` if set and present (tests use it to decide what they can load)."""
-    p = os.environ.get(ENV_MJCF)
-    return Path(p) if p and Path(p).is_file() else None

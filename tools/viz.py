@@ -25,10 +25,8 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(prog="python -m tools.viz", description=(__doc__ or "").split("\n\n")[0])
     src = ap.add_mutually_exclusive_group(required=True)
     src.add_argument("--file", help="an MCAP recording (make record)")
-    src.add_argument("--dataset", help="a replay buffer (.zarr.zip or zarr directory)")
+    src.add_argument("--dataset", help="a dataset (this project's or the authors' replay buffer, hommi.data.store)")
     ap.add_argument("--episode", type=int, default=0, help="episode index in --dataset")
-    ap.add_argument("--up", choices=("y", "z"), default="y", help="dataset world up axis (ARKit: y, robot: z)")
-    ap.add_argument("--fps", type=float, default=60.0, help="dataset step rate")
     ap.add_argument("--save", help="write this .rrd file instead of serving")
     ap.add_argument("--host", default=None, help="host name browsers use to reach this machine")
     ap.add_argument("--bind", default="0.0.0.0", help="interface of the gRPC stream")
@@ -87,7 +85,7 @@ def run(args: argparse.Namespace) -> None:
     else:
         from viz.dataset import draw_episode
 
-        summary = draw_episode(rec, ds, args.episode, cfg, fps=args.fps, up=args.up).__dict__
+        summary = draw_episode(rec, ds, args.episode, cfg).__dict__
     print(json.dumps(summary, default=str), flush=True)
     if args.save:
         close(rec)

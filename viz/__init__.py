@@ -1,5 +1,6 @@
-"""Visualisation of HoMMI data with rerun (a library: no zenoh session, no service imports of its own but the two
-format modules named below). Imported only by the viewers; the rest of the project never imports rerun.
+"""Visualisation of HoMMI data with rerun: a library between the services and the other libraries (it uses
+``recording`` and ``hommi``; ``services.viz`` and ``tools.viz`` use it). Only the viewers import it, so the rest of
+the project never imports rerun.
 
 - ``config``     ``DrawConfig``: what is drawn and how often (no rerun import)
 - ``paths``      entity paths and timelines
@@ -12,7 +13,4 @@ format modules named below). Imported only by the viewers; the rest of the proje
 - ``serve``      the served web viewer + gRPC stream, ``.rrd`` files
 - ``recording``  MCAP recordings on their own timeline; ``save_rrd(mcap, rrd)``
 - ``dataset``    dataset episodes in the UMI/HoMMI replay-buffer layout
-
-Until the format code moves to libraries (the lead's ``recording/``, issue 11's policy library), ``recording``
-reads MCAP through ``services.recorder.reader`` and ``arm_mask`` uses ``services.policy_server.hommi.head_points``.
 """

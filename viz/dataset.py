@@ -1,85 +1,58 @@
-"""A dataset episode (human, simulated or robot) in the UMI/HoMMI replay-buffer layout, drawn step by step.
+"""A dataset episode (human, simulated or robot), drawn step by step from ``hommi.data.store.Dataset``.
 
-Layout (../shared/docs/notes-data.md section 3): ``data/<key>`` arrays over all 60 Hz steps, ``meta/episode_ends``.
-Drawn, on the ``step`` timeline and on ``robot_time`` (step / fps):
+The store reads this project's replay buffers and the authors' ``dataset.zarr.zip`` alike and hands everything
+over in this project's conventions (``hommi.data.conventions``: world z up, robot TCP axes with approach -z, head
+camera optical frame, look-at in the world). Drawn, on the ``step`` timeline and on ``robot_time`` (the steps'
+timestamps from the episode start):
 
-- ``camera_head_main_rgb``, ``camera_left_main_rgb``, ``camera_right_main_rgb``: the three camera streams (as
-  ``head``, ``wrist_left``, ``wrist_right``);
-- ``gripper_{head,left,right}_eef_pos`` + ``_rot_axis_angle``: the head and both gripper paths (whole episode)
-  and the current frames;
-- ``camera_head_lookatpoint`` ((0, 0, d) in the head camera frame): the look-at label in 3D, with the gaze ray,
-  and over the head image;
-- ``camera_head_pointmap`` (head camera frame, pixel-aligned with the head image): coloured points in 3D, the
-  points the policy's arm mask drops in magenta, in 3D and over the head image. The head camera's intrinsics are
-  fitted to the pointmap (``u = fx x / z + cx``), which is what places the look-at over the image;
-- ``gripper_{left,right}_gripper_width``: plots.
+- every RGB camera of the dataset (``head``, the wrists) as images;
+- the head camera and both gripper paths (whole episode, static) and the current frames;
+- the look-at label in 3D with the gaze ray from the head camera, and over the head image;
+- the head pointmap as coloured points; the points the policy's arm mask drops (its rule and margin, with the
+  robot TCP's approach axis) in magenta, in 3D and over the head image. The head intrinsics are fitted to the
+  pointmap (``u = fx x / z + cx``: the pointmap is pixel-aligned with the head image), which places the look-at
+  and the mask over the image;
+- both gripper widths as plots.
 
-Keys an episode lacks are reported (``EpisodeSummary.missing`` and an event), never guessed. The human data's
-world is ARKit's (y up); pass ``up="z"`` for data in the robot's odometry frame.
+Frames are read lazily (``Dataset.frame``) at the drawn rates only.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Protocol
 
 import numpy as np
 import rerun as rr
 
-from common.errors import HommiError
-from common.geometry import transform_points
 from viz import paths
-from viz.arm_mask import DATASET_FORWARD_AXIS
+from viz.arm_mask import ROBOT_FORWARD_AXIS
 from viz.config import DrawConfig
 from viz.draw import LOOK_COLOUR, SIDE_COLOURS, RateGate, draw_head_points, project, set_robot_time, transform
 
-HEAD_RGB = "camera_head_main_rgb"
-WRIST_RGB = {"wrist_left": "camera_left_main_rgb", "wrist_right": "camera_right_main_rgb"}
-POINTMAP = "camera_head_pointmap"
-LOOK_AT = "camera_head_lookatpoint"
-BODIES = ("head", "left", "right")
 HEAD_COLOUR = (230, 230, 230)
-DEFAULT_FPS = 60.0
+HEAD = "head"
 
 
-class DatasetError(HommiError):
-    """A dataset cannot be opened or lacks what an episode needs."""
+class EpisodeSource(Protocol):
+    """What the viewer needs of a dataset (``hommi.data.store.Dataset`` has it)."""
+
+    episodes: list[Any]  # .start, .end, .meta.name
+    low_dim: Any  # Steps over all steps: timestamps_ns, T_left, T_right, T_head_camera (N,4,4), widths, look_at
+
+    @property
+    def cameras(self) -> tuple[str, ...]: ...
+
+    @property
+    def pointmap_cameras(self) -> tuple[str, ...]: ...
+
+    def frame(self, kind: Any, camera: str, index: int) -> np.ndarray: ...
 
 
-def pos_key(body: str) -> str:
-    return f"gripper_{body}_eef_pos"
+def open_dataset(path: str) -> EpisodeSource:
+    from hommi.data.store import Dataset
 
-
-def rot_key(body: str) -> str:
-    return f"gripper_{body}_eef_rot_axis_angle"
-
-
-def width_key(side: str) -> str:
-    return f"gripper_{side}_gripper_width"
-
-
-def rotvec_to_mat(rv: np.ndarray) -> np.ndarray:
-    """Rotation matrices (..., 3, 3) from rotation vectors (..., 3) (Rodrigues)."""
-    rv = np.asarray(rv, dtype=np.float64)
-    theta = np.linalg.norm(rv, axis=-1, keepdims=True)
-    k = np.where(theta > 1e-12, rv / np.maximum(theta, 1e-12), 0.0)
-    kx, ky, kz = k[..., 0], k[..., 1], k[..., 2]
-    z = np.zeros_like(kx)
-    K = np.stack([np.stack([z, -kz, ky], -1), np.stack([kz, z, -kx], -1), np.stack([-ky, kx, z], -1)], -2)
-    t = theta[..., None]
-    return np.eye(3) + np.sin(t) * K + (1.0 - np.cos(t)) * (K @ K)
-
-
-def poses(pos: np.ndarray, rotvec: np.ndarray) -> np.ndarray:
-    """(N, 4, 4) from positions (N, 3) and rotation vectors (N, 3)."""
-    R = rotvec_to_mat(rotvec)
-    T = np.zeros((len(pos), 4, 4))
-    T[:, :3, :3] = R
-    T[:, :3, 3] = pos
-    T[:, 3, 3] = 1.0
-    return T
+    return Dataset(path)
 
 
 def fit_intrinsics(pointmap: np.ndarray) -> np.ndarray | None:
@@ -99,117 +72,71 @@ def fit_intrinsics(pointmap: np.ndarray) -> np.ndarray | None:
 
 
 @dataclass
-class Dataset:
-    """A replay buffer: ``data`` maps keys to arrays over all steps (numpy or zarr, sliceable), and
-    ``episode_ends`` (E,) the exclusive end step of each episode."""
-
-    data: Mapping[str, Any]
-    episode_ends: np.ndarray
-    attrs: dict[str, Any] = field(default_factory=dict)
-    path: str = ""
-
-    def __len__(self) -> int:
-        return len(self.episode_ends)
-
-    def bounds(self, episode: int) -> tuple[int, int]:
-        if not 0 <= episode < len(self.episode_ends):
-            raise DatasetError(f"episode {episode} out of range: {self.path or 'dataset'} has {len(self)} episodes")
-        start = 0 if episode == 0 else int(self.episode_ends[episode - 1])
-        return start, int(self.episode_ends[episode])
-
-
-def open_dataset(path: str | Path) -> Dataset:
-    """Open a ``.zarr.zip`` replay buffer or a zarr directory (zarr 2 or 3; JPEG-XL images via imagecodecs)."""
-    p = Path(path)
-    if not p.exists():
-        raise DatasetError(f"dataset {str(p)!r} does not exist")
-    try:
-        import zarr
-    except ImportError as e:
-        raise DatasetError("reading a zarr dataset needs the packages zarr and imagecodecs (the dataset extra)") from e
-    try:
-        from imagecodecs.numcodecs import register_codecs
-
-        register_codecs()
-    except ImportError:
-        pass  # datasets without JPEG-XL images still open; a JPEG-XL array then names the missing codec
-    try:
-        if p.suffix == ".zip":
-            store = zarr.storage.ZipStore(str(p), mode="r") if hasattr(zarr, "storage") else zarr.ZipStore(str(p))
-            root = zarr.open_group(store, mode="r")
-        else:
-            root = zarr.open_group(str(p), mode="r")
-        data = root["data"]
-        ends = np.asarray(root["meta"]["episode_ends"][:], dtype=np.int64)
-    except Exception as e:
-        raise DatasetError(f"{str(p)!r} is not a replay buffer (data/, meta/episode_ends): {e}") from e
-    return Dataset({k: data[k] for k in data}, ends, dict(root.attrs), str(p))
-
-
-@dataclass
 class EpisodeSummary:
     episode: int
+    name: str
     steps: int
     drawn: dict[str, int] = field(default_factory=dict)
     missing: list[str] = field(default_factory=list)
 
 
-def _cam_root(cam: str, in_3d: bool) -> str:
-    """Cameras placed in 3D are pinholes under ``world``; the others are plain 2D entities under ``cams``."""
-    return paths.cam(cam) if in_3d else f"cams/{cam}"
+def episode_layout(ds: EpisodeSource) -> dict[str, str]:
+    """Entity of each camera: the head is a pinhole in 3D when it has a pointmap (intrinsics), others are 2D."""
+    return {c: paths.cam(c) if c == HEAD and HEAD in ds.pointmap_cameras else f"cams/{c}" for c in ds.cameras}
 
 
-def episode_layout(ds: Dataset) -> dict[str, str]:
-    """Entity of each camera: the head is placed in 3D when the dataset has its pose and a pointmap."""
-    head_3d = pos_key("head") in ds.data and POINTMAP in ds.data
-    return {"head": _cam_root("head", head_3d), **{c: _cam_root(c, False) for c in WRIST_RGB}}
+def _head_intrinsics(ds: EpisodeSource, start: int, end: int) -> np.ndarray | None:
+    if HEAD not in ds.pointmap_cameras:
+        return None
+    for i in range(start, end, max(1, (end - start) // 10)):
+        K = fit_intrinsics(ds.frame("pointmap", HEAD, i))
+        if K is not None:
+            return K
+    return None
 
 
 def draw_episode(
     rec: rr.RecordingStream,
-    ds: Dataset,
+    ds: EpisodeSource,
     episode: int,
     cfg: DrawConfig | None = None,
     *,
-    fps: float = DEFAULT_FPS,
-    up: Literal["y", "z"] = "y",
+    forward_axis: np.ndarray = ROBOT_FORWARD_AXIS,
 ) -> EpisodeSummary:
     cfg = cfg or DrawConfig()
-    start, end = ds.bounds(episode)
-    n = end - start
-    out = EpisodeSummary(episode, n)
-    want = [HEAD_RGB, *WRIST_RGB.values(), POINTMAP, LOOK_AT]
-    want += [k for b in BODIES for k in (pos_key(b), rot_key(b))] + [width_key(s) for s in paths.SIDES]
-    out.missing = [k for k in want if k not in ds.data]
-    layout = episode_layout(ds)
-    world_coords = rr.ViewCoordinates.RIGHT_HAND_Y_UP if up == "y" else rr.ViewCoordinates.RIGHT_HAND_Z_UP
-    rec.log(paths.WORLD, world_coords, static=True)
+    if not 0 <= episode < len(ds.episodes):
+        from common.errors import ConfigError
 
-    T: dict[str, np.ndarray] = {}
-    for b in BODIES:
-        if pos_key(b) in ds.data and rot_key(b) in ds.data:
-            T[b] = poses(np.asarray(ds.data[pos_key(b)][start:end]), np.asarray(ds.data[rot_key(b)][start:end]))
-            colour = HEAD_COLOUR if b == "head" else SIDE_COLOURS[b]
-            rec.log(f"{paths.PATHS}/{b}", rr.LineStrips3D([T[b][:, :3, 3]], colors=colour, radii=0.003), static=True)
-            rec.log(f"{paths.PATHS}/{b}/now", rr.TransformAxes3D(0.08), static=True)
-    widths = {
-        s: np.asarray(ds.data[width_key(s)][start:end]).reshape(n, -1)[:, 0]
-        for s in paths.SIDES
-        if width_key(s) in ds.data
+        raise ConfigError(f"episode {episode} out of range: the dataset has {len(ds.episodes)} episodes")
+    info = ds.episodes[episode]
+    start, end = int(info.start), int(info.end)
+    n = end - start
+    ld = ds.low_dim
+    out = EpisodeSummary(episode, str(getattr(info.meta, "name", episode)), n)
+    layout = episode_layout(ds)
+    have = {"rgb/head": HEAD in ds.cameras, "pointmap/head": HEAD in ds.pointmap_cameras}
+    have["look_at"] = ld.look_at is not None
+    out.missing = [what for what, ok in have.items() if not ok]
+    rec.log(paths.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    T = {
+        "head": np.asarray(ld.T_head_camera[start:end]),
+        "left": np.asarray(ld.T_left[start:end]),
+        "right": np.asarray(ld.T_right[start:end]),
     }
-    for s in widths:
+    for b, Tb in T.items():
+        colour = HEAD_COLOUR if b == "head" else SIDE_COLOURS[b]
+        rec.log(f"{paths.PATHS}/{b}", rr.LineStrips3D([Tb[:, :3, 3]], colors=colour, radii=0.003), static=True)
+        rec.log(f"{paths.PATHS}/{b}/now", rr.TransformAxes3D(0.08), static=True)
+    widths = np.asarray(ld.widths[start:end])
+    for s in paths.SIDES:
         rec.log(f"{paths.PLOTS}/gripper/{s}/measured", rr.SeriesLines(names=s, colors=SIDE_COLOURS[s]), static=True)
-    K = None
-    if POINTMAP in ds.data:
-        for i in range(0, n, max(1, n // 10)):
-            K = fit_intrinsics(np.asarray(ds.data[POINTMAP][start + i]))
-            if K is not None:
-                break
-    head_3d = layout["head"].startswith(paths.WORLD) and "head" in T
-    if head_3d and K is not None and HEAD_RGB in ds.data:
-        h, w = ds.data[HEAD_RGB].shape[1:3]
+    K = _head_intrinsics(ds, start, end)
+    head_entity = layout.get(HEAD, "")
+    head_3d = head_entity.startswith(paths.WORLD) and K is not None
+    if head_3d:
+        h, w = ds.frame("rgb", HEAD, start).shape[:2]
         rec.log(
-            layout["head"],
+            head_entity,
             rr.Pinhole(
                 image_from_camera=K,
                 resolution=[w, h],
@@ -218,81 +145,64 @@ def draw_episode(
             ),
             static=True,
         )
+    t0 = int(ld.timestamps_ns[start])
     if out.missing:
         set_robot_time(rec, 0)
         rec.log(
-            f"{paths.EVENTS}/dataset", rr.TextLog(f"episode {episode} lacks {', '.join(out.missing)}", level="WARN")
+            f"{paths.EVENTS}/dataset", rr.TextLog(f"episode {episode} has no {', '.join(out.missing)}", level="WARN")
         )
-
     gate = RateGate()
     drawn: dict[str, int] = {}
-
-    def count(k: str) -> None:
-        drawn[k] = drawn.get(k, 0) + 1
-
     for i in range(n):
-        t_ns = round(i * 1e9 / fps)
+        g = start + i
+        t_ns = int(ld.timestamps_ns[g]) - t0
         rec.set_time(paths.STEP_TIMELINE, sequence=i)
         set_robot_time(rec, t_ns)
         for b, Tb in T.items():
             rec.log(f"{paths.PATHS}/{b}/now", transform(Tb[i]))
         if head_3d:
-            rec.log(layout["head"], transform(T["head"][i]))
-        for s, w in widths.items():
-            rec.log(f"{paths.PLOTS}/gripper/{s}/measured", rr.Scalars(float(w[i])))
+            rec.log(head_entity, transform(T["head"][i]))
+        for s, wv in zip(paths.SIDES, widths[i], strict=True):
+            rec.log(f"{paths.PLOTS}/gripper/{s}/measured", rr.Scalars(float(wv)))
         rgb_head = None
         if gate.allow("images", t_ns, cfg.image_hz):
-            for cam, key in (("head", HEAD_RGB), *WRIST_RGB.items()):
-                if key in ds.data:
-                    img = np.asarray(ds.data[key][start + i])
-                    if cam == "head":
-                        rgb_head = img
-                    im = rr.Image(img)
-                    rec.log(f"{layout[cam]}/image", im.compress(cfg.jpeg_quality) if cfg.jpeg_quality else im)
-                    count(f"image/{cam}")
-            if LOOK_AT in ds.data and "head" in T:
-                look = transform_points(T["head"][i], np.asarray(ds.data[LOOK_AT][start + i], dtype=np.float64)[None])[
-                    0
-                ]
+            for cam, entity in layout.items():
+                img = ds.frame("rgb", cam, g)
+                rgb_head = img if cam == HEAD else rgb_head
+                im = rr.Image(img)
+                rec.log(f"{entity}/image", im.compress(cfg.jpeg_quality) if cfg.jpeg_quality else im)
+                drawn[f"image/{cam}"] = drawn.get(f"image/{cam}", 0) + 1
+            if ld.look_at is not None:
+                look = np.asarray(ld.look_at[g], dtype=np.float64)
                 head = T["head"][i][:3, 3]
                 rec.log(f"{paths.TARGETS}/look_at", rr.Points3D([look], colors=LOOK_COLOUR, radii=0.02))
                 rec.log(paths.GAZE, rr.LineStrips3D([np.stack([head, look])], colors=LOOK_COLOUR, radii=0.003))
-                if K is not None and head_3d:
+                if head_3d and K is not None:
                     uv = project(K, T["head"][i], look)
                     rec.log(
-                        f"{layout['head']}/look_at",
+                        f"{head_entity}/look_at",
                         rr.Points2D([] if uv is None else [uv], colors=LOOK_COLOUR, radii=6.0, labels="look-at"),
                     )
-                count("look_at")
-        if POINTMAP in ds.data and "head" in T and gate.allow("points", t_ns, cfg.points_hz):
-            pm = np.asarray(ds.data[POINTMAP][start + i], dtype=np.float32)
-            if rgb_head is None and HEAD_RGB in ds.data:
-                rgb_head = np.asarray(ds.data[HEAD_RGB][start + i])
-            grippers = (T["left"][i], T["right"][i]) if cfg.arm_mask and "left" in T and "right" in T else None
-            fx = float(K[0, 0]) if K is not None else pm.shape[1] / 2.0
+                drawn["look_at"] = drawn.get("look_at", 0) + 1
+        if HEAD in ds.pointmap_cameras and gate.allow("points", t_ns, cfg.points_hz):
+            pm = ds.frame("pointmap", HEAD, g)
+            if rgb_head is None and HEAD in ds.cameras:
+                rgb_head = ds.frame("rgb", HEAD, g)
+            same = rgb_head is not None and rgb_head.shape[:2] == pm.shape[:2]
             draw_head_points(
                 rec,
                 np.where(np.isfinite(pm), pm, 0.0),
-                rgb_head if rgb_head is not None and rgb_head.shape[:2] == pm.shape[:2] else None,
+                rgb_head if same else None,
                 T["head"][i],
-                grippers,
-                fx=fx,
+                (T["left"][i], T["right"][i]) if cfg.arm_mask else None,
+                fx=float(K[0, 0]) if K is not None else pm.shape[1] / 2.0,
                 grid=cfg.points_grid,
-                image_entity=layout["head"] if head_3d and K is not None else None,
-                forward_axis=DATASET_FORWARD_AXIS,
+                image_entity=head_entity if head_3d and same else None,
+                forward_axis=forward_axis,
             )
-            count("points")
+            drawn["points"] = drawn.get("points", 0) + 1
     out.drawn = drawn
     return out
 
 
-__all__ = [
-    "Dataset",
-    "DatasetError",
-    "EpisodeSummary",
-    "draw_episode",
-    "episode_layout",
-    "fit_intrinsics",
-    "open_dataset",
-    "rotvec_to_mat",
-]
+__all__ = ["EpisodeSource", "EpisodeSummary", "draw_episode", "episode_layout", "fit_intrinsics", "open_dataset"]

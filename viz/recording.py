@@ -19,7 +19,7 @@ import rerun as rr
 from common import codec
 from common.errors import DecodeError
 from common.schemas import SCHEMAS
-from services.recorder.reader import RecordingReader  # moves to the top-level `recording` library (lead)
+from recording.reader import RecordingReader
 from viz import blueprint
 from viz.config import DrawConfig
 from viz.draw import Drawer

@@ -2,8 +2,8 @@
 
 The base sits at ``(x, 0, 0)`` facing +x. The head camera is 1.5 m up looking along +x (OpenCV: z forward, x to
 the robot's right, y down). Both grippers sit 0.5 m ahead of the base at table height with their approach axis
-(the TCP's -z, ``common.robot_model.TCP_APPROACH_AXIS``) pointing forward, so every head point nearer than 0.5 m
-(along x) is behind them: the arm mask drops exactly those.
+(the TCP's -z, ``common.robot_model.TCP_APPROACH_AXIS``) pointing forward, so every head point nearer than
+0.5 m minus the policy's margin (along x) is behind them: the arm mask drops exactly those.
 """
 
 from __future__ import annotations

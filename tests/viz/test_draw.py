@@ -12,6 +12,7 @@ from common.schemas import ActionChunk, Health, SceneGeom, SceneStatus, StreamHe
 from tests.viz import synth
 from tests.viz.spy import RecordingSpy, array, values
 from viz import paths
+from viz.arm_mask import MARGIN_M
 from viz.config import DrawConfig
 from viz.draw import Drawer, event_level, project
 
@@ -35,13 +36,14 @@ def test_head_points_are_placed_in_odometry_and_the_arm_mask_marks_points_behind
     kept = array(spy.last(f"{paths.HEAD_POINTS}/scene", rr.Points3D).positions)
     masked = array(spy.last(f"{paths.HEAD_POINTS}/arm_masked", rr.Points3D).positions)
     assert len(kept) + len(masked) == 32 * 32
-    gx = 2.0 + synth.GRIPPER_X
+    gx = 2.0 + synth.GRIPPER_X - MARGIN_M  # the policy's rule: more than its margin behind a gripper
     assert len(masked) > 100 and np.all(masked[:, 0] < gx) and np.all(kept[:, 0] >= gx)
     # Points are in odometry: the camera is 1.5 m up on a base at x = 2.
     np.testing.assert_allclose(kept[:, 2].mean(), synth.CAM_HEIGHT, atol=0.1)
     # Kept points carry the RGB of their pixel (green beyond 0.5 m), masked ones the arm colour.
     colours = np.asarray(values(spy.last(f"{paths.HEAD_POINTS}/scene", rr.Points3D).colors))
-    assert np.all((colours >> 16) & 0xFF == 255)  # packed RGBA: green byte
+    beyond = kept[:, 0] > 2.0 + synth.GRIPPER_X
+    assert beyond.any() and np.all((colours[beyond] >> 16) & 0xFF == 255)  # packed RGBA: the green byte
     overlay = array(spy.last(f"{paths.cam('head')}/arm_mask", rr.Points2D).positions)
     assert len(overlay) == len(masked) and np.all(overlay[:, 0] < 16)  # the near (left) half of the image
 

@@ -38,10 +38,8 @@ def random_policy(cfg: PolicyConfig, *, seed: int = 0, n_samples: int = 8, jitte
     torch.manual_seed(seed)
     policy = HommiPolicy(cfg.model, stats, train=cfg.train)
     if jitter > 0:
-        dit = policy.denoiser
-        zero_init = [blk.ada[-1] for blk in dit.blocks] + [dit.final_ada[-1], dit.out_proj]
         with torch.no_grad():
-            for layer in zero_init:
+            for layer in policy.denoiser.zero_initialised():
                 for p in layer.parameters():
                     p.add_(jitter * torch.randn_like(p))
     return policy

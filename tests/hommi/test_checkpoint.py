@@ -57,7 +57,7 @@ def test_ema_weights_are_preferred_when_present(tmp_path: Path, tiny: PolicyConf
     save_checkpoint(tmp_path / "c", tiny, policy, ema=ema)
     auto = load_checkpoint(tmp_path / "c")
     assert auto.weights == "ema"
-    w = "denoiser.in_proj.weight"
+    w = "denoiser.action_encoder.0.weight"
     torch.testing.assert_close(auto.policy.state_dict()[w], ema.state_dict()[w])
     model = load_checkpoint(tmp_path / "c", weights="model")
     torch.testing.assert_close(model.policy.state_dict()[w], policy.state_dict()[w])
@@ -112,10 +112,10 @@ def test_tampered_weights_name_the_bad_tensors(tmp_path: Path, tiny_checkpoint: 
     with safe_open(str(ckpt / MODEL_FILE), framework="pt") as f:
         meta = f.metadata()
     state = load_file(str(ckpt / MODEL_FILE))
-    state.pop("denoiser.out_proj.bias")
+    state.pop("denoiser.action_decoder.2.bias")
     state["extra.weight"] = torch.zeros(1)
     save_file(state, str(ckpt / MODEL_FILE), metadata=meta)
-    with pytest.raises(CheckpointError, match=r"missing: denoiser\.out_proj\.bias.*unexpected: extra\.weight"):
+    with pytest.raises(CheckpointError, match=r"missing: denoiser\.action_decoder\.2\.bias.*unexpected: extra\.weight"):
         load_checkpoint(ckpt, weights="model")
 
 

@@ -55,7 +55,11 @@ def test_full_size_configs_on_the_meta_device(name: str) -> None:
     n_vit = sum(p.numel() for p in enc.image_encoder.parameters())
     n_dit = sum(p.numel() for p in policy.denoiser.parameters())
     assert 85.5e6 < n_vit < 85.8e6  # DINOv3 ViT-B/16 with q/v biases
-    assert 100e6 < n_dit < 115e6  # 10 adaLN-Zero blocks of width 768
+    # 10 blocks of width 768 (~7.1 M each) plus, as in the authors' ActionDiT, every block's adaLN reading the whole
+    # condition (2 obs steps x step_dim + 256 timestep features) -> 6 x 768: 10 x 4.9k x 4.6k ~ 230 M.
+    cond_dim = m.obs_steps * enc.step_dim + m.dit.timestep_embed_dim
+    n_ada = 10 * (cond_dim * 6 * 768 + 6 * 768) + (cond_dim * 2 * 768 + 2 * 768)
+    assert 75e6 < n_dit - n_ada < 80e6, (n_dit, n_ada)  # blocks 10 x 12 x 768^2, action and timestep MLPs
     assert len(policy.denoiser.blocks) == 10
 
 

@@ -35,7 +35,7 @@ class BranchGrads:
             ("image_encoder", enc.image_encoder),
             ("head_pool", enc.head_pool),
             ("proprio_mlp", enc.proprio_mlp),
-            ("dit_cond", policy.denoiser.cond_mlp),
+            ("dit_cond", policy.denoiser.blocks[0].ada),
         ):
             module.register_forward_hook(self._hook(name))
 

@@ -53,14 +53,6 @@ def test_training_refuses_a_random_init_dinov3(tmp_path: Path, data: Path) -> No
 
 @pytest.mark.integration
 @pytest.mark.timeout(900)  # ~1 min on an idle 2-core machine; 4-5.5 min measured under load 20
-@pytest.mark.xfail(
-    reason="open (issue 11): the tiny network does not yet condition on its observations strongly enough. "
-    "Measured: after 1000 steps the denoiser's eps-MSE at t=50 is 0.001-0.003, yet DDIM samples land 30-90 mm "
-    "from the targets and sometimes nearer the other sample's target; the observation embedding differs by only "
-    "2-3 % of its magnitude between the two samples (cond diff 0.009-0.012 vs |cond| 0.42), so the denoiser "
-    "identifies the mode from x_t, not from the observation. Same with lr 1e-2, init_values 1.0, no clipping.",
-    strict=False,
-)
 def test_tiny_trains_then_samples_the_training_trajectories(tmp_path: Path) -> None:
     """Memorisation through the real pipeline (dataset -> Trainer -> checkpoint -> DDIM + un-normalise): one
     sample from each of two episodes with different goals (targets ~65 mm apart on average over the horizon).

@@ -36,7 +36,7 @@ def test_ema_follows_the_umi_schedule(tiny: PolicyConfig) -> None:
     policy = random_policy(tiny)
     ema = Ema(policy, tiny.train)
     assert ema.decay() == 0.0  # step 0 copies
-    w = "denoiser.in_proj.weight"
+    w = "denoiser.action_encoder.0.weight"
     with torch.no_grad():
         policy.state_dict()[w].add_(1.0)
     ema.update(policy)

@@ -34,9 +34,10 @@ from common.schemas import RobotState
 from common.service import exit_now, query_health, zenoh_config
 
 SERVICES = ("sim", "wbc", "exec_bridge", "policy_server")
+OPTIONAL_SERVICES = ("viz",)  # started after the pipeline with --with (``make up VIZ=1``)
 #: Every service the launcher can start, by name -> module (``services.<name>`` unless listed here).
 MODULES = {"rby1": "services.drivers.rby1", "cameras": "services.drivers.cameras"}
-KNOWN = (*SERVICES, *MODULES)
+KNOWN = (*SERVICES, *MODULES, *OPTIONAL_SERVICES)
 STOP_GRACE_S = 1.5
 
 
@@ -165,6 +166,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument(
         "--services", default="", help="comma-separated services to start (default: the config's launch.services)"
     )
+    ap.add_argument("--with", dest="extra", action="append", default=[], choices=OPTIONAL_SERVICES, help="also start")
     ap.add_argument("--set", action="append", default=[], metavar="SVC:KEY=VALUE", help="e.g. sim:scene=laundry")
     ap.add_argument("--startup-timeout", type=float, default=120.0, help="max wall seconds until sim time moves")
     ap.add_argument("--external-router", action="store_true", help="do not start a router (one is already up)")
@@ -175,6 +177,7 @@ def main(argv: list[str] | None = None) -> None:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)
     services = [s for s in args.services.split(",") if s] or list(listed)
+    services += [s for s in args.extra if s not in services]
     unknown = set(services) - set(KNOWN)
     if unknown:
         print(f"error: unknown services {sorted(unknown)}; valid: {list(KNOWN)}", file=sys.stderr)

@@ -67,6 +67,7 @@ def test_deploy_configs_are_valid_for_every_service() -> None:
     from services.exec_bridge.config import ExecBridgeConfig
     from services.policy_server.config import PolicyServerConfig
     from services.sim.config import SimConfig
+    from services.viz.config import VizConfig
     from services.wbc.config import WbcConfig
 
     classes: dict[str, type[ServiceConfig]] = {
@@ -76,6 +77,7 @@ def test_deploy_configs_are_valid_for_every_service() -> None:
         "policy_server": PolicyServerConfig,
         "rby1": Rby1DriverConfig,
         "cameras": CamerasConfig,
+        "viz": VizConfig,
     }
     assert set(classes) == set(KNOWN), "a service deploy.launch can start has no config class here"
     repo = Path(__file__).resolve().parents[2]

@@ -1,7 +1,8 @@
 """torch side of the data path: a ``Dataset`` over a sample table and the per-epoch ``DataLoader``.
 
-Workers are forked; each re-opens the zarr store on first use (``hommi.data.store.Dataset`` keys its handle
-by process id), so no zip handle is shared (the forked-worker ``Bad CRC-32`` trap). Loading is deterministic
+Workers are spawned, not forked: a fork taken after the parent had used the blosc, OpenCV or torch thread
+pools deadlocked a worker in CI (a 600 s hang on the first batch). Each worker re-opens the zarr store on first
+use (``hommi.data.store.Dataset`` keys its handle by process id), so no zip handle is shared. Loading is deterministic
 (augmentation runs in the model), and the loader gets its own ``torch.Generator``, so creating an iterator
 never consumes the global RNG: a resumed run draws the same noise as an uninterrupted one.
 """
@@ -52,7 +53,7 @@ def make_loader(
         worker_init_fn=_worker_init if num_workers else None,
         generator=torch.Generator().manual_seed(0),
         prefetch_factor=4 if num_workers else None,
-        multiprocessing_context="fork" if num_workers else None,
+        multiprocessing_context="spawn" if num_workers else None,
     )
 
 

@@ -21,7 +21,7 @@ def test_meshes_cover_the_visible_bodies_with_coloured_triangles(kin: RobotKinem
     names = {m.body for m in meshes}
     assert {"base", "link_torso_5", "link_left_arm_6", "link_right_arm_6", "link_head_2"} <= names
     faces = sum(len(m.mesh.faces) for m in meshes)
-    assert 50_000 < faces < 200_000, faces
+    assert 10_000 < faces < 200_000, faces  # the repository's decimated meshes: ~20k
     for m in meshes:
         assert m.mesh.faces.max() < len(m.mesh.vertices)
         assert m.mesh.colors is not None and m.mesh.colors.shape == (len(m.mesh.vertices), 4)

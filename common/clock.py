@@ -12,6 +12,7 @@ Services never read the wall clock directly; they ask the runtime's clock.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import time
 from collections import deque
 from collections.abc import Awaitable, Callable
@@ -106,7 +107,9 @@ class LockstepClock:
     """Follows the sim's ``Clock`` messages (fed by ``on_clock`` from the runtime's subscriber).
 
     ``ack`` is called with every tick once the participant is done with it; ``catch_up`` waits until the
-    inputs the sim published before the tick have arrived (``Clock.seqs``).
+    inputs the sim published before the tick have arrived (``Clock.seqs``). ``timeout_s`` bounds the silence of
+    the clock master, not the time between two steps: while it waits for someone else (a participant still
+    loading its model at start-up) it re-publishes its tick, and every copy counts as a sign of life.
     """
 
     lockstep = True
@@ -127,6 +130,7 @@ class LockstepClock:
         self._tickers: list[LockstepTicker] = []
         self._last_step = -1
         self._acked_last = False
+        self._heard = time.monotonic()
 
     def now_ns(self) -> int:
         return self._t_ns
@@ -138,9 +142,11 @@ class LockstepClock:
     def on_clock(self, msg: ClockMsg) -> None:
         """Deliver a tick (event-loop thread). The sim re-publishes a tick until it is acknowledged, so
         ticks at or before the last one seen are acknowledged again and otherwise ignored."""
+        self._heard = time.monotonic()
         if msg.step <= self._last_step:
             if msg.step == self._last_step and self._acked_last:
                 self.ack(msg)
+            self._event.set()  # a sign of life for next_msg's timeout
             return
         self._last_step = msg.step
         self._acked_last = False
@@ -148,12 +154,14 @@ class LockstepClock:
         self._event.set()
 
     async def next_msg(self) -> ClockMsg:
+        waiting_since = time.monotonic()
         while not self._queue:
             self._event.clear()
-            try:
-                await asyncio.wait_for(self._event.wait(), self.timeout_s)
-            except TimeoutError as e:
-                raise TopicTimeout(f"no lockstep clock tick for {self.timeout_s} s") from e
+            left = max(self._heard, waiting_since) + self.timeout_s - time.monotonic()
+            if left <= 0:
+                raise TopicTimeout(f"no lockstep clock tick for {self.timeout_s} s")
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(self._event.wait(), left)
         msg = self._queue.popleft()
         if self._catch_up is not None and msg.seqs:
             await self._catch_up(msg.seqs)
@@ -183,7 +191,15 @@ class LockstepClock:
 
 class LockstepTicker:
     """Yields the ticks whose time reached the next due time; acknowledges every clock message, the ones
-    that were due only once the loop body finished (on the next ``__anext__``)."""
+    that were due only once the loop body finished (on the next ``__anext__``).
+
+    The first clock message is a handshake: it is acknowledged at once and yields no tick. A participant
+    declares all its subscriptions before its ticker runs, so once the clock master has every participant's
+    acknowledgement of its first tick, everyone listens to everyone; anything a participant publishes for
+    another from the next tick on reaches it, and the seqs the next Clocks name always arrive. (Without it, a
+    target the bridge published in the first tick could be published before the WBC had subscribed: lost, yet
+    named in the next Clock, so the WBC timed out; seen under CPU load.)
+    """
 
     def __init__(self, clock: LockstepClock, period_ns: int) -> None:
         if period_ns <= 0:
@@ -194,6 +210,7 @@ class LockstepTicker:
         self._pending: ClockMsg | None = None
         self._index = 0
         self.overruns = 0
+        self._joined = False
 
     def __aiter__(self) -> LockstepTicker:
         return self
@@ -207,6 +224,10 @@ class LockstepTicker:
         self.close()
         while True:
             msg = await self.clock.next_msg()
+            if not self._joined:  # the handshake tick (class docstring)
+                self._joined = True
+                self.clock.ack(msg)
+                continue
             if self._next is None:
                 self._next = -(-msg.t_ns // self.period_ns) * self.period_ns
             if msg.t_ns >= self._next:

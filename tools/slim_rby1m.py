@@ -9,6 +9,8 @@ What changes (also written to ``models/rby1m/README.md``):
   mesh for the collision geom;
 - visual meshes are decimated once with ``services.sim.render_profile.decimate_mesh`` (the light profile's own
   algorithm: 90 / 80 / 60 % reduction, bounding box within 5 mm);
+- the left gripper's fingers mirror the right gripper's (``LEFT_FINGER_FIX``: upstream, both left fingers slide to
+  the same side, so the left gripper cannot close on anything);
 - meshes no geom uses (declared but unreferenced upstream) are dropped, and so are the unused per-link XML and
   ``.mtl`` files; ``LICENSE``, ``NOTICE`` and ``model_v1.2.xml`` are copied verbatim.
 """
@@ -32,6 +34,15 @@ BODY = "rby1_v1.2.xml"
 VERBATIM = ("LICENSE", "NOTICE", ENTRY, "assets/materials.xml")
 _MESH_LINE = re.compile(r'^\s*<mesh file="(?P<file>[^"]+)\.obj"\s*/>\s*$')
 _GEOM = re.compile(r"<geom\b[^>]*>")
+#: Upstream bug: the left gripper's second finger lacks the half turn about z that the right one's has, so both
+#: left fingers slide to the same side (+x) and the left gripper cannot hold anything. Mirror the right gripper.
+LEFT_FINGER_FIX = (
+    ('<body name="ee_finger_l1" pos="-0.003 0 -0.2001" >', '<body name="ee_finger_l1" pos="0.003 0 -0.2001">'),
+    (
+        '<body name="ee_finger_l2" pos="0.003 0 -0.2001" >',
+        '<body name="ee_finger_l2" pos="-0.003 0 -0.2001" quat="0 0 0 1">',
+    ),
+)
 #: Collision hulls with more faces are simplified, as long as they stay this close to the exact hull.
 HULL_MIN_FACES = 64
 HULL_REDUCTIONS = (0.95, 0.9, 0.8, 0.6, 0.4)
@@ -114,11 +125,14 @@ def write_obj(path: Path, v: np.ndarray, f: np.ndarray, digits: int) -> None:
 
 def build(src: Path, dst: Path) -> dict[str, int]:
     use = _usage(src)
+    readme = (dst / "README.md").read_text() if (dst / "README.md").is_file() else None  # hand-written: kept
     if dst.exists():
         shutil.rmtree(dst)
     (dst / "assets").mkdir(parents=True)
     for rel in VERBATIM:
         shutil.copy2(src / rel, dst / rel)
+    if readme is not None:
+        (dst / "README.md").write_text(readme)
     dual = {n for n, u in use.items() if u == {"visual", "collision"}}
     files = {n: p for n, p in _mesh_files(src).items() if use.get(n)}
     geometry = _load_vertices(files)
@@ -176,7 +190,12 @@ def build(src: Path, dst: Path) -> dict[str, int]:
             return tag.replace(f'mesh="{mesh.group(1)}"', f'mesh="{mesh.group(1)}_hull"')
         return tag
 
-    (dst / BODY).write_text(_GEOM.sub(repoint, body))
+    body = _GEOM.sub(repoint, body)
+    for old, new in LEFT_FINGER_FIX:
+        if body.count(old) != 1:
+            raise SystemExit(f"{BODY}: expected one {old!r}")
+        body = body.replace(old, new)
+    (dst / BODY).write_text(body)
     return stats
 
 

@@ -751,7 +751,7 @@
                                   <geom material="70,70,70" mesh="EE_BODY" class="visual"/>
       <geom mesh="EE_BODY_hull" class="collision"/>
                                 </body>
-                                <body name="ee_finger_l1" pos="-0.003 0 -0.2001" >
+                                <body name="ee_finger_l1" pos="0.003 0 -0.2001">
                                   <inertial pos="0.00278346 -3.29e-06 -0.0257011" quat="0.999784 0 0.0208044 0" mass="0.03327" diaginertia="1.23275e-05 1.066e-05 2.22251e-06" />
                                   <joint name="gripper_finger_l1" pos="0 0 0" axis="-1 0 0" type="slide" limited="true" range="-0.05 0" />
                                   <geom mesh="EE_FINGER_0" material="191,191,191" class="visual"/>
@@ -759,7 +759,7 @@
       <geom mesh="EE_FINGER_0_hull" class="collision"/>
       <geom mesh="EE_FINGER_1_hull" class="collision"/>
                                 </body>
-                                <body name="ee_finger_l2" pos="0.003 0 -0.2001" >
+                                <body name="ee_finger_l2" pos="-0.003 0 -0.2001" quat="0 0 0 1">
                                   <inertial pos="0.00278346 -3.29e-06 -0.0257011" quat="0.999784 0 0.0208044 0" mass="0.03327" diaginertia="1.23275e-05 1.066e-05 2.22251e-06" />
                                   <joint name="gripper_finger_l2" pos="0 0 0" axis="1 0 0" type="slide" limited="true" range="0 0.05" />
                                   <geom mesh="EE_FINGER_0" material="191,191,191" class="visual"/>

@@ -11,7 +11,9 @@ Lockstep (``clock: lockstep``), at each control step ``k`` with time ``t_k``:
   (c) wait for ``ClockAck(step=k)`` from every service in ``lockstep_participants``; every
       ``lockstep_republish_s`` of waiting, re-publish the last message of every key in ``seqs`` and then the
       same Clock (a participant that subscribed late catches up; participants dedupe by step and seq); after
-      ``lockstep_timeout_s`` fail with ``TopicTimeout`` naming the silent participants;
+      ``lockstep_timeout_s`` (``lockstep_startup_timeout_s`` for step 0, the handshake every participant
+      acknowledges without acting, see ``common.clock.LockstepTicker``) fail with ``TopicTimeout`` naming the
+      silent participants;
   (d) take the newest RobotCommand received (a participant publishes its command for ``t_k`` before it acks;
       a command stamped otherwise is still applied and counted as ``lockstep_stamp_mismatch``);
       commands are read from a zenoh FIFO channel, not a callback: zenoh-python runs every callback subscriber
@@ -209,14 +211,16 @@ class SimService:
         need = set(self.cfg.lockstep_participants)
         if not need:
             return
-        deadline = time.monotonic() + self.cfg.lockstep_timeout_s
+        # Step 0 is the handshake (common.clock.LockstepTicker): participants may still be loading models.
+        timeout_s = self.cfg.lockstep_startup_timeout_s if clock.step == 0 else self.cfg.lockstep_timeout_s
+        deadline = time.monotonic() + timeout_s
         while not need <= self._acks.get(clock.step, set()):
             left = deadline - time.monotonic()
             if left <= 0:
                 missing = sorted(need - self._acks.get(clock.step, set()))
                 text = (
                     f"lockstep: no ClockAck for step {clock.step} (t_ns={clock.t_ns}) from {missing} within "
-                    f"lockstep_timeout_s={self.cfg.lockstep_timeout_s} s (participants: {sorted(need)})"
+                    f"{timeout_s} s (participants: {sorted(need)})"
                 )
                 self.rt.error(text)
                 raise TopicTimeout(text)

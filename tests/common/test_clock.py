@@ -15,30 +15,31 @@ async def test_lockstep_ticker_yields_due_ticks_and_acks_each_tick_after_work() 
     acked: list[int] = []
     clock = LockstepClock(ack=lambda m: acked.append(m.step), timeout_s=1.0)
     ticker = clock.ticker(30_000_000)  # every 3rd 10 ms tick
-    for k in range(10):
-        clock.on_clock(ClockMsg(t_ns=k * 10_000_000, step=k))
+    for k in range(11):  # step 0 is the handshake, then steps 1..10 at 0..90 ms
+        clock.on_clock(ClockMsg(t_ns=max(0, k - 1) * 10_000_000, step=k))
     got = []
     for _ in range(4):
         tick = await ticker.__anext__()
         got.append(tick.t_ns)
         # the due tick is not acknowledged until the loop body is done
-        assert clock.now_ns() not in [a * 10_000_000 for a in acked]
+        assert clock.now_ns() not in [(a - 1) * 10_000_000 for a in acked if a]
     assert got == [0, 30_000_000, 60_000_000, 90_000_000]
-    assert acked == list(range(9))  # tick 9 is still being worked on
+    assert acked == list(range(10))  # step 10 is still being worked on
     ticker.close()
-    assert acked == list(range(10))
+    assert acked == list(range(11))
 
 
 async def test_lockstep_duplicate_ticks_are_reacked_not_reprocessed() -> None:
     acked: list[int] = []
     clock = LockstepClock(ack=lambda m: acked.append(m.step), timeout_s=1.0)
     ticker = clock.ticker(10_000_000)
-    clock.on_clock(ClockMsg(t_ns=0, step=0))
+    clock.on_clock(ClockMsg(t_ns=0, step=0))  # handshake
+    clock.on_clock(ClockMsg(t_ns=0, step=1))
     await ticker.__anext__()
-    clock.on_clock(ClockMsg(t_ns=0, step=0))  # re-published while the work is pending: ignored
+    clock.on_clock(ClockMsg(t_ns=0, step=1))  # re-published while the work is pending: ignored
     ticker.close()
-    clock.on_clock(ClockMsg(t_ns=0, step=0))  # re-published after the ack: acknowledged again
-    assert acked == [0, 0]
+    clock.on_clock(ClockMsg(t_ns=0, step=1))  # re-published after the ack: acknowledged again
+    assert acked == [0, 1, 1]
 
 
 async def test_lockstep_waits_for_inputs_named_in_seqs() -> None:
@@ -49,9 +50,25 @@ async def test_lockstep_waits_for_inputs_named_in_seqs() -> None:
 
     clock = LockstepClock(catch_up=catch_up, timeout_s=1.0)
     t = clock.ticker(10_000_000)
-    clock.on_clock(ClockMsg(t_ns=0, step=0, seqs={"k": 4}))
+    clock.on_clock(ClockMsg(t_ns=0, step=0, seqs={"k": 3}))
+    clock.on_clock(ClockMsg(t_ns=0, step=1, seqs={"k": 4}))
     await t.__anext__()
-    assert seen == [{"k": 4}]
+    assert seen == [{"k": 3}, {"k": 4}]
+
+
+async def test_lockstep_first_clock_is_a_handshake_acked_without_a_tick() -> None:
+    """Every participant subscribes before its ticker runs: once the master has all acks of the first Clock,
+    whatever anyone publishes in the next tick reaches everyone (nothing is published during the handshake)."""
+    acked: list[int] = []
+    clock = LockstepClock(ack=lambda m: acked.append(m.step), timeout_s=0.05)
+    ticker = clock.ticker(10_000_000)
+    clock.on_clock(ClockMsg(t_ns=1_000_000_000, step=0))
+    with pytest.raises(TopicTimeout):
+        await ticker.__anext__()
+    assert acked == [0]
+    clock.on_clock(ClockMsg(t_ns=1_010_000_000, step=1))
+    tick = await ticker.__anext__()
+    assert tick.t_ns == 1_010_000_000 and tick.index == 0 and acked == [0]
 
 
 async def test_lockstep_times_out_without_ticks() -> None:
@@ -83,3 +100,23 @@ async def test_wall_clock_sleep_is_real() -> None:
     await c.sleep_until(t0 + 5_000_000)
     assert c.now_ns() - t0 >= 5_000_000
     await asyncio.sleep(0)
+
+
+async def test_lockstep_timeout_counts_the_masters_silence_not_the_steps() -> None:
+    """A master that re-publishes its tick while it waits for another participant keeps everyone alive."""
+    clock = LockstepClock(timeout_s=0.2)
+    ticker = clock.ticker(10_000_000)
+    clock.on_clock(ClockMsg(t_ns=0, step=0))  # the handshake, acked at once
+
+    async def master() -> None:
+        for _ in range(6):  # 0.6 s of re-publishing step 0, three timeouts long
+            await asyncio.sleep(0.1)
+            clock.on_clock(ClockMsg(t_ns=0, step=0))
+        clock.on_clock(ClockMsg(t_ns=10_000_000, step=1))
+
+    task = asyncio.create_task(master())
+    tick = await ticker.__anext__()
+    assert tick.t_ns == 10_000_000
+    await task
+    with pytest.raises(TopicTimeout, match="no lockstep clock tick for 0.2 s"):
+        await ticker.__anext__()  # and real silence still times out

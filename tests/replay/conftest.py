@@ -81,19 +81,23 @@ class Golden:
     recorder: dict[str, Any]
 
 
-@pytest.fixture(scope="session")
-def golden(tmp_path_factory: pytest.TempPathFactory) -> Golden:
-    """A 3 s lockstep run of the whole pipeline (sim, wbc, exec_bridge, scripted policy; small cameras),
-    recorded by the recorder CLI from before the sim's first tick."""
-    tmp = tmp_path_factory.mktemp("golden")
+def record_golden(tmp: Path, sim_s: float = GOLDEN_SIM_S) -> Golden:
+    """A lockstep run of the whole pipeline (sim, wbc, exec_bridge, scripted policy; small cameras), recorded by
+    the recorder CLI from before the sim's first tick."""
     port = free_port()
     cfg = lockstep_config(tmp, port)
     out = tmp / "golden.mcap"
     with router_proc(port), session(port) as s, recording(cfg, out, s) as rec:
-        rc, launch, err = run_launcher(cfg, duration_s=GOLDEN_SIM_S)
+        rc, launch, err = run_launcher(cfg, duration_s=sim_s)
     assert rc == 0, f"golden run failed: {launch}\n{err[-3000:]}"
     assert rec["dropped"] == 0 and rec["error"] == "", rec
     return Golden(out, cfg, launch, rec)
+
+
+@pytest.fixture(scope="session")
+def golden(tmp_path_factory: pytest.TempPathFactory) -> Golden:
+    """A 3 s recorded lockstep run of the whole pipeline (``record_golden``)."""
+    return record_golden(tmp_path_factory.mktemp("golden"))
 
 
 @dataclass

@@ -4,22 +4,15 @@ Golden run: sim + wbc + exec_bridge + scripted policy in lockstep, recorded from
 the replayer is the clock master and stands in for the sim (cameras, state) and the policy server (the recorded
 chunk of each anchor), live exec_bridge and wbc run against it, and the recorder records the replay.
 
-What is compared, and how exactly:
-- the bridge's outputs (WbcTargets, ObservationWindows) and the chunks it accepted: bit-identical, golden vs
-  replay and replay vs replay (all its inputs are synchronised by the Clock's seqs and its reply wait).
-- RobotCommands: bit-identical in practice, asserted within ``CMD_TOL`` (0.05 rad, rad/s, m/s, m). The live WBC
-  takes the bridge's target of tick k at tick k + 1, but under heavy CPU load it can take it at tick k: zenoh runs
-  each callback subscriber on its own thread, so the WBC can see the target before it starts tick k (measured: 1
-  target in ~180 with two busy-loop processes on the 2 cores, never without). That shifts one 100 ms
-  interpolation segment by 10 ms and the commands by <= 0.03 rad from then on. The same race exists in the live
-  pipeline (the golden run); the replayer removes the other direction (a target taken a tick late) by naming the
-  bridge's last target seq in the next Clock (``lockstep_forward_keys``). A WBC-side fix is in the report.
-A non-identical command stream is reported as a warning.
+What is compared: the bridge's outputs (WbcTargets, ObservationWindows), the chunks it accepted and the WBC's
+RobotCommands, all bit-identical, golden vs replay and replay vs replay: every input of the bridge and the WBC is
+synchronised by the Clock's seqs (the WBC applies exactly the targets the Clock names; the replayer names the
+bridge's last target seq in the next Clock, ``lockstep_forward_keys``) and the bridge's reply wait, and the first
+Clock is a handshake in which nobody publishes (``common.clock.LockstepTicker``), so nothing is published before
+its consumer subscribed. ``test_replay_under_load.py`` runs the same comparison with every core busy.
 """
 
 from __future__ import annotations
-
-import warnings
 
 import pytest
 
@@ -31,7 +24,6 @@ from tests.replay.streams import Streams, load, max_abs_diff_commands, max_abs_d
 pytestmark = [pytest.mark.replay, pytest.mark.integration]  # zenoh sessions, processes
 
 TOL = 1e-9  # bridge outputs (in fact compared byte for byte below)
-CMD_TOL = 0.05
 BRIDGE = ExecBridgeConfig()
 EXEC_LATENCY_NS = int(BRIDGE.exec_latency_ms * 1e6)
 REPLY_LATENCY_NS = int(BRIDGE.lockstep_policy_latency_ms * 1e6)
@@ -69,24 +61,22 @@ def test_replay_stands_in_for_sim_and_policy_and_reproduces_the_golden_outputs(
     n_t, d_t = max_abs_diff_targets(g, r)
     n_c, d_c = max_abs_diff_commands(g, r)
     assert n_t >= 0.95 * len(g.targets) and n_c >= 0.95 * len(g.commands), (n_t, n_c)
-    assert d_t <= TOL and d_c <= CMD_TOL, f"targets differ by {d_t}, commands by {d_c}"
+    assert d_t <= TOL and d_c == 0.0, f"targets differ by {d_t}, commands by {d_c}"
     # the bridge's requests, accepted chunks and targets are the golden bytes
     assert all(r.obs[i][1] == g.obs[i][1] for i in r.obs if i in g.obs) and len(set(r.obs) & set(g.obs)) >= 25
     assert all(r.chunks[i][1] == g.chunks[i][1] for i in set(r.chunks) & set(g.chunks))  # re-stamped = recorded
     assert all(r.targets[k][1] == g.targets[k][1] for k in set(r.targets) & set(g.targets))
-    warn_if_not_identical("golden vs replay", g, r)
+    assert_identical_commands("golden vs replay", g, r)
 
 
-def warn_if_not_identical(what: str, a: Streams, b: Streams) -> None:
+def assert_identical_commands(what: str, a: Streams, b: Streams) -> None:
     common = sorted(set(a.commands) & set(b.commands))
     differ = [t for t in common if a.commands[t][1] != b.commands[t][1]]
-    if differ:
-        warnings.warn(
-            f"{what}: {len(differ)} of {len(common)} RobotCommands not bit-identical, first at t={differ[0]} "
-            f"(max |diff| {max_abs_diff_commands(a, b)[1]:.2e}; the WBC took a target one tick early, see module "
-            "docstring)",
-            stacklevel=2,
-        )
+    assert len(common) >= 0.95 * max(len(a.commands), len(b.commands)), what
+    assert not differ, (
+        f"{what}: {len(differ)} of {len(common)} RobotCommands not bit-identical, first at t={differ[0]} "
+        f"(max |diff| {max_abs_diff_commands(a, b)[1]:.2e})"
+    )
 
 
 def test_two_lockstep_replays_are_bit_identical(standin_replays: list[ReplayRun]) -> None:
@@ -95,10 +85,7 @@ def test_two_lockstep_replays_are_bit_identical(standin_replays: list[ReplayRun]
         xa, xb = getattr(a, name), getattr(b, name)
         common = set(xa) & set(xb)
         assert len(common) >= 0.95 * max(len(xa), len(xb)), name
-        if name != "commands":
-            assert all(xa[k][1] == xb[k][1] for k in common), f"{name} differ between two replays"
-    assert max_abs_diff_commands(a, b)[1] <= CMD_TOL
-    warn_if_not_identical("replay vs replay", a, b)
+        assert all(xa[k][1] == xb[k][1] for k in common), f"{name} differ between two replays"
     assert a.clock_t == b.clock_t
 
 
@@ -114,5 +101,5 @@ def test_replay_stands_in_for_sim_and_bridge_in_front_of_a_live_wbc(golden: Gold
     assert run.summary["published"]["hommi/@v1/rby1/bridge/target"] == len(g.targets)
     assert run.health["wbc"]["counters"]["targets"] == len(g.targets)
     n, d = max_abs_diff_commands(g, r)
-    assert n >= 0.95 * len(g.commands) and d <= CMD_TOL, (n, d)
-    warn_if_not_identical("golden vs WBC-only replay", g, r)
+    assert n >= 0.95 * len(g.commands) and d == 0.0, (n, d)
+    assert_identical_commands("golden vs WBC-only replay", g, r)

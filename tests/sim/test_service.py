@@ -111,8 +111,8 @@ async def test_lockstep_protocol_with_a_participant(port: int) -> None:
                 await asyncio.wait_for(rec.done.wait(), 60)
             h = await asyncio.to_thread(query_health, sim_rt.session, sim_rt.keys, "sim", 2.0)
             counters = dict(sim_rt.counters)
-    # Ticks: every control step, in order, on the sim's time base.
-    assert rec.ticks == [T0_NS + i * STEP_NS for i in range(TICKS)]
+    # Ticks: every control step after the handshake (step 0), in order, on the sim's time base.
+    assert rec.ticks == [T0_NS + (i + 1) * STEP_NS for i in range(TICKS)]
     steps = sorted({c.step for c in rec.clocks})
     assert steps[: TICKS + 1] == list(range(TICKS + 1))
     for c in rec.clocks:
@@ -120,15 +120,15 @@ async def test_lockstep_protocol_with_a_participant(port: int) -> None:
     # State: stamped with the tick; the participant had it (and every seq in Clock.seqs) before the tick.
     keys = sim_rt.keys
     for i, s in enumerate(rec.states):
-        assert s.capture_ns == rec.ticks[i] and s.seq == i
-        clock = next(c for c in rec.clocks if c.step == i)
+        assert s.capture_ns == rec.ticks[i] and s.seq == i + 1
+        clock = next(c for c in rec.clocks if c.step == i + 1)
         for key, seq in clock.seqs.items():
             if key == keys.robot_command:
                 # the participant's own command, reported in its ClockAck and passed on for others to wait on
                 assert 0 <= seq <= i, (i, seq)
                 continue
             assert rec.seq_at_tick[i].get(key, -1) >= seq, (i, key)
-        assert clock.seqs[keys.robot_state] == i
+        assert clock.seqs[keys.robot_state] == i + 1
     # Cameras: captured every 50 ms, delivered HEAD_LATENCY_MS later (jitter 0), wrist at once.
     head = [f for f in rec.frames if f.camera_id == "head" and f.encoding == "rgb8"]
     assert len(head) >= 6
@@ -140,7 +140,8 @@ async def test_lockstep_protocol_with_a_participant(port: int) -> None:
     assert any(f.encoding == "depth32f" for f in rec.frames)
     # Commands: applied every tick with the tick's stamp; the base accelerates under its limit.
     assert counters["commands_applied"] >= TICKS - 1, counters
-    for c in ("lockstep_stamp_mismatch", "ticks_without_command", "commands_superseded", "commands_malformed"):
+    assert counters["ticks_without_command"] == 1, counters  # the handshake step: nobody acts in it
+    for c in ("lockstep_stamp_mismatch", "commands_superseded", "commands_malformed"):
         assert counters.get(c, 0) == 0, counters
     vx = [s.base_velocity[0] for s in rec.states]
     assert vx[-1] > 0.2 and max(np.diff(vx)) <= 1.0 * 0.01 * 1.05
@@ -177,14 +178,14 @@ async def test_late_participant_catches_up_from_the_republished_tick(port: int) 
             wcfg = ServiceConfig(clock="lockstep", zenoh=client_config(port), lockstep_timeout_s=20.0)
             async with running("wbc", wcfg, fake_wbc(rec, 5)):  # type: ignore[arg-type]
                 await asyncio.wait_for(rec.done.wait(), 60)
-    assert rec.ticks == [T0_NS + i * STEP_NS for i in range(5)]
-    assert [s.seq for s in rec.states] == list(range(5))
+    assert rec.ticks == [T0_NS + (i + 1) * STEP_NS for i in range(5)]
+    assert [s.seq for s in rec.states] == list(range(1, 6))
 
 
 async def test_silent_participant_fails_with_its_name(port: int) -> None:
     """The sim gives up after lockstep_timeout_s and says who did not answer. (Run without tests.harness.running:
     it skips closing the session when the service task fails, and the leaked session hangs pytest at exit.)"""
-    cfg = _sim_cfg(port, lockstep_participants=["ghost"], lockstep_timeout_s=0.5)
+    cfg = _sim_cfg(port, lockstep_participants=["ghost"], lockstep_startup_timeout_s=0.5)
     with router(port):
         session = await asyncio.to_thread(zenoh.open, zenoh_config(cfg.zenoh))
         rt = Runtime("sim", cfg, session, asyncio.get_running_loop(), clock_master=True)

@@ -1,0 +1,51 @@
+"""Lockstep is bit-identical whatever the load: a golden run and a stand-in replay of it, both with a busy-loop
+process on every core (as in CI with a second heavy job), give byte-identical targets, windows, chunks and
+commands. Before the handshake tick (``common.clock.LockstepTicker``) this failed: a target the bridge published in
+the first tick reached the router before the WBC had subscribed, was lost, and the next Clock still named it."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from tests.replay.conftest import record_golden, replay_live
+from tests.replay.streams import load, stale_executions
+from tests.replay.test_pipeline_replay import STALE_ARGS, assert_identical_commands
+
+pytestmark = [pytest.mark.replay, pytest.mark.integration]
+
+
+@contextlib.contextmanager
+def cpu_hog(n: int | None = None) -> Iterator[list[subprocess.Popen[bytes]]]:
+    """One busy-looping process per core (or ``n``), killed on the way out."""
+    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n or os.cpu_count() or 2)]
+    try:
+        yield procs
+    finally:
+        for p in procs:
+            p.kill()
+            p.wait(5)
+
+
+def test_golden_and_replay_are_bit_identical_with_every_core_busy(tmp_path: Path) -> None:
+    with cpu_hog() as hogs:
+        for d in ("golden", "replay"):
+            (tmp_path / d).mkdir()
+        golden = record_golden(tmp_path / "golden", sim_s=2.0)
+        run = replay_live(golden, tmp_path / "replay", ["wbc", "exec_bridge"], ["--lockstep", "--as-policy"])
+        assert all(h.poll() is None for h in hogs), "the load ran throughout"
+    g, r = load(golden.path), load(run.path)
+    assert run.summary["policy"]["missing"] == 0 and golden.launch["stale_executed"] == 0
+    assert stale_executions(r, *STALE_ARGS) == []
+    for name in ("targets", "obs", "chunks"):
+        xg, xr = getattr(g, name), getattr(r, name)
+        common = set(xg) & set(xr)
+        assert len(common) >= 0.95 * len(xg), name
+        assert all(xg[k][1] == xr[k][1] for k in common), f"{name} differ golden vs replay under load"
+    assert_identical_commands("golden vs replay under load", g, r)

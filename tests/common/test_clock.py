@@ -118,5 +118,5 @@ async def test_lockstep_timeout_counts_the_masters_silence_not_the_steps() -> No
     tick = await ticker.__anext__()
     assert tick.t_ns == 10_000_000
     await task
-    with pytest.raises(TopicTimeout, match="no lockstep clock tick for 0.2 s"):
+    with pytest.raises(TopicTimeout, match=r"no lockstep clock tick for 0\.2 s"):
         await ticker.__anext__()  # and real silence still times out

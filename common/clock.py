@@ -33,6 +33,8 @@ class Tick:
     overrun: bool = False
     #: lockstep: the Clock's seqs (last seq per key published before this tick); empty in wall mode
     seqs: dict[str, int] = field(default_factory=dict)
+    #: lockstep: the sim's episode (``Clock.episode``); 0 in wall mode
+    episode: int = 0
 
 
 class Clock(Protocol):
@@ -109,7 +111,8 @@ class LockstepClock:
     ``ack`` is called with every tick once the participant is done with it; ``catch_up`` waits until the
     inputs the sim published before the tick have arrived (``Clock.seqs``). ``timeout_s`` bounds the silence of
     the clock master, not the time between two steps: while it waits for someone else (a participant still
-    loading its model at start-up) it re-publishes its tick, and every copy counts as a sign of life.
+    loading its model at start-up) it re-publishes its tick, and every copy counts as a sign of life. Before the
+    first tick arrives the wait is ``startup_timeout_s`` (the master itself may still be starting).
     """
 
     lockstep = True
@@ -119,6 +122,7 @@ class LockstepClock:
         ack: Callable[[ClockMsg], None] | None = None,
         catch_up: Callable[[dict[str, int]], Awaitable[None]] | None = None,
         timeout_s: float = 10.0,
+        startup_timeout_s: float | None = None,
     ) -> None:
         self._t_ns = 0
         self._started = False
@@ -127,6 +131,8 @@ class LockstepClock:
         self._ack = ack
         self._catch_up = catch_up
         self.timeout_s = timeout_s
+        self.startup_timeout_s = timeout_s if startup_timeout_s is None else startup_timeout_s
+        self._heard_any = False
         self._tickers: list[LockstepTicker] = []
         self._last_step = -1
         self._acked_last = False
@@ -143,6 +149,7 @@ class LockstepClock:
         """Deliver a tick (event-loop thread). The sim re-publishes a tick until it is acknowledged, so
         ticks at or before the last one seen are acknowledged again and otherwise ignored."""
         self._heard = time.monotonic()
+        self._heard_any = True
         if msg.step <= self._last_step:
             if msg.step == self._last_step and self._acked_last:
                 self.ack(msg)
@@ -157,9 +164,10 @@ class LockstepClock:
         waiting_since = time.monotonic()
         while not self._queue:
             self._event.clear()
-            left = max(self._heard, waiting_since) + self.timeout_s - time.monotonic()
+            limit = self.timeout_s if self._heard_any else self.startup_timeout_s  # the master may still start
+            left = max(self._heard, waiting_since) + limit - time.monotonic()
             if left <= 0:
-                raise TopicTimeout(f"no lockstep clock tick for {self.timeout_s} s")
+                raise TopicTimeout(f"no lockstep clock tick for {limit} s")
             with contextlib.suppress(TimeoutError):
                 await asyncio.wait_for(self._event.wait(), left)
         msg = self._queue.popleft()
@@ -234,7 +242,7 @@ class LockstepTicker:
                 t = self._next
                 self._next = (msg.t_ns // self.period_ns + 1) * self.period_ns
                 self._pending = msg
-                tick = Tick(t, self._index, msg.t_ns - t, False, dict(msg.seqs))
+                tick = Tick(t, self._index, msg.t_ns - t, False, dict(msg.seqs), msg.episode)
                 self._index += 1
                 return tick
             self.clock.ack(msg)

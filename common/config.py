@@ -48,6 +48,12 @@ class ServiceConfig(BaseModel):
     log_level: Literal["debug", "info", "warning", "error"] = "info"
     clock: Literal["wall", "lockstep"] = "wall"
     lockstep_timeout_s: float = Field(default=10.0, gt=0, description="max wait for a lockstep tick or its inputs")
+    lockstep_startup_timeout_s: float = Field(
+        default=180.0,
+        gt=0,
+        description="max wait for the first lockstep tick (participants) and for every participant's ack of it "
+        "(the clock master): services may still be loading models",
+    )
     zenoh: ZenohConfig = Field(default_factory=ZenohConfig)
 
     @field_validator("robot_id")

@@ -11,7 +11,9 @@ Layout (``<robot>`` is the robot id, ``<cam>`` a camera id, ``<svc>`` a service 
     hommi/@v1/<robot>/policy/meta                                 PolicyMeta      queryable of the policy server
     hommi/@v1/<robot>/clock                                       Clock           sim (lockstep) -> everyone
     hommi/@v1/<robot>/clock/ack/<svc>                             ClockAck        lockstep participants -> sim
-    hommi/@v1/<robot>/sim/scene                                   SceneStatus     sim
+    hommi/@v1/<robot>/sim/scene                                   SceneStatus     sim (2 Hz)
+    hommi/@v1/<robot>/sim/objects                                 SceneObjects    sim -> bridge (privileged), eval
+    hommi/@v1/<robot>/sim/reset                                   SimReset        eval -> sim
     hommi/@v1/<robot>/live/<svc>                                  liveliness token of each service
     hommi/@v1/<robot>/health/<svc>                                Health          queryable of each service
 
@@ -42,6 +44,8 @@ class Stream(Enum):
     CLOCK = "clock"
     CLOCK_ACK = "clock_ack"
     STATUS = "status"
+    SIM_OBJECTS = "sim_objects"
+    SIM_RESET = "sim_reset"
 
 
 @dataclass(frozen=True)
@@ -69,6 +73,8 @@ QOS: dict[Stream, QoS] = {
     Stream.CLOCK: QoS("block", "real_time", True, "fifo", 1024),
     Stream.CLOCK_ACK: QoS("block", "real_time", True, "fifo", 1024),
     Stream.STATUS: QoS("block", "data_low", False, "latest"),
+    Stream.SIM_OBJECTS: QoS("drop", "data_high", False, "latest"),
+    Stream.SIM_RESET: QoS("block", "real_time", True, "fifo", 16),
 }
 
 LOCKSTEP_QOS: dict[Stream, QoS] = {
@@ -76,6 +82,7 @@ LOCKSTEP_QOS: dict[Stream, QoS] = {
     # In lockstep nothing may be dropped: determinism needs every sample the sim published.
     Stream.CAMERA: QoS("block", "data", False, "latest"),
     Stream.STATE: QoS("block", "data_high", False, "latest"),
+    Stream.SIM_OBJECTS: QoS("block", "data_high", False, "latest"),
 }
 
 
@@ -142,6 +149,14 @@ class Keys:
     @property
     def scene_status(self) -> str:
         return f"{self.prefix}/sim/scene"
+
+    @property
+    def sim_objects(self) -> str:
+        return f"{self.prefix}/sim/objects"
+
+    @property
+    def sim_reset(self) -> str:
+        return f"{self.prefix}/sim/reset"
 
     def live(self, service: str) -> str:
         return f"{self.prefix}/live/{check_id(service, 'service name')}"

@@ -138,6 +138,10 @@ class RobotState(Message):
 # --------------------------------------------------------------------------------------------- policy
 
 
+#: ``PolicyMeta.obs_spec`` entry of a backend that needs ``ObservationWindow.privileged`` (the sim's ground truth).
+PRIVILEGED_INPUT = "privileged"
+
+
 class ObservationWindow(Message):
     """A synchronised observation window (bridge -> policy server), ``T_o`` steps oldest first.
 
@@ -149,6 +153,7 @@ class ObservationWindow(Message):
 
     client_id: Name = Field(pattern=r"^[a-z0-9_]+$")
     request_id: int = Field(ge=0)
+    episode: int = Field(default=0, ge=0, description="the sim's episode (lockstep evaluation); a change resets")
     anchor_ns: int = Field(ge=0, description="latest latency-corrected camera time = timestamps_ns[-1]")
     deadline_ns: int = Field(
         ge=0,
@@ -166,6 +171,10 @@ class ObservationWindow(Message):
     gripper_widths: Arr("float64", (None, 2))  # type: ignore[valid-type]
     base_pose: Pose7Seq
     head_pose: Pose7Seq
+    privileged: list[SceneObjects] = Field(
+        default_factory=list,
+        description="sim only, when the bridge is configured for it: the SceneObjects nearest each step",
+    )
 
     @model_validator(mode="after")
     def _check_steps(self) -> ObservationWindow:
@@ -186,6 +195,8 @@ class ObservationWindow(Message):
         for cam in self.pointmaps:
             if cam not in self.T_odom_camera:
                 raise ValueError(f"T_odom_camera: missing pose for pointmap camera {cam!r}")
+        if self.privileged and len(self.privileged) != t:
+            raise ValueError(f"privileged: expected {t} steps (or none), got {len(self.privileged)}")
         return self
 
     @property
@@ -283,13 +294,15 @@ class RobotCommand(Message):
 
 
 class Clock(Message):
-    """Lockstep sim time. ``seqs`` maps each stream key published before this tick to its last seq."""
+    """Lockstep sim time. ``seqs`` maps each stream key published before this tick to its last seq. ``episode``
+    counts the sim's resets (``SimReset``): a participant that sees it change starts its own episode afresh."""
 
     SCHEMA: ClassVar[str] = "Clock"
 
     t_ns: int = Field(ge=0)
     step: int = Field(ge=0)
     seqs: dict[str, int] = Field(default_factory=dict)
+    episode: int = Field(default=0, ge=0)
 
 
 class ClockAck(Message):
@@ -341,6 +354,48 @@ class SceneStatus(Message):
     detail: dict[str, float] = Field(default_factory=dict)
 
 
+class SceneSnapshot(WireModel):
+    """Ground truth of a sim scene: poses (odometry frame) of furniture, objects and the robot's own frames
+    (``tasks.scene_state.ROBOT_FRAMES``), object joints (rad or m) and object speeds (m/s), by name."""
+
+    poses: dict[Name, Pose7] = Field(default_factory=dict)
+    joints: dict[Name, float] = Field(default_factory=dict)
+    speeds: dict[Name, float] = Field(default_factory=dict)
+
+
+class SceneObjects(Message):
+    """Privileged sim state, published with every robot state on the sim-only key ``sim/objects`` (a driver
+    never publishes it): the scene's state now, as it was at the episode's start, the success predicate and the
+    robot's contacts. For the expert backend (through ``ObservationWindow.privileged``) and evaluation."""
+
+    SCHEMA: ClassVar[str] = "SceneObjects"
+
+    seq: int = Field(ge=0)
+    capture_ns: int = Field(ge=0)
+    scene: str
+    seed: int = Field(ge=0)
+    episode: int = Field(ge=0)
+    episode_start_ns: int = Field(ge=0, description="robot time of the episode's first step")
+    state: SceneSnapshot
+    initial: SceneSnapshot = Field(description="the scene at episode_start_ns")
+    success: bool
+    detail: dict[str, float] = Field(default_factory=dict)
+    collisions: int = Field(ge=0, description="robot-furniture contacts begun this episode")
+    collision_steps: int = Field(ge=0, description="control steps with a robot-furniture contact this episode")
+    furniture_contact: bool = Field(description="the robot touched furniture during the last control step")
+    object_contact: bool = Field(description="the robot touched a manipulated object during the last step")
+
+
+class SimReset(Message):
+    """Start a new episode (evaluation -> sim, key ``sim/reset``): fresh layout from ``seed``, robot at its start
+    posture. The sim applies it between two steps; its next ``Clock`` carries ``episode``."""
+
+    SCHEMA: ClassVar[str] = "SimReset"
+
+    episode: int = Field(gt=0, description="must exceed the sim's current episode")
+    seed: int = Field(ge=0)
+
+
 ALL_MESSAGES: tuple[type[Message], ...] = (
     CameraFrame,
     RobotState,
@@ -353,5 +408,8 @@ ALL_MESSAGES: tuple[type[Message], ...] = (
     ClockAck,
     Health,
     SceneStatus,
+    SceneObjects,
+    SimReset,
 )
 SCHEMAS: dict[str, type[Message]] = {m.SCHEMA: m for m in ALL_MESSAGES}
+ObservationWindow.model_rebuild()  # ``privileged`` names SceneObjects, defined below it

@@ -6,7 +6,9 @@
 Order: router, then sim, wbc, exec_bridge, policy_server. Ctrl-C (or SIGTERM) stops the services, then the
 router, within 2 s (SIGTERM, then SIGKILL for stragglers). With ``--duration`` the launcher follows the robot
 clock on the state stream, collects every service's health, prints one JSON summary as the last stdout line and
-exits non-zero if a service errored or crashed, or the bridge executed a stale action.
+exits non-zero if a service errored or crashed, or the bridge executed a stale action. In simulation the summary's
+``task`` reports the scene's success predicate (from the sim's privileged ``SceneObjects``): success, time to
+success from the episode's start, robot-furniture collisions.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ from common import codec
 from common.config import ServiceConfig, ZenohConfig, load_config, read_yaml
 from common.errors import DecodeError, HommiError
 from common.keys import Keys
-from common.schemas import RobotState
+from common.schemas import RobotState, SceneObjects
 from common.service import query_health, zenoh_config
 
 SERVICES = ("sim", "wbc", "exec_bridge", "policy_server")
@@ -113,10 +115,53 @@ class Launcher:
         return {n: p.returncode for n, p in self.procs.items()}
 
 
+class TaskWatch:
+    """The sim's SceneObjects stream, reduced to the task's outcome (zenoh callback thread)."""
+
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.last: SceneObjects | None = None
+        self.first_success_ns: int | None = None
+
+    def on_sample(self, sample: zenoh.Sample) -> None:
+        try:
+            o = codec.decode(sample.payload.to_bytes(), SceneObjects)
+        except DecodeError:
+            return
+        with self.lock:
+            if self.last is not None and o.episode != self.last.episode:
+                self.first_success_ns = None
+            if o.success and self.first_success_ns is None:
+                self.first_success_ns = o.capture_ns
+            self.last = o
+
+    def summary(self) -> dict[str, Any] | None:
+        with self.lock:
+            o = self.last
+            if o is None:
+                return None
+            t = self.first_success_ns
+            return {
+                "scene": o.scene,
+                "seed": o.seed,
+                "episode": o.episode,
+                "success": t is not None,
+                "time_to_success_s": None if t is None else round((t - o.episode_start_ns) / 1e9, 3),
+                "collisions": o.collisions,
+                "collision_steps": o.collision_steps,
+                "detail": {k: round(v, 4) for k, v in o.detail.items()},
+            }
+
+
 def _summary(
-    session: zenoh.Session, keys: Keys, services: list[str], sim_s: float, crashed: dict[str, int]
+    session: zenoh.Session,
+    keys: Keys,
+    services: list[str],
+    sim_s: float,
+    crashed: dict[str, int],
+    task: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    out: dict[str, Any] = {"sim_time_s": round(sim_s, 3), "services": {}, "crashed": crashed}
+    out: dict[str, Any] = {"sim_time_s": round(sim_s, 3), "services": {}, "crashed": crashed, "task": task}
     errors = len(crashed)
     for s in services:
         h = query_health(session, keys, s, timeout=3.0)
@@ -187,6 +232,8 @@ def main(argv: list[str] | None = None) -> None:
         zc = ZenohConfig(mode="client", connect=common.zenoh.connect)
         session = zenoh.open(zenoh_config(zc))
         sub = session.declare_subscriber(keys.robot_state, on_state)
+        watch = TaskWatch()
+        task_sub = session.declare_subscriber(keys.sim_objects, watch.on_sample)
         t_start = time.monotonic()
         while not stop.is_set():
             launcher.poll_crashes()
@@ -204,10 +251,11 @@ def main(argv: list[str] | None = None) -> None:
             stop.wait(0.05)
         if args.duration > 0:
             sim_s = (last_ns[0] - first_ns[0]) / 1e9 if first_ns else 0.0
-            summary = _summary(session, keys, services, sim_s, launcher.crashed)
+            summary = _summary(session, keys, services, sim_s, launcher.crashed, watch.summary())
             if summary["errors"] or summary["stale_executed"]:
                 rc = 1
         sub.undeclare()
+        task_sub.undeclare()
     except HommiError as e:
         print(f"error: {e}", file=sys.stderr)
         rc = 1

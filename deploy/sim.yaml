@@ -15,6 +15,8 @@ router:
 sim:
   scene: laundry
   seed: 0
+  # the task scenes' start posture (the WBC's nominal posture): hands reach 0.62 m ahead, fingers open sideways
+  joints: {initial_posture: reach}
 
 wbc:
   preset: laundry
@@ -26,6 +28,7 @@ wbc:
 
 exec_bridge:
   client_id: bridge
+  privileged: true  # the sim's ground truth for the expert backend (sim only)
   # the sim delivers every camera 40 ms after capture (sim.cameras.*.latency_ms): correct by the same amount
   cameras:
     head: {timestamp: receive, latency_ms: 40.0}
@@ -34,4 +37,4 @@ exec_bridge:
 
 policy_server:
   backend:
-    name: scripted
+    name: expert  # the scripted expert: solves the scene's task from the sim's privileged state

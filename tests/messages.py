@@ -17,7 +17,10 @@ from common.schemas import (
     PolicyMeta,
     RobotCommand,
     RobotState,
+    SceneObjects,
+    SceneSnapshot,
     SceneStatus,
+    SimReset,
     StreamHealth,
     WbcTarget,
 )
@@ -139,4 +142,26 @@ def examples() -> dict[str, Message]:
             metrics={"m": 0.5},
         ),
         "SceneStatus": SceneStatus(scene="laundry", seed=0, t_ns=1, success=False, detail={"d": 1.0}),
+        "SceneObjects": scene_objects(),
+        "SimReset": SimReset(episode=1, seed=3),
     }
+
+
+def scene_objects(capture_ns: int = 1, episode: int = 0) -> SceneObjects:
+    snap = SceneSnapshot(poses={"cloth": POSE, "robot_base": POSE}, joints={"mat_fold": 3.1}, speeds={"cloth": 0.0})
+    return SceneObjects(
+        seq=0,
+        capture_ns=capture_ns,
+        scene="laundry",
+        seed=2,
+        episode=episode,
+        episode_start_ns=0,
+        state=snap,
+        initial=snap,
+        success=False,
+        detail={"cloth_bin_dx": 0.5},
+        collisions=0,
+        collision_steps=0,
+        furniture_contact=False,
+        object_contact=True,
+    )

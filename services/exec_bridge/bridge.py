@@ -3,6 +3,10 @@
 Per internal tick (``tick_hz``) the service hands in replies and asks ``poll`` for an immediate hold; per target
 tick (``target_hz``) it asks ``target``; per request tick (``request_hz``) it asks ``make_request``.
 
+With ``privileged`` on, the sim's SceneObjects nearest each window step go into the window (the expert backend's
+input). ``new_episode`` starts a lockstep episode afresh (a sim reset): histories before its start, the plan and
+the in-flight request are dropped, the next window carries the new episode id.
+
 Holds are explicit states with a reason (``waiting`` before the first chunk, ``buffer_dry``, ``policy_lost``,
 ``stale_state``, ``stale_camera``, ``stale_action``); entering one is published at once, and leaving one blends
 from the held target into the plan over ``resume_blend_s`` so nothing jumps.
@@ -21,10 +25,19 @@ from common.errors import PolicyError
 from common.geometry import T_to_pose7, point_ahead, pose7_to_T
 from common.pointmap import downsample_nearest
 from common.robot_model import HEAD_FORWARD_AXIS
-from common.schemas import ActionChunk, CameraFrame, ObservationWindow, PolicyMeta, RobotState, WbcTarget
+from common.schemas import (
+    PRIVILEGED_INPUT,
+    ActionChunk,
+    CameraFrame,
+    ObservationWindow,
+    PolicyMeta,
+    RobotState,
+    SceneObjects,
+    WbcTarget,
+)
 from common.stats import Window
 from services.exec_bridge.config import ExecBridgeConfig
-from services.exec_bridge.history import FrameHistory, StateHistory
+from services.exec_bridge.history import FrameHistory, ObjectsHistory, StateHistory
 from services.exec_bridge.schedule import ScheduledBuffer, interp_actions
 
 MS = 1_000_000
@@ -73,6 +86,8 @@ class ExecBridge:
             kind, _, cam = name.partition("/")
             self.frames[(kind, cam)] = FrameHistory(horizon)
         self.states = StateHistory(horizon, int(cfg.state_latency_ms * MS))
+        self.objects = ObjectsHistory(horizon)
+        self.episode = 0
         self.buffer = ScheduledBuffer(cfg.overlap, int(cfg.crossfade_ms * MS))
         self.meta: PolicyMeta | None = None
         self.alive = False
@@ -109,6 +124,24 @@ class ExecBridge:
     def on_state(self, st: RobotState) -> None:
         self.states.add(st)
 
+    def on_objects(self, o: SceneObjects) -> None:
+        self.objects.add(o.capture_ns, o)
+
+    def new_episode(self, episode: int, start_ns: int) -> None:
+        """A sim reset: forget everything before ``start_ns`` and start without a plan (holding: waiting)."""
+        for h in self.frames.values():
+            h.drop_before(start_ns)
+        self.states.drop_before(start_ns)
+        self.objects.drop_before(start_ns)
+        self.buffer.clear()
+        self.in_flight = None
+        self.last_target = None
+        self.hold_reason = "waiting"
+        self.resume_from = None
+        self.had_chunk = False
+        self.episode = episode
+        self.count("episodes")
+
     def set_policy(self, alive: bool, meta: PolicyMeta | None, now_ns: int) -> None:
         """Liveliness / handshake changes. Any change flushes the plan and the in-flight request."""
         if alive and meta is not None:
@@ -120,6 +153,10 @@ class ExecBridge:
                     )
             if meta.action_dim != al.ACTION_DIM:
                 raise PolicyError(f"policy action_dim {meta.action_dim} != {al.ACTION_DIM}")
+            if PRIVILEGED_INPUT in meta.obs_spec and not self.cfg.privileged:
+                raise PolicyError(
+                    f"policy {meta.model_id!r} needs the sim's privileged state: set exec_bridge.privileged=true"
+                )
         if (alive, meta) != (self.alive, self.meta):
             self.buffer.clear()
             self.in_flight = None
@@ -193,10 +230,19 @@ class ExecBridge:
         if any(p is None for p in props):
             self.count("obs_state_gap")
             return None
+        privileged: list[SceneObjects] = []
+        if self.cfg.privileged:
+            for tj in times:
+                hit = self.objects.nearest(int(tj), tol)
+                if hit is None:
+                    self.count("obs_no_privileged")
+                    return None
+                privileged.append(hit[1])
         horizon_ns = meta.action_horizon * meta.dt_ns
         req = ObservationWindow(
             client_id=self.cfg.client_id,
             request_id=self.next_request_id,
+            episode=self.episode,
             anchor_ns=int(anchor),
             deadline_ns=int(anchor + horizon_ns - self.exec_latency_ns),
             dt_ns=obs_dt,
@@ -210,6 +256,7 @@ class ExecBridge:
             gripper_widths=np.stack([p.gripper_widths for p in props]),  # type: ignore[union-attr]
             base_pose=np.stack([p.base_pose for p in props]),  # type: ignore[union-attr]
             head_pose=np.stack([p.head_pose for p in props]),  # type: ignore[union-attr]
+            privileged=privileged,
         )
         self.anchor_age_ms.add((now_ns - anchor) / MS)
         return req

@@ -33,6 +33,11 @@ class ExecBridgeConfig(ServiceConfig):
         default_factory=lambda: {c: CameraInput(latency_ms=30.0) for c in ("head", "wrist_left", "wrist_right")}
     )
     anchor_camera: str = Field(default="head", description="its latest corrected frame time anchors a window")
+    privileged: bool = Field(
+        default=False,
+        description="sim only: subscribe to the sim's SceneObjects and put the one nearest each window step into "
+        "ObservationWindow.privileged (the expert backend needs it; a real robot has none)",
+    )
     tick_hz: float = Field(default=100.0, gt=0, description="internal loop: replies, holds, watchdogs")
     target_hz: float = Field(default=10.0, gt=0)
     request_hz: float = Field(default=10.0, gt=0)
@@ -56,6 +61,12 @@ class ExecBridgeConfig(ServiceConfig):
         default=100.0,
         ge=0,
         description="lockstep only: a reply counts as arrived this much sim time after sending",
+    )
+    lockstep_reply_timeout_s: float = Field(
+        default=60.0,
+        gt=0,
+        description="lockstep only: how long the bridge (and with it the sim) waits for a due reply before it "
+        "gives the request up (counted lockstep_reply_timeouts; the run is then no longer deterministic)",
     )
     meta_timeout_s: float = Field(default=5.0, gt=0)
     lockstep_policy_startup_s: float = Field(

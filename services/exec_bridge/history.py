@@ -1,27 +1,37 @@
-"""Time-indexed sensor histories on the robot clock: camera frames (latency-corrected) and robot state."""
+"""Time-indexed sensor histories on the robot clock: camera frames (latency-corrected), robot state and the sim's
+privileged scene state."""
 
 from __future__ import annotations
 
 import bisect
 from collections import deque
 from dataclasses import dataclass
+from typing import Generic, TypeVar
 
 import numpy as np
 
 from common.geometry import slerp
-from common.schemas import CameraFrame, RobotState
+from common.schemas import CameraFrame, RobotState, SceneObjects
+
+T = TypeVar("T")
 
 
-class FrameHistory:
-    """Frames of one camera stream ordered by corrected capture time ``t_ns``."""
+class TimedHistory(Generic[T]):
+    """Messages of one stream ordered by (corrected) capture time ``t_ns``; nearest-in-time lookup."""
 
     def __init__(self, horizon_ns: int) -> None:
         self.horizon_ns = horizon_ns
         self._t: deque[int] = deque()
-        self._f: deque[CameraFrame] = deque()
+        self._f: deque[T] = deque()
         self.out_of_order = 0
 
-    def add(self, t_ns: int, frame: CameraFrame) -> None:
+    def drop_before(self, t_ns: int) -> None:
+        """Forget everything older than ``t_ns`` (a new episode)."""
+        while self._t and self._t[0] < t_ns:
+            self._t.popleft()
+            self._f.popleft()
+
+    def add(self, t_ns: int, frame: T) -> None:
         if self._t and t_ns <= self._t[-1]:
             self.out_of_order += 1  # a reordered or duplicate frame never rewrites history
             return
@@ -35,7 +45,7 @@ class FrameHistory:
     def latest_t(self) -> int | None:
         return self._t[-1] if self._t else None
 
-    def nearest(self, t_ns: int, tol_ns: int) -> tuple[int, CameraFrame] | None:
+    def nearest(self, t_ns: int, tol_ns: int) -> tuple[int, T] | None:
         """The frame closest to ``t_ns`` if within ``tol_ns``."""
         if not self._t:
             return None
@@ -50,6 +60,10 @@ class FrameHistory:
         if best is None:
             return None
         return ts[best[1]], self._f[best[1]]
+
+
+FrameHistory = TimedHistory[CameraFrame]
+ObjectsHistory = TimedHistory[SceneObjects]
 
 
 @dataclass(frozen=True)
@@ -88,6 +102,12 @@ class StateHistory:
         if cut > 64:  # amortised trimming
             del self._t[:cut]
             del self._s[:cut]
+
+    def drop_before(self, t_ns: int) -> None:
+        """Forget every state older than ``t_ns`` (a new episode)."""
+        cut = bisect.bisect_left(self._t, t_ns)
+        del self._t[:cut]
+        del self._s[:cut]
 
     @property
     def latest(self) -> RobotState | None:

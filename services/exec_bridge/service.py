@@ -6,7 +6,8 @@ Policy liveliness (``live/<policy_service>``) drives the handshake: on appearanc
 policy's metadata and starts over with an empty plan; on loss it holds within one internal tick.
 
 Lockstep: a reply counts as arrived ``lockstep_policy_latency_ms`` of sim time after its request was sent; at
-that tick the bridge waits for it (the sim waits for the bridge), so the loop stays deterministic.
+that tick the bridge waits for it (the sim waits for the bridge), so the loop stays deterministic. A change of the
+Clock's episode (a sim reset) starts the bridge's episode afresh (``ExecBridge.new_episode``).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import zenoh
 from common import codec
 from common.errors import DecodeError, PolicyError, TopicTimeout
 from common.keys import Stream
-from common.schemas import ActionChunk, CameraFrame, ObservationWindow, PolicyMeta, RobotState, WbcTarget
+from common.schemas import ActionChunk, CameraFrame, ObservationWindow, PolicyMeta, RobotState, SceneObjects, WbcTarget
 from common.service import Runtime
 from services.exec_bridge.bridge import ExecBridge
 from services.exec_bridge.config import ExecBridgeConfig
@@ -53,6 +54,8 @@ async def run(rt: Runtime, cfg: ExecBridgeConfig) -> None:
             on_message=lambda f, k=kind: bridge.on_frame(k, f),
         )
     rt.subscribe("state", rt.keys.robot_state, RobotState, Stream.STATE, on_message=bridge.on_state)
+    if cfg.privileged:
+        rt.subscribe("objects", rt.keys.sim_objects, SceneObjects, Stream.SIM_OBJECTS, on_message=bridge.on_objects)
     replies = rt.subscribe(
         "actions",
         rt.keys.policy_actions(cfg.client_id),
@@ -109,13 +112,15 @@ async def run(rt: Runtime, cfg: ExecBridgeConfig) -> None:
             now = rt.clock.now_ns()
             if tick.overrun:
                 rt.count("overruns")
+            if tick.episode != bridge.episode:  # lockstep: the sim was reset, this tick is the episode's first
+                bridge.new_episode(tick.episode, tick.t_ns)
             while not live_events.empty():
                 await handle_live(live_events.get_nowait(), now)
             # Lockstep: the reply is due at sent + latency; wait for it so the run is deterministic.
             fl = bridge.in_flight
             if rt.clock.lockstep and fl is not None and now >= fl.sent_ns + lat_ns and bridge.alive:
                 try:
-                    chunk = await replies.get(timeout=cfg.request_timeout_ms / 1e3)
+                    chunk = await replies.get(timeout=cfg.lockstep_reply_timeout_s)
                     bridge.on_reply(chunk, now)
                 except TopicTimeout:
                     rt.count("lockstep_reply_timeouts")

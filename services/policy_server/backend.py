@@ -49,7 +49,7 @@ class PolicyBackend(Protocol):
         """Actions (action_horizon, 23), float64, odometry frame. Raise ``PolicyError`` on failure."""
 
     def reset(self) -> None:
-        """Forget episode state (called when a client (re)connects)."""
+        """Forget episode state (called before the first window of a new episode, ``ObservationWindow.episode``)."""
 
 
 class BackendConfig(BaseModel):
@@ -65,6 +65,7 @@ class BackendConfig(BaseModel):
 BACKENDS: dict[str, str] = {
     "scripted": "services.policy_server.scripted:make_backend",
     "hold": "services.policy_server.hold:make_backend",
+    "expert": "services.policy_server.expert:make_backend",
     "hommi": "services.policy_server.hommi.backend:make_backend",
 }
 

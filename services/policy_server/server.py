@@ -9,6 +9,8 @@
 - A request whose queue wait already exceeds its budget (``deadline - anchor``) is answered ``expired`` instead of
   being inferred.
 - The liveliness token appears only after the backend has been built and warmed up.
+- A window whose ``episode`` differs from the client's previous one (a sim reset in a lockstep evaluation)
+  resets the backend first (``PolicyBackend.reset``), on the worker thread, before its inference.
 """
 
 from __future__ import annotations
@@ -54,6 +56,7 @@ class PolicyServer:
         self.infer_ms = Window(cfg.stats_window, cfg.stats_skip)
         self.total_ms = Window(cfg.stats_window, cfg.stats_skip)
         self.last_request: dict[str, int] = {}
+        self.episodes: dict[str, int] = {}  # worker thread only
         rt.add_health_metrics(lambda: {**self.infer_ms.summary("infer_ms"), **self.total_ms.summary("total_ms")})
 
     # ------------------------------------------------------------------------------------------ requests
@@ -106,6 +109,10 @@ class PolicyServer:
         t_start = time.monotonic()
         empty = np.zeros((0, 23))
         try:
+            if self.episodes.setdefault(obs.client_id, obs.episode) != obs.episode:
+                self.episodes[obs.client_id] = obs.episode
+                self.backend.reset()
+                self.rt.loop.call_soon_threadsafe(self.rt.count, "episodes")
             actions = np.asarray(self.backend.infer(obs), dtype=np.float64)
             want = (self.backend.meta.action_horizon, 23)
             if actions.shape != want or not np.isfinite(actions).all():

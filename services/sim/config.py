@@ -33,6 +33,34 @@ READY_POSE_DEG: dict[str, float] = {
 }
 
 
+#: A "reach" posture for the task scenes: both TCPs 0.62 m ahead of the base origin, 0.85 m high, 0.32 m apart,
+#: fingers opening sideways (TCP x axis along -+y), approach tilted 35 deg forward from vertical (least-squares IK
+#: on the model, torso pitch sum kept). The WBC's nominal posture is the start posture, so with this one the base
+#: stands 0.27 m behind the hands instead of 0.13 m (ready): the hands reach onto a table without the whole-body
+#: IK pushing the base into it.
+REACH_POSE_DEG: dict[str, float] = {
+    "torso_1": 49.1,
+    "torso_2": -98.2,
+    "torso_3": 49.1,
+    "left_arm_0": -52.6,
+    "left_arm_1": -1.0,
+    "left_arm_2": 15.7,
+    "left_arm_3": -65.3,
+    "left_arm_4": -8.1,
+    "left_arm_5": 79.1,
+    "left_arm_6": 93.7,
+    "right_arm_0": -52.6,
+    "right_arm_1": 1.0,
+    "right_arm_2": -15.7,
+    "right_arm_3": -65.3,
+    "right_arm_4": 8.1,
+    "right_arm_5": 79.1,
+    "right_arm_6": -93.7,
+    "head_1": 30.0,
+}
+POSTURES: dict[str, dict[str, float]] = {"ready": READY_POSE_DEG, "reach": REACH_POSE_DEG}
+
+
 class _Section(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
@@ -152,8 +180,11 @@ class JointServoConfig(_Section):
     limits: dict[str, tuple[float, float]] = Field(
         default_factory=dict, description="tighter joint limits (rad) than the model's, by joint name"
     )
+    initial_posture: Literal["ready", "reach"] = Field(
+        default="ready", description="named start posture (READY_POSE_DEG, REACH_POSE_DEG); unnamed joints at 0"
+    )
     initial_deg: dict[str, float] = Field(
-        default_factory=lambda: dict(READY_POSE_DEG), description="start posture (deg); unnamed joints start at 0"
+        default_factory=dict, description="start posture overrides on top of initial_posture (deg, by joint)"
     )
 
     @field_validator("limits", "initial_deg")
@@ -211,13 +242,11 @@ class SimConfig(ServiceConfig):
     lockstep_participants: list[str] = Field(
         default_factory=lambda: ["wbc"], description="services whose ClockAck the sim waits for at every tick"
     )
-    lockstep_startup_timeout_s: float = Field(
-        default=180.0,
-        gt=0,
-        description="lockstep: max wait for every participant's ack of step 0 (the handshake; models may be loading)",
-    )
     lockstep_republish_s: float = Field(
         default=0.5, gt=0, description="re-publish the pending tick (and its inputs) this often while waiting"
+    )
+    episode_align_s: float = Field(
+        default=1.0, ge=0, description="a new episode (SimReset) starts at the next multiple of this (0 = at once)"
     )
     scene_status_hz: float = Field(default=2.0, gt=0, le=100, description="SceneStatus publish rate (sim time)")
     realtime_max_lag_s: float = Field(

@@ -2,10 +2,15 @@
 
 One control step ``k`` at sim time ``t_k``:
 
-1. ``tick()``: the RobotState at ``t_k`` (every ``state_every`` steps), a capture of every camera whose schedule
-   is due at ``t_k`` (rendered now, queued for delivery), every queued frame whose delivery time is ``<= t_k``
-   (``receive_ns = t_k``), and a SceneStatus every ``1 / scene_status_hz`` of sim time;
+1. ``tick()``: the RobotState and the privileged SceneObjects at ``t_k`` (every ``state_every`` steps), a capture
+   of every camera whose schedule is due at ``t_k`` (rendered now, queued for delivery), every queued frame whose
+   delivery time is ``<= t_k`` (``receive_ns = t_k``), and a SceneStatus every ``1 / scene_status_hz`` of sim
+   time;
 2. ``advance(command)``: apply the newest command (or none) and step physics to ``t_{k+1}``.
+
+``new_episode(episode, seed)`` resets the plant between two steps (a ``SimReset``): fresh layout, start posture,
+camera schedules and noise from ``seed``; time continues, from the next multiple of ``episode_align_s``, so an
+episode's sensor and control timing is the same whichever episode it is and the run stays monotonic.
 
 The service publishes what ``tick`` returns (plus, in lockstep, the Clock for step ``k``) before it calls
 ``advance``. Nothing here reads a wall clock.
@@ -18,9 +23,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from common.schemas import CameraFrame, RobotCommand, RobotState, SceneStatus
+from common.schemas import CameraFrame, RobotCommand, RobotState, SceneObjects, SceneSnapshot, SceneStatus
 from services.sim.frames import CameraSchedule, to_messages
 from services.sim.plant import CAPTURE_CAMERAS, SimPlant
+from tasks.scene_state import SceneState
 
 
 @dataclass
@@ -33,6 +39,7 @@ class TickOutput:
     frames: list[tuple[str, CameraFrame]] = field(default_factory=list)  # (kind, frame), delivery order
     status: SceneStatus | None = None
     status_changed: bool = False
+    objects: SceneObjects | None = None
     render_ms: dict[str, float] = field(default_factory=dict)  # per captured camera at this step
 
 
@@ -44,17 +51,37 @@ class SimLoop:
         self.cfg = plant.cfg
         self.step = 0
         self.state_seq = 0
+        self.episode = 0
         self._status_every_ns = round(1e9 / self.cfg.scene_status_hz)
-        self._next_status_ns = plant.t_ns
-        self.last_success: bool | None = None
         self.render_history: dict[str, deque[float]] = {}
+        for cam in CAPTURE_CAMERAS:
+            if getattr(self.cfg.cameras, cam).enabled:
+                self.render_history[cam] = deque(maxlen=200)
+        self._start_episode()
+
+    def _start_episode(self) -> None:
+        p = self.plant
+        self.episode_start_ns = p.t_ns
+        self._next_status_ns = p.t_ns
+        self.last_success: bool | None = None
+        self._initial = _snapshot(p.initial_state)
         self.schedules: dict[str, CameraSchedule] = {}
         for i, cam in enumerate(CAPTURE_CAMERAS):
             c = getattr(self.cfg.cameras, cam)
             if c.enabled:
-                rng = np.random.default_rng([plant.seed, 2 + i])
-                self.schedules[cam] = CameraSchedule(cam, c, plant.t_ns, rng)
-                self.render_history[cam] = deque(maxlen=200)
+                rng = np.random.default_rng([p.seed, 2 + i])
+                self.schedules[cam] = CameraSchedule(cam, c, p.t_ns, rng)
+
+    def new_episode(self, episode: int, seed: int) -> None:
+        """Reset the plant for episode ``episode`` (between ``advance`` and the next ``tick``)."""
+        if episode <= self.episode:
+            raise ValueError(f"episode {episode} does not follow the current episode {self.episode}")
+        align = round(self.cfg.episode_align_s * 1e9)
+        t = self.plant.t_ns
+        start = -(-t // align) * align if align > 0 else t
+        self.plant.reset(seed, t_ns=start)
+        self.episode = episode
+        self._start_episode()
 
     @property
     def t_ns(self) -> int:
@@ -64,10 +91,12 @@ class SimLoop:
         p = self.plant
         t = p.t_ns
         state = None
+        objects = None
         if self.step % self.cfg.state_every == 0:
             state = p.state(seq=self.state_seq)
+            objects = self._objects(self.state_seq)
             self.state_seq += 1
-        out = TickOutput(self.step, t, state)
+        out = TickOutput(self.step, t, state, objects=objects)
         for cam, sch in self.schedules.items():
             if sch.due(t):
                 images = p.capture(cam)
@@ -86,6 +115,27 @@ class SimLoop:
             self.last_success = ev.success
         return out
 
+    def _objects(self, seq: int) -> SceneObjects:
+        p = self.plant
+        v = p.evaluate()
+        c = p.contacts
+        return SceneObjects(
+            seq=seq,
+            capture_ns=p.t_ns,
+            scene=p.scene.name,
+            seed=p.seed,
+            episode=self.episode,
+            episode_start_ns=self.episode_start_ns,
+            state=_snapshot(p.scene_state()),
+            initial=self._initial,
+            success=v.success,
+            detail=v.detail,
+            collisions=c.collisions,
+            collision_steps=c.collision_steps,
+            furniture_contact=c.furniture_now,
+            object_contact=c.object_now,
+        )
+
     def advance(self, command: RobotCommand | None) -> None:
         self.plant.step(command)
         self.step += 1
@@ -93,3 +143,7 @@ class SimLoop:
     def render_p50_ms(self) -> dict[str, float]:
         hist = {cam: list(h) for cam, h in list(self.render_history.items())}
         return {cam: float(np.median(h)) for cam, h in hist.items() if h}
+
+
+def _snapshot(st: SceneState) -> SceneSnapshot:
+    return SceneSnapshot(poses=dict(st.poses), joints=dict(st.joints), speeds=dict(st.speeds))

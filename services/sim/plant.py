@@ -39,18 +39,62 @@ from common.robot_model import COMMAND_JOINTS, NameMap
 from common.schemas import RobotCommand, RobotState
 from services.sim.cameras import CameraRenderer, T_base_camera_pose7, add_depth_noise, pinhole_intrinsics
 from services.sim.commands import CheckedCommand, CommandLimits, CommandRejected, check_command
-from services.sim.config import SimConfig
+from services.sim.config import POSTURES, SimConfig
 from services.sim.frames import CameraImages
 from services.sim.model import HEAD_LEFT_CAM, HEAD_RIGHT_CAM, RobotIndex, build_robot_spec, tune_gains
 from services.sim.render_profile import DecimationReport, apply_render_profile
-from services.sim.scenes import Evaluation, Scene, StartPose, make_scene
+from services.sim.scenes import Scene, StartPose, make_scene
 from services.sim.stereo import StereoDepth
+from tasks.scene_state import ROBOT_BASE, ROBOT_HEAD, ROBOT_TCP_LEFT, ROBOT_TCP_RIGHT, SceneState, Verdict
 
 log = logging.getLogger("hommi.sim.plant")
 
 CAPTURE_CAMERAS = ("head", "wrist_left", "wrist_right")
 _NEAR_M = 0.01
 _FAR_M = 60.0
+
+
+class ContactMonitor:
+    """Robot-furniture and robot-object contacts, checked after every physics step.
+
+    ``furniture_now`` / ``object_now``: any such contact during the last control step; ``collisions``: how many
+    times since the reset a robot-furniture contact began (a control step with one after one without);
+    ``collision_steps``: control steps with one."""
+
+    def __init__(self, robot: frozenset[int], furniture: frozenset[int]) -> None:
+        self.robot = robot
+        self.furniture = furniture
+        self.reset()
+
+    def reset(self) -> None:
+        self.collisions = 0
+        self.collision_steps = 0
+        self.furniture_now = False
+        self.object_now = False
+        self._furniture = False
+        self._object = False
+        self.last_pair: tuple[int, int] | None = None
+
+    def update(self, data: mujoco.MjData) -> None:
+        for c in data.contact[: data.ncon]:
+            g1, g2 = int(c.geom1), int(c.geom2)
+            r1, r2 = g1 in self.robot, g2 in self.robot
+            if r1 == r2:
+                continue  # robot-robot (never: no self-contacts) or scene-scene
+            other = g2 if r1 else g1
+            if other in self.furniture:
+                self._furniture = True
+                self.last_pair = (g1, g2)
+            else:
+                self._object = True
+
+    def end_step(self) -> None:
+        if self._furniture:
+            self.collision_steps += 1
+            if not self.furniture_now:
+                self.collisions += 1
+        self.furniture_now, self.object_now = self._furniture, self._object
+        self._furniture = self._object = False
 
 
 @dataclass(frozen=True)
@@ -82,6 +126,10 @@ class SimPlant:
         self.data = mujoco.MjData(self.model)
         self.idx = RobotIndex.build(self.model, self.names)
         self.scene.bind(self.model)
+        self.scene.bind_state(self.model)
+        robot = set(int(b) for b in self.idx.robot_bodies)
+        self._robot_geoms = frozenset(g for g in range(self.model.ngeom) if int(self.model.geom_bodyid[g]) in robot)
+        self.contacts = ContactMonitor(self._robot_geoms, self.scene.furniture_geoms)
         self.limits = self._limits(cfg)
         self.physics_dt_ns = round(cfg.physics_dt * 1e9)
         self.control_dt_ns = cfg.substeps * self.physics_dt_ns
@@ -122,12 +170,16 @@ class SimPlant:
 
     def _initial_q(self) -> np.ndarray:
         q = np.zeros(len(COMMAND_JOINTS))
-        for name, deg in self.cfg.joints.initial_deg.items():
+        j = self.cfg.joints
+        for name, deg in (POSTURES[j.initial_posture] | j.initial_deg).items():
             q[COMMAND_JOINTS.index(name)] = math.radians(deg)
         return np.clip(q, self.limits.q_lo, self.limits.q_hi)
 
-    def reset(self, seed: int | None = None) -> StartPose:
-        """Back to the start: posture, gripper widths, a fresh seeded scene layout, time ``start_time_s``."""
+    def reset(self, seed: int | None = None, t_ns: int | None = None) -> StartPose:
+        """Back to the start: posture, gripper widths, a fresh seeded scene layout, time ``start_time_s``.
+
+        With ``t_ns`` (a new episode of a running sim) time continues at ``t_ns`` instead and the service
+        counters are kept; everything else, the contact monitor included, starts over."""
         self.seed = self.cfg.seed if seed is None else seed
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
@@ -138,8 +190,10 @@ class SimPlant:
         mujoco.mj_forward(m, d)
         self.start_pose = start
         self._noise_rng = np.random.default_rng([self.seed, 1])
-        self.t_ns = round(self.cfg.start_time_s * 1e9)
-        self.steps = 0
+        self.t_ns = round(self.cfg.start_time_s * 1e9) if t_ns is None else t_ns
+        self.contacts.reset()
+        if t_ns is None:
+            self.steps = 0
         self._q_target = self._q0.copy()
         self._q_ref = self._q0.copy()
         self._dq_ff = np.zeros(len(COMMAND_JOINTS))
@@ -150,8 +204,10 @@ class SimPlant:
         self._watchdog = False
         self._hold_cmd = False
         self.last_command: CheckedCommand | None = None
-        self.counters.clear()
+        if t_ns is None:
+            self.counters.clear()
         self._write_ctrl()
+        self.initial_state = self.scene_state()
         return start
 
     def _set_finger_qpos(self, widths: np.ndarray) -> None:
@@ -257,10 +313,12 @@ class SimPlant:
             self._base_feed_forward()
             d.ctrl[idx.base_act] = self._v_ref  # base-frame servos (site transmission on the base)
             mujoco.mj_step(m, d)
+            self.contacts.update(d)
         self._q_ref = self._q_target.copy()
         d.ctrl[idx.joint_act] = self._q_ref
         self.t_ns += n * self.physics_dt_ns
         self.steps += 1
+        self.contacts.end_step()
 
     def apply(self, command: RobotCommand, dt_s: float) -> None:
         """``services.wbc.plant.Plant`` protocol: apply ``command`` and advance ``dt_s`` seconds."""
@@ -327,8 +385,23 @@ class SimPlant:
             mode="hold" if self.holding else "ok",
         )
 
-    def evaluate(self) -> Evaluation:
-        return self.scene.evaluate(self.model, self.data)
+    def evaluate(self) -> Verdict:
+        """The task's success predicate on ``scene_state()`` (never succeeds without a task)."""
+        task = self.scene.task
+        return Verdict(False, {}) if task is None else task.success(self.scene_state())
+
+    def scene_state(self) -> SceneState:
+        """The scene's state (``Scene.state``) plus the robot's base, TCP and head poses (privileged ground
+        truth in the world = odometry frame)."""
+        st = self.scene.state(self.model, self.data)
+        idx = self.idx
+        robot = {
+            ROBOT_BASE: self.base_pose(),
+            ROBOT_TCP_LEFT: self._site_pose(idx.tcp_sites[0]),
+            ROBOT_TCP_RIGHT: self._site_pose(idx.tcp_sites[1]),
+            ROBOT_HEAD: self._site_pose(idx.head_site),
+        }
+        return SceneState(st.poses | robot, st.joints, st.speeds)
 
     # ------------------------------------------------------------------------------------------ cameras
     @property

@@ -1,8 +1,9 @@
 """The sim service: a ``SimLoop`` wired to zenoh, on exactly the keys and messages of the robot driver.
 
 Publishes RobotState (``keys.robot_state``), CameraFrames (``keys.camera(cam, kind)``), SceneStatus
-(``keys.scene_status``) and, in lockstep, the Clock (``keys.clock``); subscribes to RobotCommand
-(``keys.robot_command``) and, in lockstep, ClockAck (``keys.clock_ack_any``). The plant lives on one worker
+(``keys.scene_status``), the privileged SceneObjects with every state (``keys.sim_objects``, sim only) and, in
+lockstep, the Clock (``keys.clock``); subscribes to RobotCommand (``keys.robot_command``), SimReset
+(``keys.sim_reset``) and, in lockstep, ClockAck (``keys.clock_ack_any``). The plant lives on one worker
 thread (it owns the GL context); the event loop only publishes and waits.
 
 Lockstep (``clock: lockstep``), at each control step ``k`` with time ``t_k``:
@@ -19,7 +20,11 @@ Lockstep (``clock: lockstep``), at each control step ``k`` with time ``t_k``:
       commands are read from a zenoh FIFO channel, not a callback: zenoh-python runs every callback subscriber
       on its own thread, so a callback could hand the tick's ack to the loop before the command sent ahead of
       it (measured: 1 in 10 ticks), while a channel already holds the command when the ack callback runs;
-  (e) step physics ``control_dt`` (``control_dt / physics_dt`` substeps).
+  (e) step physics ``control_dt`` (``control_dt / physics_dt`` substeps);
+  (f) apply the newest SimReset received (read from a FIFO channel like the commands, so one a participant
+      published before its ack is always here): a new episode (``SimLoop.new_episode``) whose first tick is
+      step k+1, with ``Clock.episode`` incremented. A reset that does not advance the episode is rejected
+      (counted ``resets_rejected``).
 
 Wall mode (``clock: wall``): sim time starts at ``time.monotonic_ns()`` and each step waits for the wall clock
 to reach it; if the sim falls more than ``realtime_max_lag_s`` behind it skips ahead (counted as
@@ -41,7 +46,7 @@ import zenoh
 from common import codec
 from common.errors import DecodeError, TopicTimeout
 from common.keys import Stream
-from common.schemas import CameraFrame, ClockAck, Message, RobotCommand, RobotState, SceneStatus
+from common.schemas import CameraFrame, ClockAck, Message, RobotCommand, RobotState, SceneObjects, SceneStatus, SimReset
 from common.schemas import Clock as ClockMsg
 from common.service import Inbox, Outbox, Runtime
 from services.sim.config import SimConfig
@@ -68,6 +73,7 @@ class SimService:
         k = rt.keys
         self._state_out = rt.publisher("state", k.robot_state, RobotState, Stream.STATE)
         self._scene_out = rt.publisher("scene", k.scene_status, SceneStatus, Stream.STATUS)
+        self._objects_out = rt.publisher("objects", k.sim_objects, SceneObjects, Stream.SIM_OBJECTS)
         self._clock_out = rt.publisher("clock", k.clock, ClockMsg, Stream.CLOCK) if self.lockstep else None
         self._cam_out: dict[tuple[str, str], Outbox[CameraFrame]] = {}
         self._last: dict[str, tuple[Outbox[Any], Message]] = {}
@@ -75,6 +81,9 @@ class SimService:
         self.commands: Inbox[RobotCommand] = Inbox(rt, "command", k.robot_command, RobotCommand, rt.qos[Stream.COMMAND])
         rt.inboxes["command"] = self.commands
         self._cmd_sub = rt.session.declare_subscriber(k.robot_command, zenoh.handlers.FifoChannel(1024))
+        self.resets: Inbox[SimReset] = Inbox(rt, "reset", k.sim_reset, SimReset, rt.qos[Stream.SIM_RESET])
+        rt.inboxes["reset"] = self.resets
+        self._reset_sub = rt.session.declare_subscriber(k.sim_reset, zenoh.handlers.FifoChannel(64))
         self._acks: dict[int, set[str]] = {}
         self._ack_seqs: dict[str, int] = {}
         self._ack_event = asyncio.Event()
@@ -121,10 +130,11 @@ class SimService:
         return out
 
     def close(self) -> None:
-        try:
-            self._cmd_sub.undeclare()
-        except Exception as e:  # the session may already be closed
-            log.debug("command subscriber undeclare failed", extra={"error": str(e)})
+        for sub in (self._cmd_sub, self._reset_sub):
+            try:
+                sub.undeclare()
+            except Exception as e:  # the session may already be closed
+                log.debug("subscriber undeclare failed", extra={"error": str(e)})
         if self.plant is not None:
             plant = self.plant
             self._executor.submit(plant.close)
@@ -138,6 +148,8 @@ class SimService:
     def _publish(self, tick: TickOutput) -> None:
         if tick.state is not None:
             self._put(self._state_out, tick.state)
+        if tick.objects is not None:
+            self._put(self._objects_out, tick.objects)
         for kind, frame in tick.frames:
             self._put(self._cam_out[(frame.camera_id, kind)], frame)
         if tick.status is not None:
@@ -158,7 +170,7 @@ class SimService:
     def _seqs(self) -> dict[str, int]:
         """Last seq per key published before this tick: the sim's own streams, and what each participant
         reported in its ClockAck (e.g. the bridge's targets, which the WBC must see at the next tick)."""
-        outs: list[Outbox[Any]] = [self._state_out, *self._cam_out.values()]
+        outs: list[Outbox[Any]] = [self._state_out, self._objects_out, *self._cam_out.values()]
         return self._ack_seqs | {o.key: o.last_seq for o in outs if o.last_seq >= 0}
 
     def _republish(self, clock: ClockMsg) -> None:
@@ -197,6 +209,35 @@ class SimService:
         if t_ns is not None and cmd.stamp_ns != t_ns:
             self.rt.count("lockstep_stamp_mismatch")
         return cmd
+
+    def _newest_reset(self) -> SimReset | None:
+        """The newest SimReset since the last step (older ones superseded, malformed ones counted)."""
+        newest = None
+        while (sample := self._reset_sub.try_recv()) is not None:
+            try:
+                msg = codec.decode(sample.payload.to_bytes(), SimReset)
+            except DecodeError as e:
+                self.resets.rejected += 1
+                self.resets.last_error = str(e)
+                continue
+            self.resets.inject(msg)
+            newest = msg
+        self.resets.drain()
+        return newest
+
+    async def _apply_reset(self) -> None:
+        assert self.loop is not None
+        r = self._newest_reset()
+        if r is None:
+            return
+        if r.episode <= self.loop.episode:
+            self.rt.count("resets_rejected")
+            log.warning("reset rejected", extra={"episode": r.episode, "current": self.loop.episode})
+            return
+        await self._in_plant(self.loop.new_episode, r.episode, r.seed)
+        self.clock.set(self.loop.t_ns)
+        self.rt.count("resets")
+        log.info("new episode", extra={"episode": r.episode, "seed": r.seed, "t_ns": self.loop.t_ns})
 
     def _on_ack(self, ack: ClockAck) -> None:
         if ack.service not in self.cfg.lockstep_participants or ack.step < self._step:
@@ -253,11 +294,12 @@ class SimService:
             tick = await self._in_plant(self.loop.tick)
             self._step = tick.step
             self._publish(tick)
-            clock = ClockMsg(t_ns=tick.t_ns, step=tick.step, seqs=self._seqs())
+            clock = ClockMsg(t_ns=tick.t_ns, step=tick.step, seqs=self._seqs(), episode=self.loop.episode)
             self._clock_out.put(clock)
             await self._wait_acks(clock)
             cmd = self._newest_command(tick.t_ns)
             await self._in_plant(self.loop.advance, cmd)
+            await self._apply_reset()
             self._after_step()
 
     async def _run_wall(self) -> None:
@@ -275,6 +317,7 @@ class SimService:
             self._publish(tick)
             cmd = self._newest_command(None)
             await self._in_plant(self.loop.advance, cmd)
+            await self._apply_reset()
             self._after_step()
 
     # ------------------------------------------------------------------------------------------ health

@@ -1,7 +1,9 @@
 """The WBC service: RobotState (latest) + WbcTarget (fifo) in, RobotCommand out, every tick at ``rate_hz``.
 
 In lockstep the runtime hands out tick ``t`` only once the sim's state for ``t`` has arrived, and the tick is
-acknowledged when the loop asks for the next one, so the command for ``t`` is published before looping.
+acknowledged when the loop asks for the next one, so the command for ``t`` is published before looping. The WBC
+applies exactly the targets the tick's Clock names (by seq), and when the Clock's episode changes (a sim reset)
+it starts over: controller reset, every target of the old episode dropped.
 Health: counters of the controller (holds, infeasible, violations, watchdog, ...) plus ``overruns`` (ticks
 that started more than a period late), ``no_state`` and ``bad_state``; metrics with windowed solve/step times,
 tracking errors and (wall clock) tick lateness, refreshed every ``health_every_ticks``.
@@ -20,7 +22,7 @@ from services.wbc.config import WbcConfig
 from services.wbc.controller import COUNTERS, StateError, WholeBodyController
 
 log = logging.getLogger("hommi.wbc")
-SERVICE_COUNTERS = ("overruns", "no_state", "bad_state", "published")
+SERVICE_COUNTERS = ("overruns", "no_state", "bad_state", "published", "episodes")
 #: Rejected solutions are logged with what was wrong, the first this many times (the counter counts all).
 MAX_VIOLATION_LOGS = 20
 
@@ -50,6 +52,7 @@ async def run(rt: Runtime, cfg: WbcConfig) -> None:
     lateness = Window(cfg.stats_window)
     ticker = rt.clock.ticker(cfg.period_ns)
     pending: list[WbcTarget] = []
+    episode = 0
     async for tick in ticker:
         if tick.overrun:
             rt.count("overruns")
@@ -65,6 +68,13 @@ async def run(rt: Runtime, cfg: WbcConfig) -> None:
             limit = tick.seqs.get(targets.key, -1)
             due = [t for t in pending if t.seq <= limit]
             pending = [t for t in pending if t.seq > limit]
+            if tick.episode != episode:
+                # A new episode: the targets named here were published during the old one.
+                episode = tick.episode
+                due = []
+                ctrl.reset()
+                pushed = dict.fromkeys(COUNTERS, 0)
+                rt.count("episodes")
         else:
             due, pending = pending, []
         for tgt in due:

@@ -35,6 +35,10 @@ def lockstep_config(
     cfg["common"]["zenoh"]["connect"] = [f"tcp/127.0.0.1:{port}"]
     cfg["router"]["listen"] = [f"tcp/127.0.0.1:{port}"]
     cfg["sim"]["scene"] = scene
+    if backend is None or backend.get("name") != "expert":
+        # the scripted/learned backends' tests move around the SDK's ready posture and need no ground truth
+        cfg["sim"]["joints"] = {"initial_posture": "ready"}
+        cfg["exec_bridge"]["privileged"] = False
     if small:
         cfg["sim"]["cameras"] = {
             "head": {"width": 128, "height": 128, "streams": ["rgb", "pointmap"]},

@@ -12,10 +12,10 @@ import pytest
 from common.geometry import T_inv, make_T, pose7_to_T
 from common.pointmap import valid_points
 from services.sim.cameras import T_base_camera_pose7, add_depth_noise, pinhole_intrinsics
-from services.sim.config import StereoConfig
+from services.sim.config import READY_POSE_DEG, StereoConfig
 from services.sim.frames import CameraImages
 from services.sim.plant import SimPlant
-from services.sim.scenes import Evaluation, Scene, StartPose
+from services.sim.scenes import Scene, StartPose
 from tests.sim.conftest import sim_config, small_cameras
 
 WALL_NORMAL = np.array([-0.94, 0.2, 0.28])  # faces the robot, tilted in yaw and pitch
@@ -59,9 +59,6 @@ class WallScene(Scene):
 
     def randomize(self, model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator) -> StartPose:
         return StartPose()
-
-    def evaluate(self, model: mujoco.MjModel, data: mujoco.MjData) -> Evaluation:
-        return Evaluation(False)
 
 
 def _wall_plant(**kw: object) -> SimPlant:
@@ -126,7 +123,7 @@ def test_head_camera_axes_follow_opencv(plant: SimPlant) -> None:
     the robot's right, y down; the right camera sits one baseline along the left camera's +x."""
     T_left = _T_base_cam(plant, "head")
     z, x, y = T_left[:3, 2], T_left[:3, 0], T_left[:3, 1]
-    tilt = np.deg2rad(plant.cfg.joints.initial_deg["head_1"] + plant.cfg.mounts.head_pitch_deg)
+    tilt = np.deg2rad((READY_POSE_DEG | plant.cfg.joints.initial_deg)["head_1"] + plant.cfg.mounts.head_pitch_deg)
     np.testing.assert_allclose(z, (np.cos(tilt), 0.0, -np.sin(tilt)), atol=0.02)
     np.testing.assert_allclose(x, (0.0, -1.0, 0.0), atol=0.02)
     assert y[2] < -0.8

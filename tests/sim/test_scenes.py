@@ -11,10 +11,10 @@ import pytest
 from common.errors import ConfigError
 from services.sim.plant import SimPlant
 from services.sim.scenes import SCENES, make_scene
-from services.sim.scenes import delivery as dl
-from services.sim.scenes import laundry as ld
-from services.sim.scenes import tablescape as ts
 from services.sim.scenes.base import free_qpos, mocap_id, yaw_quat
+from tasks import delivery as dl
+from tasks import laundry as ld
+from tasks import tablescape as ts
 from tests.sim.conftest import sim_config
 
 _PLANTS: dict[str, SimPlant] = {}
@@ -97,8 +97,9 @@ def test_laundry_bin_is_lower_than_the_table_and_on_both_sides(plants: dict[str,
     sides = set()
     for seed in range(8):
         p = _plant(plants, "laundry", seed)
-        sides.add(p.evaluate().detail["bin_side"])
-        assert abs(p.data.mocap_pos[mocap_id(p.model, "bin")][1]) > 1.0  # beside the robot, not in front
+        y = p.data.mocap_pos[mocap_id(p.model, "bin")][1]
+        sides.add(float(np.sign(y)))
+        assert abs(y) > 1.0  # beside the robot, not in front
     assert sides == {-1.0, 1.0}
 
 

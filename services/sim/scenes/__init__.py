@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from common.errors import ConfigError, options
-from services.sim.scenes.base import Evaluation, Scene, StartPose
+from services.sim.scenes.base import Scene, StartPose
 from services.sim.scenes.delivery import DeliveryScene
 from services.sim.scenes.empty import EmptyScene
 from services.sim.scenes.laundry import LaundryScene
@@ -24,7 +24,6 @@ __all__ = [
     "SCENES",
     "DeliveryScene",
     "EmptyScene",
-    "Evaluation",
     "LaundryScene",
     "Scene",
     "StartPose",

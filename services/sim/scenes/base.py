@@ -1,21 +1,26 @@
-"""What a task scene is: bodies added to the robot's spec, a seeded layout, and a success predicate.
+"""What a task scene is: bodies added to the robot's spec, a seeded layout, the scene's state and its success
+predicate, in MuJoCo. Layouts, dimensions, predicates and the expert are the task's (``tasks.<name>``); a scene
+only builds and reads the bodies.
 
 A scene builds its bodies once (``build``), binds to the compiled model (``bind``), lays itself out from a seeded
-generator at every reset (``randomize``: furniture are mocap bodies, so a new layout needs no recompile) and
-evaluates its success predicate on the sim state (``evaluate``). Scene objects collide with the robot, the floor
-and each other (``model.OBJECT_BITS``).
+generator at every reset (``randomize``: furniture are mocap bodies, so a new layout needs no recompile), reports
+its state (``state``: furniture and object poses, object joints, all in the world = odometry frame) and evaluates
+the task's predicate on it (``evaluate``). Scene objects collide with the robot, the floor and each other
+(``model.OBJECT_BITS``); ``furniture_geoms`` are the geoms the robot must never touch (counted by the plant).
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from types import ModuleType
 from typing import ClassVar
 
 import mujoco
 import numpy as np
 
 from services.sim.model import OBJECT_BITS
+from tasks.scene_state import SceneState
 
 
 @dataclass(frozen=True)
@@ -27,18 +32,20 @@ class StartPose:
     yaw: float = 0.0
 
 
-@dataclass(frozen=True)
-class Evaluation:
-    """A success predicate's verdict and the numbers it was decided on (published in ``SceneStatus.detail``)."""
-
-    success: bool
-    detail: dict[str, float] = field(default_factory=dict)
-
-
 class Scene(ABC):
     """Base of every task scene."""
 
     name: ClassVar[str]
+    #: The task module (``tasks.<name>``: ``success(SceneState)``, ``expert_plan``, ...); None = no task.
+    task: ClassVar[ModuleType | None] = None
+    #: Bodies the robot must not touch (mocap furniture), by name; also reported in ``state``.
+    furniture: ClassVar[tuple[str, ...]] = ()
+    #: World geoms the robot must not touch, by name prefix (walls).
+    furniture_geom_prefixes: ClassVar[tuple[str, ...]] = ()
+    #: Manipulated objects: state name -> body name.
+    objects: ClassVar[dict[str, str]] = {}
+    #: Object joints reported in ``state``: state name -> joint name.
+    joints: ClassVar[dict[str, str]] = {}
 
     @abstractmethod
     def build(self, spec: mujoco.MjSpec) -> None:
@@ -51,9 +58,46 @@ class Scene(ABC):
     def randomize(self, model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator) -> StartPose:
         """Lay the scene out (mocap poses, free-body qpos) and return the robot's start pose."""
 
-    @abstractmethod
-    def evaluate(self, model: mujoco.MjModel, data: mujoco.MjData) -> Evaluation:
-        """The task's success predicate on the current state."""
+    def bind_state(self, model: mujoco.MjModel) -> None:
+        """Ids of everything ``state`` and ``furniture_geoms`` read (called by the plant after ``bind``)."""
+        names = {n: n for n in self.furniture} | self.objects
+        self._state_bodies = {k: body_id(model, b) for k, b in names.items()}
+        self._state_joints = {}
+        for k, j in self.joints.items():
+            jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j)
+            if jid < 0:
+                raise KeyError(f"scene joint {j!r} not in the model")
+            self._state_joints[k] = int(model.jnt_qposadr[jid])
+        furniture_bodies = {body_id(model, b) for b in self.furniture}
+        self._furniture_geoms = frozenset(
+            g
+            for g in range(model.ngeom)
+            if int(model.geom_bodyid[g]) in furniture_bodies
+            or any((model.geom(g).name or "").startswith(p) for p in self.furniture_geom_prefixes)
+        )
+
+    @property
+    def furniture_geoms(self) -> frozenset[int]:
+        return self._furniture_geoms
+
+    def state(self, model: mujoco.MjModel, data: mujoco.MjData) -> SceneState:
+        """Furniture and object poses (world frame) and object joints, now."""
+        poses = {}
+        for k, b in self._state_bodies.items():
+            q = data.xquat[b].copy()
+            poses[k] = np.concatenate([data.xpos[b], q if q[0] >= 0 else -q])
+        speeds = {}
+        for k in self.objects:
+            b = self._state_bodies[k]
+            j = int(model.body_jntadr[b])
+            if j >= 0 and model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE:
+                d = int(model.jnt_dofadr[j])
+                speeds[k] = float(np.linalg.norm(data.qvel[d : d + 3]))
+            else:  # a body on a hinge (the mat's top panel): linear velocity of its frame, from the last forward pass
+                v = np.zeros(6)
+                mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_BODY, b, v, 0)
+                speeds[k] = float(np.linalg.norm(v[3:]))
+        return SceneState(poses, {k: float(data.qpos[a]) for k, a in self._state_joints.items()}, speeds)
 
 
 # --------------------------------------------------------------------------------------------- helpers
@@ -167,15 +211,3 @@ def set_mocap(data: mujoco.MjData, mid: int, pos: tuple[float, float, float], ya
 def set_free(data: mujoco.MjData, qadr: int, pos: tuple[float, float, float], yaw: float) -> None:
     data.qpos[qadr : qadr + 3] = pos
     data.qpos[qadr + 3 : qadr + 7] = yaw_quat(yaw)
-
-
-def to_local(pos_world: np.ndarray, origin: np.ndarray, quat: np.ndarray) -> np.ndarray:
-    """A world point in the frame (origin, quat)."""
-    R = np.zeros(9)
-    mujoco.mju_quat2Mat(R, quat)
-    return R.reshape(3, 3).T @ (np.asarray(pos_world) - np.asarray(origin))
-
-
-def planar_yaw(quat: np.ndarray) -> float:
-    w, x, y, z = quat
-    return float(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from services.sim.scenes.base import Evaluation, Scene, StartPose
+from services.sim.scenes.base import Scene, StartPose
 
 
 class EmptyScene(Scene):
@@ -16,6 +16,3 @@ class EmptyScene(Scene):
 
     def randomize(self, model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator) -> StartPose:
         return StartPose()
-
-    def evaluate(self, model: mujoco.MjModel, data: mujoco.MjData) -> Evaluation:
-        return Evaluation(False, {})

@@ -1,0 +1,249 @@
+"""``laundry`` (paper: approach a table, grasp a cloth with both hands, find the bin, navigate, drop it in).
+
+Layout (seeded): a table in front of the robot (0.75 m high), a cloth on it near the robot's edge, and an open bin
+lower than the table (0.35 m) to the robot's left or right, out of the head camera's initial view. The robot
+starts near the origin facing +x.
+
+The cloth is a **rigid proxy**: a 30 x 40 x 3 cm, 0.3 kg slab (a folded towel; x = depth, y = width) with two
+pinch folds on top, 4 cm high, 1.6 cm thick and 10 cm long along its x axis, near its left and right edges (a
+parallel gripper cannot pinch a flat rigid slab lying on a table; a real towel offers a fold). A MuJoCo flex
+cloth plus contacts against the robot's hundreds of collision pieces does not keep real time on 2 cores.
+
+Success: the cloth's centre is inside the bin's inner footprint and below its rim.
+
+Expert (start posture ``reach``: fingers open sideways, approach tilted 35 deg forward from vertical): turn with
+the cloth, reach both hands over the folds, descend, pinch, lift 15 cm; look at the bin while backing away; turn
+and drive to a drop pose chosen clear of table and bin; lower the cloth over the bin, open, retreat.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from common.geometry import make_T, point_ahead, pose7_to_T
+from common.robot_model import HEAD_FORWARD_AXIS
+from tasks.navigation import Rect, base_clear, route
+from tasks.plan import HandEyePlan, Keyframe, Limits, PlanBuilder
+from tasks.pose2 import Pose2, wrap
+from tasks.scene_state import ROBOT_BASE, ROBOT_HEAD, ROBOT_TCP_LEFT, ROBOT_TCP_RIGHT, SceneState, Verdict
+
+NAME = "laundry"
+TABLE_HALF = (0.4, 0.6)
+TABLE_H = 0.75
+CLOTH_HALF = (0.15, 0.2, 0.015)
+CLOTH_MASS = 0.3
+#: Pinch folds on the cloth's top face: centres (cloth frame, x and |y|) and half extents (x, y, z).
+FOLD_X = -0.09
+FOLD_Y = 0.15
+FOLD_HALF = (0.05, 0.008, 0.02)
+BIN_INNER_HALF = (0.25, 0.2)
+BIN_H = 0.35
+BIN_WALL = 0.01
+TIMEOUT_S = 90.0
+
+OBJECTS = ("table", "bin", "cloth")
+
+
+@dataclass(frozen=True)
+class LaundryLayout:
+    table: Pose2
+    bin: Pose2
+    cloth: Pose2
+    start: Pose2
+
+    @property
+    def cloth_z(self) -> float:
+        return TABLE_H + CLOTH_HALF[2] + 0.001
+
+
+def sample_layout(rng: np.random.Generator) -> LaundryLayout:
+    """A seeded layout. The cloth's centre lies 17-23 cm behind the table's near edge (the folds within reach)."""
+    table_x = 0.35 + 0.2 + TABLE_HALF[0] + rng.uniform(0.0, 0.1)
+    table_y = rng.uniform(-0.1, 0.1)
+    table = Pose2(table_x, table_y, rng.uniform(-0.05, 0.05))
+    side = float(rng.choice([-1.0, 1.0]))  # +1 = robot's left
+    bin_ = Pose2(rng.uniform(-0.3, 0.6), side * rng.uniform(1.3, 1.8), rng.uniform(-0.5, 0.5))
+    near = -TABLE_HALF[0] + CLOTH_HALF[0] + 0.02 + rng.uniform(0.0, 0.06)
+    cloth_xy = table.point(near, rng.uniform(-0.15, 0.15))
+    cloth = Pose2(float(cloth_xy[0]), float(cloth_xy[1]), table.yaw + rng.uniform(-0.3, 0.3))
+    start = Pose2(rng.uniform(-0.1, 0.0), rng.uniform(-0.05, 0.05), rng.uniform(-0.1, 0.1))
+    return LaundryLayout(table, bin_, cloth, start)
+
+
+def success(state: SceneState) -> Verdict:
+    cloth = state.pose("cloth")
+    b = state.pose("bin")
+    local = np.linalg.inv(pose7_to_T(b)) @ np.append(cloth[:3], 1.0)
+    inside = abs(local[0]) < BIN_INNER_HALF[0] and abs(local[1]) < BIN_INNER_HALF[1]
+    below_rim = 0.0 < local[2] < BIN_H
+    return Verdict(
+        bool(inside and below_rim),
+        {"cloth_bin_dx": float(local[0]), "cloth_bin_dy": float(local[1]), "cloth_bin_dz": float(local[2])},
+    )
+
+
+# --------------------------------------------------------------------------------------------- expert
+
+#: The grasp frame follows the cloth's yaw up to this far from the table's (the base turns with it).
+GRASP_MAX_YAW = 0.25
+#: The TCP (between the fingertips) sits this far below the fold's top when pinching.
+PINCH_DEPTH = 0.025
+OPEN_W, CLOSED_W = 0.075, 0.0
+LIFT = 0.15
+#: Clearance (m) of the base footprint from furniture during the whole plan.
+MARGIN = 0.10
+#: Clearance of the base footprint from the table while grasping (the hands reach over it).
+MARGIN_GRASP = 0.06
+BACK_OFF = 0.35
+DROP_MAX_SKEW = 0.3  # rad: the cloth's long side within this of the bin's long side
+BIN_CLEARANCE = 0.05  # the base keeps this from the bin (lower than the base top: never drive over it)
+DROP_TCP_Z = BIN_H + 0.17
+
+
+def _obstacles(table: Pose2, bin_: Pose2) -> list[Rect]:
+    return [
+        Rect(table, TABLE_HALF[0], TABLE_HALF[1]),
+        Rect(bin_, BIN_INNER_HALF[0] + BIN_WALL * 2, BIN_INNER_HALF[1] + BIN_WALL * 2, BIN_CLEARANCE),
+    ]
+
+
+def fold_points(cloth: Pose2, z_top: float) -> tuple[np.ndarray, np.ndarray]:
+    """World positions of the left and right folds' top centre (left = the cloth's +y)."""
+    out = []
+    for sy in (1.0, -1.0):
+        xy = cloth.point(FOLD_X, sy * FOLD_Y)
+        out.append(np.array([xy[0], xy[1], z_top]))
+    return out[0], out[1]
+
+
+def expert_plan(initial: SceneState, t0_ns: int, limits: Limits | None = None) -> HandEyePlan:
+    """The whole episode's hand-eye motion from the scene as it was at the episode's start.
+
+    The whole-body IK puts the base where the arms are nearest their nominal (start) posture, so the plan keeps
+    both hands at their start offsets from a virtual base wherever it can (``Hands``): then that virtual base
+    is where the real base goes, and its footprint can be planned clear of the furniture."""
+    lim = limits or Limits()
+    base0 = Pose2.from_pose7(initial.pose(ROBOT_BASE))
+    table = Pose2.from_pose7(initial.pose("table"))
+    bin_ = Pose2.from_pose7(initial.pose("bin"))
+    cloth_pose = initial.pose("cloth")
+    cloth = Pose2.from_pose7(cloth_pose)
+    obstacles = _obstacles(table, bin_)
+    hands = Hands.from_start(base0, pose7_to_T(initial.pose(ROBOT_TCP_LEFT)), pose7_to_T(initial.pose(ROBOT_TCP_RIGHT)))
+    gaze0 = point_ahead(initial.pose(ROBOT_HEAD), HEAD_FORWARD_AXIS)
+    start = Keyframe(0.0, base0, hands.left, hands.right, gaze0, np.full(2, OPEN_W + 0.02), "start")
+    b = PlanBuilder(t0_ns, start, lim)
+
+    # Grasp frame: the folds' midpoint, yawed like the cloth (within GRASP_MAX_YAW of the table's yaw).
+    z_top = float(cloth_pose[2]) + CLOTH_HALF[2] + 2 * FOLD_HALF[2]
+    fold_l, fold_r = fold_points(cloth, z_top)
+    yaw = table.yaw + float(np.clip(wrap(cloth.yaw - table.yaw), -GRASP_MAX_YAW, GRASP_MAX_YAW))
+    mid = 0.5 * (fold_l + fold_r)
+    grasp_base = hands.base_for(mid, yaw)
+    grasp_base = _clear_back(grasp_base, obstacles)
+    cloth_centre = np.array([cloth.x, cloth.y, float(cloth_pose[2])])
+    pinch_l = make_T(hands.R_left(yaw), fold_l - np.array([0.0, 0.0, PINCH_DEPTH]))
+    pinch_r = make_T(hands.R_right(yaw), fold_r - np.array([0.0, 0.0, PINCH_DEPTH]))
+
+    def above(T: np.ndarray, d: float) -> np.ndarray:
+        out = T.copy()
+        out[:3, 3] += d * T[:3, 2]  # back along the approach (the TCP's +z: up and back)
+        return out
+
+    b.move("approach", base=grasp_base, look_at=cloth_centre)
+    b.move("approach", world_left=above(pinch_l, 0.12), world_right=above(pinch_r, 0.12), widths=(OPEN_W, OPEN_W))
+    b.move("grasp", world_left=pinch_l, world_right=pinch_r)
+    b.move("grasp", widths=(CLOSED_W, CLOSED_W), min_s=0.6)
+    b.hold("grasp", 0.3)
+    lift_l, lift_r = b.last.left.copy(), b.last.right.copy()
+    lift_l[2, 3] += LIFT
+    lift_r[2, 3] += LIFT
+    b.move("lift", left=lift_l, right=lift_r)
+
+    # Carry: look at the bin, back away from the table, turn and drive to the drop pose.
+    bin_centre = np.array([bin_.x, bin_.y, BIN_H * 0.6])
+    b.move("search", look_at=bin_centre, min_s=0.8)
+    back = grasp_base.compose(Pose2(-BACK_OFF, 0.0, 0.0))
+    b.move("carry", base=back)
+    # The cloth centre relative to the carried hands (base frame), to place it over the bin.
+    rel_cloth = grasp_base.inv_T() @ np.append(cloth_centre, 1.0)
+    hands_mid = 0.5 * (lift_l[:3, 3] + lift_r[:3, 3])
+    cloth_ahead = float(rel_cloth[0] - hands_mid[0])
+    drop_base = _drop_base(bin_, back, obstacles, hands_mid[0] + cloth_ahead, float(rel_cloth[1]))
+    for p in route(back, drop_base, obstacles, MARGIN)[1:]:
+        b.move("carry", base=p)
+
+    # Place: lower the cloth into the bin (its centre over the bin's centre), open, retreat.
+    place_l, place_r = lift_l.copy(), lift_r.copy()
+    place_l[2, 3] = place_r[2, 3] = DROP_TCP_Z
+    b.move("place", left=place_l, right=place_r, look_at=np.array([bin_.x, bin_.y, 0.1]))
+    b.hold("place", 0.3)
+    b.move("release", widths=(OPEN_W, OPEN_W), min_s=0.5)
+    b.hold("release", 0.5)
+    up_l, up_r = place_l.copy(), place_r.copy()
+    up_l[2, 3] += 0.15
+    up_r[2, 3] += 0.15
+    b.move("retreat", left=up_l, right=up_r)
+    b.move("retreat", left=hands.left, right=hands.right, base=drop_base.compose(Pose2(-0.2, 0.0, 0.0)))
+    return b.build()
+
+
+@dataclass(frozen=True)
+class Hands:
+    """Both TCPs' start poses in the start base frame (the WBC's nominal posture), and grasp rotations that keep
+    each hand's start orientation relative to a base yawed by ``yaw``."""
+
+    left: np.ndarray
+    right: np.ndarray
+
+    @staticmethod
+    def from_start(base: Pose2, T_left: np.ndarray, T_right: np.ndarray) -> Hands:
+        return Hands(base.inv_T() @ T_left, base.inv_T() @ T_right)
+
+    def R_left(self, yaw: float) -> np.ndarray:
+        return Pose2(0.0, 0.0, yaw).T()[:3, :3] @ self.left[:3, :3]
+
+    def R_right(self, yaw: float) -> np.ndarray:
+        return Pose2(0.0, 0.0, yaw).T()[:3, :3] @ self.right[:3, :3]
+
+    def base_for(self, mid_world: np.ndarray, yaw: float) -> Pose2:
+        """The base pose (yaw ``yaw``) that puts the hands' nominal midpoint over ``mid_world`` (x, y)."""
+        m = 0.5 * (self.left[:3, 3] + self.right[:3, 3])
+        c, s = math.cos(yaw), math.sin(yaw)
+        return Pose2(float(mid_world[0] - (c * m[0] - s * m[1])), float(mid_world[1] - (s * m[0] + c * m[1])), yaw)
+
+
+def _clear_back(base: Pose2, obstacles: list[Rect]) -> Pose2:
+    """``base`` moved back along its heading until its footprint clears the obstacles by MARGIN_GRASP."""
+    for k in range(41):
+        p = base.compose(Pose2(-0.01 * k, 0.0, 0.0))
+        if base_clear(p, obstacles, MARGIN_GRASP):
+            return p
+    raise ValueError(f"no clear grasp pose behind {base}")
+
+
+def _drop_base(bin_: Pose2, frm: Pose2, obstacles: list[Rect], cloth_x: float, cloth_y: float) -> Pose2:
+    """A base pose that holds the carried cloth's centre (``cloth_x``, ``cloth_y`` in the base frame) over the
+    bin's centre with the cloth's long side along the bin's long side (the robot faces along the bin's y axis,
+    within DROP_MAX_SKEW), clear of table and bin and reachable on a clear route from ``frm``; the first such in
+    order of travel and turning."""
+    candidates = []
+    for side in (math.pi / 2, -math.pi / 2):
+        for skew in np.linspace(-DROP_MAX_SKEW, DROP_MAX_SKEW, 5):
+            a = bin_.yaw + side + float(skew)
+            c, s = math.cos(a), math.sin(a)
+            pose = Pose2(bin_.x - (c * cloth_x - s * cloth_y), bin_.y - (s * cloth_x + c * cloth_y), wrap(a))
+            cost = math.hypot(pose.x - frm.x, pose.y - frm.y) + 0.5 * abs(wrap(a - frm.yaw)) + 0.5 * abs(float(skew))
+            candidates.append((cost, pose))
+    for _, pose in sorted(candidates):
+        if not base_clear(pose, obstacles, MARGIN):
+            continue
+        try:
+            route(frm, pose, obstacles, MARGIN)
+        except ValueError:
+            continue
+        return pose
+    raise ValueError(f"no clear drop pose around the bin at {bin_}")

@@ -9,9 +9,13 @@ DURATION  ?=
 SET       ?=
 PYTEST_ARGS ?=
 FILE      ?=
+POLICY    ?= expert
+SCENE     ?= laundry
+N         ?= 20
+EVAL_ARGS ?=
 BASE_PYTHON ?= python3
 
-.PHONY: venv up test test-fast lint format bench bench-codec bench-sim bench-wbc bench-bridge bench-policy \
+.PHONY: venv up eval test test-fast lint format bench bench-codec bench-sim bench-wbc bench-bridge bench-policy \
         bench-record bench-cameras record replay info router clean
 
 $(STAMP): pyproject.toml
@@ -31,6 +35,11 @@ venv: $(STAMP)
 up: venv
 	MUJOCO_GL=egl $(PY) -m deploy.launch --config $(CONFIG) $(if $(DURATION),--duration $(DURATION)) \
 		$(foreach s,$(SET),--set $(s))
+
+## Closed-loop evaluation: N seeded lockstep episodes (results.json/.md/.png in eval_out/<policy>_<scene>).
+## `make eval POLICY=/path/ckpt EVAL_ARGS="--policy-config rgb_only" SCENE=delivery N=20`
+eval: venv
+	MUJOCO_GL=egl $(PY) -m tools.evaluate --policy $(POLICY) --scene $(SCENE) --episodes $(N) $(EVAL_ARGS)
 
 test: venv
 	MUJOCO_GL=egl $(PY) -m pytest $(PYTEST_ARGS)

@@ -22,6 +22,7 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 from typing import Any
 
 import zenoh
@@ -55,12 +56,31 @@ def _wait_port(host: str, port: int, timeout: float) -> bool:
     return False
 
 
+def service_env(base: dict[str, str] | None = None) -> dict[str, str]:
+    """The environment of the service processes: headless EGL rendering, unbuffered logs."""
+    env = dict(os.environ if base is None else base)
+    env.setdefault("MUJOCO_GL", "egl")
+    env.setdefault("PYTHONUNBUFFERED", "1")
+    return env
+
+
 class Launcher:
-    def __init__(self, config: str, services: list[str], overrides: list[str], env: dict[str, str]) -> None:
+    """Starts the router and the services as ``python -m <module>`` processes and stops them. With ``log_dir``
+    each process's output goes to ``<log_dir>/<name>.log`` instead of this process's stderr."""
+
+    def __init__(
+        self,
+        config: str,
+        services: list[str],
+        overrides: list[str],
+        env: dict[str, str],
+        log_dir: Path | None = None,
+    ) -> None:
         self.config = config
         self.services = services
         self.overrides = overrides
         self.env = env
+        self.log_dir = log_dir
         self.procs: dict[str, subprocess.Popen[bytes]] = {}
         self.stop = threading.Event()
         self.crashed: dict[str, int] = {}
@@ -71,10 +91,16 @@ class Launcher:
             svc, _, rest = o.partition(":")
             if svc in (name, "all"):
                 cmd += ["--set", rest]
+        if self.log_dir is not None:
+            self.log_dir.mkdir(parents=True, exist_ok=True)
+            with open(self.log_dir / f"{name}.log", "ab") as log:
+                self.procs[name] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=self.env)
+            return
         # Children print logs on stderr; their stdout goes to our stderr so the summary stays the last stdout line.
         self.procs[name] = subprocess.Popen(cmd, stdout=sys.stderr, stderr=None, env=self.env)
 
     def start(self, router: bool = True) -> None:
+        """Router first (unless ``router`` is False: one is already up), then every service."""
         raw = read_yaml(self.config)
         listen = (raw.get("router") or {}).get("listen", ["tcp/127.0.0.1:7447"])
         if router:
@@ -204,10 +230,7 @@ def main(argv: list[str] | None = None) -> None:
     except (HommiError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)
-    env = dict(os.environ)
-    env.setdefault("MUJOCO_GL", "egl")
-    env.setdefault("PYTHONUNBUFFERED", "1")
-    launcher = Launcher(args.config, services, args.set, env)
+    launcher = Launcher(args.config, services, args.set, service_env())
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())

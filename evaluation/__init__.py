@@ -1,0 +1,1 @@
+"""Closed-loop evaluation (issue 10): see evaluation/closed_loop.py."""

@@ -219,6 +219,11 @@ class ActionChunk(Message):
     anchor_ns: int = Field(ge=0)
     dt_ns: int = Field(gt=0)
     actions: Arr("float64", (None, ACTION_DIM))  # type: ignore[valid-type]
+    head_pose: Pose7Seq | None = Field(
+        default=None,
+        description="6-DoF head poses (odometry frame) due with the actions, from a policy whose metadata says "
+        "head_pose (the rgb_only baseline): a WBC in head-pose mode tracks them instead of the look-at point",
+    )
     timings_ms: dict[str, float] = Field(default_factory=dict)
     status: Literal["ok", "error", "expired"] = "ok"
     error: str = ""
@@ -227,6 +232,8 @@ class ActionChunk(Message):
     def _check_actions(self) -> ActionChunk:
         if self.status == "ok" and self.actions.shape[0] < 1:
             raise ValueError("actions: at least one action is required when status is 'ok'")
+        if self.head_pose is not None and self.head_pose.shape[0] != self.actions.shape[0]:
+            raise ValueError(f"head_pose: expected {self.actions.shape[0]} poses, got {self.head_pose.shape[0]}")
         return self
 
     def times_ns(self) -> np.ndarray:
@@ -245,6 +252,7 @@ class PolicyMeta(Message):
     action_horizon: int = Field(gt=0)
     action_dim: int = ACTION_DIM
     obs_spec: dict[str, list[int]] = Field(default_factory=dict, description="input name -> per-step shape")
+    head_pose: bool = Field(default=False, description="every chunk carries ActionChunk.head_pose")
     ready: bool = False
 
 
@@ -262,6 +270,11 @@ class WbcTarget(Message):
     ee_left: Pose7 = Field(description="left TCP target in odometry")
     ee_right: Pose7 = Field(description="right TCP target in odometry")
     look_at: Vec3 = Field(description="gaze point in odometry")
+    head_pose: Pose7 | None = Field(
+        default=None,
+        description="6-DoF head target in odometry (rgb_only baseline; a WBC in head-pose mode tracks it with the "
+        "whole body instead of pointing the neck at look_at)",
+    )
     gripper_widths: Vec2
     hold: bool = False
     hold_reason: str = ""

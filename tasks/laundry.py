@@ -25,7 +25,8 @@ import numpy as np
 
 from common.geometry import make_T, point_ahead, pose7_to_T
 from common.robot_model import HEAD_FORWARD_AXIS
-from tasks.navigation import Rect, base_clear, route
+from tasks.hands import Hands, clear_back
+from tasks.navigation import Rect, base_clear, route, route_cost
 from tasks.plan import HandEyePlan, Keyframe, Limits, PlanBuilder
 from tasks.pose2 import Pose2, wrap
 from tasks.scene_state import ROBOT_BASE, ROBOT_HEAD, ROBOT_TCP_LEFT, ROBOT_TCP_RIGHT, SceneState, Verdict
@@ -143,7 +144,7 @@ def expert_plan(initial: SceneState, t0_ns: int, limits: Limits | None = None) -
     yaw = table.yaw + float(np.clip(wrap(cloth.yaw - table.yaw), -GRASP_MAX_YAW, GRASP_MAX_YAW))
     mid = 0.5 * (fold_l + fold_r)
     grasp_base = hands.base_for(mid, yaw)
-    grasp_base = _clear_back(grasp_base, obstacles)
+    grasp_base = clear_back(grasp_base, obstacles, MARGIN_GRASP)
     cloth_centre = np.array([cloth.x, cloth.y, float(cloth_pose[2])])
     pinch_l = make_T(hands.R_left(yaw), fold_l - np.array([0.0, 0.0, PINCH_DEPTH]))
     pinch_r = make_T(hands.R_right(yaw), fold_r - np.array([0.0, 0.0, PINCH_DEPTH]))
@@ -191,40 +192,6 @@ def expert_plan(initial: SceneState, t0_ns: int, limits: Limits | None = None) -
     return b.build()
 
 
-@dataclass(frozen=True)
-class Hands:
-    """Both TCPs' start poses in the start base frame (the WBC's nominal posture), and grasp rotations that keep
-    each hand's start orientation relative to a base yawed by ``yaw``."""
-
-    left: np.ndarray
-    right: np.ndarray
-
-    @staticmethod
-    def from_start(base: Pose2, T_left: np.ndarray, T_right: np.ndarray) -> Hands:
-        return Hands(base.inv_T() @ T_left, base.inv_T() @ T_right)
-
-    def R_left(self, yaw: float) -> np.ndarray:
-        return Pose2(0.0, 0.0, yaw).T()[:3, :3] @ self.left[:3, :3]
-
-    def R_right(self, yaw: float) -> np.ndarray:
-        return Pose2(0.0, 0.0, yaw).T()[:3, :3] @ self.right[:3, :3]
-
-    def base_for(self, mid_world: np.ndarray, yaw: float) -> Pose2:
-        """The base pose (yaw ``yaw``) that puts the hands' nominal midpoint over ``mid_world`` (x, y)."""
-        m = 0.5 * (self.left[:3, 3] + self.right[:3, 3])
-        c, s = math.cos(yaw), math.sin(yaw)
-        return Pose2(float(mid_world[0] - (c * m[0] - s * m[1])), float(mid_world[1] - (s * m[0] + c * m[1])), yaw)
-
-
-def _clear_back(base: Pose2, obstacles: list[Rect]) -> Pose2:
-    """``base`` moved back along its heading until its footprint clears the obstacles by MARGIN_GRASP."""
-    for k in range(41):
-        p = base.compose(Pose2(-0.01 * k, 0.0, 0.0))
-        if base_clear(p, obstacles, MARGIN_GRASP):
-            return p
-    raise ValueError(f"no clear grasp pose behind {base}")
-
-
 def _drop_base(bin_: Pose2, frm: Pose2, obstacles: list[Rect], cloth_x: float, cloth_y: float) -> Pose2:
     """A base pose that holds the carried cloth's centre (``cloth_x``, ``cloth_y`` in the base frame) over the
     bin's centre with the cloth's long side along the bin's long side (the robot faces along the bin's y axis,
@@ -238,12 +205,21 @@ def _drop_base(bin_: Pose2, frm: Pose2, obstacles: list[Rect], cloth_x: float, c
             pose = Pose2(bin_.x - (c * cloth_x - s * cloth_y), bin_.y - (s * cloth_x + c * cloth_y), wrap(a))
             cost = math.hypot(pose.x - frm.x, pose.y - frm.y) + 0.5 * abs(wrap(a - frm.yaw)) + 0.5 * abs(float(skew))
             candidates.append((cost, pose))
-    for _, pose in sorted(candidates):
+    best: tuple[float, Pose2] | None = None
+    for extra, pose in sorted(candidates):
+        if best is not None and extra - 0.5 * abs(wrap(pose.yaw - frm.yaw)) >= best[0]:
+            continue  # its straight-line distance alone is already worse
         if not base_clear(pose, obstacles, MARGIN):
             continue
         try:
-            route(frm, pose, obstacles, MARGIN)
+            legs = route(frm, pose, obstacles, MARGIN)
         except ValueError:
             continue
-        return pose
+        cost = route_cost(legs) + 0.5 * abs(
+            wrap(pose.yaw - bin_.yaw - math.copysign(math.pi / 2, wrap(pose.yaw - bin_.yaw)))
+        )
+        if best is None or cost < best[0]:
+            best = (cost, pose)
+    if best is not None:
+        return best[1]
     raise ValueError(f"no clear drop pose around the bin at {bin_}")

@@ -5,6 +5,7 @@ and drives straight between the corners of the inflated obstacles (a visibility 
 from __future__ import annotations
 
 import heapq
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -103,9 +104,12 @@ def route(start: Pose2, goal: Pose2, obstacles: list[Rect], margin: float) -> li
     if path_clear(start, goal, obstacles, margin):
         return [start, goal]
     pts = [(start.x, start.y), (goal.x, goal.y)]
-    r = BASE_RADIUS + margin + 0.02
+    for back in (0.3, 0.6, 1.0):  # an approach corridor: straight into the goal along its heading
+        p = goal.compose(Pose2(-back, 0.0, 0.0))
+        pts.append((p.x, p.y))
     for o in obstacles:
-        pts.extend((float(c[0]), float(c[1])) for c in o.corners(r))
+        for r in (BASE_HALF_Y + margin + 0.03, BASE_RADIUS + margin + 0.02):
+            pts.extend((float(c[0]), float(c[1])) for c in o.corners(r))
     n = len(pts)
 
     def heading(i: int, j: int) -> float:
@@ -168,3 +172,11 @@ def _dedupe(poses: list[Pose2]) -> list[Pose2]:
         if math.hypot(p.x - q.x, p.y - q.y) > 1e-6 or abs(math.remainder(p.yaw - q.yaw, 2 * math.pi)) > 1e-6:
             out.append(p)
     return out
+
+
+def route_cost(legs: list[Pose2]) -> float:
+    """Travel (m) plus TURN_COST_M_PER_RAD per radian turned."""
+    cost = 0.0
+    for a, b in itertools.pairwise(legs):
+        cost += math.hypot(b.x - a.x, b.y - a.y) + TURN_COST_M_PER_RAD * abs(math.remainder(b.yaw - a.yaw, 2 * math.pi))
+    return cost

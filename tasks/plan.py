@@ -39,8 +39,8 @@ class Limits:
 
     hand_mps: float = 0.25  #: TCP speed relative to the base (m/s)
     hand_radps: float = 1.0  #: TCP rotation speed relative to the base (rad/s)
-    base_mps: float = 0.3  #: base translation (m/s)
-    base_radps: float = 0.45  #: base rotation (rad/s)
+    base_mps: float = 0.4  #: base translation (m/s)
+    base_radps: float = 0.6  #: base rotation (rad/s)
     gaze_mps: float = 1.5  #: gaze point (m/s)
     width_mps: float = 0.1  #: gripper opening (m/s)
     min_segment_s: float = 0.4

@@ -22,7 +22,7 @@ import numpy as np
 
 from common import action_layout as al
 from common.errors import PolicyError
-from common.geometry import T_to_pose7, point_ahead, pose7_to_T
+from common.geometry import T_to_pose7, make_T, mat_from_rot6d, point_ahead, pose7_to_T, rot6d_from_mat
 from common.pointmap import downsample_nearest
 from common.robot_model import HEAD_FORWARD_AXIS
 from common.schemas import (
@@ -38,7 +38,7 @@ from common.schemas import (
 from common.stats import Window
 from services.exec_bridge.config import ExecBridgeConfig
 from services.exec_bridge.history import FrameHistory, ObjectsHistory, StateHistory
-from services.exec_bridge.schedule import ScheduledBuffer, interp_actions
+from services.exec_bridge.schedule import HEAD_POS, HEAD_ROT6D, WITH_HEAD_DIM, ScheduledBuffer, interp_actions
 
 MS = 1_000_000
 
@@ -55,7 +55,11 @@ def _pose7_compose(T_a_b: np.ndarray, pose_b_c: np.ndarray) -> np.ndarray:
 
 
 def target_from_action(a: np.ndarray, seq: int, start_ns: int, duration_ns: int) -> WbcTarget:
-    T_l, T_r, look, widths = al.unpack(a)
+    """A WbcTarget from a buffer row (23-D, or ``WITH_HEAD_DIM`` with a head pose)."""
+    T_l, T_r, look, widths = al.unpack(a[: al.ACTION_DIM])
+    head = None
+    if a.shape[-1] == WITH_HEAD_DIM:
+        head = T_to_pose7(make_T(mat_from_rot6d(a[HEAD_ROT6D]), a[HEAD_POS]))
     return WbcTarget(
         seq=seq,
         start_ns=start_ns,
@@ -63,12 +67,21 @@ def target_from_action(a: np.ndarray, seq: int, start_ns: int, duration_ns: int)
         ee_left=T_to_pose7(T_l),
         ee_right=T_to_pose7(T_r),
         look_at=look,
+        head_pose=head,
         gripper_widths=np.clip(widths, 0.0, None),
     )
 
 
+def head_columns(head_pose: np.ndarray) -> np.ndarray:
+    """Head poses (..., 7) as the buffer's extra columns (position, 6D rotation)."""
+    T = np.asarray([pose7_to_T(p) for p in np.asarray(head_pose).reshape(-1, 7)])
+    cols = np.concatenate([T[:, :3, 3], rot6d_from_mat(T[:, :3, :3])], axis=-1)
+    return cols.reshape(*np.asarray(head_pose).shape[:-1], 9)
+
+
 def action_from_target(t: WbcTarget) -> np.ndarray:
-    return al.pack(pose7_to_T(t.ee_left), pose7_to_T(t.ee_right), t.look_at, t.gripper_widths)
+    a = al.pack(pose7_to_T(t.ee_left), pose7_to_T(t.ee_right), t.look_at, t.gripper_widths)
+    return a if t.head_pose is None else np.concatenate([a, head_columns(t.head_pose)])
 
 
 def gaze_of(state: RobotState, distance: float = 1.0) -> np.ndarray:
@@ -158,7 +171,8 @@ class ExecBridge:
                     f"policy {meta.model_id!r} needs the sim's privileged state: set exec_bridge.privileged=true"
                 )
         if (alive, meta) != (self.alive, self.meta):
-            self.buffer.clear()
+            width = WITH_HEAD_DIM if meta is not None and meta.head_pose else al.ACTION_DIM
+            self.buffer = ScheduledBuffer(self.cfg.overlap, int(self.cfg.crossfade_ms * MS), width)
             self.in_flight = None
         if self.alive and not alive:
             self.count("policy_lost")
@@ -280,12 +294,18 @@ class ExecBridge:
         if chunk.status != "ok":
             self.count(f"replies_{chunk.status}")
             return False
+        rows = chunk.actions
+        if self.buffer.width == WITH_HEAD_DIM:
+            if chunk.head_pose is None:
+                self.count("replies_invalid")  # the policy's metadata promised head poses
+                return False
+            rows = np.concatenate([chunk.actions, head_columns(chunk.head_pose)], axis=-1)
         try:
             al.unpack(chunk.actions)  # rejects degenerate rotations
         except ValueError:
             self.count("replies_invalid")
             return False
-        res = self.buffer.merge(chunk.times_ns(), chunk.actions, now_ns, self.exec_latency_ns)
+        res = self.buffer.merge(chunk.times_ns(), rows, now_ns, self.exec_latency_ns)
         self.count("replies")
         self.count("stale_dropped", res.dropped_stale)
         if res.kept == 0:
@@ -319,6 +339,7 @@ class ExecBridge:
                 ee_left=st.ee_left,
                 ee_right=st.ee_right,
                 look_at=gaze_of(st),
+                head_pose=st.head_pose if self.buffer.width == WITH_HEAD_DIM else None,
                 gripper_widths=st.gripper_widths,
             )
         self.seq += 1

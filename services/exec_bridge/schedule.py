@@ -7,6 +7,10 @@ Rows are actions in the 23-D layout (``common.action_layout``) due at robot time
    into the new one over ``crossfade_ns`` from that point (old weight 1 -> 0, positions/look-at/widths linear,
    rotations by slerp).
 Sampling interpolates between the bracketing 20 Hz actions; outside the buffered span it returns None (dry).
+
+For a policy that also sends a 6-DoF head pose (``PolicyMeta.head_pose``), rows are ``WITH_HEAD_DIM`` wide: the
+23-D action, then the head position (``HEAD_POS``) and the head rotation in 6D (``HEAD_ROT6D``), interpolated
+like the TCPs.
 """
 
 from __future__ import annotations
@@ -18,11 +22,19 @@ import numpy as np
 from common import action_layout as al
 from common.geometry import mat_from_rot6d, mat_to_quat, quat_to_mat, rot6d_from_mat, slerp
 
+HEAD_POS = slice(al.ACTION_DIM, al.ACTION_DIM + 3)
+HEAD_ROT6D = slice(al.ACTION_DIM + 3, al.ACTION_DIM + 9)
+WITH_HEAD_DIM = al.ACTION_DIM + 9
+
 
 def interp_actions(a: np.ndarray, b: np.ndarray, w: float) -> np.ndarray:
-    """Blend two actions: linear for positions, look-at and widths; slerp for the two rotations."""
+    """Blend two actions: linear for positions, look-at and widths; slerp for the rotations (two TCPs, and the
+    head's in rows of ``WITH_HEAD_DIM``)."""
     out = (1.0 - w) * a + w * b
-    for rot in (al.LEFT_ROT6D, al.RIGHT_ROT6D):
+    rots = (
+        (al.LEFT_ROT6D, al.RIGHT_ROT6D, HEAD_ROT6D) if a.shape[-1] == WITH_HEAD_DIM else (al.LEFT_ROT6D, al.RIGHT_ROT6D)
+    )
+    for rot in rots:
         qa = mat_to_quat(mat_from_rot6d(a[rot]))
         qb = mat_to_quat(mat_from_rot6d(b[rot]))
         out[rot] = rot6d_from_mat(quat_to_mat(slerp(qa, qb, w)))
@@ -48,13 +60,16 @@ class Sample:
 
 
 class ScheduledBuffer:
-    def __init__(self, mode: str = "replace", crossfade_ns: int = 0) -> None:
+    def __init__(self, mode: str = "replace", crossfade_ns: int = 0, width: int = al.ACTION_DIM) -> None:
         if mode not in ("replace", "crossfade"):
             raise ValueError(f"overlap mode {mode!r} is not 'replace' or 'crossfade'")
+        if width not in (al.ACTION_DIM, WITH_HEAD_DIM):
+            raise ValueError(f"row width {width} is neither {al.ACTION_DIM} nor {WITH_HEAD_DIM}")
         self.mode = mode
         self.crossfade_ns = crossfade_ns
+        self.width = width
         self.t = np.zeros(0, dtype=np.int64)
-        self.a = np.zeros((0, al.ACTION_DIM))
+        self.a = np.zeros((0, width))
         self.arrival = np.zeros(0, dtype=np.int64)
 
     def __len__(self) -> int:
@@ -71,7 +86,7 @@ class ScheduledBuffer:
 
     def merge(self, t_ns: np.ndarray, actions: np.ndarray, now_ns: int, exec_latency_ns: int) -> MergeResult:
         t_ns = np.asarray(t_ns, dtype=np.int64)
-        if t_ns.ndim != 1 or actions.shape != (t_ns.shape[0], al.ACTION_DIM):
+        if t_ns.ndim != 1 or actions.shape != (t_ns.shape[0], self.width):
             raise ValueError(f"chunk shapes {t_ns.shape} / {actions.shape} do not match")
         if np.any(np.diff(t_ns) <= 0):
             raise ValueError("chunk action times must increase")

@@ -153,9 +153,14 @@ class SimPlant:
         self.rig: dict[str, RigCamera] | None = calibrated_rig(cfg.calibration) if cfg.calibration else None
         self._q0 = self._initial_q()
         self.reset()
+        # Gains from the start posture with the base at the origin: the same for every seed (the mass matrix of
+        # a yawed base differs in the last bits), so an episode after a reset equals a fresh sim of its seed.
+        self.data.qpos[self.idx.base_qpos] = 0.0
+        mujoco.mj_forward(self.model, self.data)
         inertia = tune_gains(self.model, self.data, self.idx, cfg)
         self._kv = -self.model.actuator_biasprm[self.idx.joint_act, 2] + self.model.dof_damping[self.idx.dof]
         self._base_mass = float(inertia[self.idx.base_dof[0]])
+        self.reset(self.seed)
 
     # ------------------------------------------------------------------------------------------ set-up
     def _limits(self, cfg: SimConfig) -> CommandLimits:

@@ -5,12 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from common.errors import PolicyError
 from common.geometry import quat_angle, quat_to_mat
-from common.schemas import WbcTarget
+from common.schemas import ActionChunk, WbcTarget
 from services.exec_bridge.bridge import ExecBridge
 from services.exec_bridge.config import CameraInput, ExecBridgeConfig
 from services.exec_bridge.schedule import ScheduledBuffer
 from tests.exec_bridge.synth import DT, MS, actions_line, chunk, frame_at, meta, pose_at, state_at
+from tests.messages import scene_objects
 
 LAT = 30 * MS
 
@@ -306,3 +308,88 @@ def test_config_validates_timing_invariants() -> None:
         ExecBridgeConfig(exec_latency_ms=200)
     with pytest.raises(ValueError, match="has no entry in 'cameras'"):
         ExecBridgeConfig(inputs=["rgb/head", "rgb/nowhere"])
+
+
+def _head_chunk(request_id: int, anchor_ns: int, horizon: int = 32) -> ActionChunk:
+    """A chunk whose head pose climbs 1 m per s (z = time) and turns about z by 1 rad per s."""
+    c = chunk(request_id, anchor_ns, horizon)
+    t = c.times_ns() / 1e9
+    yaw = t - t[0]
+    head = np.stack([np.zeros_like(t), np.zeros_like(t), t, np.cos(yaw / 2), 0 * t, 0 * t, np.sin(yaw / 2)], -1)
+    return c.model_copy(update={"head_pose": head})
+
+
+def test_head_pose_policy_schedules_and_interpolates_a_6dof_head_target() -> None:
+    b, c = make_bridge()
+    b.set_policy(True, meta().model_copy(update={"head_pose": True}), 0)
+    now = 1_000 * MS
+    feed(b, now, state_end_ns=1_200 * MS)
+    req = b.make_request(now)
+    assert req is not None
+    b.request_sent(req, now)
+    assert not b.on_reply(chunk(req.request_id, req.anchor_ns), now + 20 * MS)  # promised head poses, sent none
+    assert c["replies_invalid"] == 1
+    b.request_sent(req, now)
+    assert b.on_reply(_head_chunk(req.request_id, req.anchor_ns), now + 20 * MS)
+    tgt = b.target(1_125 * MS, 1_125 * MS)
+    assert tgt is not None and tgt.head_pose is not None and not tgt.hold
+    assert tgt.head_pose[2] == pytest.approx(1.225)  # sampled at 1.225 s, between two 20 Hz actions
+    first = req.anchor_ns / 1e9 + 0.05
+    assert (
+        quat_angle(tgt.head_pose[3:], np.array([np.cos((1.225 - first) / 2), 0, 0, np.sin((1.225 - first) / 2)])) < 1e-9
+    )
+
+
+def test_plain_policy_targets_carry_no_head_pose() -> None:
+    b, _ = make_bridge()
+    now = 1_000 * MS
+    feed(b, now, state_end_ns=1_200 * MS)
+    req = b.make_request(now)
+    assert req is not None
+    b.request_sent(req, now)
+    assert b.on_reply(chunk(req.request_id, req.anchor_ns), now + 20 * MS)
+    tgt = b.target(1_100 * MS, 1_100 * MS)
+    assert tgt is not None and tgt.head_pose is None
+
+
+def test_privileged_windows_carry_the_nearest_scene_objects_and_need_them() -> None:
+    b, c = make_bridge(privileged=True)
+    b.set_policy(True, meta(), 0)
+    now = 1_000 * MS
+    feed(b, now)
+    assert b.make_request(now) is None and c["obs_no_privileged"] == 1
+    for t in range(0, now + 1, 10 * MS):
+        b.on_objects(scene_objects(capture_ns=t))
+    req = b.make_request(now)
+    assert req is not None and len(req.privileged) == req.steps
+    assert [o.capture_ns for o in req.privileged] == list(req.timestamps_ns)
+
+
+def test_a_policy_needing_privileged_state_is_refused_without_it() -> None:
+    b, _ = make_bridge()
+    with pytest.raises(PolicyError, match="privileged"):
+        b.set_policy(True, meta({"privileged": [1]}), 0)
+
+
+def test_new_episode_forgets_the_old_one_and_numbers_the_windows() -> None:
+    b, c = make_bridge()
+    now = 1_000 * MS
+    feed(b, now, state_end_ns=1_200 * MS)
+    req = b.make_request(now)
+    assert req is not None and req.episode == 0
+    b.request_sent(req, now)
+    assert b.on_reply(chunk(req.request_id, req.anchor_ns), now + 20 * MS)
+    b.new_episode(3, 2_000 * MS)
+    assert len(b.buffer) == 0 and b.in_flight is None and b.hold_reason == "waiting"
+    assert b.make_request(2_000 * MS) is None  # nothing of the old episode is used
+    assert not b.on_reply(chunk(req.request_id, req.anchor_ns), 2_000 * MS)  # its late reply is dropped
+    base = 2_000 * MS
+    for i, t in enumerate(range(base, base + 400 * MS + 1, 10 * MS)):
+        b.on_state(state_at(t, 1000 + i))
+    for i, t in enumerate(range(base, base + 400 * MS + 1, DT)):
+        if t + LAT <= base + 400 * MS:
+            for kind in ("rgb", "pointmap"):
+                b.on_frame(kind, frame_at("head", kind, t, LAT, 1000 + i))
+    req2 = b.make_request(base + 400 * MS)
+    assert req2 is not None and req2.episode == 3 and req2.request_id > req.request_id
+    assert c["episodes"] == 1

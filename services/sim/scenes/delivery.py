@@ -60,7 +60,18 @@ class DeliveryScene(Scene):
         box = spec.worldbody.add_body()
         box.name = "box"
         box.add_freejoint().name = "box_free"
-        add_box(box, "box_geom", task.BOX_HALF, (0, 0, 0), card, mass=task.BOX_MASS)
+        add_box(box, "box_geom", task.BOX_HALF, (0, 0, 0), card, mass=task.BOX_MASS - 2 * task.FLAP_MASS)
+        fz = task.FLAP_HALF[2]
+        for side, sy in (("left", 1.0), ("right", -1.0)):
+            add_box(
+                box,
+                f"box_flap_{side}",
+                task.FLAP_HALF,
+                (0.0, sy * task.FLAP_Y, task.BOX_HALF[2] + fz),
+                card,
+                mass=task.FLAP_MASS,
+                friction=1.5,
+            )
 
     def bind(self, model: mujoco.MjModel) -> None:
         self._trolley = mocap_id(model, "trolley")

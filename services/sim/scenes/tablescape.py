@@ -8,6 +8,7 @@ from typing import ClassVar
 import mujoco
 import numpy as np
 
+from services.sim.model import OBJECT_BITS
 from services.sim.scenes.base import (
     Scene,
     StartPose,
@@ -50,6 +51,27 @@ class TablescapeScene(Scene):
         j.damping = np.array([0.05, 0.0, 0.0])
         j.armature = 0.0
         add_box(b, "mat_panel_b", task.PANEL_HALF, (hx, 0.0, -t), mat_a, mass=task.PANEL_MASS, friction=1.0)
+        edge = 2 * hx
+        for side, sy in (("left", 1.0), ("right", -1.0)):
+            y = sy * task.KNOB_Y
+            stem = b.add_geom()
+            stem.name = f"mat_stem_{side}"
+            stem.type = mujoco.mjtGeom.mjGEOM_CAPSULE
+            stem.fromto = np.array([edge - 0.01, y, -t, edge + task.KNOB_OUT - task.KNOB_R, y, -t])
+            stem.size = np.array([0.003, 0.0, 0.0])
+            stem.material = mat_a
+            stem.contype = stem.conaffinity = OBJECT_BITS
+            stem.mass = 0.001
+            knob = b.add_geom()
+            knob.name = f"mat_knob_{side}"
+            knob.type = mujoco.mjtGeom.mjGEOM_SPHERE
+            knob.size = np.array([task.KNOB_R, 0.0, 0.0])
+            knob.pos = np.array([edge + task.KNOB_OUT, y, -t])
+            knob.material = mat_a
+            knob.contype = knob.conaffinity = OBJECT_BITS
+            knob.condim = 3  # no torsional friction: the panel pivots in a pinch about the fingers' axis
+            knob.friction = np.array([1.5, 0.0, 0.0])
+            knob.mass = task.KNOB_MASS
 
     def bind(self, model: mujoco.MjModel) -> None:
         self._table = mocap_id(model, "table")

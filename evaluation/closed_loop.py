@@ -139,7 +139,17 @@ def deployment(spec: EvalSpec, port: int) -> dict[str, Any]:
         if spec.policy_config is not None:
             options["config"] = spec.policy_config
         pol["backend"] = {"name": "hommi", "options": options}
+        if spec.policy_config == "rgb_only" and head_pose_mode_available():
+            cfg["wbc"]["head_mode"] = "pose"  # the paper's baseline: its 6-DoF head pose is tracked by the IK
     return cfg
+
+
+def head_pose_mode_available() -> bool:
+    """Does this WBC track ``WbcTarget.head_pose`` (``WbcConfig.head_mode``)? Until it does, an rgb_only policy
+    is deployed with its head pose turned into a look-at point (``hommi.representation.gaze``)."""
+    from services.wbc.config import WbcConfig
+
+    return "head_mode" in WbcConfig.model_fields
 
 
 # --------------------------------------------------------------------------------------------- results
@@ -384,6 +394,8 @@ async def run_episodes(spec: EvalSpec, config: Path, session: zenoh.Session, t_l
             _stop_recorder(ep.recorder)
     total = time.monotonic() - t_eval
     spec_json = json.loads(spec.model_dump_json()) | {"timeout_s": spec.timeout}
+    if spec.policy_config == "rgb_only":
+        spec_json["head_mode"] = "pose" if head_pose_mode_available() else "look_at (no WBC head-pose mode yet)"
     rep = EvalReport(spec_json, results, startup_s, total, resets)
     rep.aggregate = aggregate(results, startup_s, resets)
     return rep

@@ -121,9 +121,13 @@ def _obstacles(stand: Pose2, trolley: Pose2) -> list[Rect]:
     ]
 
 
+#: Carrying a 1 kg box by its flaps: gentler than the default limits.
+LIMITS = Limits(base_mps=0.3, base_radps=0.45)
+
+
 def expert_plan(initial: SceneState, t0_ns: int, limits: Limits | None = None) -> HandEyePlan:
     """The whole episode's hand-eye motion from the scene as it was at the episode's start."""
-    lim = limits or Limits()
+    lim = limits or LIMITS
     base0 = Pose2.from_pose7(initial.pose(ROBOT_BASE))
     stand = Pose2.from_pose7(initial.pose("stand"))
     trolley = Pose2.from_pose7(initial.pose("trolley"))

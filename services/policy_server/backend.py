@@ -33,6 +33,11 @@ class BackendMeta(BaseModel):
     obs_dt_ns: int = Field(default=50_000_000, gt=0, description="spacing of observation steps")
     action_horizon: int = Field(default=32, gt=0, description="T_p")
     obs_spec: dict[str, tuple[int, ...]] = Field(default_factory=dict)
+    head_pose: bool = Field(
+        default=False,
+        description="infer returns (T_p, 30): the 23-D actions, then a 6-DoF head pose (x y z qw qx qy qz, "
+        "odometry) per action, sent as ActionChunk.head_pose (the rgb_only baseline)",
+    )
 
 
 @runtime_checkable
@@ -46,7 +51,8 @@ class PolicyBackend(Protocol):
         """Run once on a representative input so the first real request is not slow."""
 
     def infer(self, obs: ObservationWindow) -> np.ndarray:
-        """Actions (action_horizon, 23), float64, odometry frame. Raise ``PolicyError`` on failure."""
+        """Actions (action_horizon, 23), float64, odometry frame ((action_horizon, 30) with ``meta.head_pose``).
+        Raise ``PolicyError`` on failure."""
 
     def reset(self) -> None:
         """Forget episode state (called before the first window of a new episode, ``ObservationWindow.episode``)."""

@@ -24,6 +24,7 @@ import time
 import numpy as np
 import zenoh
 
+from common.action_layout import ACTION_DIM
 from common.errors import HommiError
 from common.keys import Stream
 from common.schemas import ActionChunk, ObservationWindow, PolicyMeta
@@ -88,6 +89,7 @@ class PolicyServer:
         timings: dict[str, float],
         status: str = "ok",
         error: str = "",
+        head_pose: np.ndarray | None = None,
     ) -> None:
         chunk = ActionChunk(
             client_id=obs.client_id,
@@ -96,6 +98,7 @@ class PolicyServer:
             anchor_ns=obs.anchor_ns,
             dt_ns=self.backend.meta.dt_ns,
             actions=actions,
+            head_pose=head_pose,
             timings_ms=timings,
             status=status,  # type: ignore[arg-type]
             error=error,
@@ -107,16 +110,21 @@ class PolicyServer:
         leaves without another hop through the event loop. Returns the inference time in ms."""
         obs = p.obs
         t_start = time.monotonic()
-        empty = np.zeros((0, 23))
+        empty = np.zeros((0, ACTION_DIM))
         try:
             if self.episodes.setdefault(obs.client_id, obs.episode) != obs.episode:
                 self.episodes[obs.client_id] = obs.episode
                 self.backend.reset()
                 self.rt.loop.call_soon_threadsafe(self.rt.count, "episodes")
             actions = np.asarray(self.backend.infer(obs), dtype=np.float64)
-            want = (self.backend.meta.action_horizon, 23)
+            meta = self.backend.meta
+            want = (meta.action_horizon, ACTION_DIM + (7 if meta.head_pose else 0))
             if actions.shape != want or not np.isfinite(actions).all():
                 raise HommiError(f"backend returned {actions.shape} (finite={np.isfinite(actions).all()}), want {want}")
+            head = None
+            if meta.head_pose:
+                actions, head = actions[:, :ACTION_DIM], actions[:, ACTION_DIM:]
+                head[:, 3:] /= np.linalg.norm(head[:, 3:], axis=1, keepdims=True)
         except Exception as e:  # a failing backend answers with an error, the server stays up
             self.rt.loop.call_soon_threadsafe(self.rt.count, "infer_errors")
             self.rt.loop.call_soon_threadsafe(self.rt.error, f"inference failed for request {obs.request_id}: {e}")
@@ -124,7 +132,7 @@ class PolicyServer:
             return -1.0
         infer_ms = (time.monotonic() - t_start) * 1e3
         total_ms = (time.monotonic() - p.rx_mono) * 1e3
-        self._reply(obs, actions, {"queue_ms": queue_ms, "infer_ms": infer_ms, "total_ms": total_ms})
+        self._reply(obs, actions, {"queue_ms": queue_ms, "infer_ms": infer_ms, "total_ms": total_ms}, head_pose=head)
         return infer_ms
 
     async def _serve_one(self, client: str, p: _Pending) -> None:
@@ -179,6 +187,7 @@ class PolicyServer:
             obs_steps=m.obs_steps,
             action_horizon=m.action_horizon,
             obs_spec={k: list(v) for k, v in m.obs_spec.items()} | {"obs_dt_ns": [m.obs_dt_ns]},
+            head_pose=m.head_pose,
             ready=ready,
         )
 

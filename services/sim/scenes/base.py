@@ -139,7 +139,9 @@ def add_box(
     *,
     mass: float | None = None,
     friction: float = 1.0,
+    torsional: float = 0.005,
 ) -> mujoco.MjsGeom:
+    """A box geom of a scene body; ``torsional`` is MuJoCo's torsional friction (m: torque per normal force)."""
     g = body.add_geom()
     g.name = name
     g.type = mujoco.mjtGeom.mjGEOM_BOX
@@ -148,11 +150,17 @@ def add_box(
     g.material = mat
     g.contype = OBJECT_BITS
     g.conaffinity = OBJECT_BITS
-    g.friction = np.array([friction, 0.005, 0.0001])
+    g.friction = np.array([friction, torsional, 0.0001])
     g.condim = 4
     if mass is not None:
         g.mass = mass
     return g
+
+
+#: Torsional friction of the grasp features (cloth folds, box flaps): a pinch's contact patch resists turning
+#: about the fingers' axis (torque = this x normal force; 2 cm, a rubber pad on cardboard or folded cloth). The
+#: default 5 mm let a 1 kg box swing out of a two-point pinch while the robot drove.
+PINCH_TORSIONAL = 0.02
 
 
 def add_mocap(spec: mujoco.MjSpec, name: str) -> mujoco.MjsBody:

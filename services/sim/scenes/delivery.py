@@ -9,6 +9,7 @@ import mujoco
 import numpy as np
 
 from services.sim.scenes.base import (
+    PINCH_TORSIONAL,
     Scene,
     StartPose,
     add_box,
@@ -71,6 +72,7 @@ class DeliveryScene(Scene):
                 card,
                 mass=task.FLAP_MASS,
                 friction=1.5,
+                torsional=PINCH_TORSIONAL,
             )
 
     def bind(self, model: mujoco.MjModel) -> None:

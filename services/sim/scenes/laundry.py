@@ -10,6 +10,7 @@ import mujoco
 import numpy as np
 
 from services.sim.scenes.base import (
+    PINCH_TORSIONAL,
     Scene,
     StartPose,
     add_box,
@@ -68,6 +69,7 @@ class LaundryScene(Scene):
                 cloth_mat,
                 mass=fold_mass,
                 friction=1.5,
+                torsional=PINCH_TORSIONAL,
             )
 
     def bind(self, model: mujoco.MjModel) -> None:

@@ -7,7 +7,8 @@ box waits on a stand 0.75 m in front of the robot's start; the trolley stands at
 The trolley is a **rigid proxy** (a mocap table, 0.6 x 0.45 m top at 0.65 m with a 3 cm lip): its wheels are not
 simulated and it does not roll. The box is a rigid 30 x 24 x 20 cm, 1 kg free body.
 
-Success: the box rests on the trolley top (centre inside the top, bottom within 3 cm of it) and is still.
+Success: the box rests on the trolley top (centre inside the top, bottom within 3 cm of it), is still, and the
+robot has let go (both TCPs at least 3 cm outside the box).
 """
 
 from __future__ import annotations
@@ -73,19 +74,29 @@ def sample_layout(rng: np.random.Generator) -> DeliveryLayout:
     return DeliveryLayout(start, Pose2(sx, sy, start.yaw), box, trolley)
 
 
+MIN_HAND_CLEARANCE = 0.03
+
+
 def success(state: SceneState) -> Verdict:
     box = state.pose("box")
     local = np.linalg.inv(pose7_to_T(state.pose("trolley"))) @ np.append(box[:3], 1.0)
     gap = local[2] - BOX_HALF[2] - TROLLEY_H
     speed = state.speeds.get("box", 0.0)
     on_top = abs(local[0]) < TROLLEY_HALF[0] and abs(local[1]) < TROLLEY_HALF[1] and -0.01 < gap < 0.03
+    T_box_inv = np.linalg.inv(pose7_to_T(box))
+    clearance = 9.99
+    for tcp in (ROBOT_TCP_LEFT, ROBOT_TCP_RIGHT):
+        if tcp in state.poses:
+            p = (T_box_inv @ np.append(state.pose(tcp)[:3], 1.0))[:3]
+            clearance = min(clearance, float(np.linalg.norm(np.maximum(np.abs(p) - np.array(BOX_HALF), 0.0))))
     return Verdict(
-        bool(on_top and speed < 0.05),
+        bool(on_top and speed < 0.05 and clearance >= MIN_HAND_CLEARANCE),
         {
             "box_trolley_dx": float(local[0]),
             "box_trolley_dy": float(local[1]),
             "box_gap": float(gap),
             "box_speed": speed,
+            "hand_clearance": clearance,
         },
     )
 
@@ -94,7 +105,7 @@ def success(state: SceneState) -> Verdict:
 
 PINCH_DEPTH = 0.025
 OPEN_W, CLOSED_W = 0.075, 0.0
-LIFT = 0.1
+LIFT = 0.18  # the box's bottom 11 cm over the trolley's lip
 MARGIN = 0.1
 MARGIN_GRASP = 0.06
 TROLLEY_CLEARANCE = 0.05  # the base keeps this from the trolley while placing (its hands reach over it)

@@ -142,6 +142,11 @@ def test_delivery_predicate(plants: dict[str, SimPlant]) -> None:
     assert not p.evaluate().success
     _place(p, "box", _local_to_world(p, "trolley", (0.0, dl.TROLLEY_HALF[1] + 0.3, dl.BOX_HALF[2])))  # floor
     assert not p.evaluate().success
+    # on the trolley but still in the robot's hand: not yet delivered
+    tcp = p.data.site_xpos[p.idx.tcp_sites[0]]
+    _place(p, "box", (tcp[0], tcp[1], tcp[2] - dl.BOX_HALF[2] - 0.02), _yaw(p, "trolley"))
+    ev = p.evaluate()
+    assert ev.detail["hand_clearance"] < dl.MIN_HAND_CLEARANCE and not ev.success
 
 
 def _lay_mat(p: SimPlant, fold: float, local_x: float = -0.2) -> None:

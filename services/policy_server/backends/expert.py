@@ -4,7 +4,8 @@ Each window must carry the sim's ``SceneObjects`` (``ObservationWindow.privilege
 ``exec_bridge.privileged: true``, and this backend's metadata asks for them). The actions are a pure function of
 the window: the task's whole-episode plan (``tasks.<scene>.expert_plan``) is built from the scene as it was at the
 episode's start (``SceneObjects.initial``, the same in every window of an episode) and sampled at
-``anchor + (i+1) dt``. The plan is memoised per (scene, seed, episode, start time), so a recorded window replays
+``anchor + (i+1) dt``; it starts half a second into the episode (in real time: at the first window, if the policy
+came up later than that). The plan is memoised per (scene, seed, episode, start time), so a recorded window replays
 to the same chunk, and overlapping chunks agree exactly. The same 23-D chunks as any policy go out, so the expert
 exercises the whole pipeline and is the upper bound of an evaluation.
 """
@@ -55,7 +56,9 @@ class ExpertBackend:
     def reset(self) -> None:
         self._plans.clear()
 
-    def plan_for(self, objects: SceneObjects) -> HandEyePlan:
+    def plan_for(self, objects: SceneObjects, anchor_ns: int) -> HandEyePlan:
+        """The episode's plan; it starts ``start_delay_s`` after the episode, or at the first window's anchor if
+        that is later (real time: the policy came up after the sim started; in lockstep it never is)."""
         key = (objects.scene, objects.seed, objects.episode, objects.episode_start_ns)
         plan = self._plans.get(key)
         if plan is None:
@@ -65,7 +68,7 @@ class ExpertBackend:
                 raise PolicyError(f"expert configured for {self.opts.scene!r} got a window of {objects.scene!r}")
             ini = objects.initial
             state = SceneState(dict(ini.poses), dict(ini.joints), dict(ini.speeds))
-            t0 = objects.episode_start_ns + int(self.opts.start_delay_s * 1e9)
+            t0 = max(objects.episode_start_ns + int(self.opts.start_delay_s * 1e9), anchor_ns)
             try:
                 plan = get_task(objects.scene).expert_plan(state, t0)
             except (KeyError, ValueError) as e:
@@ -76,7 +79,7 @@ class ExpertBackend:
     def infer(self, obs: ObservationWindow) -> np.ndarray:
         if not obs.privileged:
             raise PolicyError("expert: the window has no privileged sim state (exec_bridge.privileged: true)")
-        plan = self.plan_for(obs.privileged[-1])
+        plan = self.plan_for(obs.privileged[-1], obs.anchor_ns)
         times = obs.anchor_ns + np.arange(1, self.opts.horizon + 1, dtype=np.int64) * self._meta.dt_ns
         return plan.sample(times)
 

@@ -1,0 +1,20 @@
+"""Each scene is physically solvable: the expert's plan, through the WBC and the MuJoCo sim in one process (no
+zenoh, no cameras; the way the bridge makes targets), succeeds for a seed, with no robot-furniture collision and
+TCP tracking within 10 mm (p95) outside contact. The grasps really hold: the sim has no attachment shortcut."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tests.tasks.inproc import run_expert
+
+pytestmark = pytest.mark.integration
+
+
+@pytest.mark.parametrize("scene", ["laundry", "delivery", "tablescape"])
+def test_the_expert_solves_the_scene_in_physics(scene: str) -> None:
+    run = run_expert(scene, seed=0)
+    assert run.success, (run.detail, run.phases)
+    assert run.collisions == 0 and run.collision_steps == 0
+    assert len(run.track_mm) > 50 and float(np.percentile(run.track_mm, 95)) < 10.0

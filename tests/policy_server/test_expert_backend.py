@@ -69,12 +69,14 @@ def test_registered_and_asks_the_bridge_for_privileged_state() -> None:
 @pytest.mark.parametrize("scene", ["laundry", "delivery", "tablescape"])
 def test_chunks_are_the_episode_plan_at_the_anchor_and_deterministic(scene: str) -> None:
     b = make_backend(BackendConfig(name="expert"))
+    first = START_NS + 100 * MS  # the episode's first window (the plan starts 0.5 s into the episode)
     anchor = START_NS + 3_000 * MS
     o = [objects(scene, 3, anchor - 50 * MS), objects(scene, 3, anchor)]
+    b.infer(window(first, o))
     a1 = b.infer(window(anchor, o))
-    b.reset()
-    a2 = make_backend(BackendConfig(name="expert")).infer(window(anchor, o))
-    np.testing.assert_array_equal(a1, a2)  # a fresh backend gives the same chunk: a pure function of the window
+    fresh = make_backend(BackendConfig(name="expert"))
+    fresh.infer(window(first, o))
+    np.testing.assert_array_equal(a1, fresh.infer(window(anchor, o)))  # the same windows, the same chunks
     assert a1.shape == (32, al.ACTION_DIM)
     plan = get_task(scene).expert_plan(initial_state(scene, 3), START_NS + 500 * MS)
     times = anchor + 50 * MS * np.arange(1, 33)
@@ -91,6 +93,15 @@ def test_refuses_windows_without_privileged_state_or_of_another_scene() -> None:
     o = objects("delivery", 0, START_NS + 1_000 * MS)
     with pytest.raises(PolicyError, match="configured for 'laundry'"):
         b.infer(window(START_NS + 1_000 * MS, [o, o]))
+
+
+def test_a_policy_that_comes_up_late_starts_the_plan_at_its_first_window() -> None:
+    """Real time: the sim started long before the first window; the plan begins there, not in the past."""
+    late = START_NS + 7_000 * MS
+    b = make_backend(BackendConfig(name="expert"))
+    a = b.infer(window(late, [objects("laundry", 3, late)] * 2))
+    plan = get_task("laundry").expert_plan(initial_state("laundry", 3), late)
+    np.testing.assert_array_equal(a, plan.sample(late + 50 * MS * np.arange(1, 33)))
 
 
 def test_a_new_episode_gets_its_own_plan() -> None:

@@ -49,6 +49,7 @@ from common.keys import Stream
 from common.schemas import Health, RobotState, SceneObjects, SimReset, WbcTarget
 from common.service import Runtime, open_session, query_health
 from deploy.launch import SERVICES, Launcher, service_env
+from hommi.config import PRESETS
 from tasks import TASKS, get_task
 
 log = logging.getLogger("hommi.eval")
@@ -66,8 +67,6 @@ COUNTERS = {
     ),
     "wbc": ("holds", "hold_ticks", "violations", "infeasible", "collision_stop"),
 }
-#: hommi presets an evaluation can name (``hommi.config.PRESETS``), so the CLI fails before anything starts.
-POLICY_CONFIGS = ("hommi", "wrist_only", "rgb_only", "head_only", "no_active_neck", "tiny")
 
 
 class EvalSpec(BaseModel):
@@ -99,8 +98,8 @@ class EvalSpec(BaseModel):
             raise ValueError(f"unknown scene {self.scene!r}; valid: {', '.join(TASKS)}")
         if self.policy != "expert" and not Path(self.policy).is_dir():
             raise ValueError(f"policy {self.policy!r} is neither 'expert' nor a checkpoint directory")
-        if self.policy_config is not None and self.policy_config not in POLICY_CONFIGS:
-            raise ValueError(f"unknown policy_config {self.policy_config!r}; valid: {', '.join(POLICY_CONFIGS)}")
+        if self.policy_config is not None and self.policy_config not in PRESETS:
+            raise ValueError(f"unknown policy_config {self.policy_config!r}; valid: {', '.join(PRESETS)}")
         return self
 
     @property
@@ -139,9 +138,13 @@ def deployment(spec: EvalSpec, port: int) -> dict[str, Any]:
         if spec.policy_config is not None:
             options["config"] = spec.policy_config
         pol["backend"] = {"name": "hommi", "options": options}
-        if spec.policy_config == "rgb_only" and head_pose_mode_available():
-            cfg["wbc"]["head_mode"] = "pose"  # the paper's baseline: its 6-DoF head pose is tracked by the IK
+        if _head_pose_policy(spec) and head_pose_mode_available():
+            cfg["wbc"]["head_mode"] = "pose"  # the paper's rgb_only baseline: its 6-DoF head pose goes to the IK
     return cfg
+
+
+def _head_pose_policy(spec: EvalSpec) -> bool:
+    return spec.policy_config is not None and PRESETS[spec.policy_config].model.action_space == "head_pose"
 
 
 def head_pose_mode_available() -> bool:
@@ -394,7 +397,7 @@ async def run_episodes(spec: EvalSpec, config: Path, session: zenoh.Session, t_l
             _stop_recorder(ep.recorder)
     total = time.monotonic() - t_eval
     spec_json = json.loads(spec.model_dump_json()) | {"timeout_s": spec.timeout}
-    if spec.policy_config == "rgb_only":
+    if _head_pose_policy(spec):
         spec_json["head_mode"] = "pose" if head_pose_mode_available() else "look_at (no WBC head-pose mode yet)"
     rep = EvalReport(spec_json, results, startup_s, total, resets)
     rep.aggregate = aggregate(results, startup_s, resets)
@@ -403,8 +406,9 @@ async def run_episodes(spec: EvalSpec, config: Path, session: zenoh.Session, t_l
 
 async def _finish(ep: _Episode, session: zenoh.Session, rt: Runtime) -> EpisodeResult:
     end = await _health(session, rt)
-    assert ep.last is not None and ep.started_ns is not None and ep.first_tick_wall is not None
     o = ep.last
+    if o is None or ep.started_ns is None or ep.first_tick_wall is None:
+        raise HommiError(f"episode {ep.episode} ended before its first tick")
     errs = ep.errors_mm
     if ep.recorder is not None:
         await asyncio.to_thread(_stop_recorder, ep.recorder)

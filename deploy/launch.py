@@ -154,6 +154,9 @@ class TaskWatch:
             o = codec.decode(sample.payload.to_bytes(), SceneObjects)
         except DecodeError:
             return
+        self.on_objects(o)
+
+    def on_objects(self, o: SceneObjects) -> None:
         with self.lock:
             if self.last is not None and o.episode != self.last.episode:
                 self.first_success_ns = None

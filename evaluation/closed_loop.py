@@ -114,6 +114,9 @@ def deployment(spec: EvalSpec, port: int) -> dict[str, Any]:
         raise ConfigError(f"{spec.base_config}: an evaluation needs a lockstep deployment (common.clock: lockstep)")
     endpoint = f"tcp/127.0.0.1:{port}"
     cfg["common"]["zenoh"]["connect"] = [endpoint]
+    # a participant may take seconds for a step (the expert plans an episode when it starts; a learned policy on
+    # a CPU): the sim waits longer than the bridge waits for a reply (ExecBridgeConfig.lockstep_reply_timeout_s)
+    cfg["common"]["lockstep_timeout_s"] = max(float(cfg["common"].get("lockstep_timeout_s", 10.0)), 120.0)
     cfg.setdefault("router", {})["listen"] = [endpoint]
     sim = cfg.setdefault("sim", {})
     sim["scene"] = spec.scene

@@ -21,7 +21,7 @@ import numpy as np
 from common.geometry import make_T, point_ahead, pose7_to_T
 from common.robot_model import HEAD_FORWARD_AXIS
 from tasks.hands import Hands, clear_back
-from tasks.navigation import Rect, base_clear, route
+from tasks.navigation import PathCache, Rect, base_clear, route
 from tasks.plan import HandEyePlan, Keyframe, Limits, PlanBuilder
 from tasks.pose2 import Pose2, wrap
 from tasks.scene_state import ROBOT_BASE, ROBOT_HEAD, ROBOT_TCP_LEFT, ROBOT_TCP_RIGHT, SceneState, Verdict
@@ -105,7 +105,7 @@ def success(state: SceneState) -> Verdict:
 
 PINCH_DEPTH = 0.025
 OPEN_W, CLOSED_W = 0.075, 0.0
-LIFT = 0.18  # the box's bottom 11 cm over the trolley's lip
+LIFT = 0.12  # the box's bottom 6 cm over the trolley's lip
 MARGIN = 0.1
 MARGIN_GRASP = 0.06
 TROLLEY_CLEARANCE = 0.05  # the base keeps this from the trolley while placing (its hands reach over it)
@@ -132,8 +132,9 @@ def _obstacles(stand: Pose2, trolley: Pose2) -> list[Rect]:
     ]
 
 
-#: Carrying a 1 kg box by its flaps: gentler than the default limits.
-LIMITS = Limits(base_mps=0.3, base_radps=0.45)
+#: Carrying a 1 kg box by its flaps: gentler than the default limits (at 0.3 m/s and 0.45 rad/s the base's yaw
+#: rate oscillated at ~2.5 Hz, +-0.25 rad/s, while sliding diagonally with the box, and shook a flap loose).
+LIMITS = Limits(base_mps=0.2, base_radps=0.35)
 
 
 def expert_plan(initial: SceneState, t0_ns: int, limits: Limits | None = None) -> HandEyePlan:
@@ -181,8 +182,9 @@ def expert_plan(initial: SceneState, t0_ns: int, limits: Limits | None = None) -
     back = back_off(grasp_base, obstacles, MARGIN_GRASP, BACK_OFF)
     b.move("carry", base=back)
     rel_box = grasp_base.inv_T() @ np.append(box_centre, 1.0)  # the box centre in the base frame
-    place_base = _place_base(trolley, back, obstacles, float(rel_box[0]), float(rel_box[1]))
-    for p in route(back, place_base, obstacles, MARGIN)[1:]:
+    cache: PathCache = {}
+    place_base = _place_base(trolley, back, obstacles, float(rel_box[0]), float(rel_box[1]), cache)
+    for p in route(back, place_base, obstacles, MARGIN, cache)[1:]:
         b.move("carry", base=p)
 
     # Place: over the top (clearing the lip), down onto it, open, retreat.
@@ -209,7 +211,9 @@ def expert_plan(initial: SceneState, t0_ns: int, limits: Limits | None = None) -
     return b.build()
 
 
-def _place_base(trolley: Pose2, frm: Pose2, obstacles: list[Rect], box_x: float, box_y: float) -> Pose2:
+def _place_base(
+    trolley: Pose2, frm: Pose2, obstacles: list[Rect], box_x: float, box_y: float, cache: PathCache
+) -> Pose2:
     """A base pose holding the box centre (``box_x``, ``box_y`` in the base frame) over the trolley's top, facing
     one of its four sides (within PLACE_MAX_SKEW), the box as near the centre as the base's clearance allows
     (at most PLACE_SLACK from the lip), clear of everything and reachable on a clear route from ``frm``; the
@@ -231,7 +235,7 @@ def _place_base(trolley: Pose2, frm: Pose2, obstacles: list[Rect], box_x: float,
                     break
     for _, pose in sorted(candidates):
         try:
-            route(frm, pose, obstacles, MARGIN)
+            route(frm, pose, obstacles, MARGIN, cache)
         except ValueError:
             continue
         return pose

@@ -26,7 +26,7 @@ import numpy as np
 from common.geometry import make_T, point_ahead, pose7_to_T
 from common.robot_model import HEAD_FORWARD_AXIS
 from tasks.hands import Hands, clear_back
-from tasks.navigation import Rect, base_clear, route, route_cost
+from tasks.navigation import PathCache, Rect, base_clear, route, route_cost
 from tasks.plan import HandEyePlan, Keyframe, Limits, PlanBuilder
 from tasks.pose2 import Pose2, wrap
 from tasks.scene_state import ROBOT_BASE, ROBOT_HEAD, ROBOT_TCP_LEFT, ROBOT_TCP_RIGHT, SceneState, Verdict
@@ -173,8 +173,9 @@ def expert_plan(initial: SceneState, t0_ns: int, limits: Limits | None = None) -
     rel_cloth = grasp_base.inv_T() @ np.append(cloth_centre, 1.0)
     hands_mid = 0.5 * (lift_l[:3, 3] + lift_r[:3, 3])
     cloth_ahead = float(rel_cloth[0] - hands_mid[0])
-    drop_base = _drop_base(bin_, back, obstacles, hands_mid[0] + cloth_ahead, float(rel_cloth[1]))
-    for p in route(back, drop_base, obstacles, MARGIN)[1:]:
+    cache: PathCache = {}
+    drop_base = _drop_base(bin_, back, obstacles, hands_mid[0] + cloth_ahead, float(rel_cloth[1]), cache)
+    for p in route(back, drop_base, obstacles, MARGIN, cache)[1:]:
         b.move("carry", base=p)
 
     # Place: lower the cloth into the bin (its centre over the bin's centre), open, retreat.
@@ -192,7 +193,9 @@ def expert_plan(initial: SceneState, t0_ns: int, limits: Limits | None = None) -
     return b.build()
 
 
-def _drop_base(bin_: Pose2, frm: Pose2, obstacles: list[Rect], cloth_x: float, cloth_y: float) -> Pose2:
+def _drop_base(
+    bin_: Pose2, frm: Pose2, obstacles: list[Rect], cloth_x: float, cloth_y: float, cache: PathCache
+) -> Pose2:
     """A base pose that holds the carried cloth's centre (``cloth_x``, ``cloth_y`` in the base frame) over the
     bin's centre with the cloth's long side along the bin's long side (the robot faces along the bin's y axis,
     within DROP_MAX_SKEW), clear of table and bin and reachable on a clear route from ``frm``; the first such in
@@ -212,7 +215,7 @@ def _drop_base(bin_: Pose2, frm: Pose2, obstacles: list[Rect], cloth_x: float, c
         if not base_clear(pose, obstacles, MARGIN):
             continue
         try:
-            legs = route(frm, pose, obstacles, MARGIN)
+            legs = route(frm, pose, obstacles, MARGIN, cache)
         except ValueError:
             continue
         cost = route_cost(legs) + 0.5 * abs(

@@ -97,11 +97,27 @@ BASE_RADIUS = math.hypot(max(-BASE_X[0], BASE_X[1]), BASE_HALF_Y)
 TURN_COST_M_PER_RAD = 0.3
 
 
-def route(start: Pose2, goal: Pose2, obstacles: list[Rect], margin: float) -> list[Pose2]:
+PathCache = dict[tuple[float, ...], bool]
+
+
+def _clear(a: Pose2, b: Pose2, obstacles: list[Rect], margin: float, cache: PathCache | None) -> bool:
+    """``path_clear`` memoised in ``cache`` (for one obstacle set and margin)."""
+    if cache is None:
+        return path_clear(a, b, obstacles, margin)
+    key = (round(a.x, 4), round(a.y, 4), round(a.yaw, 4), round(b.x, 4), round(b.y, 4), round(b.yaw, 4))
+    hit = cache.get(key)
+    if hit is None:
+        hit = cache[key] = path_clear(a, b, obstacles, margin)
+    return hit
+
+
+def route(
+    start: Pose2, goal: Pose2, obstacles: list[Rect], margin: float, cache: PathCache | None = None
+) -> list[Pose2]:
     """Base poses from ``start`` to ``goal`` (both included): turn in place toward the next point, drive straight,
     ...; for the last leg turn to the goal's yaw and slide in. Direct (turning while driving) if that is clear,
     else via the corners of the obstacles inflated by the base's radius. ``ValueError`` if nothing is clear."""
-    if path_clear(start, goal, obstacles, margin):
+    if _clear(start, goal, obstacles, margin, cache):
         return [start, goal]
     pts = [(start.x, start.y), (goal.x, goal.y)]
     for back in (0.3, 0.6, 1.0):  # an approach corridor: straight into the goal along its heading
@@ -139,8 +155,8 @@ def route(start: Pose2, goal: Pose2, obstacles: list[Rect], margin: float) -> li
             h = goal.yaw if j == 1 else heading(i, j)
             turned = pose(i, h)
             if not (
-                path_clear(pose(i, yaw_i), turned, obstacles, margin)
-                and path_clear(turned, pose(j, h), obstacles, margin)
+                _clear(pose(i, yaw_i), turned, obstacles, margin, cache)
+                and _clear(turned, pose(j, h), obstacles, margin, cache)
             ):
                 continue
             c = cost + math.dist(pts[i], pts[j]) + TURN_COST_M_PER_RAD * abs(math.remainder(h - yaw_i, 2 * math.pi))

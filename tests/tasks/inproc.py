@@ -4,6 +4,7 @@ sampled 100 ms ahead, held for 100 ms."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -40,12 +41,14 @@ def run_expert(
     max_s: float | None = None,
     trace: bool = False,
     posture: str = "reach",
+    wbc: dict[str, object] | None = None,
+    on_step: Callable[[int, SimPlant], None] | None = None,
 ) -> InprocRun:
     off = CameraConfig(enabled=False)
     cams = CamerasConfig(head=off, wrist_left=off, wrist_right=off)
     plant = SimPlant(SimConfig(scene=scene, seed=seed, cameras=cams, joints=JointServoConfig(initial_posture=posture)))
     task = get_task(scene)
-    ctrl = WholeBodyController(WbcConfig(preset=preset or scene))
+    ctrl = WholeBodyController(WbcConfig(preset=preset or scene, **(wbc or {})))
     t0 = plant.t_ns
     plan = task.expert_plan(plant.initial_state, t0 + 500_000_000)
     end_ns = t0 + int((max_s or task.TIMEOUT_S) * 1e9)
@@ -84,6 +87,8 @@ def run_expert(
                 run.track_mm.append(1e3 * float(e))
         cmd = ctrl.step(st, t)
         plant.step(cmd)
+        if on_step is not None:
+            on_step(plant.t_ns - t0, plant)
         if trace and (plant.t_ns - t0) % 500_000_000 == 0:
             c = plant.contacts
             pair = c.last_pair

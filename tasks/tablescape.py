@@ -40,6 +40,8 @@ TABLE_HALF = (0.45, 0.7)
 TABLE_H = 0.75
 PANEL_HALF = (0.1, 0.25, 0.004)
 PANEL_MASS = 0.1
+#: The bottom panel is heavier (a rubber-backed layer): lifting the top panel's edge must not drag it along.
+BOTTOM_PANEL_MASS = 0.4
 #: Knobs on the top panel's free edge: sphere radius, offset out of the edge, |y| (panel frame).
 KNOB_R = 0.011
 KNOB_OUT = 0.05

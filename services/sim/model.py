@@ -282,10 +282,6 @@ def build_robot_spec(cfg: SimConfig) -> tuple[mujoco.MjSpec, NameMap]:
     spec.option.solver = mujoco.mjtSolver.mjSOL_NEWTON
     spec.option.iterations = 50
     spec.option.tolerance = 1e-8
-    # Grasps: elliptic friction cones and a high impratio make static friction hold (MuJoCo's soft contacts
-    # otherwise let a pinched 1 kg box creep out of the fingers, ~1 mm/s at 100 N grip, measured).
-    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
-    spec.option.impratio = 10.0
     size = max(c.width for _, c in cfg.cameras.items()), max(c.height for _, c in cfg.cameras.items())
     if cfg.calibration is not None:
         rig = calibrated_rig(cfg.calibration).values()

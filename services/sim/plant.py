@@ -122,6 +122,7 @@ class SimPlant:
         spec, self.names = build_robot_spec(cfg)
         self.scene = scene if scene is not None else make_scene(cfg.scene)
         self.scene.build(spec)
+        self.scene.physics_options(spec)
         self.decimation: DecimationReport = apply_render_profile(spec, cfg.render_profile, cfg.cache_dir)
         try:
             self.model = spec.compile()

@@ -46,6 +46,16 @@ class Scene(ABC):
     objects: ClassVar[dict[str, str]] = {}
     #: Object joints reported in ``state``: state name -> joint name.
     joints: ClassVar[dict[str, str]] = {}
+    #: Elliptic friction cones and impratio 10, so static friction holds a pinched object (MuJoCo's default soft
+    #: contacts let a pinched 1 kg box creep out of the fingers, ~1 mm/s at 100 N grip, measured). Off for the
+    #: tablescape mat, whose knobs must pivot in the pinch.
+    hard_grasp: ClassVar[bool] = True
+
+    def physics_options(self, spec: mujoco.MjSpec) -> None:
+        """The scene's solver options (``hard_grasp``), applied after ``build``."""
+        if self.hard_grasp:
+            spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+            spec.option.impratio = 10.0
 
     @abstractmethod
     def build(self, spec: mujoco.MjSpec) -> None:

@@ -29,6 +29,9 @@ class TablescapeScene(Scene):
     furniture = ("table",)
     objects: ClassVar[dict[str, str]] = {"mat": "mat", "mat_top": "mat_top"}
     joints: ClassVar[dict[str, str]] = {"mat_fold": "mat_fold"}
+    hard_grasp: ClassVar[bool] = (
+        False  # the knobs pivot in the pinch (with hard friction the mat's bottom panel lifted)
+    )
 
     def build(self, spec: mujoco.MjSpec) -> None:
         wood = material(spec, "tablescape_wood", (0.6, 0.45, 0.3, 1.0), checker=True)
@@ -38,7 +41,7 @@ class TablescapeScene(Scene):
         a = spec.worldbody.add_body()
         a.name = "mat"
         a.add_freejoint().name = "mat_free"
-        add_box(a, "mat_panel_a", task.PANEL_HALF, (0, 0, 0), mat_a, mass=task.PANEL_MASS, friction=1.0)
+        add_box(a, "mat_panel_a", task.PANEL_HALF, (0, 0, 0), mat_a, mass=task.BOTTOM_PANEL_MASS, friction=1.0)
         b = a.add_body()
         b.name = "mat_top"
         b.pos = np.array([hx, 0.0, t])  # the hinge: far edge of panel A, on its top surface

@@ -128,7 +128,7 @@ PINCH_BELOW = 0.006  # the TCP (between the fingertips) this far below the knob'
 OPEN_W, CLOSED_W = 0.06, 0.0
 MARGIN_GRASP = 0.06
 #: The knobs ride on the arc about the fold line to this angle from their start (rad; 90 deg = upright).
-RELEASE_ANGLE = math.radians(102.0)
+RELEASE_ANGLE = math.radians(115.0)
 ARC_STEPS = 6
 
 

@@ -21,7 +21,8 @@ more than the obvious message per right (measured with eclipse-zenoh 1.10, ``tes
 Roles (``ROLES``, one per service name): the wbc alone puts robot commands; the sim or the drivers (``rby1``: state,
 ``cameras``: frames) alone put state and camera frames;
 the policy server reads observation windows and puts action chunks and its meta/health, nothing else (no
-cameras, no commands); the exec_bridge puts targets and observation windows. ``monitor`` (the launcher, ops
+cameras, no commands); the exec_bridge puts targets and observation windows (and reads the sim's privileged
+``sim/objects`` for the scripted expert); only ``eval`` may reset the sim; ``viz`` only reads. ``monitor`` (the launcher, ops
 tools) reads state, targets, chunks, health and liveliness; ``recorder`` reads everything; ``operator`` (a
 person's certificate, ``python -m services.drivers.rby1.reset``) may only query ``reset/*`` (the driver's explicit
 reset after a fault) and ``health/*``: no other identity can reset the robot. A subject with no role (a
@@ -72,8 +73,8 @@ ROBOT_OUT = ("state/robot", "sensors/camera/**")
 ROLES: dict[str, tuple[Grant, ...]] = {
     "sim": (
         *_service("sim"),
-        Grant("publish", (*ROBOT_OUT, "sim/scene", "clock")),
-        Grant("subscribe", ("robot/command", "clock/ack/*")),
+        Grant("publish", (*ROBOT_OUT, "sim/scene", "sim/objects", "clock")),
+        Grant("subscribe", ("robot/command", "clock/ack/*", "sim/reset")),
     ),
     # the real robot: services.drivers.rby1 (state, commands; its reset queryable) and services.drivers.cameras
     "rby1": (
@@ -97,7 +98,7 @@ ROLES: dict[str, tuple[Grant, ...]] = {
         *_service("exec_bridge"),
         *_lockstep("exec_bridge"),
         Grant("publish", ("bridge/target", "policy/obs/{client}")),
-        Grant("subscribe", ("sensors/camera/**", "state/robot", "policy/actions/{client}")),
+        Grant("subscribe", ("sensors/camera/**", "state/robot", "policy/actions/{client}", "sim/objects")),
         Grant("query", ("policy/meta",)),
         # the policy server's token, and its own role's: a second bridge refuses to start
         Grant("watch", ("live/policy_server", "live/exec_bridge")),
@@ -108,8 +109,20 @@ ROLES: dict[str, tuple[Grant, ...]] = {
         Grant("publish", ("policy/actions/*",)),
         Grant("serve", ("policy/meta",)),
     ),
+    # the closed-loop evaluation (simulation only): a lockstep participant that resets the sim per episode
+    "eval": (
+        *_lockstep("eval"),
+        Grant("publish", ("sim/reset",)),
+        Grant("subscribe", ("sim/objects", "state/robot", "bridge/target")),
+        Grant("watch", ("live/*",)),
+    ),
+    # the live viewer: reads, never writes
+    "viz": (
+        *_service("viz"),
+        Grant("subscribe", ("state/robot", "sensors/camera/**", "bridge/target", "policy/actions/*", "sim/scene")),
+    ),
     "monitor": (
-        Grant("subscribe", ("state/robot", "bridge/target", "policy/actions/*", "sim/scene")),
+        Grant("subscribe", ("state/robot", "bridge/target", "policy/actions/*", "sim/scene", "sim/objects")),
         Grant("query", ("health/*", "policy/meta")),
         Grant("watch", ("live/*",)),
     ),

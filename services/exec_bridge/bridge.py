@@ -3,6 +3,10 @@
 Per internal tick (``tick_hz``) the service hands in replies and asks ``poll`` for an immediate hold; per target
 tick (``target_hz``) it asks ``target``; per request tick (``request_hz``) it asks ``make_request``.
 
+With ``privileged`` on, the sim's SceneObjects nearest each window step go into the window (the expert backend's
+input). ``new_episode`` starts a lockstep episode afresh (a sim reset): histories before its start, the plan and
+the in-flight request are dropped, the next window carries the new episode id.
+
 Holds are explicit states with a reason (``waiting`` before the first chunk, ``buffer_dry``, ``policy_lost``,
 ``stale_state``, ``stale_camera``, ``stale_action``); entering one is published at once, and leaving one blends
 from the held target into the plan over ``resume_blend_s`` so nothing jumps.
@@ -19,14 +23,23 @@ import numpy as np
 
 from common import action_layout as al
 from common.errors import PolicyError
-from common.geometry import T_to_pose7, point_ahead, pose7_to_T
+from common.geometry import T_to_pose7, make_T, mat_from_rot6d, point_ahead, pose7_to_T, rot6d_from_mat
 from common.pointmap import downsample_nearest
 from common.robot_model import HEAD_FORWARD_AXIS
-from common.schemas import ActionChunk, CameraFrame, ObservationWindow, PolicyMeta, RobotState, WbcTarget
+from common.schemas import (
+    PRIVILEGED_INPUT,
+    ActionChunk,
+    CameraFrame,
+    ObservationWindow,
+    PolicyMeta,
+    RobotState,
+    SceneObjects,
+    WbcTarget,
+)
 from common.stats import Window
 from services.exec_bridge.config import ExecBridgeConfig
-from services.exec_bridge.history import FrameHistory, StateHistory
-from services.exec_bridge.schedule import ScheduledBuffer, interp_actions
+from services.exec_bridge.history import FrameHistory, ObjectsHistory, StateHistory
+from services.exec_bridge.schedule import HEAD_POS, HEAD_ROT6D, WITH_HEAD_DIM, ScheduledBuffer, interp_actions
 
 MS = 1_000_000
 log = logging.getLogger("hommi.exec_bridge")
@@ -44,7 +57,11 @@ def _pose7_compose(T_a_b: np.ndarray, pose_b_c: np.ndarray) -> np.ndarray:
 
 
 def target_from_action(a: np.ndarray, seq: int, start_ns: int, duration_ns: int) -> WbcTarget:
-    T_l, T_r, look, widths = al.unpack(a)
+    """A WbcTarget from a buffer row (23-D, or ``WITH_HEAD_DIM`` with a head pose)."""
+    T_l, T_r, look, widths = al.unpack(a[: al.ACTION_DIM])
+    head = None
+    if a.shape[-1] == WITH_HEAD_DIM:
+        head = T_to_pose7(make_T(mat_from_rot6d(a[HEAD_ROT6D]), a[HEAD_POS]))
     return WbcTarget(
         seq=seq,
         start_ns=start_ns,
@@ -52,12 +69,21 @@ def target_from_action(a: np.ndarray, seq: int, start_ns: int, duration_ns: int)
         ee_left=T_to_pose7(T_l),
         ee_right=T_to_pose7(T_r),
         look_at=look,
+        head_pose=head,
         gripper_widths=np.clip(widths, 0.0, None),
     )
 
 
+def head_columns(head_pose: np.ndarray) -> np.ndarray:
+    """Head poses (..., 7) as the buffer's extra columns (position, 6D rotation)."""
+    T = np.asarray([pose7_to_T(p) for p in np.asarray(head_pose).reshape(-1, 7)])
+    cols = np.concatenate([T[:, :3, 3], rot6d_from_mat(T[:, :3, :3])], axis=-1)
+    return cols.reshape(*np.asarray(head_pose).shape[:-1], 9)
+
+
 def action_from_target(t: WbcTarget) -> np.ndarray:
-    return al.pack(pose7_to_T(t.ee_left), pose7_to_T(t.ee_right), t.look_at, t.gripper_widths)
+    a = al.pack(pose7_to_T(t.ee_left), pose7_to_T(t.ee_right), t.look_at, t.gripper_widths)
+    return a if t.head_pose is None else np.concatenate([a, head_columns(t.head_pose)])
 
 
 def gaze_of(state: RobotState, distance: float = 1.0) -> np.ndarray:
@@ -75,6 +101,8 @@ class ExecBridge:
             kind, _, cam = name.partition("/")
             self.frames[(kind, cam)] = FrameHistory(horizon)
         self.states = StateHistory(horizon, int(cfg.state_latency_ms * MS))
+        self.objects = ObjectsHistory(horizon)
+        self.episode = 0
         self.buffer = ScheduledBuffer(cfg.overlap, int(cfg.crossfade_ms * MS))
         self.meta: PolicyMeta | None = None
         self.alive = False
@@ -112,6 +140,24 @@ class ExecBridge:
     def on_state(self, st: RobotState) -> None:
         self.states.add(st)
 
+    def on_objects(self, o: SceneObjects) -> None:
+        self.objects.add(o.capture_ns, o)
+
+    def new_episode(self, episode: int, start_ns: int) -> None:
+        """A sim reset: forget everything before ``start_ns`` and start without a plan (holding: waiting)."""
+        for h in self.frames.values():
+            h.drop_before(start_ns)
+        self.states.drop_before(start_ns)
+        self.objects.drop_before(start_ns)
+        self.buffer.clear()
+        self.in_flight = None
+        self.last_target = None
+        self.hold_reason = "waiting"
+        self.resume_from = None
+        self.had_chunk = False
+        self.episode = episode
+        self.count("episodes")
+
     def set_policy(self, alive: bool, meta: PolicyMeta | None, now_ns: int) -> None:
         """Liveliness / handshake changes. Any change flushes the plan and the in-flight request."""
         if alive and meta is not None:
@@ -123,8 +169,13 @@ class ExecBridge:
                     )
             if meta.action_dim != al.ACTION_DIM:
                 raise PolicyError(f"policy action_dim {meta.action_dim} != {al.ACTION_DIM}")
+            if PRIVILEGED_INPUT in meta.obs_spec and not self.cfg.privileged:
+                raise PolicyError(
+                    f"policy {meta.model_id!r} needs the sim's privileged state: set exec_bridge.privileged=true"
+                )
         if (alive, meta) != (self.alive, self.meta):
-            self.buffer.clear()
+            width = WITH_HEAD_DIM if meta is not None and meta.head_pose else al.ACTION_DIM
+            self.buffer = ScheduledBuffer(self.cfg.overlap, int(self.cfg.crossfade_ms * MS), width)
             self.in_flight = None
         if self.alive and not alive:
             self.count("policy_lost")
@@ -196,10 +247,19 @@ class ExecBridge:
         if any(p is None for p in props):
             self.count("obs_state_gap")
             return None
+        privileged: list[SceneObjects] = []
+        if self.cfg.privileged:
+            for tj in times:
+                hit = self.objects.nearest(int(tj), tol)
+                if hit is None:
+                    self.count("obs_no_privileged")
+                    return None
+                privileged.append(hit[1])
         horizon_ns = meta.action_horizon * meta.dt_ns
         req = ObservationWindow(
             client_id=self.cfg.client_id,
             request_id=self.next_request_id,
+            episode=self.episode,
             anchor_ns=int(anchor),
             deadline_ns=int(anchor + horizon_ns - self.exec_latency_ns),
             dt_ns=obs_dt,
@@ -213,6 +273,7 @@ class ExecBridge:
             gripper_widths=np.stack([p.gripper_widths for p in props]),  # type: ignore[union-attr]
             base_pose=np.stack([p.base_pose for p in props]),  # type: ignore[union-attr]
             head_pose=np.stack([p.head_pose for p in props]),  # type: ignore[union-attr]
+            privileged=privileged,
         )
         self.anchor_age_ms.add((now_ns - anchor) / MS)
         return req
@@ -244,6 +305,10 @@ class ExecBridge:
         if chunk.status != "ok":
             self.count(f"replies_{chunk.status}")
             return False
+        head = chunk.head_pose if self.buffer.width == WITH_HEAD_DIM else None
+        if self.buffer.width == WITH_HEAD_DIM and head is None:
+            self._reject("replies_invalid", "reply lacks the head poses its policy metadata promised", chunk)
+            return False
         try:
             al.unpack(chunk.actions)  # rejects degenerate rotations
         except ValueError:
@@ -252,7 +317,8 @@ class ExecBridge:
         actions = self._bounded(chunk)
         if actions is None:
             return False
-        res = self.buffer.merge(chunk.times_ns(), actions, now_ns, self.exec_latency_ns)
+        rows = actions if head is None else np.concatenate([actions, head_columns(head)], axis=-1)
+        res = self.buffer.merge(chunk.times_ns(), rows, now_ns, self.exec_latency_ns)
         self.count("replies")
         self.count("stale_dropped", res.dropped_stale)
         if res.kept == 0:
@@ -332,6 +398,7 @@ class ExecBridge:
                 ee_left=st.ee_left,
                 ee_right=st.ee_right,
                 look_at=gaze_of(st),
+                head_pose=st.head_pose if self.buffer.width == WITH_HEAD_DIM else None,
                 gripper_widths=st.gripper_widths,
             )
         self.seq += 1

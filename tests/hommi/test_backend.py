@@ -14,6 +14,7 @@ from common.schemas import ObservationWindow
 from hommi.config import get_config
 from hommi.make_checkpoint import make_random_checkpoint
 from hommi.representation.frames import change_frame, points_to_frame
+from hommi.representation.gaze import look_at_from_head_poses
 from hommi.synthetic import synthetic_window
 from services.policy_server.backend import BackendConfig, PolicyBackend, make_backend
 from services.policy_server.backends.hommi import HommiBackend
@@ -204,11 +205,19 @@ def test_baselines_serve_23d_actions(tmp_path: Path) -> None:
         if name == "tiny_wrist_only":
             assert obs.T_odom_camera == {} and "rgb/head" not in be.meta.obs_spec
         a = be.infer(obs)
-        assert a.shape == (32, 23) and np.isfinite(a).all()
         assert be.last_look_at_source == source
         if name == "tiny_wrist_only":  # head_pose frame: x forward on the RB-Y1M neck link
+            assert a.shape == (32, 23) and np.isfinite(a).all() and not be.meta.head_pose
             T_head = pose7_to_T(obs.head_pose[-1])
             np.testing.assert_allclose(a[:, LOOK_AT], np.broadcast_to(T_head[:3, 3] + T_head[:3, 0], (32, 3)))
+        else:  # rgb_only: the 23 wire columns, then the predicted head pose for the WBC's head task
+            assert be.meta.head_pose and a.shape == (32, 30) and np.isfinite(a).all()
+            head = a[:, 23:]
+            np.testing.assert_allclose(np.linalg.norm(head[:, 3:], axis=1), 1.0, atol=1e-9)
+            looks = look_at_from_head_poses(pose7_to_T(head), be.cfg.inference.gaze)
+            np.testing.assert_allclose(a[:, LOOK_AT], looks, atol=1e-6)
+            # the head moves with the predicted actions, not with the measured head
+            assert np.ptp(head[:, :3], axis=0).sum() > 0
 
 
 def test_options_are_validated(tiny_checkpoint: Path) -> None:

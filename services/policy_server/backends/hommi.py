@@ -8,7 +8,8 @@ Options (``HommiBackendOptions``; the ``backend.options`` dict of the server con
      "seed": 0, "weights": "auto", "num_inference_steps": null, "neck": null}
 
 Per request: validate the window against ``obs_spec`` -> gripper-centric model inputs (``representation``) ->
-DDIM sampling (``runner``) -> odometry-frame actions (T_p, 23) float64 for the wire. Noise comes from a CPU
+DDIM sampling (``runner``) -> odometry-frame actions (T_p, 23) float64 for the wire ((T_p, 30) for ``head_pose``
+models: the 23 columns, then the head pose, ``BackendMeta.head_pose``). Noise comes from a CPU
 ``torch.Generator`` seeded with ``seed`` (re-seeded by ``reset()``), so a seeded backend is deterministic
 across devices and runs.
 """
@@ -125,6 +126,7 @@ class HommiBackend:
             obs_dt_ns=m.obs_dt_ns,
             action_horizon=m.action_horizon,
             obs_spec=obs_spec(m),
+            head_pose=m.action_space == "head_pose",
         )
         self._seed = opts.seed if opts.seed is not None else int.from_bytes(os.urandom(7), "little")
         self._generator = torch.Generator(device="cpu")
@@ -191,6 +193,11 @@ class HommiBackend:
         actions = np.ascontiguousarray(out.actions, dtype=np.float64)
         if actions.shape != (m.action_horizon, 23) or not np.isfinite(actions).all() or not _rotation_ok(actions):
             raise PolicyError(f"decoded actions are invalid (shape {actions.shape})")
+        if out.head_pose is not None:  # head_pose models (rgb_only): 23 wire columns, then the head pose
+            head = np.asarray(out.head_pose, dtype=np.float64)
+            if head.shape != (m.action_horizon, 7) or not np.isfinite(head).all():
+                raise PolicyError(f"decoded head poses are invalid (shape {head.shape})")
+            actions = np.concatenate([actions, head], axis=1)
         t3 = time.perf_counter()
         self.last_look_at_source = out.look_at_source
         self.last_timings_ms = {

@@ -39,21 +39,11 @@ from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
 from common.keys import check_id
+from deploy.acl import ROLES
 
-#: every identity the ACL knows (``deploy.acl.ROLES``) gets a certificate by default
-DEFAULT_NAMES = (
-    "router",
-    "sim",
-    "rby1",
-    "cameras",
-    "wbc",
-    "exec_bridge",
-    "policy_server",
-    "monitor",
-    "recorder",
-    "operator",
-)
 ROUTER_NAME = "router"
+#: the router and every identity the ACL knows get a certificate by default
+DEFAULT_NAMES = (ROUTER_NAME, *ROLES)
 LOCAL_HOSTS = ("localhost", "127.0.0.1", "::1")
 WARN_DAYS = 14
 

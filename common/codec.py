@@ -9,6 +9,7 @@ Only bool, integer and float dtypes are accepted (no object, void or complex).
 from __future__ import annotations
 
 import struct
+from dataclasses import dataclass
 from typing import Any, TypeVar
 
 import msgpack
@@ -162,6 +163,9 @@ class _Reader:
     def _uint(self, n: int) -> int:
         return int.from_bytes(self._take(n), "big")
 
+    def _bin(self, n: int) -> Any:
+        return self._take(n)
+
     def read(self, depth: int = 0) -> Any:
         if depth > 32:
             raise DecodeError("malformed msgpack: nesting too deep")
@@ -181,7 +185,7 @@ class _Reader:
         if b in (0xC2, 0xC3):
             return b == 0xC3
         if b in (0xC4, 0xC5, 0xC6):
-            return self._take(self._uint(1 << (b - 0xC4)))
+            return self._bin(self._uint(1 << (b - 0xC4)))
         if b in (0xCA, 0xCB):
             return struct.unpack(">f" if b == 0xCA else ">d", self._take(4 if b == 0xCA else 8))[0]
         if 0xCC <= b <= 0xCF:
@@ -211,6 +215,88 @@ class _Reader:
                 raise DecodeError("malformed msgpack: map keys must be str or int")
             d[k] = self.read(depth + 1)
         return _object_hook(d)
+
+
+@dataclass(frozen=True)
+class ArraySpan:
+    """Where one array's raw buffer lies inside an encoded message: ``path`` of field names from the message
+    body (``("rgb", "head")``), dtype, shape, and the byte range ``[offset, offset + nbytes)`` of the payload."""
+
+    path: tuple[str | int, ...]
+    dtype: np.dtype[Any]
+    shape: tuple[int, ...]
+    offset: int
+    nbytes: int
+
+
+class _Bin:
+    __slots__ = ("n", "offset")
+
+    def __init__(self, offset: int, n: int) -> None:
+        self.offset = offset
+        self.n = n
+
+
+class _SpanReader(_Reader):
+    """Parses like ``_Reader`` but returns bins as positions and array maps as ``ArraySpan`` (path filled later)."""
+
+    __slots__ = ()
+
+    def _bin(self, n: int) -> Any:
+        off = self.pos
+        self._take(n)
+        return _Bin(off, n)
+
+    def _map(self, n: int, depth: int) -> Any:
+        d: dict[Any, Any] = {}
+        for _ in range(n):
+            k = self.read(depth + 1)
+            if not isinstance(k, (str, int)):
+                raise DecodeError("malformed msgpack: map keys must be str or int")
+            d[k] = self.read(depth + 1)
+        if _ND not in d:
+            return d
+        data = d.get("data")
+        if not isinstance(data, _Bin):
+            raise DecodeError("array data must be binary")
+        return _span_of(d, data)
+
+
+def _span_of(d: dict[str, Any], data: _Bin) -> ArraySpan:
+    try:
+        dtype = np.dtype(d[_ND])
+        shape = tuple(int(s) for s in d["shape"])
+    except (KeyError, TypeError, ValueError) as e:
+        raise DecodeError(f"malformed array header: {e}") from e
+    if dtype.kind not in _KINDS or dtype.byteorder == ">":
+        raise DecodeError(f"array dtype {dtype} is not allowed on the wire")
+    if int(np.prod(shape, dtype=np.int64)) * dtype.itemsize != data.n:
+        raise DecodeError(f"truncated array: shape {shape} {dtype} does not fill {data.n} bytes")
+    return ArraySpan((), dtype, shape, data.offset, data.n)
+
+
+def array_spans(payload: bytes | bytearray | memoryview) -> tuple[str, list[ArraySpan]]:
+    """The schema name of an encoded message and the byte ranges of every array in it, in payload order
+    (for storage that treats array buffers apart from the rest, ``recording.compact``)."""
+    r = _SpanReader(memoryview(payload).cast("B"))
+    env = r.read()
+    if not isinstance(env, dict) or not isinstance(env.get("schema"), str) or not isinstance(env.get("msg"), dict):
+        raise DecodeError("not a HoMMI envelope (expected keys 'schema', 'v', 'msg')")
+    out: list[ArraySpan] = []
+
+    def walk(node: Any, path: tuple[str | int, ...]) -> None:
+        if isinstance(node, ArraySpan):
+            out.append(ArraySpan(path, node.dtype, node.shape, node.offset, node.nbytes))
+        elif isinstance(node, dict):
+            for k, v in node.items():
+                walk(v, (*path, k))
+        elif isinstance(node, list):
+            for i, v in enumerate(node):
+                walk(v, (*path, i))
+
+    walk(env["msg"], ())
+    out.sort(key=lambda s: s.offset)
+    return env["schema"], out
 
 
 def _unpack(payload: bytes | bytearray | memoryview) -> Any:

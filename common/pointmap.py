@@ -12,12 +12,14 @@ def depth_to_pointmap(depth: np.ndarray, K: Intrinsics) -> np.ndarray:
     h, w = depth.shape
     if (h, w) != (K.height, K.width):
         raise ValueError(f"depth {depth.shape} does not match intrinsics {K.height}x{K.width}")
-    u = np.arange(w, dtype=np.float32)
-    v = np.arange(h, dtype=np.float32)
+    xs = (np.arange(w, dtype=np.float32) - np.float32(K.cx)) / np.float32(K.fx)
+    ys = (np.arange(h, dtype=np.float32) - np.float32(K.cy)) / np.float32(K.fy)
     z = depth.astype(np.float32, copy=False)
-    x = (u[None, :] - np.float32(K.cx)) / np.float32(K.fx) * z
-    y = (v[:, None] - np.float32(K.cy)) / np.float32(K.fy) * z
-    return np.stack([x, y, z], axis=-1)
+    out = np.empty((h, w, 3), dtype=np.float32)  # written in place: no (H, W) temporaries stacked afterwards
+    np.multiply(xs[None, :], z, out=out[..., 0])
+    np.multiply(ys[:, None], z, out=out[..., 1])
+    out[..., 2] = z
+    return out
 
 
 def downsample_nearest(a: np.ndarray, out_hw: tuple[int, int]) -> np.ndarray:

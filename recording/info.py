@@ -2,8 +2,9 @@
 
     python -m recording.info run.mcap [--json]
 
-Per topic: schema, count, bytes, mean rate (count - 1 over the first-to-last span of log times), the largest gap
-between two consecutive arrivals (log time) and when it started, and the robot-time span (publish times). The
+Per topic: schema, count, bytes (as received, and as stored before chunk compression), mean rate (count - 1 over
+the first-to-last span of log times), the largest gap between two consecutive arrivals (log time) and when it
+started, and the robot-time span (publish times). The
 file's robot-time span only counts schemas that carry a stamp, so a lockstep run's sim time is not mixed with the
 host's receive times. Reads the file sequentially: a truncated file is summarised up to its last whole chunk.
 """
@@ -29,6 +30,7 @@ class _Topic:
     schema: str
     count: int = 0
     bytes: int = 0
+    stored: int = 0
     first_log: int = 0
     last_log: int = 0
     first_pub: int = 0
@@ -37,7 +39,7 @@ class _Topic:
     max_gap_at: int = 0
     out_of_order: int = 0
 
-    def add(self, log_time: int, publish_time: int, n: int) -> None:
+    def add(self, log_time: int, publish_time: int, n: int, stored: int) -> None:
         if self.count == 0:
             self.first_log = self.last_log = log_time
             self.first_pub = self.last_pub = publish_time
@@ -53,6 +55,7 @@ class _Topic:
             self.last_pub = max(self.last_pub, publish_time)
         self.count += 1
         self.bytes += n
+        self.stored += stored
 
 
 def summarize(path: str | Path) -> dict[str, Any]:
@@ -62,7 +65,7 @@ def summarize(path: str | Path) -> dict[str, Any]:
         t = topics.get(m.topic)
         if t is None:
             t = topics[m.topic] = _Topic(m.schema)
-        t.add(m.log_time, m.publish_time, len(m.data))
+        t.add(m.log_time, m.publish_time, m.size, m.stored_bytes)
     start = min((t.first_log for t in topics.values()), default=0)
     end = max((t.last_log for t in topics.values()), default=0)
     stamped = [t for t in topics.values() if t.schema in TIME_FIELD]  # others carry the receive time
@@ -77,6 +80,7 @@ def summarize(path: str | Path) -> dict[str, Any]:
         "error": reader.error,
         "messages": sum(t.count for t in topics.values()),
         "payload_bytes": sum(t.bytes for t in topics.values()),
+        "stored_bytes": sum(t.stored for t in topics.values()),
         "start_ns": start,
         "end_ns": end,
         "duration_s": round((end - start) / 1e9, 6),
@@ -93,6 +97,7 @@ def summarize(path: str | Path) -> dict[str, Any]:
             "schema": t.schema,
             "count": t.count,
             "bytes": t.bytes,
+            "stored_bytes": t.stored,
             "rate_hz": round((t.count - 1) / span, 3) if span > 0 else 0.0,
             "max_gap_ms": round(t.max_gap / 1e6, 3),
             "max_gap_at_s": round((t.max_gap_at - start) / 1e9, 3) if t.count > 1 else 0.0,
@@ -116,7 +121,8 @@ def format_table(s: dict[str, Any]) -> str:
     rec = s["recording"]
     lines = [
         f"file      {s['file']}  ({s['file_bytes'] / 1e6:.2f} MB, {state})",
-        f"messages  {s['messages']}  ({s['payload_bytes'] / 1e6:.2f} MB payload) over {s['duration_s']:.3f} s "
+        f"messages  {s['messages']}  ({s['payload_bytes'] / 1e6:.2f} MB payload, {s['stored_bytes'] / 1e6:.2f} MB "
+        f"stored) over {s['duration_s']:.3f} s "
         f"(robot time {s['robot_time']['duration_s']:.3f} s)",
         f"recorded  robot={rec['robot_id']} key={rec['key']} version={rec['project_version']} "
         f"commit={rec['git_commit'][:12]} model={s['model_id'] or '-'}",

@@ -3,6 +3,8 @@
 ``RecordingReader(path).messages()`` streams the messages in file order with a non-seeking reader; a truncated
 last record (the chunk in progress when the recorder died) ends the stream quietly with ``truncated`` set, so
 everything up to the last whole chunk is read back. Channels and metadata records are collected on the way.
+Compact messages (``recording.compact``) are given back as the bytes that were received: ``data`` restores them
+on first access (references to earlier frames are resolved while reading, so that works at any later time).
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from mcap.records import Message as McapMessage
 from mcap.stream_reader import StreamReader
 
 from common.errors import HommiError
+from recording.compact import FORMAT, MESSAGE_ENCODING, Restorer
 
 
 class RecordingError(HommiError):
@@ -33,19 +36,64 @@ class ChannelInfo:
     schema: str
     schema_version: int
     metadata: dict[str, str]
+    compact: bool = False
 
 
-@dataclass(frozen=True)
 class RecordedMessage:
-    """One recorded sample: its key, envelope schema, times (ns) and the raw payload as received."""
+    """One recorded sample: its key, envelope schema, times (ns) and (``data``) the payload as received;
+    ``size`` is the payload's length, ``stored_bytes`` its size in the file before chunk compression."""
 
-    topic: str
-    schema: str
-    schema_version: int
-    log_time: int
-    publish_time: int
-    sequence: int
-    data: bytes
+    __slots__ = (
+        "_data",
+        "_restore",
+        "log_time",
+        "publish_time",
+        "schema",
+        "schema_version",
+        "sequence",
+        "size",
+        "stored_bytes",
+        "topic",
+    )
+
+    def __init__(
+        self,
+        topic: str,
+        schema: str,
+        schema_version: int,
+        log_time: int,
+        publish_time: int,
+        sequence: int,
+        data: bytes | Callable[[], bytes],
+        size: int | None = None,
+        stored_bytes: int | None = None,
+    ) -> None:
+        self.topic = topic
+        self.schema = schema
+        self.schema_version = schema_version
+        self.log_time = log_time
+        self.publish_time = publish_time
+        self.sequence = sequence
+        if isinstance(data, bytes):
+            self._data: bytes | None = data
+            self._restore: Callable[[], bytes] | None = None
+            size = len(data) if size is None else size
+        else:
+            self._data = None
+            self._restore = data
+        self.size = size or 0
+        self.stored_bytes = self.size if stored_bytes is None else stored_bytes
+
+    @property
+    def data(self) -> bytes:
+        if self._data is None:
+            assert self._restore is not None
+            self._data = self._restore()
+            self._restore = None
+        return self._data
+
+    def __repr__(self) -> str:
+        return f"RecordedMessage({self.topic!r}, {self.schema!r}, log_time={self.log_time})"
 
 
 class RecordingReader:
@@ -69,6 +117,7 @@ class RecordingReader:
         self.truncated = False
         self.complete = False
         started = False
+        restorer = Restorer()
         with self._open() as f:
             records = StreamReader(f, skip_magic=False).records
             try:
@@ -78,6 +127,8 @@ class RecordingReader:
                         ch = self.channels.get(rec.channel_id)
                         if ch is None:
                             continue  # a message before its channel: not written by our recorder; skip
+                        stored = rec.data if isinstance(rec.data, bytes) else bytes(rec.data)
+                        data, size = restorer.add(ch.topic, ch.schema, stored, ch.compact)
                         yield RecordedMessage(
                             ch.topic,
                             ch.schema,
@@ -85,7 +136,9 @@ class RecordingReader:
                             rec.log_time,
                             rec.publish_time,
                             rec.sequence,
-                            rec.data,
+                            data,
+                            size,
+                            len(stored),
                         )
                     elif isinstance(rec, Channel):
                         self.channels.setdefault(rec.id, _channel_info(rec))
@@ -118,4 +171,9 @@ def _channel_info(ch: Channel) -> ChannelInfo:
         version = int(meta.get("schema_version", "0"))
     except ValueError:
         version = 0
-    return ChannelInfo(ch.id, ch.topic, ch.message_encoding, meta.get("schema", ""), version, meta)
+    compact = ch.message_encoding == MESSAGE_ENCODING
+    if compact and meta.get("storage") != FORMAT:
+        raise RecordingError(
+            f"channel {ch.topic!r} is stored as {meta.get('storage')!r}; this build reads {FORMAT!r} (upgrade it)"
+        )
+    return ChannelInfo(ch.id, ch.topic, ch.message_encoding, meta.get("schema", ""), version, meta, compact)

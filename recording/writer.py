@@ -6,6 +6,10 @@
   channel per (key, schema, version).
 - Message: ``log_time`` = receive time (robot clock of the recording host), ``publish_time`` = the message's own
   capture/stamp time (``recording.stamps``), ``sequence`` = per-channel counter.
+- Compact storage (``compact=True``, the default): depth and pointmap buffers delta-coded, observation-window
+  images as references to the camera frames recorded just before (``recording.compact``); such messages go to a
+  channel of their own with message encoding ``x-hommi-compact`` and metadata ``storage`` = ``compact/1``, and
+  ``recording.reader`` gives back the original bytes.
 - Chunks end when they hold ``chunk_bytes`` or are ``chunk_max_s`` old; each one is written and the file flushed
   (optionally fsynced) at once, so a killed recorder loses at most the chunk in progress and a file cut short reads
   back up to its last whole chunk (``recording.reader``).
@@ -27,6 +31,7 @@ from mcap.writer import CompressionType, Writer
 from common import codec
 from common.errors import ConfigError, DecodeError
 from recording import stamps
+from recording.compact import FORMAT, MESSAGE_ENCODING, Compactor
 
 PROFILE = "hommi"
 _COMPRESSION = {"none": CompressionType.NONE, "lz4": CompressionType.LZ4, "zstd": CompressionType.ZSTD}
@@ -53,7 +58,8 @@ class RecordingWriter:
         *,
         chunk_bytes: int = 4 << 20,
         chunk_max_s: float = 0.5,
-        compression: Literal["none", "lz4", "zstd"] = "none",
+        compression: Literal["none", "lz4", "zstd"] = "zstd",
+        compact: bool = True,
         fsync: bool = False,
         library: str = "hommi-recorder",
         now: Callable[[], float] = time.monotonic,
@@ -73,24 +79,28 @@ class RecordingWriter:
             raise ConfigError(f"compression {compression!r} is unavailable: {e}") from e
         self._w.start(profile=PROFILE, library=library)
         self._flush_file()
-        self._channels: dict[tuple[str, str, int], int] = {}
+        self._channels: dict[tuple[str, str, int, bool], int] = {}
+        self._compactor = Compactor() if compact else None
         self._seq: dict[int, int] = {}
         self._pending_bytes = 0
         self._pending_since: float | None = None
         self.messages = 0
         self.payload_bytes = 0
+        self.stored_bytes = 0
         self.chunks = 0
         self.by_topic: dict[str, int] = {}
         self.undecodable = 0
         self.closed = False
 
     # ------------------------------------------------------------------------------------------ records
-    def _channel(self, key: str, schema: str, version: int, encoding: str) -> int:
-        ck = (key, schema, version)
+    def _channel(self, key: str, schema: str, version: int, encoding: str, compact: bool) -> int:
+        ck = (key, schema, version, compact)
         cid = self._channels.get(ck)
         if cid is None:
             meta = {"schema": schema, "schema_version": str(version), "zenoh_encoding": encoding}
-            cid = self._w.register_channel(key, MessageEncoding.MessagePack, 0, meta)
+            if compact:
+                meta["storage"] = FORMAT
+            cid = self._w.register_channel(key, MESSAGE_ENCODING if compact else MessageEncoding.MessagePack, 0, meta)
             self._channels[ck] = cid
             self._seq[cid] = 0
         return cid
@@ -102,16 +112,17 @@ class RecordingWriter:
         except DecodeError:
             schema, version, body = "", 0, {}
             self.undecodable += 1
-        cid = self._channel(item.key, schema, version, item.encoding)
+        stored = None if self._compactor is None else self._compactor.store(item.key, schema, body, item.payload)
+        cid = self._channel(item.key, schema, version, item.encoding, stored is not None)
         seq = self._seq[cid]
         self._seq[cid] = seq + 1
         pub = stamps.publish_time(schema, body, item.receive_ns)
-        self._w.add_message(
-            cid, log_time=item.receive_ns, data=item.payload, publish_time=pub, sequence=seq & 0xFFFFFFFF
-        )
-        n = len(item.payload)
+        data = item.payload if stored is None else stored
+        self._w.add_message(cid, log_time=item.receive_ns, data=data, publish_time=pub, sequence=seq & 0xFFFFFFFF)
+        n = len(data)
         self.messages += 1
-        self.payload_bytes += n
+        self.payload_bytes += len(item.payload)
+        self.stored_bytes += n
         self.by_topic[item.key] = self.by_topic.get(item.key, 0) + 1
         self._pending_bytes += n
         if self._pending_since is None:
@@ -143,6 +154,10 @@ class RecordingWriter:
         self._file.flush()
         if self.fsync:
             os.fsync(self._file.fileno())
+
+    @property
+    def compact_stats(self) -> dict[str, int]:
+        return {} if self._compactor is None else self._compactor.stats.as_dict()
 
     @property
     def file_bytes(self) -> int:

@@ -13,6 +13,10 @@ baseline measured in the same run. One JSON object per line on stdout.
    its schedule (90 %) twice ends the ladder as ``limited_by: publisher`` (the recorder was not the limit). The
    baseline is a null subscriber (``--null-sink``: copies each payload out, counts bytes, writes nothing).
    Files go to the system temp directory (on this machine the root disk, page cache; ``--fsync`` is not used).
+3. ``record_deployment`` (with ``--from run.mcap``, e.g. a ``make record`` of ``make up``): the recorded traffic
+   written again through the writer with the default storage (compact + zstd) and with the old default (raw
+   payloads, no compression) as the baseline, in the same run: file MB and CPU per second of recorded time, the
+   ratios, and whether reading the compact file back gives the recorded bytes.
 """
 
 from __future__ import annotations
@@ -121,6 +125,52 @@ def bench_write(
         "baseline_raw_write_wall_ms_per_mb": round(raw_wall / payload_mb * 1e3, 3),
         "overhead_cpu_ms_per_mb": round((cpu - raw_cpu) / payload_mb * 1e3, 3),
         "frame_sets_per_s_one_core": round(n / cpu, 1) if cpu > 0 else None,
+    }
+
+
+# ---------------------------------------------------------------------------------------------- 3. deployment mix
+def bench_from_file(src: Path, tmp: Path, repeats: int = 3) -> dict[str, Any]:
+    from recording.reader import RecordingReader
+
+    msgs = [Received(m.topic, m.data, m.log_time, "application/msgpack") for m in RecordingReader(src).messages()]
+    if len(msgs) < 2:
+        raise SystemExit(f"{src}: fewer than two messages")
+    span_s = (max(m.receive_ns for m in msgs) - min(m.receive_ns for m in msgs)) / 1e9
+    payload = sum(len(m.payload) for m in msgs)
+
+    def write(compact: bool, compression: str) -> tuple[float, int]:
+        out = tmp / f"dep-{compact}-{compression}.mcap"
+        c0 = time.process_time()
+        w = RecordingWriter(out, compact=compact, compression=compression)  # type: ignore[arg-type]
+        for m in msgs:
+            w.add(m)
+        w.close()
+        return time.process_time() - c0, out.stat().st_size
+
+    ours, base = [], []
+    for _ in range(repeats):
+        base.append(write(False, "none"))
+        ours.append(write(True, "zstd"))
+    back = RecordingReader(tmp / "dep-True-zstd.mcap").messages()
+    identical = all(a.data == b.payload for a, b in zip(back, msgs, strict=True))
+    cpu, size = float(np.median([o[0] for o in ours])), ours[-1][1]
+    bcpu, bsize = float(np.median([b[0] for b in base])), base[-1][1]
+    return {
+        "bench": "record_deployment",
+        "source": str(src),
+        "recorded_s": round(span_s, 2),
+        "messages": len(msgs),
+        "payload_mb_per_s": round(payload / MB / span_s, 1),
+        "ours": "compact + zstd (default)",
+        "ours_file_mb_per_s": round(size / MB / span_s, 2),
+        "ours_writer_cores": round(cpu / span_s, 3),
+        "baseline": "raw payloads, no compression (the old default)",
+        "baseline_file_mb_per_s": round(bsize / MB / span_s, 2),
+        "baseline_writer_cores": round(bcpu / span_s, 3),
+        "size_ratio": round(bsize / size, 2),
+        "cpu_ratio": round(cpu / bcpu, 2) if bcpu > 0 else None,
+        "byte_identical": identical,
+        "repeats": repeats,
     }
 
 
@@ -326,6 +376,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--seconds", type=float, default=2.0, help="publishing time per rate trial")
     ap.add_argument("--rates", default="30,90,180,360,540,720,1080", help="frame-set rates to try (Hz), ascending")
     ap.add_argument("--skip-rate", action="store_true", help="only the write benchmark")
+    ap.add_argument("--from", dest="src", type=Path, help="also rewrite this recording (record_deployment row)")
     ap.add_argument("--null-sink", type=int, metavar="PORT", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.null_sink:
@@ -334,7 +385,9 @@ def main(argv: list[str] | None = None) -> None:
     sets = frame_sets(4)
     with tempfile.TemporaryDirectory(prefix="hommi-bench-record-") as d:
         tmp = Path(d)
-        for comp in ("none", "lz4"):
+        if args.src is not None:
+            print(json.dumps(bench_from_file(args.src, tmp)), flush=True)
+        for comp in ("none", "lz4", "zstd"):
             print(json.dumps(bench_write(sets, args.mb, tmp, comp)), flush=True)
         if not args.skip_rate:
             rates = [float(x) for x in args.rates.split(",") if x]

@@ -34,7 +34,12 @@ class RecorderConfig(ServiceConfig):
         default=0.5, gt=0, le=60, description="end a non-empty chunk after this long (a kill loses at most this)"
     )
     compression: Literal["none", "lz4", "zstd"] = Field(
-        default="none", description="chunk compression (zstd needs the 'zstandard' package)"
+        default="zstd", description="chunk compression (zstd needs the 'zstandard' package)"
+    )
+    compact: bool = Field(
+        default=True,
+        description="store depth and pointmaps delta-coded and observation-window images as references to the "
+        "recorded camera frames (recording.compact; lossless: the reader gives back the received bytes)",
     )
     fsync: bool = Field(default=False, description="fsync after every chunk (survives power loss, not only a kill)")
     queue_max_messages: int = Field(

@@ -71,6 +71,7 @@ class Recorder:
             chunk_bytes=cfg.chunk_bytes,
             chunk_max_s=cfg.chunk_max_s,
             compression=cfg.compression,
+            compact=cfg.compact,
             fsync=cfg.fsync,
         )
         self.path = self.writer.path
@@ -206,6 +207,8 @@ class Recorder:
             "dropped_by_key": dict(q.dropped_by_key),
             "undecodable": w.undecodable,
             "payload_bytes": w.payload_bytes,
+            "stored_bytes": w.stored_bytes,
+            "compact": w.compact_stats,
             "file_bytes": w.file_bytes if not w.closed else self.path.stat().st_size,
             "chunks": w.chunks,
             "queue_peak_bytes": q.peak_bytes,

@@ -190,3 +190,30 @@ def test_empty_arrays_round_trip() -> None:
     )
     out = codec.decode(codec.encode(msg), ActionChunk)
     assert out.actions.shape == (0, 23) and out.status == "error" and out.error == "boom"
+
+
+@pytest.mark.parametrize("name", sorted(examples()))
+def test_array_spans_locate_every_array_buffer(name: str) -> None:
+    msg = examples()[name]
+    payload = codec.encode(msg)
+    schema, spans = codec.array_spans(payload)
+    assert schema == msg.SCHEMA
+    for s in spans:
+        node: object = msg
+        for p in s.path:
+            node = node[p] if isinstance(node, (dict, list, tuple)) else getattr(node, str(p))  # type: ignore[index]
+        a = np.asarray(node)
+        assert (s.dtype, s.shape, s.nbytes) == (a.dtype, a.shape, a.nbytes)
+        assert payload[s.offset : s.offset + s.nbytes] == a.tobytes()
+    assert [s.offset for s in spans] == sorted(s.offset for s in spans)
+
+
+def test_array_spans_reject_what_decode_rejects() -> None:
+    frame = examples()["CameraFrame"]
+    bad = codec.encode(frame).replace(b"|u1", b"|O8")
+    with pytest.raises(DecodeError, match="not allowed"):
+        codec.array_spans(bad)
+    with pytest.raises(DecodeError):
+        codec.array_spans(codec.encode(frame)[:-7])
+    with pytest.raises(DecodeError, match="envelope"):
+        codec.array_spans(msgpack.packb([1, 2]))

@@ -7,6 +7,7 @@ Layout (``<robot>`` is the robot id, ``<cam>`` a camera id, ``<svc>`` a service 
     hommi/@v1/<robot>/robot/command                               RobotCommand    wbc -> sim | drivers (100 Hz)
     hommi/@v1/<robot>/bridge/target                               WbcTarget       bridge -> wbc (10 Hz)
     hommi/@v1/<robot>/policy/obs/<client>                         ObservationWindow  bridge -> policy_server
+    hommi/@v1/<robot>/policy/frames/<client>/<rgb|pointmap>/<cam>  PolicyFrame   bridge -> policy_server
     hommi/@v1/<robot>/policy/actions/<client>                     ActionChunk     policy_server -> bridge
     hommi/@v1/<robot>/policy/meta                                 PolicyMeta      queryable of the policy server
     hommi/@v1/<robot>/clock                                       Clock           sim (lockstep) -> everyone
@@ -39,6 +40,7 @@ class Stream(Enum):
     TARGET = "target"
     POLICY_OBS = "policy_obs"
     POLICY_ACTIONS = "policy_actions"
+    POLICY_FRAMES = "policy_frames"
     CLOCK = "clock"
     CLOCK_ACK = "clock_ack"
     STATUS = "status"
@@ -66,6 +68,9 @@ QOS: dict[Stream, QoS] = {
     Stream.TARGET: QoS("block", "real_time", True, "fifo", 64),
     Stream.POLICY_OBS: QoS("block", "interactive_high", False, "latest"),
     Stream.POLICY_ACTIONS: QoS("block", "real_time", True, "fifo", 16),
+    # Streamed policy inputs are sensor data: never block the bridge's loop on a slow link (a frame that does not
+    # arrive makes the server answer missing_frames and the bridge send frames inline for a while).
+    Stream.POLICY_FRAMES: QoS("drop", "data_high", False, "fifo", 64),
     Stream.CLOCK: QoS("block", "real_time", True, "fifo", 1024),
     Stream.CLOCK_ACK: QoS("block", "real_time", True, "fifo", 1024),
     Stream.STATUS: QoS("block", "data_low", False, "latest"),
@@ -76,6 +81,7 @@ LOCKSTEP_QOS: dict[Stream, QoS] = {
     # In lockstep nothing may be dropped: determinism needs every sample the sim published.
     Stream.CAMERA: QoS("block", "data", False, "latest"),
     Stream.STATE: QoS("block", "data_high", False, "latest"),
+    Stream.POLICY_FRAMES: QoS("block", "data_high", False, "fifo", 64),
 }
 
 
@@ -120,6 +126,20 @@ class Keys:
     @property
     def policy_obs_any(self) -> str:
         return f"{self.prefix}/policy/obs/*"
+
+    def policy_frames(self, client: str, name: str) -> str:
+        """Key of one streamed policy input ``name`` ('rgb/<cam>' or 'pointmap/<cam>') of ``client``."""
+        kind, _, cam = name.partition("/")
+        if kind not in ("rgb", "pointmap"):
+            raise ConfigError(f"policy input {name!r} is not 'rgb/<camera>' or 'pointmap/<camera>'")
+        return f"{self.prefix}/policy/frames/{check_id(client, 'client id')}/{kind}/{check_id(cam, 'camera id')}"
+
+    def policy_frames_of(self, client: str) -> str:
+        return f"{self.prefix}/policy/frames/{check_id(client, 'client id')}/**"
+
+    @property
+    def policy_frames_any(self) -> str:
+        return f"{self.prefix}/policy/frames/**"
 
     def policy_actions(self, client: str) -> str:
         return f"{self.prefix}/policy/actions/{check_id(client, 'client id')}"

@@ -13,6 +13,7 @@ Conventions:
 
 from __future__ import annotations
 
+import re
 from typing import ClassVar, Literal
 
 import numpy as np
@@ -22,6 +23,7 @@ from common.action_layout import ACTION_DIM
 from common.arrays import Arr, Pose7, Pose7Seq, Vec2, Vec3, VecN
 
 Name = str  # lowercase identifiers used in keys; validated where they enter keys
+_ID = re.compile(r"^[a-z0-9_]+$")
 
 
 class WireModel(BaseModel):
@@ -166,6 +168,12 @@ class ObservationWindow(Message):
     gripper_widths: Arr("float64", (None, 2))  # type: ignore[valid-type]
     base_pose: Pose7Seq
     head_pose: Pose7Seq
+    frame_refs: dict[str, Arr("int64", (None,))] = Field(  # type: ignore[valid-type]
+        default_factory=dict,
+        description="streamed inputs: input name ('rgb/<cam>', 'pointmap/<cam>') -> the seq of the PolicyFrame at "
+        "each step (streamed on policy/frames/<client>/...); such an input is not in rgb/pointmaps, the server "
+        "fills it in before the backend sees the window",
+    )
 
     @model_validator(mode="after")
     def _check_steps(self) -> ObservationWindow:
@@ -183,6 +191,16 @@ class ObservationWindow(Message):
             for cam, a in getattr(self, group).items():
                 if a.shape[0] != t:
                     raise ValueError(f"{group}.{cam}: expected {t} steps, got {a.shape[0]}")
+        for name, seqs in self.frame_refs.items():
+            kind, _, cam = name.partition("/")
+            if kind not in ("rgb", "pointmap") or not _ID.match(cam):
+                raise ValueError(f"frame_refs: {name!r} is not 'rgb/<camera>' or 'pointmap/<camera>'")
+            if seqs.shape[0] != t or (t and int(seqs.min()) < 0):
+                raise ValueError(f"frame_refs.{name}: expected {t} seqs >= 0, got {seqs.tolist()}")
+            if cam in (self.rgb if kind == "rgb" else self.pointmaps):
+                raise ValueError(f"frame_refs.{name}: the input is also inline")
+            if kind == "pointmap" and cam not in self.T_odom_camera:
+                raise ValueError(f"T_odom_camera: missing pose for pointmap camera {cam!r}")
         for cam in self.pointmaps:
             if cam not in self.T_odom_camera:
                 raise ValueError(f"T_odom_camera: missing pose for pointmap camera {cam!r}")
@@ -191,6 +209,47 @@ class ObservationWindow(Message):
     @property
     def steps(self) -> int:
         return int(self.timestamps_ns.shape[0])
+
+
+PolicyFrameEncoding = Literal["rgb8", "jpeg", "xyz32f"]
+
+
+class PolicyFrame(Message):
+    """One policy input at one capture (bridge -> policy server, ``policy/frames/<client>/<kind>/<cam>``), already
+    resized to the policy's ``obs_spec``, streamed as it arrives so that a request only names it
+    (``ObservationWindow.frame_refs``). ``seq`` is the camera frame's seq, ``t_ns`` its latency-corrected time
+    (the bridge's window time for that frame).
+
+    ``encoding``: ``rgb8`` = uint8 (H, W, 3); ``jpeg`` = uint8 (N,) the JPEG file bytes of an (H, W, 3) RGB image
+    (slow links; lossy); ``xyz32f`` = float32 (h, w, 3) camera-frame points.
+    """
+
+    SCHEMA: ClassVar[str] = "PolicyFrame"
+
+    client_id: Name = Field(pattern=r"^[a-z0-9_]+$")
+    input: str = Field(pattern=r"^(rgb|pointmap)/[a-z0-9_]+$")
+    seq: int = Field(ge=0)
+    t_ns: int = Field(ge=0)
+    encoding: PolicyFrameEncoding
+    data: Arr("uint8|float32")  # type: ignore[valid-type]
+
+    @model_validator(mode="after")
+    def _check_payload(self) -> PolicyFrame:
+        a = self.data
+        kind = self.input.partition("/")[0]
+        want = {"rgb8": ("rgb", "uint8", 3), "jpeg": ("rgb", "uint8", 1), "xyz32f": ("pointmap", "float32", 3)}
+        k, dtype, ndim = want[self.encoding]
+        if kind != k:
+            raise ValueError(f"encoding: {self.encoding!r} does not carry a {kind!r} input")
+        if a.dtype != np.dtype(dtype) or a.ndim != ndim or (ndim == 3 and a.shape[2] != 3) or a.size == 0:
+            raise ValueError(
+                f"data: encoding {self.encoding!r} needs {dtype} with {ndim} dims, got {a.dtype} {a.shape}"
+            )
+        return self
+
+    @property
+    def camera_id(self) -> str:
+        return self.input.partition("/")[2]
 
 
 class ActionChunk(Message):
@@ -209,7 +268,11 @@ class ActionChunk(Message):
     dt_ns: int = Field(gt=0)
     actions: Arr("float64", (None, ACTION_DIM))  # type: ignore[valid-type]
     timings_ms: dict[str, float] = Field(default_factory=dict)
-    status: Literal["ok", "error", "expired"] = "ok"
+    status: Literal["ok", "error", "expired", "missing_frames"] = Field(
+        default="ok",
+        description="missing_frames: a frame the request named never reached the server (the bridge "
+        "then sends its frames inline for a while)",
+    )
     error: str = ""
 
     @model_validator(mode="after")
@@ -345,6 +408,7 @@ ALL_MESSAGES: tuple[type[Message], ...] = (
     CameraFrame,
     RobotState,
     ObservationWindow,
+    PolicyFrame,
     ActionChunk,
     PolicyMeta,
     WbcTarget,

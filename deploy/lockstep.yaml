@@ -30,5 +30,8 @@ exec_bridge:
 policy_server:
   # The policy server never follows the sim clock: it only answers requests.
   clock: wall
+  # Streamed frames reach it before the request that names them; on a loaded machine a frame may come late,
+  # and answering missing_frames would make the run depend on timing: wait long instead.
+  frame_wait_ms: 5000
   backend:
     name: scripted

@@ -10,7 +10,8 @@ and the result is byte-identical by construction. Forms (format ``compact/1``):
 - ``pmz``: a pointmap that is exactly ``common.pointmap.depth_to_pointmap(z, K)`` of its own z plane (what the sim
   and a depth camera publish) as that z plane only, ``d4``-coded, or as a reference to the depth frame of the same
   camera with the same seq and identical bytes. Checked bit for bit at record time; otherwise ``d4``.
-- ``ref``: an RGB step of an ObservationWindow (a policy input) that is a camera frame recorded shortly before,
+- ``ref``: an RGB step of an ObservationWindow or a streamed PolicyFrame (policy inputs) that is a camera frame
+  recorded shortly before,
   as it is (``id``) or resized with ``cv2.INTER_AREA`` (``area``): a reference to that frame by topic and
   ordinal (its index among the messages of its topic in file order). ``id`` is checked byte for byte at record
   time; ``area`` too, and a CRC-32 stored with it is checked again on restore (a different OpenCV resizing
@@ -45,6 +46,7 @@ REF_FRAMES = 16  # per camera topic: how many recent messages a window may refer
 AREA_CANDIDATES = 6  # resized window images: the newest frames of the camera tried (each costs one resize)
 _CAMERA = "CameraFrame"
 _WINDOW = "ObservationWindow"
+_POLICY_FRAME = "PolicyFrame"
 
 
 class CompactError(HommiError):
@@ -107,8 +109,8 @@ class CompactStats:
     pointmap_pmz: int = 0
     pointmap_pmz_ref: int = 0
     pointmap_d4: int = 0
-    window_refs: int = 0
-    window_inline: int = 0
+    input_refs: int = 0
+    input_inline: int = 0
     saved_bytes: int = 0  # bytes cut out of payloads (before chunk compression)
 
     def as_dict(self) -> dict[str, int]:
@@ -134,6 +136,8 @@ class Compactor:
                 return self._camera(topic, ordinal, body, payload)
             if schema == _WINDOW:
                 return self._window(body, payload)
+            if schema == _POLICY_FRAME:
+                return self._policy_frame(body, payload)
         except (DecodeError, KeyError, TypeError, ValueError, AttributeError):
             return None  # not what a valid message looks like: stored as received
         return None
@@ -200,11 +204,23 @@ class Compactor:
                 ref = self._find(cam, stack[j], t)
                 sub = codec.ArraySpan(span.path, span.dtype, stack.shape[1:], span.offset + j * step_bytes, step_bytes)
                 if ref is None:
-                    self.stats.window_inline += 1
+                    self.stats.input_inline += 1
                     continue
                 holes.append((sub, ref))
-                self.stats.window_refs += 1
+                self.stats.input_refs += 1
         return _pack(payload, holes, self.stats) if holes else None
+
+    def _policy_frame(self, body: dict[str, Any], payload: bytes) -> bytes | None:
+        data, name = body.get("data"), body.get("input")
+        if body.get("encoding") != "rgb8" or not isinstance(data, np.ndarray) or not isinstance(name, str):
+            return None
+        t = body.get("t_ns")
+        ref = self._find(name.partition("/")[2], data, t if isinstance(t, int) else None)
+        if ref is None:
+            self.stats.input_inline += 1
+            return None
+        self.stats.input_refs += 1
+        return _pack(payload, [(_data_span(payload, data), ref)], self.stats)
 
     def _find(self, cam: str, img: np.ndarray, t_ns: int | None) -> list[Any] | None:
         """A reference to the recent frame of ``cam`` that ``img`` is (or is the area-resize of). Candidates are

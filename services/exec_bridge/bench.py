@@ -1,21 +1,35 @@
 """Bridge benchmarks (``make bench-bridge``), one JSON object per line.
 
-1. ``bridge_transport``: request-to-reply overhead of a full observation window (two 224x224 wrist RGB, 512x512
-   head RGB, a 32x32 head pointmap, proprioception; 2 steps) answered by a zero-time backend, on localhost through
-   the router: ours (msgpack codec + zenoh pub/sub through ``deploy.router`` into the real policy_server with the
-   ``hold`` backend) and, in the same run, an openpi-style baseline (websocket + openpi-client's msgpack-numpy codec,
-   one binary frame per request and per reply). Both include encoding, transport and decoding on both sides.
-2. ``bridge_tick``: the bridge's own per-tick cost (building a full window from sensor histories, target sampling).
+1. ``bridge_transport``: request-to-reply time of a full observation (two 224x224 wrist RGB, 512x512 head RGB, a
+   32x32 head pointmap, proprioception; 2 steps) answered by a zero-time backend, on localhost through the router.
+   ``ours`` is the streaming design: each policy input is streamed to the server as it is captured (a
+   ``PolicyFrame`` per input and step, outside the timed span, as the bridge does when a frame arrives) and the
+   timed request names its frames and carries only proprioception and poses. The baseline, in the same run, is
+   openpi-style: websocket + openpi-client's msgpack-numpy codec, the whole observation in one binary frame per
+   request and per reply. Both include encoding, transport and decoding on both sides.
+2. ``bridge_transport_inline``: the same with the frames inside each request (our inline design, the bridge's
+   fallback), against the same baseline numbers.
+3. ``bridge_link``: streamed vs inline through a bandwidth-capped link (``netfault`` proxy between the bridge side
+   and the router, zenoh shared memory off everywhere so every byte crosses it), same run. Frames arrive at the
+   cameras' cadence (two steps 50 ms apart) and the request follows the newest one after a random phase in
+   [0, 50) ms, as the 10 Hz request tick does.
+4. ``bridge_tick``: the bridge's own per-tick cost (building a window from sensor histories, streaming one frame,
+   target sampling).
+5. ``bridge_jpeg``: JPEG for streamed RGB (slow links): encode/decode CPU per frame and its effect on the policy
+   input (PSNR, max error) on rendered-like and noisy images.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import random
 import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -23,11 +37,14 @@ import numpy as np
 from common import codec
 from common.config import ZenohConfig
 from common.keys import Keys
-from common.schemas import ActionChunk, ObservationWindow
+from common.schemas import ActionChunk, ObservationWindow, PolicyFrame
 from common.service import zenoh_config
 
 REPO = Path(__file__).resolve().parents[2]
 POSE = np.array([0.3, 0.2, 1.0, 1.0, 0, 0, 0])
+SPEC = {"rgb/wrist_left": [224, 224, 3], "rgb/wrist_right": [224, 224, 3], "rgb/head": [512, 512, 3]}
+SPEC |= {"pointmap/head": [32, 32, 3]}
+MS = 1_000_000
 
 
 def full_obs(request_id: int) -> ObservationWindow:
@@ -57,81 +74,226 @@ def full_obs(request_id: int) -> ObservationWindow:
     )
 
 
+def streamed(obs: ObservationWindow) -> tuple[list[PolicyFrame], ObservationWindow]:
+    """The frames of ``obs`` as the bridge streams them (one per input and step, seq = 2 * request + step) and the
+    request that names them."""
+    frames, refs = [], {}
+    for name in SPEC:
+        kind, _, cam = name.partition("/")
+        stack = (obs.rgb if kind == "rgb" else obs.pointmaps)[cam]
+        seqs = [2 * obs.request_id + j for j in range(stack.shape[0])]
+        refs[name] = np.array(seqs, dtype=np.int64)
+        for j, seq in enumerate(seqs):
+            enc = "rgb8" if kind == "rgb" else "xyz32f"
+            t = int(obs.timestamps_ns[j])
+            frames.append(
+                PolicyFrame(client_id=obs.client_id, input=name, seq=seq, t_ns=t, encoding=enc, data=stack[j])
+            )
+    req = obs.model_copy(update={"rgb": {}, "pointmaps": {}, "frame_refs": refs})
+    return frames, ObservationWindow.model_validate(req.model_dump(), context={"wire": True})
+
+
 def _pct(a: list[float]) -> tuple[float, float]:
     return float(np.percentile(a, 50)), float(np.percentile(a, 99))
 
 
-def bench_ours(n: int, warmup: int, port: int) -> tuple[list[float], int]:
-    import zenoh
-
-    env_sets = [
-        "--set",
-        f"zenoh.connect=['tcp/127.0.0.1:{port}']",
-        "--set",
-        "backend.name=hold",
-        "--set",
-        "log_level=warning",
-    ]
-    router = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "deploy.router",
-            "--set",
-            f"listen=tcp/127.0.0.1:{port}",
-            "--set",
-            "log_level=warning",
-        ],
-        cwd=REPO,
-    )
-    server = None
+@contextlib.contextmanager
+def _proc(args: list[str]) -> Iterator[subprocess.Popen[bytes]]:
+    p = subprocess.Popen([sys.executable, *args], cwd=REPO)
     try:
-        time.sleep(0.5)
-        server = subprocess.Popen([sys.executable, "-m", "services.policy_server", *env_sets], cwd=REPO)
-        keys = Keys("rby1")
-        s = zenoh.open(zenoh_config(ZenohConfig(mode="client", connect=[f"tcp/127.0.0.1:{port}"])))
-        got = threading.Event()
-        box: list[ActionChunk] = []
+        yield p
+    finally:
+        p.terminate()
+        try:
+            p.wait(5)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
 
-        def on_reply(sample: zenoh.Sample) -> None:
-            box.append(codec.decode(sample.payload.to_bytes(), ActionChunk))
-            got.set()
 
-        sub = s.declare_subscriber(keys.policy_actions("bench"), on_reply)
-        pub = s.declare_publisher(
-            keys.policy_obs("bench"),
+def _wait_port(port: int, timeout: float = 30.0) -> None:
+    import socket
+
+    deadline = time.monotonic() + timeout
+    while True:
+        with contextlib.suppress(OSError), socket.create_connection(("127.0.0.1", port), 0.2):
+            return
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"nothing listens on port {port}")
+        time.sleep(0.05)
+
+
+@contextlib.contextmanager
+def _pipeline(port: int, shm: bool) -> Iterator[None]:
+    """A router and the real policy server (``hold`` backend, the bench's obs_spec) on ``port``."""
+    spec = json.dumps(SPEC)
+    shm_set = [] if shm else ["--set", "zenoh.shared_memory=false"]
+    router = ["-m", "deploy.router", "--set", f"listen=tcp/127.0.0.1:{port}", "--set", "log_level=warning"]
+    server = ["-m", "services.policy_server", "--set", f"zenoh.connect=['tcp/127.0.0.1:{port}']"]
+    server += ["--set", "backend.name=hold", "--set", f"backend.options={{obs_spec: {spec}}}"]
+    server += ["--set", "log_level=warning", "--set", "frame_wait_ms=1000", "--set", "max_request_hz=100000", *shm_set]
+    with _proc(router + ([] if shm else ["--set", "shared_memory=false"])):
+        _wait_port(port)
+        with _proc(server):
+            yield
+
+
+class _Client:
+    """The bridge side: publishers for requests and streamed frames, a reply subscriber."""
+
+    def __init__(self, port: int, shm: bool = True) -> None:
+        import zenoh
+
+        self.zenoh = zenoh
+        self.keys = Keys("rby1")
+        zc = ZenohConfig(mode="client", connect=[f"tcp/127.0.0.1:{port}"], shared_memory=shm)
+        self.s = zenoh.open(zenoh_config(zc))
+        self.got = threading.Event()
+        self.box: list[ActionChunk] = []
+        self.sub = self.s.declare_subscriber(self.keys.policy_actions("bench"), self._on_reply)
+        self.pub = self.s.declare_publisher(
+            self.keys.policy_obs("bench"),
             congestion_control=zenoh.CongestionControl.BLOCK,
             priority=zenoh.Priority.INTERACTIVE_HIGH,
         )
+        # the bridge streams with drop congestion (QOS[POLICY_FRAMES]); the bench must not lose a frame it times
+        self.frame_pubs = {
+            name: self.s.declare_publisher(
+                self.keys.policy_frames("bench", name),
+                congestion_control=zenoh.CongestionControl.BLOCK,  # the bench must not lose frames to time them
+                priority=zenoh.Priority.DATA_HIGH,
+            )
+            for name in SPEC
+        }
+        self.put_ms: list[float] = []
+
+    def _on_reply(self, sample) -> None:  # type: ignore[no-untyped-def]
+        self.box.append(codec.decode(sample.payload.to_bytes(), ActionChunk))
+        self.got.set()
+
+    def wait_server(self) -> None:
         deadline = time.monotonic() + 60
-        while not any(r.ok for r in s.liveliness().get(keys.live("policy_server"), timeout=1.0)):
+        while not any(r.ok for r in self.s.liveliness().get(self.keys.live("policy_server"), timeout=1.0)):
             if time.monotonic() > deadline:
                 raise RuntimeError("policy server did not come up")
             time.sleep(0.1)
-        msgs = [full_obs(i) for i in range(n + warmup)]
-        size = len(codec.encode(msgs[0]))
-        out = []
-        for i, m in enumerate(msgs):
-            got.clear()
+        time.sleep(0.3)  # its subscriptions reach the router
+
+    def stream(self, frames: list[PolicyFrame]) -> None:
+        for f in frames:
             t0 = time.perf_counter()
-            pub.put(codec.encode(m))
-            if not got.wait(5):
-                raise RuntimeError(f"no reply to request {i}")
-            dt = (time.perf_counter() - t0) * 1e3
-            assert box[-1].request_id == m.request_id
-            if i >= warmup:
-                out.append(dt)
-        sub.undeclare()
-        s.close()
-        srv = {k: float(np.median([b.timings_ms.get(k, np.nan) for b in box[warmup:]])) for k in box[-1].timings_ms}
-        print(json.dumps({"server_timings_p50_ms": srv}), file=sys.stderr)
-        return out, size
-    finally:
-        if server is not None:
-            server.terminate()
-            server.wait(5)
-        router.terminate()
-        router.wait(5)
+            self.frame_pubs[f.input].put(codec.encode(f))
+            self.put_ms.append((time.perf_counter() - t0) * 1e3)
+
+    def request(self, req: ObservationWindow, timeout: float = 10.0) -> float:
+        self.got.clear()
+        t0 = time.perf_counter()
+        self.pub.put(codec.encode(req))
+        if not self.got.wait(timeout):
+            raise RuntimeError(f"no reply to request {req.request_id}")
+        dt = (time.perf_counter() - t0) * 1e3
+        r = self.box[-1]
+        if r.request_id != req.request_id or r.status != "ok":
+            raise RuntimeError(f"request {req.request_id}: reply {r.request_id} {r.status} {r.error}")
+        return dt
+
+    def close(self) -> None:
+        self.sub.undeclare()
+        self.s.close()
+
+
+def bench_ours(n: int, warmup: int, port: int) -> tuple[dict[str, list[float]], dict[str, int], list[float]]:
+    """Streamed and inline on one pipeline, interleaved per request (both see the same machine state)."""
+    with _pipeline(port, shm=True):
+        c = _Client(port)
+        try:
+            c.wait_server()
+            out: dict[str, list[float]] = {"streamed": [], "inline": []}
+            sizes = {}
+            for i in range(n + warmup):
+                obs = full_obs(2 * i)
+                frames, req = streamed(obs)
+                c.stream(frames)
+                time.sleep(0.003)  # the request tick comes after the frame arrived (off the critical path)
+                dt_s = c.request(req)
+                dt_i = c.request(full_obs(2 * i + 1))
+                if i >= warmup:
+                    out["streamed"].append(dt_s)
+                    out["inline"].append(dt_i)
+            sizes = {"streamed": len(codec.encode(req)), "inline": len(codec.encode(obs))}
+            sizes["frames"] = sum(len(codec.encode(f)) for f in frames)
+            srv = {k: float(np.median([b.timings_ms.get(k, np.nan) for b in c.box[-n:]])) for k in c.box[-1].timings_ms}
+            print(json.dumps({"server_timings_p50_ms": srv}), file=sys.stderr)
+            return out, sizes, c.put_ms[warmup * len(frames) :]
+        finally:
+            c.close()
+
+
+def bench_link(n: int, warmup: int, port: int, mbit: float, seed: int = 0) -> dict[str, object]:
+    """Streamed vs inline through a ``netfault`` proxy capped at ``mbit`` Mbit/s (SHM off), interleaved."""
+    rng = random.Random(seed)
+    with _pipeline(port, shm=False):
+        proxy = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "netfault",
+                "--upstream",
+                f"127.0.0.1:{port}",
+                "--listen",
+                "127.0.0.1:0",
+                "--bandwidth-kbps",
+                str(mbit * 1000),
+            ],
+            cwd=REPO,
+            stdout=subprocess.PIPE,
+        )
+        try:
+            assert proxy.stdout is not None
+            pport = int(json.loads(proxy.stdout.readline())["port"])
+            _wait_port(pport)
+            c = _Client(pport, shm=False)
+            try:
+                c.wait_server()
+                out: dict[str, list[float]] = {"streamed": [], "inline": []}
+                for i in range(n + warmup):
+                    obs = full_obs(2 * i)
+                    frames, req = streamed(obs)
+                    half = len(frames) // 2  # step 0 of every input, then step 1 of every input
+                    order = sorted(frames, key=lambda f: f.seq)
+                    c.stream(order[:half])
+                    time.sleep(0.05)  # the cameras' next frame
+                    c.stream(order[half:])
+                    time.sleep(rng.uniform(0.0, 0.05))  # the request tick's phase
+                    dt_s = c.request(req)
+                    time.sleep(0.05)  # the link idles between designs: each starts on an empty link
+                    inline = full_obs(2 * i + 1)
+                    time.sleep(rng.uniform(0.0, 0.05))
+                    dt_i = c.request(inline)
+                    if i >= warmup:
+                        out["streamed"].append(dt_s)
+                        out["inline"].append(dt_i)
+            finally:
+                c.close()
+        finally:
+            proxy.terminate()
+            proxy.wait(5)
+    s50, s99 = _pct(out["streamed"])
+    i50, i99 = _pct(out["inline"])
+    return {
+        "bench": "bridge_link",
+        "link_mbit_s": mbit,
+        "n": n,
+        "ours": "streamed: frames cross the link as captured, the request names them",
+        "baseline": "inline: each request carries its frames",
+        "ours_p50_ms": round(s50, 3),
+        "ours_p99_ms": round(s99, 3),
+        "baseline_p50_ms": round(i50, 3),
+        "baseline_p99_ms": round(i99, 3),
+        "ratio_p50": round(i50 / s50, 2),
+        "ratio_p99": round(i99 / s99, 2),
+        "link": "netfault proxy (asyncio TCP) between the bridge side and the router; zenoh shared memory off",
+    }
 
 
 BASELINE_SERVER = r"""
@@ -192,16 +354,17 @@ def bench_baseline(n: int, warmup: int, port: int) -> tuple[list[float], int]:
         srv.wait(5)
 
 
-def bench_tick(n: int) -> dict[str, float]:
+def bench_tick(n: int, obs_frames: str = "stream") -> dict[str, float]:
     """The bridge's own cost per tick with full-size frames: building a window (nearest frames, proprio
-    interpolation, pointmap downsampling 512 -> 32) and sampling the plan for a target."""
+    interpolation; inline: the frames stacked, pointmap downsampled 512 -> 32), streaming a frame as it arrives
+    (stream: downsampling, the PolicyFrame) and sampling the plan for a target."""
     from common.robot_model import COMMAND_JOINTS
     from common.schemas import CameraFrame, Intrinsics, PolicyMeta, RobotState
     from services.exec_bridge.bridge import ExecBridge
     from services.exec_bridge.config import ExecBridgeConfig
 
     ms = 1_000_000
-    cfg = ExecBridgeConfig()
+    cfg = ExecBridgeConfig(obs_frames=obs_frames)  # type: ignore[arg-type]
     counts: dict[str, int] = {}
     b = ExecBridge(cfg, lambda k, v=1: counts.__setitem__(k, counts.get(k, 0) + v))
     spec = {
@@ -238,7 +401,7 @@ def bench_tick(n: int) -> dict[str, float]:
             data=imgs[size] if kind == "rgb" else pm,
         )
 
-    req_ms, tgt_ms = [], []
+    req_ms, tgt_ms, frame_ms = [], [], []
     t = 0
     for k in range(n):
         for j in range(10):  # 100 Hz state
@@ -262,7 +425,12 @@ def bench_tick(n: int) -> dict[str, float]:
             tf = t + j * 50 * ms
             for name in cfg.inputs:
                 kind, _, cam = name.partition("/")
-                b.on_frame(kind, frame(cam, kind, tf, k * 2 + j))
+                f = frame(cam, kind, tf, k * 2 + j)
+                t0 = time.perf_counter()
+                pf = b.on_frame(kind, f, tf)
+                if pf is not None:
+                    codec.encode(pf)  # what the service then publishes
+                frame_ms.append((time.perf_counter() - t0) * 1e3)
         t += 100 * ms
         now = t + 30 * ms
         t0 = time.perf_counter()
@@ -288,11 +456,84 @@ def bench_tick(n: int) -> dict[str, float]:
         tgt_ms.append((time.perf_counter() - t0) * 1e3)
     r50, r99 = _pct(req_ms[5:])
     t50, t99 = _pct(tgt_ms[5:])
+    f50, f99 = _pct(frame_ms[20:])
     return {
+        "obs_frames": obs_frames,
         "window_p50_ms": round(r50, 3),
         "window_p99_ms": round(r99, 3),
+        "frame_in_p50_ms": round(f50, 3),
+        "frame_in_p99_ms": round(f99, 3),
         "target_p50_ms": round(t50, 3),
         "target_p99_ms": round(t99, 3),
+    }
+
+
+def bench_jpeg(repeats: int = 30) -> Iterator[dict[str, object]]:
+    """JPEG for streamed RGB: CPU per frame (encode on the bridge, decode on the server) and what it does to the
+    policy input, on a smooth rendered-like image and on a noisy one, at the policy's sizes."""
+    import cv2
+
+    from services.exec_bridge.bridge import jpeg_encode
+
+    rng = np.random.default_rng(0)
+    for size in (512, 224):
+        yy, xx = np.mgrid[0:size, 0:size]
+        smooth = np.stack([(xx * 255 // size), (yy * 255 // size), ((xx + yy) * 127 // size)], -1).astype(np.uint8)
+        smooth[size // 4 : size // 2, size // 4 : size // 2] = (200, 30, 30)  # an object with sharp edges
+        noisy = np.clip(smooth.astype(int) + rng.normal(0, 12, smooth.shape), 0, 255).astype(np.uint8)
+        for name, img in (("rendered", smooth), ("noisy", noisy)):
+            for q in (90, 75):
+                enc, dec = [], []
+                for _ in range(repeats):
+                    t0 = time.perf_counter()
+                    buf = jpeg_encode(img, q)
+                    enc.append((time.perf_counter() - t0) * 1e3)
+                    t0 = time.perf_counter()
+                    out = cv2.cvtColor(cv2.imdecode(buf, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+                    dec.append((time.perf_counter() - t0) * 1e3)
+                err = out.astype(np.float64) - img
+                mse = float(np.mean(err**2))
+                yield {
+                    "bench": "bridge_jpeg",
+                    "image": f"{name} {size}x{size}",
+                    "quality": q,
+                    "raw_bytes": img.nbytes,
+                    "jpeg_bytes": int(buf.size),
+                    "size_ratio": round(img.nbytes / buf.size, 1),
+                    "encode_p50_ms": round(float(np.median(enc)), 3),
+                    "decode_p50_ms": round(float(np.median(dec)), 3),
+                    "psnr_db": round(10 * np.log10(255.0**2 / mse), 1) if mse > 0 else None,
+                    "max_abs_err": int(np.abs(err).max()),
+                    "mean_abs_err": round(float(np.abs(err).mean()), 2),
+                }
+
+
+def _transport_row(
+    bench: str,
+    n: int,
+    ours: list[float],
+    base: list[float],
+    sizes: dict[str, int],
+    what: str,
+    bsize: int,
+    extra: dict[str, object],
+) -> dict[str, object]:
+    o50, o99 = _pct(ours)
+    b50, b99 = _pct(base)
+    return {
+        "bench": bench,
+        "n": n,
+        "payload_bytes": sizes,
+        "baseline_payload_bytes": bsize,
+        "ours_p50_ms": round(o50, 3),
+        "ours_p99_ms": round(o99, 3),
+        "baseline_p50_ms": round(b50, 3),
+        "baseline_p99_ms": round(b99, 3),
+        "ratio_p50": round(b50 / o50, 2),
+        "ratio_p99": round(b99 / o99, 2),
+        "ours": what,
+        "baseline": "websocket + msgpack-numpy (openpi-style), the whole observation per request",
+        **extra,
     }
 
 
@@ -301,31 +542,55 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("-n", type=int, default=300)
     ap.add_argument("--warmup", type=int, default=30)
     ap.add_argument("--port", type=int, default=17601)
+    ap.add_argument("--link-mbit", type=float, default=1000.0, help="bandwidth cap of the bridge_link row (Mbit/s)")
+    ap.add_argument("--link-n", type=int, default=100)
+    ap.add_argument("--skip-link", action="store_true")
     args = ap.parse_args(argv)
-    ours, size = bench_ours(args.n, args.warmup, args.port)
+    ours, sizes, put_ms = bench_ours(args.n, args.warmup, args.port)
     base, bsize = bench_baseline(args.n, args.warmup, args.port + 1)
-    o50, o99 = _pct(ours)
-    b50, b99 = _pct(base)
+    p50, p99 = _pct(put_ms)
+    stream_extra = {
+        "stream_put_p50_ms": round(p50, 3),
+        "stream_put_p99_ms": round(p99, 3),
+        "streamed_bytes_per_request": sizes["frames"],
+    }
     print(
         json.dumps(
-            {
-                "bench": "bridge_transport",
-                "n": args.n,
-                "payload_bytes": size,
-                "baseline_payload_bytes": bsize,
-                "ours_p50_ms": round(o50, 3),
-                "ours_p99_ms": round(o99, 3),
-                "baseline_p50_ms": round(b50, 3),
-                "baseline_p99_ms": round(b99, 3),
-                "ratio_p50": round(b50 / o50, 2),
-                "ratio_p99": round(b99 / o99, 2),
-                "ours": "zenoh pub/sub via deploy.router -> policy_server(hold)",
-                "baseline": "websocket + msgpack-numpy",
-            }
+            _transport_row(
+                "bridge_transport",
+                args.n,
+                ours["streamed"],
+                base,
+                sizes["streamed"],
+                "streamed: policy inputs streamed as captured (untimed), the request names them; zenoh via "
+                "deploy.router -> policy_server(hold)",
+                bsize,
+                stream_extra,
+            )
         ),
         flush=True,
     )
-    print(json.dumps({"bench": "bridge_tick", "n": 200, **bench_tick(200)}), flush=True)
+    print(
+        json.dumps(
+            _transport_row(
+                "bridge_transport_inline",
+                args.n,
+                ours["inline"],
+                base,
+                sizes["inline"],
+                "inline: the frames inside each request; zenoh via deploy.router -> policy_server(hold)",
+                bsize,
+                {},
+            )
+        ),
+        flush=True,
+    )
+    if not args.skip_link:
+        print(json.dumps(bench_link(args.link_n, 10, args.port + 2, args.link_mbit)), flush=True)
+    for mode in ("stream", "inline"):
+        print(json.dumps({"bench": "bridge_tick", "n": 200, **bench_tick(200, mode)}), flush=True)
+    for row in bench_jpeg():
+        print(json.dumps(row), flush=True)
 
 
 if __name__ == "__main__":

@@ -3,6 +3,12 @@
 Per internal tick (``tick_hz``) the service hands in replies and asks ``poll`` for an immediate hold; per target
 tick (``target_hz``) it asks ``target``; per request tick (``request_hz``) it asks ``make_request``.
 
+Observations off the critical path (``obs_frames: stream``, the default): every camera frame that is a policy
+input is resized to the policy's ``obs_spec`` as it arrives and returned by ``on_frame`` as a ``PolicyFrame`` for
+the service to stream to the server; a request then names its frames by seq (``frame_refs``) and carries only
+proprioception and poses. A frame that was not streamed (before the handshake) goes inline; after a
+``missing_frames`` reply every frame goes inline for ``inline_fallback_s``.
+
 Holds are explicit states with a reason (``waiting`` before the first chunk, ``buffer_dry``, ``policy_lost``,
 ``stale_state``, ``stale_camera``, ``stale_action``); entering one is published at once, and leaving one blends
 from the held target into the plan over ``resume_blend_s`` so nothing jumps.
@@ -11,6 +17,7 @@ from the held target into the plan over ``resume_blend_s`` so nothing jumps.
 from __future__ import annotations
 
 import logging
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -22,13 +29,22 @@ from common.errors import PolicyError
 from common.geometry import T_to_pose7, point_ahead, pose7_to_T
 from common.pointmap import downsample_nearest
 from common.robot_model import HEAD_FORWARD_AXIS
-from common.schemas import ActionChunk, CameraFrame, ObservationWindow, PolicyMeta, RobotState, WbcTarget
+from common.schemas import (
+    ActionChunk,
+    CameraFrame,
+    ObservationWindow,
+    PolicyFrame,
+    PolicyMeta,
+    RobotState,
+    WbcTarget,
+)
 from common.stats import Window
 from services.exec_bridge.config import ExecBridgeConfig
 from services.exec_bridge.history import FrameHistory, StateHistory
 from services.exec_bridge.schedule import ScheduledBuffer, interp_actions
 
 MS = 1_000_000
+STREAMED_SEQS = 64  # per input: how many streamed seqs the bridge remembers (a window names the last few)
 log = logging.getLogger("hommi.exec_bridge")
 
 
@@ -60,6 +76,26 @@ def action_from_target(t: WbcTarget) -> np.ndarray:
     return al.pack(pose7_to_T(t.ee_left), pose7_to_T(t.ee_right), t.look_at, t.gripper_widths)
 
 
+def policy_input(kind: str, data: np.ndarray, shape: list[int] | tuple[int, ...]) -> np.ndarray:
+    """A camera frame's array as the policy takes it: RGB area-resized, pointmaps nearest-downsampled (one point
+    per patch) to ``shape[:2]``; unchanged when it already has that size. Inline and streamed inputs both come
+    from here, so a streamed frame is the bytes the inline window would hold."""
+    h, w = int(shape[0]), int(shape[1])
+    if data.shape[:2] == (h, w):
+        return data
+    if kind == "rgb":
+        return cv2.resize(np.ascontiguousarray(data), (w, h), interpolation=cv2.INTER_AREA)
+    return downsample_nearest(data, (h, w))
+
+
+def jpeg_encode(rgb: np.ndarray, quality: int) -> np.ndarray:
+    """RGB uint8 (H, W, 3) -> the JPEG file bytes as a uint8 vector (``PolicyFrame`` encoding ``jpeg``)."""
+    ok, buf = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, quality])
+    if not ok:
+        raise ValueError("JPEG encoding failed")
+    return buf.reshape(-1)
+
+
 def gaze_of(state: RobotState, distance: float = 1.0) -> np.ndarray:
     """The point ``distance`` ahead of the head along its forward axis."""
     return point_ahead(state.head_pose, HEAD_FORWARD_AXIS, distance)
@@ -88,6 +124,8 @@ class ExecBridge:
         self.resume_from: tuple[int, np.ndarray] | None = None  # (start time, held action)
         self.had_chunk = False
         self._warned: dict[str, int] = {}
+        self.streamed: dict[str, deque[int]] = {}  # input name -> seqs streamed to the current server
+        self.inline_until_ns = 0  # after a missing_frames reply: frames inline until then
         # metrics
         self.rtt_ms = Window(200, 2)
         self.anchor_age_ms = Window(200, 0)
@@ -103,11 +141,39 @@ class ExecBridge:
         base = f.capture_ns if cam.timestamp == "capture" else f.receive_ns
         return base - int(cam.latency_ms * MS)
 
-    def on_frame(self, kind: str, f: CameraFrame) -> None:
+    def on_frame(self, kind: str, f: CameraFrame, now_ns: int = 0) -> PolicyFrame | None:
+        """Keep the frame; if it is a policy input and frames are streamed, the ``PolicyFrame`` to stream."""
         hist = self.frames.get((kind, f.camera_id))
         if hist is None:
-            return
-        hist.add(self.frame_time(f), f)
+            return None
+        t = self.frame_time(f)
+        if not hist.add(t, f):
+            return None
+        return self._stream(kind, f, t, now_ns)
+
+    def streaming(self, now_ns: int) -> bool:
+        return self.cfg.obs_frames == "stream" and now_ns >= self.inline_until_ns
+
+    def _stream(self, kind: str, f: CameraFrame, t_ns: int, now_ns: int) -> PolicyFrame | None:
+        meta = self.meta
+        name = f"{kind}/{f.camera_id}"
+        if not self.alive or meta is None or name not in meta.obs_spec or not self.streaming(now_ns):
+            return None
+        data = policy_input(kind, f.data, meta.obs_spec[name])
+        enc = "xyz32f" if kind == "pointmap" else "rgb8"
+        q = self.cfg.stream_jpeg_quality
+        if kind == "rgb" and q > 0:
+            data, enc = jpeg_encode(data, q), "jpeg"
+        self.streamed.setdefault(name, deque(maxlen=STREAMED_SEQS)).append(f.seq)
+        self.count("frames_streamed")
+        return PolicyFrame(
+            client_id=self.cfg.client_id,
+            input=name,
+            seq=f.seq,
+            t_ns=max(0, t_ns),
+            encoding=enc,  # type: ignore[arg-type]
+            data=data,
+        )
 
     def on_state(self, st: RobotState) -> None:
         self.states.add(st)
@@ -126,6 +192,7 @@ class ExecBridge:
         if (alive, meta) != (self.alive, self.meta):
             self.buffer.clear()
             self.in_flight = None
+            self.streamed.clear()  # a new (or restarted) server holds none of the frames streamed so far
         if self.alive and not alive:
             self.count("policy_lost")
         self.alive = alive
@@ -158,15 +225,17 @@ class ExecBridge:
         tol = int(self.cfg.max_skew_ms * MS)
         rgb: dict[str, np.ndarray] = {}
         pms: dict[str, np.ndarray] = {}
+        refs: dict[str, np.ndarray] = {}
         T_cam: dict[str, np.ndarray] = {}
         caps: dict[str, np.ndarray] = {}
         ext = int(self.cfg.state_extrapolate_ms * MS)
+        stream = self.streaming(now_ns)
         for name, shape in meta.obs_spec.items():
             if "/" not in name:
                 continue
             kind, _, cam = name.partition("/")
             hist = self.frames[(kind, cam)]
-            imgs, poses, tcap = [], [], []
+            hits, poses, tcap = [], [], []
             for tj in times:
                 hit = hist.nearest(int(tj), tol)
                 if hit is None:
@@ -174,22 +243,20 @@ class ExecBridge:
                     return None
                 t_f, f = hit
                 self.skew_ms.add(abs(t_f - int(tj)) / MS)
-                data = f.data
-                if kind == "rgb":
-                    h, w = shape[0], shape[1]
-                    if data.shape[:2] != (h, w):
-                        data = cv2.resize(np.ascontiguousarray(data), (w, h), interpolation=cv2.INTER_AREA)
-                elif data.shape[:2] != tuple(shape[:2]):
-                    data = downsample_nearest(data, (shape[0], shape[1]))
-                imgs.append(data)
+                hits.append(f)
                 pp = self.states.at(t_f, ext)
                 if pp is None:
                     self.count("obs_state_gap")
                     return None
                 poses.append(_pose7_compose(pose7_to_T(pp.base_pose), f.T_base_camera))
                 tcap.append(t_f)
-            stack = np.stack(imgs)
-            (rgb if kind == "rgb" else pms)[cam] = stack
+            sent = self.streamed.get(name, ())
+            if stream and all(f.seq in sent for f in hits):
+                refs[name] = np.array([f.seq for f in hits], dtype=np.int64)
+            else:
+                if stream:
+                    self.count("obs_inline_not_streamed")
+                (rgb if kind == "rgb" else pms)[cam] = np.stack([policy_input(kind, f.data, shape) for f in hits])
             T_cam.setdefault(cam, np.stack(poses))
             caps.setdefault(cam, np.array(tcap, dtype=np.int64))
         props = [self.states.at(int(t), ext) for t in times]
@@ -213,6 +280,7 @@ class ExecBridge:
             gripper_widths=np.stack([p.gripper_widths for p in props]),  # type: ignore[union-attr]
             base_pose=np.stack([p.base_pose for p in props]),  # type: ignore[union-attr]
             head_pose=np.stack([p.head_pose for p in props]),  # type: ignore[union-attr]
+            frame_refs=refs,
         )
         self.anchor_age_ms.add((now_ns - anchor) / MS)
         return req
@@ -241,6 +309,9 @@ class ExecBridge:
             self._reject("replies_invalid", "reply dt or length does not match the policy metadata", chunk)
             return False
         self.rtt_ms.add((now_ns - fl.sent_ns) / MS)
+        if chunk.status == "missing_frames" and self.cfg.obs_frames == "stream":
+            self.inline_until_ns = now_ns + int(self.cfg.inline_fallback_s * 1e9)
+            self.count("inline_fallbacks")
         if chunk.status != "ok":
             self.count(f"replies_{chunk.status}")
             return False

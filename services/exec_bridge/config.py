@@ -33,6 +33,20 @@ class ExecBridgeConfig(ServiceConfig):
         default_factory=lambda: {c: CameraInput(latency_ms=30.0) for c in ("head", "wrist_left", "wrist_right")}
     )
     anchor_camera: str = Field(default="head", description="its latest corrected frame time anchors a window")
+    obs_frames: Literal["stream", "inline"] = Field(
+        default="stream",
+        description="stream: every policy input is resized and streamed to the server as it arrives "
+        "(policy/frames/...) and a request names its frames; inline: each request carries its frames",
+    )
+    inline_fallback_s: float = Field(
+        default=2.0, ge=0, description="stream: after a missing_frames reply, send frames inline this long"
+    )
+    stream_jpeg_quality: int = Field(
+        default=0,
+        ge=0,
+        le=100,
+        description="stream: JPEG-encode streamed RGB at this quality for slow links (lossy; 0 = raw pixels)",
+    )
     tick_hz: float = Field(default=100.0, gt=0, description="internal loop: replies, holds, watchdogs")
     target_hz: float = Field(default=10.0, gt=0)
     request_hz: float = Field(default=10.0, gt=0)

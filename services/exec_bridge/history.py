@@ -21,15 +21,17 @@ class FrameHistory:
         self._f: deque[CameraFrame] = deque()
         self.out_of_order = 0
 
-    def add(self, t_ns: int, frame: CameraFrame) -> None:
+    def add(self, t_ns: int, frame: CameraFrame) -> bool:
+        """Keep the frame; False (counted) for a reordered or duplicate one, which never rewrites history."""
         if self._t and t_ns <= self._t[-1]:
-            self.out_of_order += 1  # a reordered or duplicate frame never rewrites history
-            return
+            self.out_of_order += 1
+            return False
         self._t.append(t_ns)
         self._f.append(frame)
         while self._t and self._t[0] < t_ns - self.horizon_ns:
             self._t.popleft()
             self._f.popleft()
+        return True
 
     @property
     def latest_t(self) -> int | None:

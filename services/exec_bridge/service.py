@@ -20,8 +20,16 @@ import zenoh
 from common import codec
 from common.errors import DecodeError, PolicyError, TopicTimeout
 from common.keys import Stream
-from common.schemas import ActionChunk, CameraFrame, ObservationWindow, PolicyMeta, RobotState, WbcTarget
-from common.service import Runtime
+from common.schemas import (
+    ActionChunk,
+    CameraFrame,
+    ObservationWindow,
+    PolicyFrame,
+    PolicyMeta,
+    RobotState,
+    WbcTarget,
+)
+from common.service import Outbox, Runtime
 from common.stats import Window
 from services.exec_bridge.bridge import ExecBridge
 from services.exec_bridge.config import ExecBridgeConfig
@@ -67,6 +75,21 @@ async def run(rt: Runtime, cfg: ExecBridgeConfig) -> None:
     bridge = ExecBridge(cfg, rt.count)
     rt.add_health_metrics(bridge.metrics)
     loop = asyncio.get_running_loop()
+    frame_outs: dict[str, Outbox[PolicyFrame]] = {
+        name: rt.publisher(
+            f"frames_{name.replace('/', '_')}",
+            rt.keys.policy_frames(cfg.client_id, name),
+            PolicyFrame,
+            Stream.POLICY_FRAMES,
+        )
+        for name in cfg.inputs
+    }
+
+    def on_frame(kind: str, f: CameraFrame) -> None:
+        pf = bridge.on_frame(kind, f, rt.clock.now_ns())
+        if pf is not None:  # a policy input: streamed now, named by the request that uses it
+            frame_outs[pf.input].put(pf)
+
     for name in cfg.inputs:
         kind, _, cam = name.partition("/")
         rt.subscribe(
@@ -74,7 +97,7 @@ async def run(rt: Runtime, cfg: ExecBridgeConfig) -> None:
             rt.keys.camera(cam, _KIND_KEY[kind]),
             CameraFrame,
             Stream.CAMERA,  # type: ignore[arg-type]
-            on_message=lambda f, k=kind: bridge.on_frame(k, f),
+            on_message=lambda f, k=kind: on_frame(k, f),
         )
     rt.subscribe("state", rt.keys.robot_state, RobotState, Stream.STATE, on_message=bridge.on_state)
     replies = rt.subscribe(

@@ -17,6 +17,13 @@ class PolicyServerConfig(ServiceConfig):
     warmup: bool = Field(default=True, description="run the backend once before declaring liveliness")
     stats_window: int = Field(default=200, gt=1, description="inferences in the windowed latency percentiles")
     stats_skip: int = Field(default=3, ge=0, description="first inferences excluded from the percentiles")
+    frame_wait_ms: float = Field(
+        default=100.0,
+        ge=0,
+        description="a request naming a streamed frame that has not arrived waits this long (from its arrival) "
+        "before it is answered missing_frames",
+    )
+    frame_store_s: float = Field(default=1.0, gt=0, description="streamed frames kept per input (frame time)")
     clients: list[str] = Field(
         default_factory=list,
         description="client ids served (policy/obs/<client>); empty: any client. Windows from other clients are "

@@ -9,6 +9,10 @@
 - A request whose queue wait already exceeds its budget (``deadline - anchor``) is answered ``expired`` instead of
   being inferred.
 - The liveliness token appears only after the backend has been built and warmed up.
+- Streamed inputs: ``PolicyFrame``s on ``policy/frames/<client>/...`` go into a ``FrameStore`` (the last
+  ``frame_store_s`` per input, checked against the backend's obs_spec). A request that names frames
+  (``frame_refs``) waits up to ``frame_wait_ms`` for any that has not arrived, then gets them filled in before the
+  backend sees it, or a ``missing_frames`` reply naming what never came.
 """
 
 from __future__ import annotations
@@ -24,22 +28,27 @@ import zenoh
 
 from common.errors import HommiError
 from common.keys import Stream
-from common.schemas import ActionChunk, ObservationWindow, PolicyMeta
+from common.schemas import ActionChunk, ObservationWindow, PolicyFrame, PolicyMeta
 from common.service import Outbox, Runtime, reply_with
 from common.stats import Window
 from services.policy_server.backend import PolicyBackend, make_backend
 from services.policy_server.config import PolicyServerConfig
+from services.policy_server.frames import FrameStore
 
 log = logging.getLogger("hommi.policy_server")
 RATE_BURST = 10  # windows a client may send back to back before max_request_hz applies
 
 
 class _Pending:
-    __slots__ = ("obs", "rx_mono")
+    __slots__ = ("frames", "frames_wait_ms", "missing", "obs", "rx_mono", "timer")
 
     def __init__(self, obs: ObservationWindow, rx_mono: float) -> None:
         self.obs = obs
         self.rx_mono = rx_mono
+        self.frames: dict[str, list[PolicyFrame]] = {}  # the named frames, taken from the store on the loop
+        self.frames_wait_ms = 0.0
+        self.missing = ""  # what never arrived (answered missing_frames)
+        self.timer: asyncio.TimerHandle | None = None
 
 
 class PolicyServer:
@@ -58,6 +67,7 @@ class PolicyServer:
         self.last_rx: dict[str, float] = {}
         self._bucket: dict[str, tuple[float, float]] = {}
         self._warned: dict[tuple[str, str], int] = {}
+        self.frames = FrameStore(backend.meta.obs_spec, cfg.frame_store_s)
         rt.add_health_metrics(lambda: {**self.infer_ms.summary("infer_ms"), **self.total_ms.summary("total_ms")})
 
     # ------------------------------------------------------------------------------------------ requests
@@ -78,11 +88,51 @@ class PolicyServer:
             return
         self.last_request[client] = obs.request_id
         self.last_rx[client] = now
-        if client in self.pending:
+        old = self.pending.get(client)
+        if old is not None:
             self.rt.count("requests_superseded")
+            if old.timer is not None:
+                old.timer.cancel()
         self.pending[client] = _Pending(obs, now)
         self.rt.count("requests")
         self.wake.set()
+
+    def on_frame(self, f: PolicyFrame, key_client: str | None = None) -> None:
+        """A streamed policy input (event loop)."""
+        if key_client is not None and f.client_id != key_client:
+            self.rt.count("frames_key_mismatch")
+            self._warn("frames_key_mismatch", key_client, named=f.client_id)
+            return
+        err = self.frames.add(f)
+        if err is not None:
+            self.rt.count("frames_rejected")
+            self._warn("frames_rejected", f.client_id, error=err)
+            return
+        self.rt.count("frames")
+        if self.pending:
+            self.wake.set()  # a request may be waiting for it
+
+    def _frames_ready(self, p: _Pending) -> bool:
+        """Whether ``p`` can be served now: it names no frames, they are all here (taken), or its wait
+        (``frame_wait_ms`` from its arrival) is over (``p.missing`` says what never came). Otherwise a wake-up is
+        set for the end of the wait and other clients are served meanwhile."""
+        obs = p.obs
+        if not obs.frame_refs or p.frames or p.missing:
+            return True
+        now = time.monotonic()
+        missing = self.frames.missing(obs)
+        if not missing:
+            p.frames = self.frames.take(obs)
+            p.frames_wait_ms = (now - p.rx_mono) * 1e3
+            return True
+        deadline = p.rx_mono + self.cfg.frame_wait_ms / 1e3
+        if now >= deadline:
+            p.missing = "; ".join(m.text() for m in missing)
+            return True
+        if p.timer is None:
+            loop = self.rt.loop
+            p.timer = loop.call_at(loop.time() + (deadline - now), self.wake.set)
+        return False
 
     def _take_token(self, client: str, now: float) -> bool:
         """Per-client token bucket: ``max_request_hz`` sustained, bursts of ``RATE_BURST``."""
@@ -153,6 +203,7 @@ class PolicyServer:
         t_start = time.monotonic()
         empty = np.zeros((0, 23))
         try:
+            obs = self.frames.fill(obs, p.frames)
             actions = np.asarray(self.backend.infer(obs), dtype=np.float64)
             want = (self.backend.meta.action_horizon, 23)
             if actions.shape != want or not np.isfinite(actions).all():
@@ -164,7 +215,10 @@ class PolicyServer:
             return -1.0
         infer_ms = (time.monotonic() - t_start) * 1e3
         total_ms = (time.monotonic() - p.rx_mono) * 1e3
-        self._reply(obs, actions, {"queue_ms": queue_ms, "infer_ms": infer_ms, "total_ms": total_ms})
+        timings = {"queue_ms": queue_ms, "infer_ms": infer_ms, "total_ms": total_ms}
+        if p.frames:
+            timings["frames_wait_ms"] = p.frames_wait_ms
+        self._reply(obs, actions, timings)
         return infer_ms
 
     async def _serve_one(self, client: str, p: _Pending) -> None:
@@ -181,6 +235,11 @@ class PolicyServer:
                 f"waited {queue_ms:.1f} ms > budget",
             )
             return
+        if p.missing:
+            self.rt.count("requests_missing_frames")
+            self._warn("requests_missing_frames", obs.client_id, missing=p.missing)
+            self._reply(obs, np.zeros((0, 23)), {"queue_ms": queue_ms}, "missing_frames", p.missing[:500])
+            return
         self._outbox(obs.client_id)  # declared on the loop thread, used by the worker
         infer_ms = await asyncio.get_running_loop().run_in_executor(self.pool, self._infer_and_reply, p, queue_ms)
         if infer_ms >= 0:
@@ -192,22 +251,26 @@ class PolicyServer:
         while True:
             await self.wake.wait()
             self.wake.clear()
-            # Serve clients round-robin, one inference at a time, the newest request of each.
-            for client in list(self.pending):
-                if client in self.in_flight:
-                    continue
-                p = self.pending.pop(client, None)
-                if p is None:
-                    continue
-                self.in_flight.add(client)
-                try:
-                    await self._serve_one(client, p)
-                except Exception as e:  # one bad request never takes the server down
-                    self.rt.error(f"request {p.obs.request_id} from {client!r} failed: {type(e).__name__}: {e}")
-                finally:
-                    self.in_flight.discard(client)
-                if self.pending:
-                    self.wake.set()
+            # Serve clients round-robin, one inference at a time, the newest request of each; a request still
+            # waiting for a streamed frame stays pending (it is woken by the frame or at the end of its wait).
+            served = True
+            while served:
+                served = False
+                for client in list(self.pending):
+                    p = self.pending.get(client)
+                    if p is None or client in self.in_flight or not self._frames_ready(p):
+                        continue
+                    del self.pending[client]
+                    if p.timer is not None:
+                        p.timer.cancel()
+                    served = True
+                    self.in_flight.add(client)
+                    try:
+                        await self._serve_one(client, p)
+                    except Exception as e:  # one bad request never takes the server down
+                        self.rt.error(f"request {p.obs.request_id} from {client!r} failed: {type(e).__name__}: {e}")
+                    finally:
+                        self.in_flight.discard(client)
 
     # ------------------------------------------------------------------------------------------ metadata
     def meta(self, ready: bool) -> PolicyMeta:
@@ -247,7 +310,18 @@ async def run(rt: Runtime, cfg: PolicyServerConfig) -> None:
                     seq_of=lambda o: o.request_id,
                 )
             unknown_sub = rt.session.declare_subscriber(rt.keys.policy_obs_any, server.on_unknown_client)
+            for client in cfg.clients:
+                rt.subscribe(
+                    f"frames_{client}",
+                    rt.keys.policy_frames_of(client),
+                    PolicyFrame,
+                    Stream.POLICY_FRAMES,
+                    on_message=lambda f, c=client: server.on_frame(f, c),
+                )
         else:
+            rt.subscribe(
+                "frames", rt.keys.policy_frames_any, PolicyFrame, Stream.POLICY_FRAMES, on_message=server.on_frame
+            )
             rt.subscribe(
                 "obs",
                 rt.keys.policy_obs_any,

@@ -21,6 +21,7 @@ class Counters(dict):
 
 
 def make_bridge(**kw: object) -> tuple[ExecBridge, Counters]:
+    kw.setdefault("obs_frames", "inline")  # the window carries its frames (streaming: test_bridge_streaming.py)
     cfg = ExecBridgeConfig(
         inputs=["rgb/head", "pointmap/head"],
         cameras={"head": CameraInput(timestamp="receive", latency_ms=30.0)},

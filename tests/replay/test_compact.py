@@ -10,7 +10,7 @@ import pytest
 
 from common import codec
 from common.pointmap import depth_to_pointmap
-from common.schemas import CameraFrame, Intrinsics, Message, ObservationWindow
+from common.schemas import CameraFrame, Intrinsics, Message, ObservationWindow, PolicyFrame
 from recording import compact
 from recording.compact import REF_FRAMES, CompactError, d4_decode, d4_encode
 from recording.reader import RecordingError, RecordingReader
@@ -98,6 +98,24 @@ def pipeline_items(n: int = 30) -> list[tuple[str, Message, int]]:
     return items
 
 
+def test_streamed_policy_frames_are_stored_as_references(tmp_path: Path) -> None:
+    rng = np.random.default_rng(4)
+    items: list[tuple[str, Message, int]] = []
+    for seq in range(4):
+        img = rng.integers(0, 256, (H, W, 3), dtype=np.uint8)
+        items.append((KEYS.camera("head", "rgb"), frame("head", "rgb8", seq, img), seq))
+        for name, data in (
+            ("rgb/head", img),
+            ("rgb/head_small", cv2.resize(img, (16, 16), interpolation=cv2.INTER_AREA)),
+        ):
+            pf = PolicyFrame(client_id="bridge", input="rgb/head", seq=seq, t_ns=seq, encoding="rgb8", data=data)
+            items.append((KEYS.policy_frames("bridge", name), pf, seq))
+    path = write(tmp_path / "pf.mcap", items)
+    msgs = RecordingReader(path).scan()
+    assert [m.data for m in msgs] == [codec.encode(m) for _, m, _ in items]
+    assert all(m.stored_bytes < 600 for m in msgs if m.schema == "PolicyFrame")
+
+
 def test_d4_is_lossless_for_every_bit_pattern() -> None:
     rng = np.random.default_rng(1)
     words = rng.integers(0, 2**32, (37, 53), dtype=np.uint64).astype(np.uint32)
@@ -150,7 +168,7 @@ def test_what_the_writer_did_is_counted(tmp_path: Path) -> None:
     w.close()
     st = w.compact_stats
     assert st["depth_d4"] == 30 and st["pointmap_pmz_ref"] == 30 and st["pointmap_pmz"] == 0
-    assert st["window_inline"] == 1 and st["window_refs"] == 15 * 4 - 1
+    assert st["input_inline"] == 1 and st["input_refs"] == 15 * 4 - 1
     assert w.stored_bytes < w.payload_bytes
 
 

@@ -119,6 +119,7 @@ class LockstepClock:
         ack: Callable[[ClockMsg], None] | None = None,
         catch_up: Callable[[dict[str, int]], Awaitable[None]] | None = None,
         timeout_s: float = 10.0,
+        startup_timeout_s: float = 180.0,
     ) -> None:
         self._t_ns = 0
         self._started = False
@@ -127,6 +128,7 @@ class LockstepClock:
         self._ack = ack
         self._catch_up = catch_up
         self.timeout_s = timeout_s
+        self.startup_timeout_s = startup_timeout_s
         self._tickers: list[LockstepTicker] = []
         self._last_step = -1
         self._acked_last = False
@@ -157,9 +159,12 @@ class LockstepClock:
         waiting_since = time.monotonic()
         while not self._queue:
             self._event.clear()
-            left = max(self._heard, waiting_since) + self.timeout_s - time.monotonic()
+            # before the first tick the master may still be starting (model compile, renderers: > 10 s on a
+            # loaded machine): that wait is bounded by startup_timeout_s
+            timeout = self.timeout_s if self._last_step >= 0 else max(self.timeout_s, self.startup_timeout_s)
+            left = max(self._heard, waiting_since) + timeout - time.monotonic()
             if left <= 0:
-                raise TopicTimeout(f"no lockstep clock tick for {self.timeout_s} s")
+                raise TopicTimeout(f"no lockstep clock tick for {timeout} s")
             with contextlib.suppress(TimeoutError):
                 await asyncio.wait_for(self._event.wait(), left)
         msg = self._queue.popleft()

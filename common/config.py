@@ -73,6 +73,12 @@ class ServiceConfig(BaseModel):
     log_level: Literal["debug", "info", "warning", "error"] = "info"
     clock: Literal["wall", "lockstep"] = "wall"
     lockstep_timeout_s: float = Field(default=10.0, gt=0, description="max wait for a lockstep tick or its inputs")
+    lockstep_startup_timeout_s: float = Field(
+        default=180.0,
+        gt=0,
+        description="lockstep: max wait for the first tick (participants) or every participant's ack of step 0 "
+        "(the clock master); services may still be starting or loading models",
+    )
     zenoh: ZenohConfig = Field(default_factory=ZenohConfig)
     test_clock_offset_ms: float = Field(
         default=0.0,

@@ -306,7 +306,12 @@ class Runtime:
             self.clock = WallClock()
         elif cfg.clock == "lockstep":
             self._ack_out = self.publisher("clock_ack", self.keys.clock_ack(name), ClockAck, Stream.CLOCK_ACK)
-            lc = LockstepClock(ack=self._send_ack, catch_up=self.wait_for_seqs, timeout_s=cfg.lockstep_timeout_s)
+            lc = LockstepClock(
+                ack=self._send_ack,
+                catch_up=self.wait_for_seqs,
+                timeout_s=cfg.lockstep_timeout_s,
+                startup_timeout_s=cfg.lockstep_startup_timeout_s,
+            )
             self.clock = lc
             self.subscribe("clock", self.keys.clock, ClockMsg, Stream.CLOCK, on_message=lc.on_clock)
         elif cfg.test_clock_offset_ms:

@@ -234,11 +234,6 @@ class SimConfig(ServiceConfig):
     lockstep_participants: list[str] = Field(
         default_factory=lambda: ["wbc"], description="services whose ClockAck the sim waits for at every tick"
     )
-    lockstep_startup_timeout_s: float = Field(
-        default=180.0,
-        gt=0,
-        description="lockstep: max wait for every participant's ack of step 0 (the handshake; models may be loading)",
-    )
     lockstep_republish_s: float = Field(
         default=0.5, gt=0, description="re-publish the pending tick (and its inputs) this often while waiting"
     )

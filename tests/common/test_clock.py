@@ -72,7 +72,7 @@ async def test_lockstep_first_clock_is_a_handshake_acked_without_a_tick() -> Non
 
 
 async def test_lockstep_times_out_without_ticks() -> None:
-    clock = LockstepClock(timeout_s=0.05)
+    clock = LockstepClock(timeout_s=0.05, startup_timeout_s=0.05)
     with pytest.raises(TopicTimeout, match="no lockstep clock tick"):
         await clock.ticker(10_000_000).__anext__()
 
@@ -120,3 +120,20 @@ async def test_lockstep_timeout_counts_the_masters_silence_not_the_steps() -> No
     await task
     with pytest.raises(TopicTimeout, match=r"no lockstep clock tick for 0\.2 s"):
         await ticker.__anext__()  # and real silence still times out
+
+
+async def test_lockstep_first_tick_may_take_the_startup_timeout() -> None:
+    """Before the first tick the master may still be building its model: a participant waits the startup
+    timeout for it, then the normal one."""
+    clock = LockstepClock(timeout_s=0.05, startup_timeout_s=0.4)
+    loop = asyncio.get_running_loop()
+    t0 = loop.time()
+    with pytest.raises(TopicTimeout, match="0.4 s"):
+        await clock.next_msg()
+    assert loop.time() - t0 >= 0.39
+    clock.on_clock(ClockMsg(t_ns=1, step=0))
+    await clock.next_msg()
+    t0 = loop.time()
+    with pytest.raises(TopicTimeout, match="0.05 s"):
+        await clock.next_msg()
+    assert loop.time() - t0 < 0.35

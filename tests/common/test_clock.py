@@ -128,12 +128,12 @@ async def test_lockstep_first_tick_may_take_the_startup_timeout() -> None:
     clock = LockstepClock(timeout_s=0.05, startup_timeout_s=0.4)
     loop = asyncio.get_running_loop()
     t0 = loop.time()
-    with pytest.raises(TopicTimeout, match="0.4 s"):
+    with pytest.raises(TopicTimeout, match=r"0\.4 s"):
         await clock.next_msg()
     assert loop.time() - t0 >= 0.39
     clock.on_clock(ClockMsg(t_ns=1, step=0))
     await clock.next_msg()
     t0 = loop.time()
-    with pytest.raises(TopicTimeout, match="0.05 s"):
+    with pytest.raises(TopicTimeout, match=r"0\.05 s"):
         await clock.next_msg()
     assert loop.time() - t0 < 0.35

@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 from collections import deque
+from concurrent.futures import Future
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -41,15 +42,28 @@ class CameraImages:
         return out
 
 
+Capture = Future[dict[str, list[CameraImages]]]  # a capture being rendered: capture camera -> its images
+
+
 @dataclass
 class PendingFrame:
-    """Images captured, waiting for their delivery time."""
+    """One camera's images of a capture (being rendered), waiting for their delivery time."""
 
     deliver_ns: int
     capture_ns: int
     seq: int
-    images: CameraImages
+    capture: Capture
+    capture_camera: str  # the camera that was captured ('head' also yields 'head_right')
+    camera_id: str
     kinds: tuple[str, ...]
+
+    @property
+    def images(self) -> CameraImages:
+        """The rendered images (waits for the render thread if it is not done yet)."""
+        for img in self.capture.result()[self.capture_camera]:
+            if img.camera_id == self.camera_id:
+                return img
+        raise RuntimeError(f"capture of {self.capture_camera!r} has no images of {self.camera_id!r}")
 
 
 def to_messages(p: PendingFrame, receive_ns: int) -> list[tuple[str, CameraFrame]]:
@@ -107,12 +121,13 @@ class CameraSchedule:
         jitter = self.rng.uniform(-1.0, 1.0) * self.cfg.jitter_ms if self.cfg.jitter_ms > 0 else 0.0
         return max(0, round((self.cfg.latency_ms + jitter) * 1e6))
 
-    def push(self, capture_ns: int, images: list[CameraImages], kinds: dict[str, tuple[str, ...]]) -> None:
-        """Queue one capture (all images of it share ``seq`` and delivery time)."""
+    def push(self, capture_ns: int, capture: Capture, kinds: dict[str, tuple[str, ...]]) -> None:
+        """Queue one capture of this camera (being rendered; all its images share ``seq`` and delivery time;
+        ``kinds``: camera id -> published streams)."""
         deliver = max(capture_ns + self.delay_ns(), self.last_deliver_ns)
         self.last_deliver_ns = deliver
-        for img in images:
-            self.queue.append(PendingFrame(deliver, capture_ns, self.captures, img, kinds[img.camera_id]))
+        for cam_id, k in kinds.items():
+            self.queue.append(PendingFrame(deliver, capture_ns, self.captures, capture, self.camera, cam_id, k))
         self.captures += 1
 
     def pop_due(self, t_ns: int) -> list[PendingFrame]:

@@ -3,8 +3,9 @@
 One control step ``k`` at sim time ``t_k``:
 
 1. ``tick()``: the RobotState at ``t_k`` (every ``state_every`` steps), a capture of every camera whose schedule
-   is due at ``t_k`` (rendered now, queued for delivery), every queued frame whose delivery time is ``<= t_k``
-   (``receive_ns = t_k``), and a SceneStatus every ``1 / scene_status_hz`` of sim time;
+   is due at ``t_k`` (queued for delivery and rendered meanwhile on the plant's render thread, from a copy of
+   the state at ``t_k``), every queued frame whose delivery time is ``<= t_k`` (``receive_ns = t_k``; waits for
+   its render if need be), and a SceneStatus every ``1 / scene_status_hz`` of sim time;
 2. ``advance(command)``: apply the newest command (or none) and step physics to ``t_{k+1}``.
 
 The service publishes what ``tick`` returns (plus, in lockstep, the Clock for step ``k``) before it calls
@@ -33,7 +34,8 @@ class TickOutput:
     frames: list[tuple[str, CameraFrame]] = field(default_factory=list)  # (kind, frame), delivery order
     status: SceneStatus | None = None
     status_changed: bool = False
-    render_ms: dict[str, float] = field(default_factory=dict)  # per captured camera at this step
+    captured: list[str] = field(default_factory=list)  # cameras captured at this step (rendering meanwhile)
+    render_ms: dict[str, float] = field(default_factory=dict)  # per camera delivered at this step: its capture
 
 
 class SimLoop:
@@ -68,16 +70,20 @@ class SimLoop:
             state = p.state(seq=self.state_seq)
             self.state_seq += 1
         out = TickOutput(self.step, t, state)
-        for cam, sch in self.schedules.items():
-            if sch.due(t):
-                images = p.capture(cam)
-                sch.push(t, images, p.capture_kinds(cam))
-                ms = sum(i.render_ms for i in images)
-                out.render_ms[cam] = ms
-                self.render_history[cam].append(ms)
+        due = [cam for cam, sch in self.schedules.items() if sch.due(t)]
+        out.captured = due
+        if due:
+            # rendered on the plant's render thread while physics goes on; needed at delivery (latency later)
+            capture = p.capture_async(due)
+            for cam in due:
+                self.schedules[cam].push(t, capture, p.capture_kinds(cam))
         for sch in self.schedules.values():
             for pending in sch.pop_due(t):
                 out.frames.extend(to_messages(pending, receive_ns=t))
+                if pending.camera_id == pending.capture_camera:
+                    ms = sum(i.render_ms for i in pending.capture.result()[pending.capture_camera])
+                    out.render_ms[pending.capture_camera] = ms
+                    self.render_history[pending.capture_camera].append(ms)
         if t >= self._next_status_ns:
             self._next_status_ns = t + self._status_every_ns
             ev = p.evaluate()

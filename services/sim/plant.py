@@ -28,7 +28,9 @@ from __future__ import annotations
 
 import logging
 import math
+import threading
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 
 import mujoco
@@ -71,7 +73,13 @@ class BaseReference:
 
 
 class SimPlant:
-    """The simulated RB-Y1M in its scene. Not thread-safe: use it from one thread."""
+    """The simulated RB-Y1M in its scene. Not thread-safe: use it from one thread.
+
+    Cameras render on a thread of their own (it owns the GL contexts): ``capture`` waits for the images,
+    ``capture_async`` hands back a future and lets physics go on meanwhile. A capture renders a copy of the state
+    taken when it was asked for (``mj_copyData``), and captures run one at a time in the order they were asked
+    for (the seeded depth noise is drawn in that order), so the images are the same either way.
+    """
 
     def __init__(self, cfg: SimConfig, *, scene: Scene | None = None) -> None:
         self.cfg = cfg
@@ -102,6 +110,10 @@ class SimPlant:
         )
         self._renderer: CameraRenderer | None = None
         self._stereo: StereoDepth | None = None
+        self._render_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="sim-render")
+        self._snapshots: list[mujoco.MjData] = []  # free state copies for captures in flight
+        self._snap_lock = threading.Lock()
+        self._closed = False
         self.rig: dict[str, RigCamera] | None = calibrated_rig(cfg.calibration) if cfg.calibration else None
         self._q0 = self._initial_q()
         self.reset()
@@ -343,6 +355,7 @@ class SimPlant:
     # ------------------------------------------------------------------------------------------ cameras
     @property
     def renderer(self) -> CameraRenderer:
+        """The GL renderer; only used on the render thread (``_in_render``)."""
         if self._renderer is None:
             self._renderer = CameraRenderer(self.model, self.cfg.render_profile)
         return self._renderer
@@ -386,6 +399,9 @@ class SimPlant:
     def warm_up(self) -> None:
         """Create every renderer (GL context, texture upload: up to ~2 s) and the stereo matcher now, without
         touching state or seeded noise, so the first real capture is as fast as the others."""
+        self._render_pool.submit(self._warm_up).result()
+
+    def _warm_up(self) -> None:
         for cam in CAPTURE_CAMERAS:
             c = getattr(self.cfg.cameras, cam)
             if c.enabled:
@@ -408,8 +424,28 @@ class SimPlant:
         The head capture also yields 'head_right' when ``stereo.publish_right`` is on; with
         ``stereo.depth_source == 'sgbm'`` the head depth comes from matching the pair.
         """
-        if camera not in CAPTURE_CAMERAS:
-            raise ValueError(f"unknown camera {camera!r}; valid: {', '.join(CAPTURE_CAMERAS)}")
+        return self.capture_async([camera]).result()[camera]
+
+    def capture_async(self, cameras: list[str]) -> Future[dict[str, list[CameraImages]]]:
+        """Render a capture of each of ``cameras`` at the current state on the render thread; the future gives
+        ``camera -> images`` as ``capture`` returns them."""
+        for camera in cameras:
+            if camera not in CAPTURE_CAMERAS:
+                raise ValueError(f"unknown camera {camera!r}; valid: {', '.join(CAPTURE_CAMERAS)}")
+        with self._snap_lock:
+            snap = self._snapshots.pop() if self._snapshots else mujoco.MjData(self.model)
+        mujoco.mj_copyData(snap, self.model, self.data)
+        return self._render_pool.submit(self._render_captures, list(cameras), snap)
+
+    def _render_captures(self, cameras: list[str], snap: mujoco.MjData) -> dict[str, list[CameraImages]]:
+        try:
+            return {cam: self._render_capture(cam, snap) for cam in cameras}
+        finally:
+            with self._snap_lock:
+                self._snapshots.append(snap)
+
+    def _render_capture(self, camera: str, data: mujoco.MjData) -> list[CameraImages]:
+        """Render thread: one capture of ``camera`` from the state ``data``."""
         t0 = time.perf_counter()
         c = getattr(self.cfg.cameras, camera)
         want = set(c.streams)
@@ -419,7 +455,7 @@ class SimPlant:
         right = is_head and (sgbm or self.cfg.stereo.publish_right)
         r = self.renderer
         left = r.render(
-            self.data,
+            data,
             camera,
             *self.render_size(camera),
             rgb=("rgb" in want) or sgbm,
@@ -431,7 +467,7 @@ class SimPlant:
         depth = left.depth
         right_img = None
         if right:
-            right_img = r.render(self.data, HEAD_RIGHT_CAM, *self.render_size(camera), rgb=True, depth=False).rgb
+            right_img = r.render(data, HEAD_RIGHT_CAM, *self.render_size(camera), rgb=True, depth=False).rgb
         if sgbm:
             if left.rgb is None or right_img is None:
                 raise RuntimeError("SGBM needs both head images")
@@ -446,7 +482,7 @@ class SimPlant:
             CameraImages(
                 camera_id=camera,
                 intrinsics=K,
-                T_base_camera=T_base_camera_pose7(self.data, self.idx.cameras[camera], base),
+                T_base_camera=T_base_camera_pose7(data, self.idx.cameras[camera], base),
                 rgb=self._letterbox(camera, left.rgb) if "rgb" in want else None,
                 depth=depth if "depth" in want else None,
                 pointmap=pointmap,
@@ -458,7 +494,7 @@ class SimPlant:
                 CameraImages(
                     camera_id=HEAD_RIGHT_CAM,
                     intrinsics=K,
-                    T_base_camera=T_base_camera_pose7(self.data, self.idx.cameras[HEAD_RIGHT_CAM], base),
+                    T_base_camera=T_base_camera_pose7(data, self.idx.cameras[HEAD_RIGHT_CAM], base),
                     rgb=self._letterbox(HEAD_RIGHT_CAM, right_img),
                 )
             )
@@ -485,6 +521,13 @@ class SimPlant:
         return self.names
 
     def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        self._render_pool.submit(self._close_renderer).result()
+        self._render_pool.shutdown(wait=True)
+
+    def _close_renderer(self) -> None:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None

@@ -8,16 +8,26 @@
   a shared contype/conaffinity bit so mink keeps their pairs.
 
 ``nv`` = 3 + 6 + 14 = 23. Index arrays are in ``common.robot_model.BODY_JOINTS`` order (torso, left, right).
+
+Stripping the spec costs seconds (MuJoCo re-indexes the spec after every single delete: ~1200 deletes), so the
+compiled model is cached as an MJB file (``<tmp>/hommi-wbc-cache``; keyed by the MJCF files, the sources that
+shape the model and the MuJoCo version) and loaded in milliseconds on the next start.
 """
 
 from __future__ import annotations
 
+import hashlib
+import logging
+import os
+import tempfile
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from common import robot_model
 from common.errors import ModelError, options
 from common.robot_model import (
     BODY_JOINTS,
@@ -30,7 +40,9 @@ from common.robot_model import (
     add_frame_sites,
     load_spec,
     make_planar_base,
+    resolve_mjcf,
 )
+from services.wbc import collision_proxies
 from services.wbc.collision_proxies import (
     PAIRS,
     PROXIES,
@@ -39,6 +51,7 @@ from services.wbc.collision_proxies import (
     geom_name,
 )
 
+log = logging.getLogger("hommi.wbc.ik_model")
 I64 = NDArray[np.int64]
 F64 = NDArray[np.float64]
 
@@ -155,12 +168,9 @@ def _strip(spec: mujoco.MjSpec, nm: NameMap) -> None:
         spec.delete(spec.joint(nm.joint(ours)))
 
 
-def _add_proxies(spec: mujoco.MjSpec) -> dict[str, list[str]]:
-    groups: dict[str, list[str]] = {"body": [], "left_arm": [], "right_arm": []}
+def _add_proxies(spec: mujoco.MjSpec) -> None:
     for p in PROXIES:
         _add_proxy(spec, p)
-        groups[p.group].append(geom_name(p))
-    return groups
 
 
 def _add_proxy(spec: mujoco.MjSpec, p: Proxy) -> None:
@@ -182,19 +192,70 @@ def _add_proxy(spec: mujoco.MjSpec, p: Proxy) -> None:
     g.density = 0.0
 
 
-def build_ik_model(mjcf: str | None = None) -> IkModel:
-    """Load the MJCF (``common.robot_model.resolve_mjcf``) and build the IK model."""
+def build_ik_model(mjcf: str | None = None, cache_dir: str | None = None) -> IkModel:
+    """Load the MJCF (``common.robot_model.resolve_mjcf``) and build the IK model (compiled once per MJCF and
+    code version, then loaded from the MJB cache; ``cache_dir`` None = ``<tmp>/hommi-wbc-cache``)."""
     spec, nm = load_spec(mjcf)
     neck = _neck_geometry(spec, nm)
+    groups = proxy_groups()
+    path = Path(cache_dir or Path(tempfile.gettempdir()) / "hommi-wbc-cache") / f"ik-{_cache_key(mjcf)}.mjb"
+    model = _load_cached(path)
+    if model is None:
+        model = compile_ik_model(spec, nm)
+        _store(path, model)
+    return index_model(model, nm, neck, groups)
+
+
+def compile_ik_model(spec: mujoco.MjSpec, nm: NameMap) -> mujoco.MjModel:
+    """The IK model from a freshly loaded spec (what the cache holds)."""
     make_planar_base(spec, nm)
     add_frame_sites(spec, nm)
     _strip(spec, nm)
-    groups = _add_proxies(spec)
+    _add_proxies(spec)
     try:
-        model = spec.compile()
+        return spec.compile()
     except Exception as e:
         raise ModelError(f"cannot compile the IK model: {e}") from e
-    return index_model(model, nm, neck, groups)
+
+
+def proxy_groups() -> dict[str, list[str]]:
+    groups: dict[str, list[str]] = {"body": [], "left_arm": [], "right_arm": []}
+    for p in PROXIES:
+        groups[p.group].append(geom_name(p))
+    return groups
+
+
+def _cache_key(mjcf: str | None) -> str:
+    """The MJCF and every XML beside it (includes), the sources that edit it, the MuJoCo version."""
+    p = resolve_mjcf(mjcf)
+    h = hashlib.sha1(f"{mujoco.__version__}|{p}".encode())
+    for f in sorted(p.parent.glob("*.xml")):
+        h.update(f.name.encode() + f.read_bytes())
+    for mod in (robot_model, collision_proxies):
+        h.update(Path(mod.__file__ or "").read_bytes())
+    h.update(Path(__file__).read_bytes())
+    return h.hexdigest()[:20]
+
+
+def _load_cached(path: Path) -> mujoco.MjModel | None:
+    if not path.is_file():
+        return None
+    try:
+        return mujoco.MjModel.from_binary_path(str(path))
+    except Exception as e:  # a broken cache entry is rebuilt
+        log.warning("IK model cache unreadable: rebuilding", extra={"path": str(path), "error": str(e)})
+        return None
+
+
+def _store(path: Path, model: mujoco.MjModel) -> None:
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".mjb.tmp")
+        os.close(fd)
+        mujoco.mj_saveModel(model, tmp, None)
+        os.replace(tmp, path)
+    except OSError as e:  # a cache is an optimisation: never fail the WBC for it
+        log.warning("IK model cache not writable", extra={"path": str(path), "error": str(e)})
 
 
 def index_model(model: mujoco.MjModel, nm: NameMap, neck: NeckGeometry, groups: dict[str, list[str]]) -> IkModel:

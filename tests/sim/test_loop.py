@@ -102,7 +102,7 @@ def test_camera_pose_is_the_pose_at_capture(timed_plant: SimPlant) -> None:
     for k in range(12):
         out = loop.tick()
         now = timed_plant.capture("head")[0].T_base_camera
-        if "head" in out.render_ms:
+        if "head" in out.captured:
             captured[out.t_ns] = now
         for kind, f in out.frames:
             if f.camera_id == "head" and kind == "rgb":

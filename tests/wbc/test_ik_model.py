@@ -113,3 +113,27 @@ def test_neck_layout_is_checked(mjcf_path: object) -> None:
     spec.joint("head_1").axis = np.array([1.0, 0.0, 0.0])
     with pytest.raises(ModelError, match="head_1 axis"):
         _neck_geometry(spec, nm)
+
+
+def test_cached_ik_model_is_the_compiled_one(tmp_path, mjcf_path) -> None:  # type: ignore[no-untyped-def]
+    """The MJB cache gives back the model compiling gives, bit for bit, and a corrupt entry is rebuilt."""
+    import mujoco
+
+    from common.robot_model import load_spec
+    from services.wbc.ik_model import build_ik_model, compile_ik_model
+
+    def mjb(m: mujoco.MjModel) -> bytes:
+        buf = np.zeros(mujoco.mj_sizeModel(m), dtype=np.uint8)
+        mujoco.mj_saveModel(m, None, buf)
+        return buf.tobytes()
+
+    first = build_ik_model(str(mjcf_path), cache_dir=str(tmp_path))
+    (entry,) = tmp_path.glob("ik-*.mjb")
+    again = build_ik_model(str(mjcf_path), cache_dir=str(tmp_path))
+    fresh = compile_ik_model(*load_spec(str(mjcf_path)))
+    assert mjb(first.model) == mjb(again.model) == mjb(fresh)
+    assert again.proxy_groups == first.proxy_groups and again.neck.pan_body == first.neck.pan_body
+    np.testing.assert_array_equal(again.neck.range, first.neck.range)
+    entry.write_bytes(b"not an mjb")
+    rebuilt = build_ik_model(str(mjcf_path), cache_dir=str(tmp_path))
+    assert mjb(rebuilt.model) == mjb(fresh)

@@ -115,10 +115,11 @@ def test_neck_layout_is_checked(mjcf_path: object) -> None:
         _neck_geometry(spec, nm)
 
 
-def test_cached_ik_model_is_the_compiled_one(tmp_path, mjcf_path) -> None:  # type: ignore[no-untyped-def]
+def test_cached_ik_model_is_the_compiled_one(tmp_path, mjcf_path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
     """The MJB cache gives back the model compiling gives, bit for bit, and a corrupt entry is rebuilt."""
     import mujoco
 
+    monkeypatch.chdir(tmp_path)  # MuJoCo logs the unreadable entry to ./MUJOCO_LOG.TXT
     from common.robot_model import load_spec
     from services.wbc.ik_model import build_ik_model, compile_ik_model
 

@@ -67,7 +67,13 @@ class ArraySpec:
                     "expected shape {want}, got {got}",
                     {"want": want_shape, "got": str(value.shape)},
                 )
-        if self.finite and want.kind == "f" and value.size and not np.isfinite(value).all():
+        # min and max are NaN if any element is, +-inf if any is: two reductions, no (N,) bool temporary
+        if (
+            self.finite
+            and want.kind == "f"
+            and value.size
+            and not (np.isfinite(value.min()) and np.isfinite(value.max()))
+        ):
             raise PydanticCustomError("array_finite", "contains NaN or inf", {})
         if self.unit_quat:
             n = np.linalg.norm(value[..., 3:7], axis=-1)

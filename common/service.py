@@ -260,6 +260,11 @@ class Outbox(Generic[M]):
             self.last_seq = seq
         return len(payload)
 
+    @property
+    def matched(self) -> bool:
+        """Whether any subscriber (through the router too) listens to this key now."""
+        return bool(self._pub.matching_status.matching)
+
     def put_bytes(self, payload: bytes) -> None:
         """Publish raw bytes (fuzzing, replay of recorded payloads)."""
         self._pub.put(payload)

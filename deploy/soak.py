@@ -51,7 +51,7 @@ from netfault import FaultProxy, LinkFaults
 CYCLE = ("kill_server", "partition", "malformed", "reset", "latency", "stall")
 LOSS_FAULTS = ("kill_server", "partition", "reset")
 SMALL_CAMERAS = {
-    "head": {"width": 128, "height": 128, "streams": ["rgb", "pointmap"]},
+    "head": {"width": 128, "height": 128, "streams": ["rgb", "depth"]},
     "wrist_left": {"width": 96, "height": 96},
     "wrist_right": {"width": 96, "height": 96},
 }

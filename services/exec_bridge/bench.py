@@ -385,7 +385,9 @@ def bench_tick(n: int, obs_frames: str = "stream") -> dict[str, float]:
         512: rng.integers(0, 255, (512, 512, 3), dtype=np.uint8),
         224: rng.integers(0, 255, (224, 224, 3), dtype=np.uint8),
     }
-    pm = rng.random((512, 512, 3), dtype=np.float32)
+    depth = (rng.random((512, 512), dtype=np.float32) * 4).astype(np.float32)
+    data = {"rgb": None, "depth": depth, "pointmap": rng.random((512, 512, 3), dtype=np.float32)}
+    enc = {"rgb": "rgb8", "depth": "depth32f", "pointmap": "xyz32f"}
 
     def frame(cam: str, kind: str, t: int, seq: int) -> CameraFrame:
         size = 512 if cam == "head" else 224
@@ -395,10 +397,10 @@ def bench_tick(n: int, obs_frames: str = "stream") -> dict[str, float]:
             seq=seq,
             capture_ns=t,
             receive_ns=t + 30 * ms,
-            encoding="rgb8" if kind == "rgb" else "xyz32f",
+            encoding=enc[kind],  # type: ignore[arg-type]
             intrinsics=K,
             T_base_camera=POSE,
-            data=imgs[size] if kind == "rgb" else pm,
+            data=imgs[size] if kind == "rgb" else data[kind],
         )
 
     req_ms, tgt_ms, frame_ms = [], [], []

@@ -27,7 +27,7 @@ import numpy as np
 from common import action_layout as al
 from common.errors import PolicyError
 from common.geometry import T_to_pose7, point_ahead, pose7_to_T
-from common.pointmap import downsample_nearest
+from common.pointmap import downsample_nearest, pointmap_at
 from common.robot_model import HEAD_FORWARD_AXIS
 from common.schemas import (
     ActionChunk,
@@ -76,16 +76,31 @@ def action_from_target(t: WbcTarget) -> np.ndarray:
     return al.pack(pose7_to_T(t.ee_left), pose7_to_T(t.ee_right), t.look_at, t.gripper_widths)
 
 
-def policy_input(kind: str, data: np.ndarray, shape: list[int] | tuple[int, ...]) -> np.ndarray:
+def policy_input(kind: str, f: CameraFrame, shape: list[int] | tuple[int, ...]) -> np.ndarray:
     """A camera frame's array as the policy takes it: RGB area-resized, pointmaps nearest-downsampled (one point
-    per patch) to ``shape[:2]``; unchanged when it already has that size. Inline and streamed inputs both come
-    from here, so a streamed frame is the bytes the inline window would hold."""
+    per patch) to ``shape[:2]``; unchanged when it already has that size. A depth frame (``kind`` "depth") gives
+    the pointmap input: its patch-centre pixels back-projected with the frame's pinhole intrinsics, bit for bit
+    the points of downsampling the camera's pointmap (``common.pointmap.pointmap_at``). Inline and streamed
+    inputs both come from here, so a streamed frame is the bytes the inline window would hold."""
     h, w = int(shape[0]), int(shape[1])
+    data = f.data
+    if kind == "depth":
+        return pointmap_at(data, f.intrinsics, (h, w))
     if data.shape[:2] == (h, w):
         return data
     if kind == "rgb":
         return cv2.resize(np.ascontiguousarray(data), (w, h), interpolation=cv2.INTER_AREA)
     return downsample_nearest(data, (h, w))
+
+
+def source_of(name: str, inputs: list[str]) -> tuple[str, str] | None:
+    """The bridge input (kind, camera) that serves the policy input ``name``: 'rgb/<cam>' itself,
+    'pointmap/<cam>' the camera's pointmap or else its depth."""
+    kind, _, cam = name.partition("/")
+    for k in (kind, "depth") if kind == "pointmap" else (kind,):
+        if f"{k}/{cam}" in inputs:
+            return k, cam
+    return None
 
 
 def jpeg_encode(rgb: np.ndarray, quality: int) -> np.ndarray:
@@ -156,11 +171,13 @@ class ExecBridge:
 
     def _stream(self, kind: str, f: CameraFrame, t_ns: int, now_ns: int) -> PolicyFrame | None:
         meta = self.meta
-        name = f"{kind}/{f.camera_id}"
+        name = f"{'pointmap' if kind == 'depth' else kind}/{f.camera_id}"
         if not self.alive or meta is None or name not in meta.obs_spec or not self.streaming(now_ns):
             return None
-        data = policy_input(kind, f.data, meta.obs_spec[name])
-        enc = "xyz32f" if kind == "pointmap" else "rgb8"
+        if source_of(name, self.cfg.inputs) != (kind, f.camera_id):
+            return None  # the camera's pointmap serves it, not its depth
+        data = policy_input(kind, f, meta.obs_spec[name])
+        enc = "rgb8" if kind == "rgb" else "xyz32f"
         q = self.cfg.stream_jpeg_quality
         if kind == "rgb" and q > 0:
             data, enc = jpeg_encode(data, q), "jpeg"
@@ -182,7 +199,7 @@ class ExecBridge:
         """Liveliness / handshake changes. Any change flushes the plan and the in-flight request."""
         if alive and meta is not None:
             for name in meta.obs_spec:
-                if "/" in name and name not in self.cfg.inputs:
+                if "/" in name and source_of(name, self.cfg.inputs) is None:
                     raise PolicyError(
                         f"the policy needs input {name!r} which this bridge does not subscribe to; "
                         f"inputs are {self.cfg.inputs}"
@@ -234,7 +251,9 @@ class ExecBridge:
             if "/" not in name:
                 continue
             kind, _, cam = name.partition("/")
-            hist = self.frames[(kind, cam)]
+            src = source_of(name, self.cfg.inputs)
+            assert src is not None  # checked by set_policy
+            hist = self.frames[src]
             hits, poses, tcap = [], [], []
             for tj in times:
                 hit = hist.nearest(int(tj), tol)
@@ -256,7 +275,7 @@ class ExecBridge:
             else:
                 if stream:
                     self.count("obs_inline_not_streamed")
-                (rgb if kind == "rgb" else pms)[cam] = np.stack([policy_input(kind, f.data, shape) for f in hits])
+                (rgb if kind == "rgb" else pms)[cam] = np.stack([policy_input(src[0], f, shape) for f in hits])
             T_cam.setdefault(cam, np.stack(poses))
             caps.setdefault(cam, np.array(tcap, dtype=np.int64))
         props = [self.states.at(int(t), ext) for t in times]

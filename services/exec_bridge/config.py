@@ -26,8 +26,10 @@ class ExecBridgeConfig(ServiceConfig):
     client_id: str = Field(default="bridge", pattern=r"^[a-z0-9_]+$")
     policy_service: str = Field(default="policy_server", description="service name of the policy server")
     inputs: list[str] = Field(
-        default_factory=lambda: ["rgb/head", "rgb/wrist_left", "rgb/wrist_right", "pointmap/head"],
-        description="camera streams to subscribe to, '<rgb|pointmap>/<camera>'; must cover the policy's obs_spec",
+        default_factory=lambda: ["rgb/head", "rgb/wrist_left", "rgb/wrist_right", "depth/head"],
+        description="camera streams to subscribe to, '<rgb|pointmap|depth>/<camera>'; must cover the policy's "
+        "obs_spec: 'depth/<camera>' serves 'pointmap/<camera>' (its patch-centre pixels back-projected with the "
+        "frame's pinhole intrinsics: the same points as the camera's pointmap, from a third of the bytes)",
     )
     cameras: dict[str, CameraInput] = Field(
         default_factory=lambda: {c: CameraInput(latency_ms=30.0) for c in ("head", "wrist_left", "wrist_right")}
@@ -102,8 +104,8 @@ class ExecBridgeConfig(ServiceConfig):
             raise ValueError("exec_latency_ms must not exceed target_duration_s (targets would be due in the past)")
         for name in self.inputs:
             kind, _, cam = name.partition("/")
-            if kind not in ("rgb", "pointmap") or not cam:
-                raise ValueError(f"inputs: {name!r} must be 'rgb/<camera>' or 'pointmap/<camera>'")
+            if kind not in ("rgb", "pointmap", "depth") or not cam:
+                raise ValueError(f"inputs: {name!r} must be 'rgb/<camera>', 'pointmap/<camera>' or 'depth/<camera>'")
             if cam not in self.cameras:
                 raise ValueError(f"inputs: camera {cam!r} has no entry in 'cameras' (latency config)")
         if f"rgb/{self.anchor_camera}" not in self.inputs:

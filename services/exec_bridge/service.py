@@ -35,7 +35,7 @@ from services.exec_bridge.bridge import ExecBridge
 from services.exec_bridge.config import ExecBridgeConfig
 
 log = logging.getLogger("hommi.exec_bridge")
-_KIND_KEY = {"rgb": "rgb", "pointmap": "pointmap"}
+_KIND_KEY = {"rgb": "rgb", "pointmap": "pointmap", "depth": "depth"}
 
 
 def fetch_meta(session: zenoh.Session, key: str, timeout: float) -> PolicyMeta | None:
@@ -75,6 +75,7 @@ async def run(rt: Runtime, cfg: ExecBridgeConfig) -> None:
     bridge = ExecBridge(cfg, rt.count)
     rt.add_health_metrics(bridge.metrics)
     loop = asyncio.get_running_loop()
+    policy_names = sorted({n.replace("depth/", "pointmap/", 1) for n in cfg.inputs})  # depth serves the pointmap
     frame_outs: dict[str, Outbox[PolicyFrame]] = {
         name: rt.publisher(
             f"frames_{name.replace('/', '_')}",
@@ -82,7 +83,7 @@ async def run(rt: Runtime, cfg: ExecBridgeConfig) -> None:
             PolicyFrame,
             Stream.POLICY_FRAMES,
         )
-        for name in cfg.inputs
+        for name in policy_names
     }
 
     def on_frame(kind: str, f: CameraFrame) -> None:

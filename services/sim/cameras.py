@@ -59,19 +59,47 @@ class RenderResult:
     ms: float  # wall time spent rendering
 
 
+class _Renderer(mujoco.Renderer):
+    """``mujoco.Renderer`` plus RGB and metric depth from one pass: the colour pass fills the depth buffer too,
+    so reading both saves the second (segmentation-mode) pass ``render()`` makes for depth. The depth is
+    converted exactly as ``render()`` does in depth mode (reverse-Z, float32 frustum coefficients, float64 math);
+    where the two differ is only beyond ``far``-range background (``tests/sim/test_cameras.py`` checks the
+    result against the two passes bit for bit after the masking ``CameraRenderer`` applies)."""
+
+    def render_rgb_depth(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._mjr_context is None:
+            raise RuntimeError("render cannot be called after close.")
+        if self._gl_context:
+            self._gl_context.make_current()
+        rgb = np.empty((self._height, self._width, 3), dtype=np.uint8)
+        depth = np.empty((self._height, self._width), dtype=np.float32)
+        mujoco.mjr_render(self._rect, self._scene, self._mjr_context)
+        mujoco.mjr_readPixels(rgb, depth, self._rect, self._mjr_context)
+        extent = self._model.stat.extent
+        zfar = np.float32(self._model.vis.map.zfar * extent)
+        znear = np.float32(self._model.vis.map.znear * extent)
+        c_coef = -(zfar + znear) / (zfar - znear)
+        d_coef = -(np.float32(2) * zfar * znear) / (zfar - znear)
+        c_coef = np.float32(-0.5) * c_coef - np.float32(0.5)
+        d_coef = np.float32(-0.5) * d_coef
+        depth[:] = (d_coef / (depth.astype(np.float64) + c_coef)).astype(np.float32)
+        return np.flipud(rgb), np.flipud(depth)  # EGL/OSMesa images come bottom row first, as render() flips
+
+
 class CameraRenderer:
     """Renders named model cameras (RGB and/or metric z-depth) with the profile's scene flags."""
 
-    def __init__(self, model: mujoco.MjModel, profile: Profile) -> None:
+    def __init__(self, model: mujoco.MjModel, profile: Profile, *, single_pass: bool = True) -> None:
         self.model = model
         self.profile = profile
-        self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
+        self.single_pass = single_pass  # RGB + depth from one pass (``_Renderer.render_rgb_depth``)
+        self._renderers: dict[tuple[int, int], _Renderer] = {}
 
-    def _renderer(self, width: int, height: int) -> mujoco.Renderer:
+    def _renderer(self, width: int, height: int) -> _Renderer:
         key = (width, height)
         r = self._renderers.get(key)
         if r is None:
-            r = mujoco.Renderer(self.model, height=height, width=width)
+            r = _Renderer(self.model, height=height, width=width)
             for flag, on in scene_flags(self.profile).items():
                 r.scene.flags[flag] = on
             self._renderers[key] = r
@@ -93,13 +121,17 @@ class CameraRenderer:
         r.update_scene(data, camera=camera)
         img = None
         dep = None
-        if rgb:
-            r.disable_depth_rendering()
-            img = r.render()
-        if depth:
-            r.enable_depth_rendering()
-            dep = r.render()
-            r.disable_depth_rendering()
+        if rgb and depth and self.single_pass:
+            img, dep = r.render_rgb_depth()
+        else:
+            if rgb:
+                r.disable_depth_rendering()
+                img = r.render()
+            if depth:
+                r.enable_depth_rendering()
+                dep = r.render()
+                r.disable_depth_rendering()
+        if dep is not None:
             far = self.model.vis.map.zfar * self.model.stat.extent
             dep[(dep >= far * 0.999) | (dep > max_depth_m) | ~np.isfinite(dep)] = 0.0
         return RenderResult(img, dep, (time.perf_counter() - t0) * 1e3)

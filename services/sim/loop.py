@@ -15,6 +15,7 @@ The service publishes what ``tick`` returns (plus, in lockstep, the Clock for st
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -41,8 +42,11 @@ class TickOutput:
 class SimLoop:
     """Steps a ``SimPlant`` at the control rate and schedules its sensors."""
 
-    def __init__(self, plant: SimPlant) -> None:
+    def __init__(self, plant: SimPlant, wanted: Callable[[str, str], bool] | None = None) -> None:
+        """``wanted(camera_id, kind)``: whether a stream is published at all (the service asks zenoh whether
+        anybody subscribes); unwanted streams are not rendered or computed. None: every stream."""
         self.plant = plant
+        self.wanted = wanted
         self.cfg = plant.cfg
         self.step = 0
         self.state_seq = 0
@@ -74,7 +78,11 @@ class SimLoop:
         out.captured = due
         if due:
             # rendered on the plant's render thread while physics goes on; needed at delivery (latency later)
-            capture = p.capture_async(due)
+            streams = None
+            if self.wanted is not None:
+                w = self.wanted
+                streams = {cam: {k for k in p.capture_kinds(cam)[cam] if w(cam, k)} for cam in due}
+            capture = p.capture_async(due, streams)
             for cam in due:
                 self.schedules[cam].push(t, capture, p.capture_kinds(cam))
         for sch in self.schedules.values():

@@ -78,7 +78,8 @@ class SimPlant:
     Cameras render on a thread of their own (it owns the GL contexts): ``capture`` waits for the images,
     ``capture_async`` hands back a future and lets physics go on meanwhile. A capture renders a copy of the state
     taken when it was asked for (``mj_copyData``), and captures run one at a time in the order they were asked
-    for (the seeded depth noise is drawn in that order), so the images are the same either way.
+    for (each capture's depth noise is seeded by seed, camera and capture number), so the images are the same
+    either way.
     """
 
     def __init__(self, cfg: SimConfig, *, scene: Scene | None = None) -> None:
@@ -163,7 +164,7 @@ class SimPlant:
         d.qpos[self.idx.base_qpos] = (start.x, start.y, start.yaw)
         mujoco.mj_forward(m, d)
         self.start_pose = start
-        self._noise_rng = np.random.default_rng([self.seed, 1])
+        self._captures = dict.fromkeys(CAPTURE_CAMERAS, 0)  # per camera: captures since reset (seeds its noise)
         self.t_ns = round(self.cfg.start_time_s * 1e9)
         self.steps = 0
         self._q_target = self._q0.copy()
@@ -426,29 +427,42 @@ class SimPlant:
         """
         return self.capture_async([camera]).result()[camera]
 
-    def capture_async(self, cameras: list[str]) -> Future[dict[str, list[CameraImages]]]:
+    def capture_async(
+        self, cameras: list[str], streams: dict[str, set[str]] | None = None
+    ) -> Future[dict[str, list[CameraImages]]]:
         """Render a capture of each of ``cameras`` at the current state on the render thread; the future gives
-        ``camera -> images`` as ``capture`` returns them."""
+        ``camera -> images`` as ``capture`` returns them. ``streams`` limits a camera's configured streams to
+        those somebody wants (a depth buffer nobody needs is not rendered, a pointmap not computed)."""
         for camera in cameras:
             if camera not in CAPTURE_CAMERAS:
                 raise ValueError(f"unknown camera {camera!r}; valid: {', '.join(CAPTURE_CAMERAS)}")
         with self._snap_lock:
             snap = self._snapshots.pop() if self._snapshots else mujoco.MjData(self.model)
         mujoco.mj_copyData(snap, self.model, self.data)
-        return self._render_pool.submit(self._render_captures, list(cameras), snap)
+        counts = {}
+        for cam in cameras:
+            counts[cam] = self._captures[cam]
+            self._captures[cam] += 1
+        return self._render_pool.submit(self._render_captures, list(cameras), snap, streams, counts)
 
-    def _render_captures(self, cameras: list[str], snap: mujoco.MjData) -> dict[str, list[CameraImages]]:
+    def _render_captures(
+        self, cameras: list[str], snap: mujoco.MjData, streams: dict[str, set[str]] | None, counts: dict[str, int]
+    ) -> dict[str, list[CameraImages]]:
         try:
-            return {cam: self._render_capture(cam, snap) for cam in cameras}
+            return {
+                cam: self._render_capture(cam, snap, None if streams is None else streams[cam], counts[cam])
+                for cam in cameras
+            }
         finally:
             with self._snap_lock:
                 self._snapshots.append(snap)
 
-    def _render_capture(self, camera: str, data: mujoco.MjData) -> list[CameraImages]:
-        """Render thread: one capture of ``camera`` from the state ``data``."""
+    def _render_capture(self, camera: str, data: mujoco.MjData, only: set[str] | None, n: int) -> list[CameraImages]:
+        """Render thread: capture ``n`` of ``camera`` from the state ``data`` (its streams, or those in ``only``).
+        Its depth noise is seeded by (seed, camera, n), so what other captures rendered never changes it."""
         t0 = time.perf_counter()
         c = getattr(self.cfg.cameras, camera)
-        want = set(c.streams)
+        want = set(c.streams) if only is None else set(c.streams) & only
         need_depth = bool(want & {"depth", "pointmap"})
         is_head = camera == HEAD_LEFT_CAM
         sgbm = is_head and need_depth and self.cfg.stereo.depth_source == "sgbm"
@@ -473,7 +487,8 @@ class SimPlant:
                 raise RuntimeError("SGBM needs both head images")
             depth = self.stereo().depth(left.rgb, right_img)
         if depth is not None:
-            depth = self._letterbox(camera, add_depth_noise(depth, c.depth_noise_std_m, self._noise_rng))
+            rng = np.random.default_rng([self.seed, 1, CAPTURE_CAMERAS.index(camera), n])
+            depth = self._letterbox(camera, add_depth_noise(depth, c.depth_noise_std_m, rng))
         pointmap = None
         if "pointmap" in want and depth is not None:
             pointmap = depth_to_pointmap(depth, K)

@@ -93,7 +93,7 @@ class SimService:
         await self._in_plant(self.plant.warm_up)
         if not self.lockstep:
             await self._in_plant(self.plant.set_time, time.monotonic_ns())
-        self.loop = SimLoop(self.plant)
+        self.loop = SimLoop(self.plant, wanted=self._wanted)
         self.clock.set(self.plant.t_ns)
         for cam, kinds in self._camera_streams().items():
             for kind in kinds:
@@ -112,6 +112,10 @@ class SimService:
             },
         )
         self.rt.state = "ready"
+
+    def _wanted(self, cam: str, kind: str) -> bool:
+        out = self._cam_out.get((cam, kind))
+        return out is not None and out.matched
 
     def _camera_streams(self) -> dict[str, tuple[str, ...]]:
         assert self.plant is not None and self.loop is not None
@@ -139,7 +143,11 @@ class SimService:
         if tick.state is not None:
             self._put(self._state_out, tick.state)
         for kind, frame in tick.frames:
-            self._put(self._cam_out[(frame.camera_id, kind)], frame)
+            out = self._cam_out[(frame.camera_id, kind)]
+            if out.matched:  # a stream nobody listens to (e.g. head depth) is neither encoded nor sent
+                self._put(out, frame)
+            else:
+                self.rt.count(f"frames_unsubscribed_{frame.camera_id}_{kind}")
         if tick.status is not None:
             self._scene_out.put(tick.status)
             if tick.status_changed:

@@ -20,8 +20,8 @@ class Counters(dict):
 
 
 def make(**kw: object) -> tuple[ExecBridge, Counters]:
+    kw.setdefault("inputs", ["rgb/head", "pointmap/head"])
     cfg = ExecBridgeConfig(
-        inputs=["rgb/head", "pointmap/head"],
         cameras={"head": CameraInput(timestamp="receive", latency_ms=30.0)},
         **kw,  # type: ignore[arg-type]
     )
@@ -85,7 +85,37 @@ def test_streamed_frames_are_the_bytes_an_inline_window_holds() -> None:
     for name, group in (("rgb/head", ri.rgb), ("pointmap/head", ri.pointmaps)):
         got = np.stack([frames[(name, int(q))] for q in rs.frame_refs[name]])
         assert got.tobytes() == group["head"].tobytes()
-    assert policy_input("rgb", np.zeros((8, 8, 3), np.uint8), [8, 8, 3]).shape == (8, 8, 3)
+    f = frame_at("head", "rgb", 0, LAT, 0).model_copy(update={"data": np.zeros((16, 16, 3), np.uint8)})
+    assert policy_input("rgb", f, [16, 16, 3]) is f.data  # already the policy's size: not copied
+
+
+def test_depth_serves_the_pointmap_input_bit_for_bit() -> None:
+    """A bridge subscribed to the head depth sends the same pointmap input as one subscribed to the pointmap."""
+    from common.pointmap import depth_to_pointmap
+    from common.schemas import CameraFrame
+
+    def run(source: str) -> tuple[list[PolicyFrame], object]:
+        b, _ = make(inputs=["rgb/head", f"{source}/head"])
+        b.set_policy(True, meta(SPEC), 0)
+        out = []
+        for seq, t in enumerate(range(0, 400 * MS, DT)):
+            b.on_state(state_at(t + LAT, seq))
+            rgb = frame_at("head", "rgb", t, LAT, seq)
+            d = (np.add.outer(np.arange(16), np.arange(16)) * 0.1 + 1 + seq).astype(np.float32)
+            d[3, 3] = 0.0
+            K = rgb.intrinsics
+            enc, data = ("depth32f", d) if source == "depth" else ("xyz32f", depth_to_pointmap(d, K))
+            f = CameraFrame(**{**rgb.__dict__, "encoding": enc, "data": data})
+            for kind, fr in (("rgb", rgb), (source, f)):
+                pf = b.on_frame(kind, fr, t + LAT)
+                if pf is not None:
+                    out.append(pf)
+        return out, b.make_request(400 * MS)
+
+    (fd, rd), (fp, rp) = run("depth"), run("pointmap")
+    assert [f.input for f in fd] == [f.input for f in fp] and any(f.input == "pointmap/head" for f in fd)
+    assert all(a.data.tobytes() == b.data.tobytes() for a, b in zip(fd, fp, strict=True))
+    assert rd is not None and rp is not None and rd.frame_refs.keys() == rp.frame_refs.keys()
 
 
 def test_frames_from_before_the_handshake_go_inline() -> None:

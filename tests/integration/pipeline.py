@@ -37,7 +37,7 @@ def lockstep_config(
     cfg["sim"]["scene"] = scene
     if small:
         cfg["sim"]["cameras"] = {
-            "head": {"width": 128, "height": 128, "streams": ["rgb", "pointmap"]},
+            "head": {"width": 128, "height": 128, "streams": ["rgb", "depth"]},
             "wrist_left": {"width": 96, "height": 96},
             "wrist_right": {"width": 96, "height": 96},
         }

@@ -28,7 +28,7 @@ def _config(tmp: Path, port: int) -> Path:
     cfg["router"]["listen"] = [f"tcp/127.0.0.1:{port}"]
     cfg["sim"]["scene"] = "empty"
     cfg["sim"]["cameras"] = {
-        "head": {"width": 128, "height": 128, "streams": ["rgb", "pointmap"]},
+        "head": {"width": 128, "height": 128, "streams": ["rgb", "depth"]},
         "wrist_left": {"width": 96, "height": 96},
         "wrist_right": {"width": 96, "height": 96},
     }

@@ -203,3 +203,25 @@ def test_plant_applies_depth_noise() -> None:
         np.testing.assert_array_equal(again.depth, img.depth)  # same seed, same noise
     finally:
         p.close()
+
+
+def test_one_pass_rgb_and_depth_equal_the_two_passes(plant: SimPlant) -> None:
+    """The single-pass RGB + depth is bit for bit what mujoco.Renderer's colour pass and depth pass give."""
+    from services.sim.cameras import CameraRenderer
+
+    def both(single: bool) -> tuple[np.ndarray, np.ndarray]:
+        r = CameraRenderer(plant.model, plant.cfg.render_profile, single_pass=single)
+        try:
+            w, h = plant.render_size("head")
+            out = r.render(plant.data, "head", w, h, rgb=True, depth=True, max_depth_m=8.0)
+            assert out.rgb is not None and out.depth is not None
+            return out.rgb, out.depth
+        finally:
+            r.close()
+
+    def run() -> None:
+        (rgb1, d1), (rgb2, d2) = both(True), both(False)
+        assert rgb1.tobytes() == rgb2.tobytes() and d1.tobytes() == d2.tobytes()
+        assert (d1 > 0).mean() > 0.3  # the scene is in view
+
+    plant._render_pool.submit(run).result()  # GL contexts live on the render thread

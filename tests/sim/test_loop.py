@@ -113,3 +113,55 @@ def test_camera_pose_is_the_pose_at_capture(timed_plant: SimPlant) -> None:
         q[-2] = 0.05 * k  # pan the neck
         loop.advance(command(timed_plant, q=q))
     assert checked == 2
+
+
+def test_streams_nobody_wants_are_neither_computed_nor_sent(timed_plant: SimPlant) -> None:
+    """With ``wanted`` (the service: does anyone subscribe?) a pointmap nobody listens to is not computed, a
+    depth nobody needs is not rendered; what is sent is what an unrestricted loop sends."""
+
+    def frames(wanted):  # type: ignore[no-untyped-def]
+        timed_plant.reset(5)
+        loop = SimLoop(timed_plant, wanted=wanted)
+        got = defaultdict(list)
+        for _ in range(30):
+            for kind, f in loop.tick().frames:
+                got[(f.camera_id, kind)].append(f.data.tobytes())
+            loop.advance(None)
+        return got
+
+    full = frames(None)
+    rgb_depth = frames(lambda cam, kind: kind != "pointmap")
+    rgb_only = frames(lambda cam, kind: kind == "rgb")
+    assert set(full) == {("head", "rgb"), ("head", "depth"), ("head", "pointmap"), ("wrist_left", "rgb")}
+    assert set(rgb_depth) == set(full) - {("head", "pointmap")}
+    assert set(rgb_only) == {("head", "rgb"), ("wrist_left", "rgb")}
+    for key, data in rgb_only.items():
+        assert data == full[key]  # the same images
+    assert rgb_depth[("head", "depth")] == full[("head", "depth")]
+
+
+def test_depth_noise_does_not_depend_on_what_else_was_rendered() -> None:
+    """Each capture's noise is seeded by (seed, camera, capture number): skipping a depth changes no other."""
+    cams = _cameras(jitter_ms=0.0).model_copy(
+        update={
+            "head": CameraConfig(
+                width=32, height=24, latency_ms=0, jitter_ms=0, streams=["depth"], depth_noise_std_m=0.01
+            )
+        }
+    )
+    p = SimPlant(sim_config(cameras=cams))
+    try:
+
+        def depths(skip_first: bool) -> list[bytes]:  # type: ignore[no-untyped-def]
+            p.reset(2)
+            out = []
+            for k in range(4):
+                streams = {"head": set() if (skip_first and k == 0) else {"depth"}}
+                imgs = p.capture_async(["head"], streams).result()["head"]
+                out.append(b"" if imgs[0].depth is None else imgs[0].depth.tobytes())
+            return out
+
+        a, b = depths(False), depths(True)
+        assert b[0] == b"" and a[1:] == b[1:] and a[1] != a[2]
+    finally:
+        p.close()

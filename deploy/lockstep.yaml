@@ -35,3 +35,7 @@ policy_server:
   frame_wait_ms: 5000
   backend:
     name: scripted
+
+viz:
+  # The viewer never follows the sim clock (it must never make the sim wait): `make up VIZ=1`.
+  clock: wall

@@ -14,6 +14,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import time
 
 import zenoh
 
@@ -39,13 +40,19 @@ _KIND_KEY = {"rgb": "rgb", "pointmap": "pointmap", "depth": "depth"}
 
 
 def fetch_meta(session: zenoh.Session, key: str, timeout: float) -> PolicyMeta | None:
-    for reply in session.get(key, timeout=timeout):
-        if reply.ok is not None:
-            try:
-                return codec.decode(reply.ok.payload.to_bytes(), PolicyMeta)
-            except DecodeError as e:
-                log.warning("bad policy meta", extra={"error": str(e)})
-    return None
+    """The policy's metadata, asking again until ``timeout``: right after a reconnect the server's liveliness
+    token can reach the router before its queryable does, and a query then returns no reply at once."""
+    deadline = time.monotonic() + timeout
+    while True:
+        for reply in session.get(key, timeout=max(0.05, deadline - time.monotonic())):
+            if reply.ok is not None:
+                try:
+                    return codec.decode(reply.ok.payload.to_bytes(), PolicyMeta)
+                except DecodeError as e:
+                    log.warning("bad policy meta", extra={"error": str(e)})
+        if time.monotonic() >= deadline:
+            return None
+        time.sleep(0.05)
 
 
 def other_bridge_live(session: zenoh.Session, key: str, timeout: float) -> bool:
@@ -136,11 +143,18 @@ async def run(rt: Runtime, cfg: ExecBridgeConfig) -> None:
             if meta is None:
                 rt.error("policy server is live but its metadata query failed")
                 alive = False
+        was_alive = bridge.alive
         try:
             bridge.set_policy(alive, meta, now)
         except PolicyError as e:
             rt.error(str(e))
             bridge.set_policy(False, None, now)
+        if was_alive and not bridge.alive:
+            # hold now, even if the server is back before the next tick (a reset link reconnects in ms): the
+            # plan was flushed with it
+            hold = bridge.poll(now)
+            if hold is not None:
+                tgt_out.put(hold)
         log.info(
             "policy server " + ("ready" if bridge.alive else "gone"),
             extra={"model_id": meta.model_id if meta else None},

@@ -77,6 +77,12 @@ class NeckConfig(BaseModel):
         description="(yaw, pitch) speed limits (rad/s) before velocity_scale",
     )
 
+    aim_from_camera: bool = Field(
+        default=True,
+        description="aim the gaze from the head camera's optical centre (common.robot_model.HEAD_CAMERA_POS, "
+        "HEAD_CAMERA_PITCH_DEG); False = from the neck pivot",
+    )
+
     @field_validator("head_0_range", "head_1_range")
     @classmethod
     def _ordered(cls, v: tuple[float, float]) -> tuple[float, float]:
@@ -115,6 +121,34 @@ class CollisionConfig(BaseModel):
         if self.d_inf <= self.d_safe:
             raise ValueError(f"d_inf ({self.d_inf}) must be larger than d_safe ({self.d_safe})")
         return self
+
+
+class HeadTaskConfig(BaseModel):
+    """6-DoF head tracking inside the IK (the paper's rgb_only baseline and the authors' controller): with
+    ``enabled`` the IK model keeps the neck joints; a WbcTarget that carries ``head_pose`` is then tracked as an
+    SE(3) FrameTask on the head frame with the neck in the QP, instead of the look-at controller (targets without
+    it keep the look-at neck). The paper keeps the head out of the IK because 6-DoF head poses are kinematically
+    infeasible for a 2-DoF neck and pull the torso and the hands; this mode reproduces that failure."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    enabled: bool = Field(default=False, description="keep the neck joints in the IK model and accept head_pose")
+    position_cost: float = Field(default=1e4, ge=0, description="head frame position cost (the hands' w_p)")
+    orientation_cost: float = Field(default=1e4, ge=0, description="head frame orientation cost (the hands' w_o)")
+
+
+class TargetStepConfig(BaseModel):
+    """Incremental target safety (the authors' 5 cm / 20 deg rule; ``services.wbc.target_step``)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    mode: Literal["clamp", "reject", "off"] = Field(
+        default="clamp",
+        description="a hand target farther than the bound from the measured hand pose: 'clamp' it onto the bound, "
+        "'reject' the target (the authors), or 'off'",
+    )
+    max_translation_m: float = Field(default=0.05, gt=0, description="bound on the position step (m)")
+    max_rotation_deg: float = Field(default=20.0, gt=0, le=180, description="bound on the rotation step (deg)")
 
 
 class WbcConfig(ServiceConfig):
@@ -168,7 +202,20 @@ class WbcConfig(ServiceConfig):
         "applied like base_max_linear_acc",
     )
     config_limit_gain: float = Field(
-        default=0.95, gt=0, le=1, description="fraction of the distance to a joint limit closable per tick"
+        default=0.3,
+        gt=0,
+        le=1,
+        description="fraction of the distance to a joint limit closable per tick (mink's and the authors' 0.95 "
+        "lets a joint arrive at its limit at full speed, and position servos overshoot it: a target 3 m above the "
+        "hand put 34 % of the sim's states past a limit, by up to 14 mrad; 0.3 = a 33 ms exponential approach "
+        "the servos follow)",
+    )
+    joint_limit_margin: float = Field(
+        default=0.001,
+        ge=0,
+        le=0.05,
+        description="joint position commands stay this far inside the model's limits (rad): room for the servos' "
+        "steady error under load",
     )
     com_limit_gain: float = Field(
         default=0.85, gt=0, le=1, description="fraction of the slack to the CoM bound usable per tick"
@@ -191,6 +238,8 @@ class WbcConfig(ServiceConfig):
     nominal_posture: dict[str, float] | None = Field(
         default=None, description="q_nom per torso/arm joint (rad); None = the initial pose (paper)"
     )
+    target_step: TargetStepConfig = Field(default_factory=TargetStepConfig)
+    head_task: HeadTaskConfig = Field(default_factory=HeadTaskConfig)
     collision: CollisionConfig = Field(default_factory=CollisionConfig)
     neck: NeckConfig = Field(default_factory=NeckConfig)
     target_timeout_s: float = Field(

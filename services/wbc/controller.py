@@ -41,6 +41,8 @@ from common.robot_model import (
     COMMAND_JOINTS,
     GRIPPER_WIDTH_MAX,
     HEAD,
+    HEAD_CAMERA_PITCH_DEG,
+    HEAD_CAMERA_POS,
     HEAD_SITE,
     TCP_LEFT_SITE,
     TCP_RIGHT_SITE,
@@ -59,6 +61,7 @@ from services.wbc.limits import (
 )
 from services.wbc.neck import NeckController, NeckLimits
 from services.wbc.output_check import OutputCheck, OutputLimits
+from services.wbc.target_step import exceeds, limit_pose_step
 from services.wbc.tasks import (
     CurrentPostureTask,
     JointSumTask,
@@ -87,6 +90,10 @@ COUNTERS = (
     "collision_scaled",
     "collision_stop",
     "collision_recovery_dropped",
+    "target_step_clamped",
+    "target_step_rejected",
+    "head_task_ticks",
+    "head_pose_ignored",
 )
 #: Step scales the collision guard tries before it stops the body for a tick.
 GUARD_SCALES = (0.5, 0.25, 0.125)
@@ -181,7 +188,13 @@ class WholeBodyController:
 
     def __init__(self, cfg: WbcConfig, ik: IkModel | None = None) -> None:
         self.cfg = cfg
-        self.ik = ik if ik is not None else build_ik_model(cfg.mjcf)
+        self.ik = ik if ik is not None else build_ik_model(cfg.mjcf, keep_neck=cfg.head_task.enabled)
+        self.has_neck = self.ik.neck_dofadr is not None
+        if self.has_neck != cfg.head_task.enabled:
+            raise ModelError(
+                f"head_task.enabled={cfg.head_task.enabled} needs an IK model "
+                f"{'with' if cfg.head_task.enabled else 'without'} the neck joints (build_ik_model(keep_neck=...))"
+            )
         self.dt = cfg.dt
         model = self.ik.model
         self.model = model
@@ -194,6 +207,7 @@ class WholeBodyController:
         self.constraints = self._build_equalities()
         self.limits = self._build_inequalities()
         self._build_neck_and_gate()
+        self._build_head_task()
         self._jac = np.zeros((6, self.ik.nv))
         self._brake_shift = np.zeros(self.ik.nv)  # only the base entries are ever set
         self._arm_chains: list[tuple[int, NDArray[np.int64], NDArray[np.int64]]] = []
@@ -226,6 +240,8 @@ class WholeBodyController:
         cur_cost[body_dofs] = w.w_curr
         cur_cost[self.ik.base_dofadr[:2]] = w.w_base_pos
         cur_cost[self.ik.base_dofadr[2]] = w.w_base_ori
+        if self.ik.neck_dofadr is not None:
+            cur_cost[self.ik.neck_dofadr] = w.w_curr  # damps the neck in head-task mode (frozen otherwise)
         self.current = CurrentPostureTask(model, cost=cur_cost)
         self.torso_offset = TorsoOffset(self.ik)
         self.com = TorsoOverBaseTask(self.torso_offset, w.w_com, np.zeros(2), gain=cfg.com_gain)
@@ -265,8 +281,9 @@ class WholeBodyController:
         qp_vmax = {j: cfg.joint_velocity_limits[j] * cfg.velocity_scale for j in BODY_JOINTS if j not in frozen}
         lower = np.full(nv, -np.inf)
         upper = np.full(nv, np.inf)
-        lower[body_dofs] = self.ik.body_lower
-        upper[body_dofs] = self.ik.body_upper
+        margin = cfg.joint_limit_margin
+        lower[body_dofs] = self.ik.body_lower + margin
+        upper[body_dofs] = self.ik.body_upper - margin
         qadr_of_dof = np.zeros(nv, dtype=np.int64)
         qadr_of_dof[body_dofs] = self.ik.body_qadr
         qadr_of_dof[self.ik.base_dofadr] = self.ik.base_qadr
@@ -300,8 +317,8 @@ class WholeBodyController:
                 nv,
                 body_dofs[free],
                 self.ik.body_qadr[free],
-                self.ik.body_lower[free],
-                self.ik.body_upper[free],
+                self.ik.body_lower[free] + margin,
+                self.ik.body_upper[free] - margin,
                 vmax[free],
                 cfg.config_limit_gain,
             ),
@@ -331,12 +348,17 @@ class WholeBodyController:
         """The look-at neck controller and the output check over every commanded value."""
         cfg = self.cfg
         nr = self.ik.neck.range
-        neck_lo = np.maximum(nr[:, 0], [cfg.neck.head_0_range[0], cfg.neck.head_1_range[0]])
-        neck_hi = np.minimum(nr[:, 1], [cfg.neck.head_0_range[1], cfg.neck.head_1_range[1]])
+        neck_lo = np.maximum(nr[:, 0], [cfg.neck.head_0_range[0], cfg.neck.head_1_range[0]]) + cfg.joint_limit_margin
+        neck_hi = np.minimum(nr[:, 1], [cfg.neck.head_0_range[1], cfg.neck.head_1_range[1]]) - cfg.joint_limit_margin
         if np.any(neck_lo >= neck_hi):
             raise ModelError(f"neck limits are empty after intersecting config and model: {neck_lo}..{neck_hi}")
         neck_vmax = np.array(cfg.neck.max_velocity) * cfg.velocity_scale
-        self.neck = NeckController(NeckLimits(neck_lo, neck_hi, neck_vmax), self.dt)
+        self.neck = NeckController(
+            NeckLimits(neck_lo, neck_hi, neck_vmax),
+            self.dt,
+            camera_pos=HEAD_CAMERA_POS if cfg.neck.aim_from_camera else (0.0, 0.0, 0.0),
+            camera_pitch=math.radians(HEAD_CAMERA_PITCH_DEG) if cfg.neck.aim_from_camera else 0.0,
+        )
         cmd_index = {j: i for i, j in enumerate(COMMAND_JOINTS)}
         self.check = OutputCheck(
             OutputLimits(
@@ -351,6 +373,25 @@ class WholeBodyController:
             ),
             cfg.output_tolerance,
         )
+
+    def _build_head_task(self) -> None:
+        """Head-task mode (``head_task``): a FrameTask on the head and the neck's box limit, used on ticks whose
+        goal has a head pose; on every other tick the neck DoFs are frozen in the QP (look-at controller)."""
+        self.head_task: mink.FrameTask | None = None
+        self.constraints_head = self.constraints
+        self.limits_head = self.limits
+        ik = self.ik
+        if ik.neck_dofadr is None or ik.neck_qadr is None:
+            return
+        hc = self.cfg.head_task
+        self.head_task = mink.FrameTask(HEAD_SITE, "site", hc.position_cost, hc.orientation_cost, gain=self.cfg.ee_gain)
+        lim = self.neck.limits
+        box = JointBoxLimit(
+            ik.nv, ik.neck_dofadr, ik.neck_qadr, lim.lower, lim.upper, lim.max_velocity, self.cfg.config_limit_gain
+        )
+        self.constraints_head = list(self.constraints)
+        self.constraints = [*self.constraints, mink.DofFreezingTask(self.model, list(ik.neck_dofadr))]
+        self.limits_head = [*self.limits, box]
 
     def _elementary_moves(self, nv: int, qp_vmax: dict[str, float]) -> tuple[F64, F64]:
         """Feasible unit directions for the CoM bound's reachable step: single free DoFs, and pairwise
@@ -388,6 +429,8 @@ class WholeBodyController:
         self._hold_target = False
         self._resume_ns = 0
         self._prev_goal: HandEye | None = None
+        self._unchecked: WbcTarget | None = None
+        self._head_active = False
         self._seq = 0
         self._state_index: dict[tuple[str, ...], _StateIndex] = {}
         self.q_nominal: F64 | None = None
@@ -407,15 +450,58 @@ class WholeBodyController:
         if target.seq <= self._last_target_seq and target.start_ns <= self._last_target_start_ns:
             self.counters["stale_targets"] += 1
             return False
+        now = target.start_ns if received_ns is None else received_ns
+        if not self._initialized and self.cfg.target_step.mode != "off" and not target.hold:
+            self._unchecked = target  # checked against the measured hands at the first tick
+        limited = self._step_limited(target, now)
+        if limited is None:
+            return False
+        target = limited
         self._last_target_seq = target.seq
         self._last_target_start_ns = target.start_ns
-        now = target.start_ns if received_ns is None else received_ns
         self._last_target_rx_ns = now
         self.counters["targets"] += 1
         self._hold_target = target.hold
         if not target.hold:
             self.interp.push(target, now)
         return True
+
+    def _step_limited(self, target: WbcTarget, now_ns: int) -> WbcTarget | None:
+        """The incremental target safety (``target_step``) against the current hand command: where the
+        interpolated command is now (the start of the new segment), or the measured hands before the first
+        target. None = rejected."""
+        ts = self.cfg.target_step
+        if ts.mode == "off" or not self._initialized or target.hold:
+            return target
+        max_m, max_rad = ts.max_translation_m, math.radians(ts.max_rotation_deg)
+        if self.interp.active and self._mode == "track":
+            now = self.interp.sample(now_ns)
+            cur_l, cur_r = now.ee_left, now.ee_right
+        else:
+            cur_l, cur_r = self.tcp_poses()
+        want = (np.asarray(target.ee_left), np.asarray(target.ee_right))
+        if ts.mode == "reject":
+            if exceeds(want[0], cur_l, max_m, max_rad) or exceeds(want[1], cur_r, max_m, max_rad):
+                self.counters["target_step_rejected"] += 1
+                return None
+            return target
+        left, cl = limit_pose_step(want[0], cur_l, max_m, max_rad)
+        right, cr = limit_pose_step(want[1], cur_r, max_m, max_rad)
+        if not (cl or cr):
+            return target
+        self.counters["target_step_clamped"] += 1
+        return target.model_copy(update={"ee_left": left, "ee_right": right})
+
+    def _check_first_target(self, target: WbcTarget, t_ns: int) -> None:
+        """A target that arrived before the first state was taken unchecked: bound it now, against the
+        measured hands (or drop it when rejected)."""
+        self._unchecked = None
+        if self.interp.goal is None or not self.interp.active:
+            return
+        limited = self._step_limited(target, t_ns)
+        self.interp.clear()
+        if limited is not None:
+            self.interp.push(limited, t_ns)
 
     @property
     def mode(self) -> str:
@@ -482,6 +568,8 @@ class WholeBodyController:
         t_start = time.perf_counter()
         self.counters["ticks"] += 1
         base, seed, neck_meas = self._seed(state)
+        if self._unchecked is not None:
+            self._check_first_target(self._unchecked, t_ns)
         pos_err, rot_err = self._tracking_error()
         reason = self._hold_reason(state, t_ns)
         tracked = self._track(t_ns, base, seed, neck_meas) if reason is None else _Tracked(reason=reason)
@@ -517,10 +605,27 @@ class WholeBodyController:
         seed = np.clip(body_meas, self.ik.body_lower, self.ik.body_upper)
         if np.any(np.abs(seed - body_meas) > self.cfg.output_tolerance):
             self.counters["seed_clamped"] += 1
-        self.configuration.update(self.ik.q_from(base, seed))
+        self.configuration.update(self.ik.q_from(base, seed, self._neck_seed(neck_meas)))
         if not self._initialized:
             self._initialize(seed, neck_meas, np.asarray(state.gripper_widths))
         return base, seed, neck_meas
+
+    def _neck_seed(self, neck_meas: F64 | None) -> F64 | None:
+        """The neck angles the IK model (with the neck) is evaluated at: measured, clamped into the limits."""
+        if not self.has_neck:
+            return None
+        lim = self.neck.limits
+        if neck_meas is not None:
+            return np.clip(neck_meas, lim.lower, lim.upper)
+        return self._last.neck_q.copy() if self._last is not None else np.clip(np.zeros(2), lim.lower, lim.upper)
+
+    def _head_mode(self, goal: HandEye) -> bool:
+        if goal.head_pose is None:
+            return False
+        if self.head_task is None:
+            self.counters["head_pose_ignored"] += 1
+            return False
+        return True
 
     def _track(self, t_ns: int, base: F64, seed: F64, neck_meas: F64 | None) -> _Tracked:
         """Interpolate, solve, guard, add the neck, check. ``command`` is None when the tick must hold."""
@@ -568,6 +673,12 @@ class WholeBodyController:
     def _solve(self, goal: HandEye) -> F64 | None:
         self.ee_left.set_target(mink.SE3(wxyz_xyz=np.concatenate([goal.ee_left[3:7], goal.ee_left[:3]])))
         self.ee_right.set_target(mink.SE3(wxyz_xyz=np.concatenate([goal.ee_right[3:7], goal.ee_right[:3]])))
+        self._head_active = self._head_mode(goal)
+        if self._head_active:
+            assert self.head_task is not None and goal.head_pose is not None
+            hp = goal.head_pose
+            self.head_task.set_target(mink.SE3(wxyz_xyz=np.concatenate([hp[3:7], hp[:3]])))
+            self.counters["head_task_ticks"] += 1
         assert self._last is not None
         self.base_limit.set_previous(self._last.base_velocity)
         self._brake_nominal(self._last.base_velocity)
@@ -585,15 +696,16 @@ class WholeBodyController:
         return self._exact_equalities(v)
 
     def _solve_qp(self) -> F64 | None:
+        head = self._head_active and self.head_task is not None
         try:
             v = mink.solve_ik(
                 self.configuration,
-                self.tasks,
+                [*self.tasks, self.head_task] if head else self.tasks,
                 self.dt,
                 self.cfg.solver,
                 damping=self.cfg.damping,
-                limits=self.limits,
-                constraints=self.constraints,
+                limits=self.limits_head if head else self.limits,
+                constraints=self.constraints_head if head else self.constraints,
                 **self._solver_kwargs,
             )
         except mink.NoSolutionFound:
@@ -689,16 +801,22 @@ class WholeBodyController:
         c, s = math.cos(base[2]), math.sin(base[2])
         base_velocity = np.array([c * vx + s * vy, -s * vx + c * vy, wz])
         data = self.configuration.data
-        neck_now = neck_meas if neck_meas is not None else self._last.neck_q
-        deg_before = self.neck.degenerate
-        neck_q, neck_dq = self.neck.step(
-            data.site_xpos[self._site_head],
-            data.xmat[self.ik.pan_body_id].reshape(3, 3),
-            neck_now,
-            goal.look_at,
-            self._last.neck_q,
-        )
-        self.counters["lookat_degenerate"] += self.neck.degenerate - deg_before
+        if self._head_active and self.ik.neck_dofadr is not None:
+            neck_dq = v[self.ik.neck_dofadr].copy()
+            neck_q = np.clip(
+                data.qpos[self.ik.neck_qadr] + neck_dq * self.dt, self.neck.limits.lower, self.neck.limits.upper
+            )
+        else:
+            neck_now = neck_meas if neck_meas is not None else self._last.neck_q
+            deg_before = self.neck.degenerate
+            neck_q, neck_dq = self.neck.step(
+                data.site_xpos[self._site_head],
+                self.ik.pan_frame(data),
+                neck_now,
+                goal.look_at,
+                self._last.neck_q,
+            )
+            self.counters["lookat_degenerate"] += self.neck.degenerate - deg_before
         widths = np.clip(goal.gripper_widths, 0.0, GRIPPER_WIDTH_MAX)
         return np.concatenate([q_body, neck_q]), np.concatenate([v_body, neck_dq]), base_velocity, widths
 

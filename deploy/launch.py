@@ -145,6 +145,32 @@ def _summary(
     return out
 
 
+def cpu_seconds(launcher: Launcher) -> dict[str, float]:
+    """User + system CPU seconds so far of every process the launcher started, and its own (``launch``);
+    Linux ``/proc`` (empty elsewhere)."""
+    tck = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+    out: dict[str, float] = {}
+    for name, p in [*launcher.procs.items(), ("launch", None)]:
+        pid = os.getpid() if p is None else p.pid
+        try:
+            fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()  # noqa: SIM115
+        except (OSError, IndexError):
+            continue
+        out[name] = (int(fields[11]) + int(fields[12])) / tck
+    return out
+
+
+def cpu_summary(start: tuple[float, dict[str, float]] | None, launcher: Launcher) -> dict[str, Any]:
+    """Per-process CPU use (cores: CPU seconds / wall seconds) from the first robot state to now."""
+    if start is None:
+        return {}
+    t0, c0 = start
+    wall = time.monotonic() - t0
+    now = cpu_seconds(launcher)
+    cores = {k: round((v - c0.get(k, 0.0)) / wall, 3) for k, v in now.items() if wall > 0}
+    return {"cpu_cores": cores, "cpu_cores_total": round(sum(cores.values()), 3), "cpu_window_s": round(wall, 1)}
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(prog="python -m deploy.launch", description=__doc__.split("\n\n")[0])
     ap.add_argument("--config", required=True, help="deployment YAML (sections: common, router, sim, ...)")
@@ -184,14 +210,21 @@ def main(argv: list[str] | None = None) -> None:
     first_ns: list[int] = []
     last_ns: list[int] = [0]
 
+    cpu_start: list[tuple[float, dict[str, float]]] = []
+
     def on_state(sample: zenoh.Sample) -> None:
+        # only the capture time is needed: the envelope is parsed, the message not validated (100 Hz)
         try:
-            st = codec.decode(sample.payload.to_bytes(), RobotState)
+            schema, _, body = codec.unpack_envelope(sample.payload.to_bytes())
         except DecodeError:
             return
+        t = body.get("capture_ns")
+        if schema != RobotState.SCHEMA or not isinstance(t, int):
+            return
         if not first_ns:
-            first_ns.append(st.capture_ns)
-        last_ns[0] = st.capture_ns
+            first_ns.append(t)
+            cpu_start.append((time.monotonic(), cpu_seconds(launcher)))
+        last_ns[0] = t
 
     rc = 0
     summary: dict[str, Any] | None = None
@@ -220,6 +253,7 @@ def main(argv: list[str] | None = None) -> None:
         if args.duration > 0:
             sim_s = (last_ns[0] - first_ns[0]) / 1e9 if first_ns else 0.0
             summary = _summary(session, keys, services, sim_s, launcher.crashed)
+            summary |= cpu_summary(cpu_start[0] if cpu_start else None, launcher)
             if summary["errors"] or summary["stale_executed"]:
                 rc = 1
         sub.undeclare()

@@ -78,7 +78,9 @@ def to_messages(p: PendingFrame, receive_ns: int) -> list[tuple[str, CameraFrame
         out.append(
             (
                 kind,
-                CameraFrame(
+                # built without re-validating the sim's own arrays (a full-size float min/max per frame); every
+                # subscriber validates what it receives, and tests/sim/test_loop.py checks these decode
+                CameraFrame.model_construct(
                     camera_id=img.camera_id,
                     seq=p.seq,
                     capture_ns=p.capture_ns,

@@ -8,6 +8,7 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 
+from common import codec
 from common.schemas import CameraFrame
 from services.sim.config import CameraConfig, CamerasConfig
 from services.sim.loop import SimLoop
@@ -36,6 +37,7 @@ def _run(plant: SimPlant, steps: int) -> tuple[list[int], dict[tuple[str, str], 
         state_t.append(out.state.seq)
         for kind, f in out.frames:
             assert f.receive_ns == out.t_ns
+            assert codec.decode(codec.encode(f), CameraFrame).shape == f.shape  # valid on the wire
             frames[(f.camera_id, kind)].append(f)
         if out.status is not None:
             status_t.append(out.t_ns)

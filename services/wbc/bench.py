@@ -12,6 +12,8 @@ service (``common.service.Inbox``), so it is timed separately (``state_decode_p5
 ``KinematicPlant`` and the invariant monitor counts violations; both are outside the timed region.
 
 Tracking error: per tick the worse hand's TCP error against the target the previous tick commanded.
+The baseline, in the same run and interleaved trajectory by trajectory, is the same controller with
+``qp_assembly: mink`` (``mink.solve_ik`` builds and solves the QP); ours is the direct assembly (``services.wbc.qp``).
 ``--plant sim`` closes the timed loop around the MuJoCo physics sim instead (``services.sim.SimPlant``, empty
 scene, nothing rendered; the invariant monitor then allows the stated physics tolerances for what it measures
 on the plant, ``SIM_TOLERANCES``); the 500 Hz check always runs on the kinematic plant (it times the loop).
@@ -186,7 +188,13 @@ def main(argv: list[str] | None = None) -> None:
     gc.freeze()  # as the service does after start-up: long-lived objects leave the GC's scans
 
     sim = SimPlants(cfg.mjcf) if args.plant == "sim" else None
-    results = [run_trajectory(cfg, ik, tr, sim=sim) for _ in range(args.repeat) for tr in trajs]
+    cfg_mink = cfg.model_copy(update={"qp_assembly": "mink"})
+    run_trajectory(cfg_mink, ik, trajs[0], monitor=False)
+    results, baseline = [], []
+    for _ in range(args.repeat):
+        for tr in trajs:
+            results.append(run_trajectory(cfg, ik, tr, sim=sim))
+            baseline.append(run_trajectory(cfg_mink, ik, tr, sim=sim, monitor=False))
     cfg500 = cfg.model_copy(update={"rate_hz": 500.0})
     paced = [run_trajectory(cfg500, ik, tr, paced=True, monitor=False) for tr in trajs[: args.paced_trajectories]]
 
@@ -202,6 +210,8 @@ def main(argv: list[str] | None = None) -> None:
     for r in results:
         for k, n in r.counters.items():
             counters[k] = counters.get(k, 0) + n
+    base_tick = [x for r in baseline for x in r.tick_ms]
+    base_solve = [x for r in baseline for x in r.solve_ms]
     tick500 = [x for r in paced for x in r.tick_ms]
     missed = sum(r.missed for r in paced)
     missed_frac = missed / max(1, len(tick500))
@@ -220,6 +230,14 @@ def main(argv: list[str] | None = None) -> None:
         "rot_max_deg": round(float(rot.max()), 4),
         "solve_p50_ms": round(_pct(solve, 50), 4),
         "solve_p99_ms": round(_pct(solve, 99), 4),
+        "qp_assembly": cfg.qp_assembly,
+        "baseline": "qp_assembly=mink (mink.solve_ik), same run, interleaved",
+        "baseline_tick_p50_ms": round(_pct(base_tick, 50), 4),
+        "baseline_tick_p99_ms": round(_pct(base_tick, 99), 4),
+        "baseline_solve_p50_ms": round(_pct(base_solve, 50), 4),
+        "baseline_solve_p99_ms": round(_pct(base_solve, 99), 4),
+        "ratio_tick_p50": round(_pct(base_tick, 50) / _pct(tick, 50), 2),
+        "ratio_tick_p99": round(_pct(base_tick, 99) / _pct(tick, 99), 2),
         "state_decode_p50_ms": round(_pct([x for r in results for x in r.decode_ms], 50), 4),
         "ticks": len(tick),
         "trajectories": len(trajs),

@@ -168,6 +168,11 @@ class WbcConfig(ServiceConfig):
     rate_hz: float = Field(default=100.0, gt=0, le=2000, description="IK tick rate")
     solver: Literal["daqp", "proxqp"] = Field(default="daqp", description="QP solver (qpsolvers name)")
     damping: float = Field(default=1e-6, ge=0, description="lambda: global Levenberg-Marquardt damping of the QP")
+    qp_assembly: Literal["direct", "mink"] = Field(
+        default="direct",
+        description="direct: the fixed QP assembled into preallocated matrices and daqp called directly "
+        "(services.wbc.qp; equal to mink's to 1e-9, tests/wbc/test_qp.py); mink: mink.solve_ik (the reference)",
+    )
     ee_gain: float = Field(default=1.0, gt=0, le=1, description="FrameTask gain (1 = dead-beat)")
     posture_gain: float = Field(default=1.0, gt=0, le=1, description="nominal-posture task gain")
     com_gain: float = Field(default=1.0, gt=0, le=1, description="CoM-over-base task gain")

@@ -61,6 +61,7 @@ from services.wbc.limits import (
 )
 from services.wbc.neck import NeckController, NeckLimits
 from services.wbc.output_check import OutputCheck, OutputLimits
+from services.wbc.qp import QpAssembler, limit_rows
 from services.wbc.target_step import exceeds, limit_pose_step
 from services.wbc.tasks import (
     CurrentPostureTask,
@@ -208,6 +209,12 @@ class WholeBodyController:
         self.limits = self._build_inequalities()
         self._build_neck_and_gate()
         self._build_head_task()
+        self._qp = self._assembler(self.tasks, self.limits, self.constraints)
+        self._qp_head = (
+            self._assembler([*self.tasks, self.head_task], self.limits_head, self.constraints_head)
+            if self.head_task is not None
+            else None
+        )
         self._jac = np.zeros((6, self.ik.nv))
         self._brake_shift = np.zeros(self.ik.nv)  # only the base entries are ever set
         self._arm_chains: list[tuple[int, NDArray[np.int64], NDArray[np.int64]]] = []
@@ -392,6 +399,9 @@ class WholeBodyController:
         self.constraints_head = list(self.constraints)
         self.constraints = [*self.constraints, mink.DofFreezingTask(self.model, list(ik.neck_dofadr))]
         self.limits_head = [*self.limits, box]
+
+    def _assembler(self, tasks: list[mink.Task], limits: list[mink.Limit], constraints: list[mink.Task]) -> QpAssembler:
+        return QpAssembler(self.ik.nv, tasks, limits, constraints, self.cfg.damping, [limit_rows(x) for x in limits])
 
     def _elementary_moves(self, nv: int, qp_vmax: dict[str, float]) -> tuple[F64, F64]:
         """Feasible unit directions for the CoM bound's reachable step: single free DoFs, and pairwise
@@ -697,6 +707,10 @@ class WholeBodyController:
 
     def _solve_qp(self) -> F64 | None:
         head = self._head_active and self.head_task is not None
+        if self.cfg.qp_assembly == "direct":
+            asm = self._qp_head if head and self._qp_head is not None else self._qp
+            v = asm.solve(asm.assemble(self.configuration, self.dt), self.dt, self.cfg.solver, **self._solver_kwargs)
+            return v if v is not None and np.all(np.isfinite(v)) else None
         try:
             v = mink.solve_ik(
                 self.configuration,

@@ -2,10 +2,10 @@
 
 The problem is fixed at construction (which tasks, limits and equalities, their costs, the model), so:
 
-- objective ``H = W^T W + diag(posture) + (damping + mu) I``, ``c = -(w^T W + posture terms)``: the tasks with
-  a configuration-dependent Jacobian (the SE(3) frame tasks, CoM-over-base) fill the rows of one preallocated
-  ``W``; the two posture tasks have identity Jacobians, so they are the constant diagonal ``cost^2`` and, in
-  ``c``, their weighted error times their cost (nothing of size ``nv x nv`` is built for them);
+- objective ``H = W^T W + (damping + mu) I``, ``c = -w^T W`` from one preallocated ``W`` with every task's
+  weighted Jacobian in mink's order: the tasks with a configuration-dependent Jacobian (the SE(3) frame tasks,
+  CoM-over-base) overwrite their rows, the posture tasks' rows (identity Jacobians) are constant and only their
+  weighted errors change; the same product on the same numbers as mink, so ``H`` and ``c`` are bit-identical;
 - inequalities: each limit's rows (ours, ``services.wbc.limits``, or any mink ``Limit``) are copied into one
   preallocated constraint matrix sized for the most rows the limits can have (the self-collision limit's rows
   vary: at most one per pair); the equality rows (frozen DoFs, the upright sum, the frozen neck) follow them;
@@ -77,16 +77,22 @@ class QpAssembler:
             raise ValueError("max_limit_rows needs one entry per limit")
         self.nv = nv
         self.damping = float(damping)
-        self.posture = [t for t in tasks if isinstance(t, NominalPostureTask)]
-        self.dense = [t for t in tasks if not isinstance(t, NominalPostureTask)]
+        self.tasks = list(tasks)
         self.limits = list(limits)
         self.constraints = list(constraints)
-        self._posture_diag = np.zeros(nv)
-        for t in self.posture:
-            self._posture_diag += np.asarray(t.cost, dtype=np.float64) ** 2
-        self._rows = sum(int(np.size(t.cost)) for t in self.dense)
-        self._W = np.zeros((self._rows, nv))
-        self._w = np.zeros(self._rows)
+        # W stacks every task's weighted Jacobian in task order, as mink does, so that H = W^T W is computed by
+        # the same operation on the same numbers (bit-identical to mink); the posture tasks' blocks are constant.
+        self._blocks: list[tuple[int, int, bool]] = []  # (first row, rows, posture)
+        r = 0
+        for t in self.tasks:
+            k = int(np.size(t.cost))
+            self._blocks.append((r, k, isinstance(t, NominalPostureTask)))
+            r += k
+        self._W = np.zeros((r, nv))
+        self._w = np.zeros(r)
+        for t, (r0, k, posture) in zip(self.tasks, self._blocks, strict=True):
+            if posture:
+                self._W[r0 : r0 + k] = np.asarray(t.cost, dtype=np.float64)[:, None] * np.eye(nv)
         self._H = np.zeros((nv, nv))
         self._H_diag = np.einsum("ii->i", self._H)  # a writable view of H's diagonal
         self._c = np.zeros(nv)
@@ -100,28 +106,22 @@ class QpAssembler:
     # ---------------------------------------------------------------------------------------------- assembly
     def assemble(self, configuration: mink.Configuration, dt: float) -> QpMatrices:
         W, w = self._W, self._w
-        r = 0
-        mu = 0.0
-        for task in self.dense:
-            Wt, wt, m = task.compute_qp_residual(configuration)
-            k = wt.shape[0]
-            W[r : r + k] = Wt
-            w[r : r + k] = wt
-            mu += m
-            r += k
+        mu_total = 0.0
+        for task, (r0, k, posture) in zip(self.tasks, self._blocks, strict=True):
+            if posture:  # identity Jacobian: only the weighted error changes (mink's _weighted_residual)
+                we = task.cost * (-task.gain * task.compute_error(configuration))
+                w[r0 : r0 + k] = we
+                mu_total += task.lm_damping * float(we @ we)
+            else:
+                Wt, wt, mu = task.compute_qp_residual(configuration)
+                W[r0 : r0 + k] = Wt
+                w[r0 : r0 + k] = wt
+                mu_total += mu
         H, c = self._H, self._c
         np.matmul(W.T, W, out=H)
         np.matmul(w, W, out=c)
         np.negative(c, out=c)
-        self._H_diag += self._posture_diag
-        self._H_diag += self.damping + mu
-        for task in self.posture:
-            cost = task.cost
-            we = cost * (-task.gain * task.compute_error(configuration))
-            c -= we * cost
-            mu_p = task.lm_damping * float(we @ we)
-            if mu_p:
-                self._H_diag += mu_p
+        self._H_diag += self.damping + mu_total
         A, bup = self._Atot, self._bup
         m = 0
         for limit in self.limits:

@@ -158,18 +158,31 @@ def test_state_without_body_joints_is_rejected_by_name(ik: IkModel) -> None:
         ctrl.step(bad, 0)
 
 
-def test_infeasible_qp_holds_the_last_command_and_recovers(ik: IkModel, monkeypatch: pytest.MonkeyPatch) -> None:
-    ctrl, plant, start = make(ik)
+@pytest.mark.parametrize("assembly", ["direct", "mink"])
+def test_infeasible_qp_holds_the_last_command_and_recovers(
+    ik: IkModel, monkeypatch: pytest.MonkeyPatch, assembly: str
+) -> None:
+    from services.wbc.qp import QpAssembler
+
+    ctrl, plant, start = make(ik, qp_assembly=assembly)
     stream = constant_stream(shifted(start.ee_left, dx=0.6), shifted(start.ee_right, dx=0.6), 2.0)
-    real = mink.solve_ik
     fail = {"on": False}
+    if assembly == "mink":
+        real = mink.solve_ik
 
-    def flaky(*a: object, **k: object) -> np.ndarray:
-        if fail["on"]:
-            raise mink.NoSolutionFound("daqp")
-        return real(*a, **k)  # type: ignore[arg-type]
+        def flaky(*a: object, **k: object) -> np.ndarray:
+            if fail["on"]:
+                raise mink.NoSolutionFound("daqp")
+            return real(*a, **k)  # type: ignore[arg-type]
 
-    monkeypatch.setattr(mink, "solve_ik", flaky)
+        monkeypatch.setattr(mink, "solve_ik", flaky)
+    else:
+        real_solve = QpAssembler.solve
+
+        def flaky_solve(self: QpAssembler, *a: object, **k: object) -> np.ndarray | None:
+            return None if fail["on"] else real_solve(self, *a, **k)  # type: ignore[arg-type]
+
+        monkeypatch.setattr(QpAssembler, "solve", flaky_solve)
     log = rollout(ctrl, plant, stream[:5], 50)
     assert log.mode[-1] == "track" and np.abs(log.base_velocity[-1]).max() > 0.05
     fail["on"] = True

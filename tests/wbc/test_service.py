@@ -50,9 +50,18 @@ class SimSide:
         with self.lock:
             self.commands.append(codec.decode(sample.payload.to_bytes(), RobotCommand))
 
-    async def tick(self, step: int, seqs: dict[str, int]) -> RobotCommand:
-        """Publish tick ``step`` until it is acknowledged (the sim's re-publish rule), return its command."""
-        msg = codec.encode(Clock(t_ns=step * PERIOD_NS, step=step, seqs=seqs))
+    async def handshake(self) -> None:
+        """The first Clock is a handshake (common.clock.LockstepTicker): acknowledged, no tick, no command."""
+        await self._publish_until_acked(0, codec.encode(Clock(t_ns=0, step=0)))
+
+    async def tick(self, step: int, t_ns: int, seqs: dict[str, int]) -> RobotCommand:
+        """Publish tick ``step`` (time ``t_ns``) until it is acknowledged (the sim's re-publish rule), return its
+        command."""
+        await self._publish_until_acked(step, codec.encode(Clock(t_ns=t_ns, step=step, seqs=seqs)))
+        await wait_for(lambda: any(c.stamp_ns == t_ns for c in self.commands), timeout=2.0)
+        return next(c for c in self.commands if c.stamp_ns == t_ns)
+
+    async def _publish_until_acked(self, step: int, msg: bytes) -> None:
         for _ in range(50):
             self.clock_pub.put(msg)
             try:
@@ -62,8 +71,6 @@ class SimSide:
                 continue
         else:
             raise TimeoutError(f"tick {step} was never acknowledged")
-        await wait_for(lambda: any(c.stamp_ns == step * PERIOD_NS for c in self.commands), timeout=2.0)
-        return next(c for c in self.commands if c.stamp_ns == step * PERIOD_NS)
 
 
 async def test_service_tracks_a_target_in_lockstep_and_reports_health(ik: IkModel) -> None:
@@ -77,11 +84,12 @@ async def test_service_tracks_a_target_in_lockstep_and_reports_health(ik: IkMode
         async with running("wbc", cfg, run) as rt:
             await wait_for(lambda: rt.state == "ready", timeout=30.0)
             sim = SimSide(rs, keys)
+            await sim.handshake()
             sent_targets = 0
-            for step in range(40):
-                t = step * PERIOD_NS
+            for step in range(1, 41):
+                t = (step - 1) * PERIOD_NS
                 seqs: dict[str, int] = {}
-                if step % 10 == 0:  # a 10 Hz target stream
+                if (step - 1) % 10 == 0:  # a 10 Hz target stream
                     sent_targets += 1
                     tg = target(sent_targets, t, goal_l, goal_r, look_at=np.array([1.5, 0.3, 0.8]))
                     sim.target_pub.put(codec.encode(tg))
@@ -89,7 +97,7 @@ async def test_service_tracks_a_target_in_lockstep_and_reports_health(ik: IkMode
                 st = plant.state(t)
                 sim.state_pub.put(codec.encode(st))
                 seqs[keys.robot_state] = st.seq
-                cmd = await sim.tick(step, seqs)
+                cmd = await sim.tick(step, t, seqs)
                 assert cmd.mode == "track", (step, rt.counters)
                 plant.apply(cmd, PERIOD_NS / 1e9)
             final = plant.state(0)

@@ -95,14 +95,26 @@ def test_each_preset_weight_reaches_its_own_task(ik: IkModel, preset: str) -> No
     assert load_preset(preset)["weights"]["b_xy"] == [0.08, 0.08]
 
 
-def test_the_damping_reaches_the_solver(ik: IkModel, monkeypatch: pytest.MonkeyPatch) -> None:
+@pytest.mark.parametrize("assembly", ["direct", "mink"])
+def test_the_damping_reaches_the_solver(ik: IkModel, monkeypatch: pytest.MonkeyPatch, assembly: str) -> None:
+    from services.wbc.qp import QpAssembler
+
     seen: list[float] = []
-    orig = mink.solve_ik
+    if assembly == "mink":
+        orig = mink.solve_ik
 
-    def spy(*a: object, **kw: object) -> object:
-        seen.append(float(kw["damping"]))  # type: ignore[arg-type]
-        return orig(*a, **kw)  # type: ignore[arg-type]
+        def spy(*a: object, **kw: object) -> object:
+            seen.append(float(kw["damping"]))  # type: ignore[arg-type]
+            return orig(*a, **kw)  # type: ignore[arg-type]
 
-    monkeypatch.setattr(mink, "solve_ik", spy)
-    _first_tick(ik, damping=3e-6)
+        monkeypatch.setattr(mink, "solve_ik", spy)
+    else:
+        orig_assemble = QpAssembler.assemble
+
+        def spy_assemble(self: QpAssembler, *a: object, **kw: object) -> object:
+            seen.append(self.damping)
+            return orig_assemble(self, *a, **kw)  # type: ignore[arg-type]
+
+        monkeypatch.setattr(QpAssembler, "assemble", spy_assemble)
+    _first_tick(ik, damping=3e-6, qp_assembly=assembly)
     assert seen == [3e-6]

@@ -76,8 +76,8 @@ class ServiceConfig(BaseModel):
     lockstep_startup_timeout_s: float = Field(
         default=180.0,
         gt=0,
-        description="lockstep: max wait for the first tick (participants) or every participant's ack of step 0 "
-        "(the clock master); services may still be starting or loading models",
+        description="max wait for the first lockstep tick (participants) and for every participant's ack of it "
+        "(the clock master): services may still be loading models",
     )
     zenoh: ZenohConfig = Field(default_factory=ZenohConfig)
     test_clock_offset_ms: float = Field(

@@ -4,15 +4,18 @@
     python -m deploy.launch --config deploy/sim.yaml --duration 30   # 30 s of sim time, then a JSON summary
 
 Order: router, then the config's ``launch.services`` (default sim, wbc, exec_bridge, policy_server; the robot
-workstation's deploy/robot.yaml lists rby1, wbc, exec_bridge). Ctrl-C (or SIGTERM) stops the services, then the
-router, within 2 s (SIGTERM, then SIGKILL for stragglers). With ``--duration`` the launcher follows the robot
-clock on the state stream, collects every service's health, prints one JSON summary as the last stdout line and
-exits non-zero if a service errored or crashed, or the bridge executed a stale action.
+workstation's deploy/robot.yaml lists rby1, cameras, wbc, exec_bridge). Ctrl-C (or SIGTERM) stops the services,
+then the router: SIGTERM, and SIGKILL for whatever still runs ``STOP_GRACE_S`` (1.5 s) later. With ``--duration``
+the launcher follows the robot clock on the state stream, collects every service's health, prints one JSON summary
+as the last stdout line and exits non-zero if a service errored or crashed, or the bridge executed a stale action.
+In simulation the summary's ``task`` reports the scene's success predicate (from the sim's privileged
+``SceneObjects``): success, time to success from the episode's start, robot-furniture collisions.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import signal
@@ -21,6 +24,7 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 from typing import Any
 
 import zenoh
@@ -29,13 +33,13 @@ from common import codec
 from common.config import ServiceConfig, ZenohConfig, load_config, read_yaml
 from common.errors import DecodeError, HommiError
 from common.keys import Keys
-from common.schemas import RobotState
-from common.service import query_health, zenoh_config
+from common.schemas import RobotState, SceneObjects
+from common.service import exit_now, query_health, zenoh_config
 
 SERVICES = ("sim", "wbc", "exec_bridge", "policy_server")
 OPTIONAL_SERVICES = ("viz",)  # started after the pipeline with --with (``make up VIZ=1``)
 #: Every service the launcher can start, by name -> module (``services.<name>`` unless listed here).
-MODULES = {"rby1": "services.drivers.rby1"}
+MODULES = {"rby1": "services.drivers.rby1", "cameras": "services.drivers.cameras"}
 KNOWN = (*SERVICES, *MODULES, *OPTIONAL_SERVICES)
 STOP_GRACE_S = 1.5
 
@@ -58,12 +62,31 @@ def _wait_port(host: str, port: int, timeout: float) -> bool:
     return False
 
 
+def service_env(base: dict[str, str] | None = None) -> dict[str, str]:
+    """The environment of the service processes: headless EGL rendering, unbuffered logs."""
+    env = dict(os.environ if base is None else base)
+    env.setdefault("MUJOCO_GL", "egl")
+    env.setdefault("PYTHONUNBUFFERED", "1")
+    return env
+
+
 class Launcher:
-    def __init__(self, config: str, services: list[str], overrides: list[str], env: dict[str, str]) -> None:
+    """Starts the router and the services as ``python -m <module>`` processes and stops them. With ``log_dir``
+    each process's output goes to ``<log_dir>/<name>.log`` instead of this process's stderr."""
+
+    def __init__(
+        self,
+        config: str,
+        services: list[str],
+        overrides: list[str],
+        env: dict[str, str],
+        log_dir: Path | None = None,
+    ) -> None:
         self.config = config
         self.services = services
         self.overrides = overrides
         self.env = env
+        self.log_dir = log_dir
         self.procs: dict[str, subprocess.Popen[bytes]] = {}
         self.stop = threading.Event()
         self.crashed: dict[str, int] = {}
@@ -74,10 +97,16 @@ class Launcher:
             svc, _, rest = o.partition(":")
             if svc in (name, "all"):
                 cmd += ["--set", rest]
+        if self.log_dir is not None:
+            self.log_dir.mkdir(parents=True, exist_ok=True)
+            with open(self.log_dir / f"{name}.log", "ab") as log:
+                self.procs[name] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=self.env)
+            return
         # Children print logs on stderr; their stdout goes to our stderr so the summary stays the last stdout line.
         self.procs[name] = subprocess.Popen(cmd, stdout=sys.stderr, stderr=None, env=self.env)
 
     def start(self, router: bool = True) -> None:
+        """Router first (unless ``router`` is False: one is already up), then every service."""
         raw = read_yaml(self.config)
         listen = (raw.get("router") or {}).get("listen", ["tcp/127.0.0.1:7447"])
         if router:
@@ -95,33 +124,92 @@ class Launcher:
                 self.crashed[name] = rc
 
     def shutdown(self) -> dict[str, int | None]:
-        order = [s for s in reversed(self.services) if s in self.procs] + (["router"] if "router" in self.procs else [])
-        for name in order:
-            p = self.procs.get(name)
-            if p is not None and p.poll() is None:
-                p.send_signal(signal.SIGTERM)
-                if name == "router":
-                    break
+        """SIGTERM every service at once, the router once they are gone; whatever still runs at the grace deadline
+        (``STOP_GRACE_S`` after the first SIGTERM) gets SIGKILL, all of them at once, and is then reaped.
+
+        Killing and reaping one straggler after the other added up each one's teardown (a killed process with a
+        large address space takes a while to go on a loaded host); the router is last, so services close their
+        sessions on a live router."""
+        services = [s for s in reversed(self.services) if s in self.procs]
+        for name in services:
+            self._signal(name, signal.SIGTERM)
         deadline = time.monotonic() + STOP_GRACE_S
-        for name in order:
-            p = self.procs.get(name)
-            if p is None:
-                continue
-            if name == "router" and p.poll() is None:
-                # Services first: the router goes once they are gone (or the grace period ran out).
-                p.send_signal(signal.SIGTERM)
-            try:
-                p.wait(max(0.0, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+        self._wait(services, deadline)
+        if "router" in self.procs:
+            self._signal("router", signal.SIGTERM)
+            self._wait(["router"], deadline)
+        stragglers = [n for n, p in self.procs.items() if p.poll() is None]
+        for name in stragglers:
+            self._signal(name, signal.SIGKILL)
+        for name in stragglers:
+            self.procs[name].wait()
         return {n: p.returncode for n, p in self.procs.items()}
+
+    def _signal(self, name: str, sig: signal.Signals) -> None:
+        p = self.procs[name]
+        if p.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                p.send_signal(sig)
+
+    def _wait(self, names: list[str], deadline: float) -> None:
+        """Until every one of ``names`` has exited or ``deadline`` (monotonic s) has passed."""
+        for name in names:
+            try:
+                self.procs[name].wait(max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                return
+
+
+class TaskWatch:
+    """The sim's SceneObjects stream, reduced to the task's outcome (zenoh callback thread)."""
+
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.last: SceneObjects | None = None
+        self.first_success_ns: int | None = None
+
+    def on_sample(self, sample: zenoh.Sample) -> None:
+        try:
+            o = codec.decode(sample.payload.to_bytes(), SceneObjects)
+        except DecodeError:
+            return
+        self.on_objects(o)
+
+    def on_objects(self, o: SceneObjects) -> None:
+        with self.lock:
+            if self.last is not None and o.episode != self.last.episode:
+                self.first_success_ns = None
+            if o.success and self.first_success_ns is None:
+                self.first_success_ns = o.capture_ns
+            self.last = o
+
+    def summary(self) -> dict[str, Any] | None:
+        with self.lock:
+            o = self.last
+            if o is None:
+                return None
+            t = self.first_success_ns
+            return {
+                "scene": o.scene,
+                "seed": o.seed,
+                "episode": o.episode,
+                "success": t is not None,
+                "time_to_success_s": None if t is None else round((t - o.episode_start_ns) / 1e9, 3),
+                "collisions": o.collisions,
+                "collision_steps": o.collision_steps,
+                "detail": {k: round(v, 4) for k, v in o.detail.items()},
+            }
 
 
 def _summary(
-    session: zenoh.Session, keys: Keys, services: list[str], sim_s: float, crashed: dict[str, int]
+    session: zenoh.Session,
+    keys: Keys,
+    services: list[str],
+    sim_s: float,
+    crashed: dict[str, int],
+    task: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    out: dict[str, Any] = {"sim_time_s": round(sim_s, 3), "services": {}, "crashed": crashed}
+    out: dict[str, Any] = {"sim_time_s": round(sim_s, 3), "services": {}, "crashed": crashed, "task": task}
     errors = len(crashed)
     for s in services:
         h = query_health(session, keys, s, timeout=3.0)
@@ -199,10 +287,7 @@ def main(argv: list[str] | None = None) -> None:
     except (HommiError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)
-    env = dict(os.environ)
-    env.setdefault("MUJOCO_GL", "egl")
-    env.setdefault("PYTHONUNBUFFERED", "1")
-    launcher = Launcher(args.config, services, args.set, env)
+    launcher = Launcher(args.config, services, args.set, service_env())
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
@@ -235,6 +320,8 @@ def main(argv: list[str] | None = None) -> None:
         zc = ZenohConfig(mode="client", connect=common.zenoh.connect, tls=common.zenoh.tls)
         session = zenoh.open(zenoh_config(zc, "monitor"))
         sub = session.declare_subscriber(keys.robot_state, on_state)
+        watch = TaskWatch()
+        task_sub = session.declare_subscriber(keys.sim_objects, watch.on_sample)
         t_start = time.monotonic()
         while not stop.is_set():
             launcher.poll_crashes()
@@ -252,22 +339,25 @@ def main(argv: list[str] | None = None) -> None:
             stop.wait(0.05)
         if args.duration > 0:
             sim_s = (last_ns[0] - first_ns[0]) / 1e9 if first_ns else 0.0
-            summary = _summary(session, keys, services, sim_s, launcher.crashed)
+            summary = _summary(session, keys, services, sim_s, launcher.crashed, watch.summary())
             summary |= cpu_summary(cpu_start[0] if cpu_start else None, launcher)
             if summary["errors"] or summary["stale_executed"]:
                 rc = 1
         sub.undeclare()
+        task_sub.undeclare()
     except HommiError as e:
         print(f"error: {e}", file=sys.stderr)
         rc = 1
     finally:
         codes = launcher.shutdown()
+        # who stopped by itself (0) and who had to be killed (-9): one line on stderr, the summary stays on stdout
+        print(json.dumps({"launcher": "stopped", "exit_codes": codes}), file=sys.stderr, flush=True)
         if session is not None:
             session.close()
     if summary is not None:
         summary["exit_codes"] = codes
         print(json.dumps(summary), flush=True)
-    sys.exit(rc)
+    exit_now(rc)  # every child reaped, the session closed: skip the interpreter's finalisation
 
 
 if __name__ == "__main__":

@@ -49,6 +49,11 @@ class ExecBridgeConfig(ServiceConfig):
         le=100,
         description="stream: JPEG-encode streamed RGB at this quality for slow links (lossy; 0 = raw pixels)",
     )
+    privileged: bool = Field(
+        default=False,
+        description="sim only: subscribe to the sim's SceneObjects and put the one nearest each window step into "
+        "ObservationWindow.privileged (the expert backend needs it; a real robot has none)",
+    )
     tick_hz: float = Field(default=100.0, gt=0, description="internal loop: replies, holds, watchdogs")
     target_hz: float = Field(default=10.0, gt=0)
     request_hz: float = Field(default=10.0, gt=0)
@@ -72,6 +77,12 @@ class ExecBridgeConfig(ServiceConfig):
         default=100.0,
         ge=0,
         description="lockstep only: a reply counts as arrived this much sim time after sending",
+    )
+    lockstep_reply_timeout_s: float = Field(
+        default=60.0,
+        gt=0,
+        description="lockstep only: how long the bridge (and with it the sim) waits for a due reply before it "
+        "gives the request up (counted lockstep_reply_timeouts; the run is then no longer deterministic)",
     )
     meta_timeout_s: float = Field(default=5.0, gt=0)
     max_tcp_distance_m: float = Field(

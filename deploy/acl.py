@@ -25,8 +25,8 @@ cameras, no commands); the exec_bridge puts targets and observation windows (and
 ``sim/objects`` for the scripted expert); only ``eval`` may reset the sim; ``viz`` only reads. ``monitor``
 (the launcher, ops tools) reads state, targets, chunks, health and liveliness; ``recorder`` reads everything;
 ``operator`` (a person's certificate, ``python -m services.drivers.rby1.reset``) may only query ``reset/*``
-(the driver's explicit reset after a fault) and ``health/*``: no other identity can reset the robot. A subject with no role (a
-certificate with another CN) matches no rule and gets the default: deny.
+(the driver's explicit reset after a fault) and ``health/*``: no other identity can reset the robot. A subject
+with no role (a certificate with another CN) matches no rule and gets the default: deny.
 
     python -m deploy.acl --robot rby1            # the access_control section as JSON
     python -m deploy.acl --zenohd > deploy/zenohd.json5   # the production zenohd config that embeds it

@@ -97,7 +97,7 @@ ROLES: dict[str, tuple[Grant, ...]] = {
     "exec_bridge": (
         *_service("exec_bridge"),
         *_lockstep("exec_bridge"),
-        Grant("publish", ("bridge/target", "policy/obs/{client}")),
+        Grant("publish", ("bridge/target", "policy/obs/{client}", "policy/frames/{client}/**")),
         Grant("subscribe", ("sensors/camera/**", "state/robot", "policy/actions/{client}", "sim/objects")),
         Grant("query", ("policy/meta",)),
         # the policy server's token, and its own role's: a second bridge refuses to start
@@ -105,7 +105,7 @@ ROLES: dict[str, tuple[Grant, ...]] = {
     ),
     "policy_server": (
         *_service("policy_server"),
-        Grant("subscribe", ("policy/obs/*",)),
+        Grant("subscribe", ("policy/obs/*", "policy/frames/**")),
         Grant("publish", ("policy/actions/*",)),
         Grant("serve", ("policy/meta",)),
     ),

@@ -3,6 +3,12 @@
 Per internal tick (``tick_hz``) the service hands in replies and asks ``poll`` for an immediate hold; per target
 tick (``target_hz``) it asks ``target``; per request tick (``request_hz``) it asks ``make_request``.
 
+Observations off the critical path (``obs_frames: stream``, the default): every camera frame that is a policy
+input is resized to the policy's ``obs_spec`` as it arrives and returned by ``on_frame`` as a ``PolicyFrame`` for
+the service to stream to the server; a request then names its frames by seq (``frame_refs``) and carries only
+proprioception and poses. A frame that was not streamed (before the handshake) goes inline; after a
+``missing_frames`` reply every frame goes inline for ``inline_fallback_s``.
+
 With ``privileged`` on, the sim's SceneObjects nearest each window step go into the window (the expert backend's
 input). ``new_episode`` starts a lockstep episode afresh (a sim reset): histories before its start, the plan and
 the in-flight request are dropped, the next window carries the new episode id.
@@ -15,6 +21,7 @@ from the held target into the plan over ``resume_blend_s`` so nothing jumps.
 from __future__ import annotations
 
 import logging
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -24,13 +31,14 @@ import numpy as np
 from common import action_layout as al
 from common.errors import PolicyError
 from common.geometry import T_to_pose7, make_T, mat_from_rot6d, point_ahead, pose7_to_T, rot6d_from_mat
-from common.pointmap import downsample_nearest
+from common.pointmap import downsample_nearest, pointmap_at
 from common.robot_model import HEAD_FORWARD_AXIS
 from common.schemas import (
     PRIVILEGED_INPUT,
     ActionChunk,
     CameraFrame,
     ObservationWindow,
+    PolicyFrame,
     PolicyMeta,
     RobotState,
     SceneObjects,
@@ -42,6 +50,7 @@ from services.exec_bridge.history import FrameHistory, ObjectsHistory, StateHist
 from services.exec_bridge.schedule import HEAD_POS, HEAD_ROT6D, WITH_HEAD_DIM, ScheduledBuffer, interp_actions
 
 MS = 1_000_000
+STREAMED_SEQS = 64  # per input: how many streamed seqs the bridge remembers (a window names the last few)
 log = logging.getLogger("hommi.exec_bridge")
 
 
@@ -86,6 +95,41 @@ def action_from_target(t: WbcTarget) -> np.ndarray:
     return a if t.head_pose is None else np.concatenate([a, head_columns(t.head_pose)])
 
 
+def policy_input(kind: str, f: CameraFrame, shape: list[int] | tuple[int, ...]) -> np.ndarray:
+    """A camera frame's array as the policy takes it: RGB area-resized, pointmaps nearest-downsampled (one point
+    per patch) to ``shape[:2]``; unchanged when it already has that size. A depth frame (``kind`` "depth") gives
+    the pointmap input: its patch-centre pixels back-projected with the frame's pinhole intrinsics, bit for bit
+    the points of downsampling the camera's pointmap (``common.pointmap.pointmap_at``). Inline and streamed
+    inputs both come from here, so a streamed frame is the bytes the inline window would hold."""
+    h, w = int(shape[0]), int(shape[1])
+    data = f.data
+    if kind == "depth":
+        return pointmap_at(data, f.intrinsics, (h, w))
+    if data.shape[:2] == (h, w):
+        return data
+    if kind == "rgb":
+        return cv2.resize(np.ascontiguousarray(data), (w, h), interpolation=cv2.INTER_AREA)
+    return downsample_nearest(data, (h, w))
+
+
+def source_of(name: str, inputs: list[str]) -> tuple[str, str] | None:
+    """The bridge input (kind, camera) that serves the policy input ``name``: 'rgb/<cam>' itself,
+    'pointmap/<cam>' the camera's pointmap or else its depth."""
+    kind, _, cam = name.partition("/")
+    for k in (kind, "depth") if kind == "pointmap" else (kind,):
+        if f"{k}/{cam}" in inputs:
+            return k, cam
+    return None
+
+
+def jpeg_encode(rgb: np.ndarray, quality: int) -> np.ndarray:
+    """RGB uint8 (H, W, 3) -> the JPEG file bytes as a uint8 vector (``PolicyFrame`` encoding ``jpeg``)."""
+    ok, buf = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, quality])
+    if not ok:
+        raise ValueError("JPEG encoding failed")
+    return buf.reshape(-1)
+
+
 def gaze_of(state: RobotState, distance: float = 1.0) -> np.ndarray:
     """The point ``distance`` ahead of the head along its forward axis."""
     return point_ahead(state.head_pose, HEAD_FORWARD_AXIS, distance)
@@ -116,6 +160,8 @@ class ExecBridge:
         self.resume_from: tuple[int, np.ndarray] | None = None  # (start time, held action)
         self.had_chunk = False
         self._warned: dict[str, int] = {}
+        self.streamed: dict[str, deque[int]] = {}  # input name -> seqs streamed to the current server
+        self.inline_until_ns = 0  # after a missing_frames reply: frames inline until then
         # metrics
         self.rtt_ms = Window(200, 2)
         self.anchor_age_ms = Window(200, 0)
@@ -131,11 +177,41 @@ class ExecBridge:
         base = f.capture_ns if cam.timestamp == "capture" else f.receive_ns
         return base - int(cam.latency_ms * MS)
 
-    def on_frame(self, kind: str, f: CameraFrame) -> None:
+    def on_frame(self, kind: str, f: CameraFrame, now_ns: int = 0) -> PolicyFrame | None:
+        """Keep the frame; if it is a policy input and frames are streamed, the ``PolicyFrame`` to stream."""
         hist = self.frames.get((kind, f.camera_id))
         if hist is None:
-            return
-        hist.add(self.frame_time(f), f)
+            return None
+        t = self.frame_time(f)
+        if not hist.add(t, f):
+            return None
+        return self._stream(kind, f, t, now_ns)
+
+    def streaming(self, now_ns: int) -> bool:
+        return self.cfg.obs_frames == "stream" and now_ns >= self.inline_until_ns
+
+    def _stream(self, kind: str, f: CameraFrame, t_ns: int, now_ns: int) -> PolicyFrame | None:
+        meta = self.meta
+        name = f"{'pointmap' if kind == 'depth' else kind}/{f.camera_id}"
+        if not self.alive or meta is None or name not in meta.obs_spec or not self.streaming(now_ns):
+            return None
+        if source_of(name, self.cfg.inputs) != (kind, f.camera_id):
+            return None  # the camera's pointmap serves it, not its depth
+        data = policy_input(kind, f, meta.obs_spec[name])
+        enc = "rgb8" if kind == "rgb" else "xyz32f"
+        q = self.cfg.stream_jpeg_quality
+        if kind == "rgb" and q > 0:
+            data, enc = jpeg_encode(data, q), "jpeg"
+        self.streamed.setdefault(name, deque(maxlen=STREAMED_SEQS)).append(f.seq)
+        self.count("frames_streamed")
+        return PolicyFrame(
+            client_id=self.cfg.client_id,
+            input=name,
+            seq=f.seq,
+            t_ns=max(0, t_ns),
+            encoding=enc,  # type: ignore[arg-type]
+            data=data,
+        )
 
     def on_state(self, st: RobotState) -> None:
         self.states.add(st)
@@ -162,7 +238,7 @@ class ExecBridge:
         """Liveliness / handshake changes. Any change flushes the plan and the in-flight request."""
         if alive and meta is not None:
             for name in meta.obs_spec:
-                if "/" in name and name not in self.cfg.inputs:
+                if "/" in name and source_of(name, self.cfg.inputs) is None:
                     raise PolicyError(
                         f"the policy needs input {name!r} which this bridge does not subscribe to; "
                         f"inputs are {self.cfg.inputs}"
@@ -177,6 +253,7 @@ class ExecBridge:
             width = WITH_HEAD_DIM if meta is not None and meta.head_pose else al.ACTION_DIM
             self.buffer = ScheduledBuffer(self.cfg.overlap, int(self.cfg.crossfade_ms * MS), width)
             self.in_flight = None
+            self.streamed.clear()  # a new (or restarted) server holds none of the frames streamed so far
         if self.alive and not alive:
             self.count("policy_lost")
         self.alive = alive
@@ -209,15 +286,19 @@ class ExecBridge:
         tol = int(self.cfg.max_skew_ms * MS)
         rgb: dict[str, np.ndarray] = {}
         pms: dict[str, np.ndarray] = {}
+        refs: dict[str, np.ndarray] = {}
         T_cam: dict[str, np.ndarray] = {}
         caps: dict[str, np.ndarray] = {}
         ext = int(self.cfg.state_extrapolate_ms * MS)
+        stream = self.streaming(now_ns)
         for name, shape in meta.obs_spec.items():
             if "/" not in name:
                 continue
             kind, _, cam = name.partition("/")
-            hist = self.frames[(kind, cam)]
-            imgs, poses, tcap = [], [], []
+            src = source_of(name, self.cfg.inputs)
+            assert src is not None  # checked by set_policy
+            hist = self.frames[src]
+            hits, poses, tcap = [], [], []
             for tj in times:
                 hit = hist.nearest(int(tj), tol)
                 if hit is None:
@@ -225,22 +306,20 @@ class ExecBridge:
                     return None
                 t_f, f = hit
                 self.skew_ms.add(abs(t_f - int(tj)) / MS)
-                data = f.data
-                if kind == "rgb":
-                    h, w = shape[0], shape[1]
-                    if data.shape[:2] != (h, w):
-                        data = cv2.resize(np.ascontiguousarray(data), (w, h), interpolation=cv2.INTER_AREA)
-                elif data.shape[:2] != tuple(shape[:2]):
-                    data = downsample_nearest(data, (shape[0], shape[1]))
-                imgs.append(data)
+                hits.append(f)
                 pp = self.states.at(t_f, ext)
                 if pp is None:
                     self.count("obs_state_gap")
                     return None
                 poses.append(_pose7_compose(pose7_to_T(pp.base_pose), f.T_base_camera))
                 tcap.append(t_f)
-            stack = np.stack(imgs)
-            (rgb if kind == "rgb" else pms)[cam] = stack
+            sent = self.streamed.get(name, ())
+            if stream and all(f.seq in sent for f in hits):
+                refs[name] = np.array([f.seq for f in hits], dtype=np.int64)
+            else:
+                if stream:
+                    self.count("obs_inline_not_streamed")
+                (rgb if kind == "rgb" else pms)[cam] = np.stack([policy_input(src[0], f, shape) for f in hits])
             T_cam.setdefault(cam, np.stack(poses))
             caps.setdefault(cam, np.array(tcap, dtype=np.int64))
         props = [self.states.at(int(t), ext) for t in times]
@@ -273,6 +352,7 @@ class ExecBridge:
             gripper_widths=np.stack([p.gripper_widths for p in props]),  # type: ignore[union-attr]
             base_pose=np.stack([p.base_pose for p in props]),  # type: ignore[union-attr]
             head_pose=np.stack([p.head_pose for p in props]),  # type: ignore[union-attr]
+            frame_refs=refs,
             privileged=privileged,
         )
         self.anchor_age_ms.add((now_ns - anchor) / MS)
@@ -302,6 +382,9 @@ class ExecBridge:
             self._reject("replies_invalid", "reply dt or length does not match the policy metadata", chunk)
             return False
         self.rtt_ms.add((now_ns - fl.sent_ns) / MS)
+        if chunk.status == "missing_frames" and self.cfg.obs_frames == "stream":
+            self.inline_until_ns = now_ns + int(self.cfg.inline_fallback_s * 1e9)
+            self.count("inline_fallbacks")
         if chunk.status != "ok":
             self.count(f"replies_{chunk.status}")
             return False

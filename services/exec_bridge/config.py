@@ -26,13 +26,29 @@ class ExecBridgeConfig(ServiceConfig):
     client_id: str = Field(default="bridge", pattern=r"^[a-z0-9_]+$")
     policy_service: str = Field(default="policy_server", description="service name of the policy server")
     inputs: list[str] = Field(
-        default_factory=lambda: ["rgb/head", "rgb/wrist_left", "rgb/wrist_right", "pointmap/head"],
-        description="camera streams to subscribe to, '<rgb|pointmap>/<camera>'; must cover the policy's obs_spec",
+        default_factory=lambda: ["rgb/head", "rgb/wrist_left", "rgb/wrist_right", "depth/head"],
+        description="camera streams to subscribe to, '<rgb|pointmap|depth>/<camera>'; must cover the policy's "
+        "obs_spec: 'depth/<camera>' serves 'pointmap/<camera>' (its patch-centre pixels back-projected with the "
+        "frame's pinhole intrinsics: the same points as the camera's pointmap, from a third of the bytes)",
     )
     cameras: dict[str, CameraInput] = Field(
         default_factory=lambda: {c: CameraInput(latency_ms=30.0) for c in ("head", "wrist_left", "wrist_right")}
     )
     anchor_camera: str = Field(default="head", description="its latest corrected frame time anchors a window")
+    obs_frames: Literal["stream", "inline"] = Field(
+        default="stream",
+        description="stream: every policy input is resized and streamed to the server as it arrives "
+        "(policy/frames/...) and a request names its frames; inline: each request carries its frames",
+    )
+    inline_fallback_s: float = Field(
+        default=2.0, ge=0, description="stream: after a missing_frames reply, send frames inline this long"
+    )
+    stream_jpeg_quality: int = Field(
+        default=0,
+        ge=0,
+        le=100,
+        description="stream: JPEG-encode streamed RGB at this quality for slow links (lossy; 0 = raw pixels)",
+    )
     privileged: bool = Field(
         default=False,
         description="sim only: subscribe to the sim's SceneObjects and put the one nearest each window step into "
@@ -99,8 +115,8 @@ class ExecBridgeConfig(ServiceConfig):
             raise ValueError("exec_latency_ms must not exceed target_duration_s (targets would be due in the past)")
         for name in self.inputs:
             kind, _, cam = name.partition("/")
-            if kind not in ("rgb", "pointmap") or not cam:
-                raise ValueError(f"inputs: {name!r} must be 'rgb/<camera>' or 'pointmap/<camera>'")
+            if kind not in ("rgb", "pointmap", "depth") or not cam:
+                raise ValueError(f"inputs: {name!r} must be 'rgb/<camera>', 'pointmap/<camera>' or 'depth/<camera>'")
             if cam not in self.cameras:
                 raise ValueError(f"inputs: camera {cam!r} has no entry in 'cameras' (latency config)")
         if f"rgb/{self.anchor_camera}" not in self.inputs:

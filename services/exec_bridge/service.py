@@ -22,14 +22,23 @@ import zenoh
 from common import codec
 from common.errors import DecodeError, PolicyError, TopicTimeout
 from common.keys import Stream
-from common.schemas import ActionChunk, CameraFrame, ObservationWindow, PolicyMeta, RobotState, SceneObjects, WbcTarget
-from common.service import Runtime
+from common.schemas import (
+    ActionChunk,
+    CameraFrame,
+    ObservationWindow,
+    PolicyFrame,
+    PolicyMeta,
+    RobotState,
+    SceneObjects,
+    WbcTarget,
+)
+from common.service import Outbox, Runtime
 from common.stats import Window
 from services.exec_bridge.bridge import ExecBridge
 from services.exec_bridge.config import ExecBridgeConfig
 
 log = logging.getLogger("hommi.exec_bridge")
-_KIND_KEY = {"rgb": "rgb", "pointmap": "pointmap"}
+_KIND_KEY = {"rgb": "rgb", "pointmap": "pointmap", "depth": "depth"}
 
 
 def fetch_meta(session: zenoh.Session, key: str, timeout: float) -> PolicyMeta | None:
@@ -75,6 +84,22 @@ async def run(rt: Runtime, cfg: ExecBridgeConfig) -> None:
     bridge = ExecBridge(cfg, rt.count)
     rt.add_health_metrics(bridge.metrics)
     loop = asyncio.get_running_loop()
+    policy_names = sorted({n.replace("depth/", "pointmap/", 1) for n in cfg.inputs})  # depth serves the pointmap
+    frame_outs: dict[str, Outbox[PolicyFrame]] = {
+        name: rt.publisher(
+            f"frames_{name.replace('/', '_')}",
+            rt.keys.policy_frames(cfg.client_id, name),
+            PolicyFrame,
+            Stream.POLICY_FRAMES,
+        )
+        for name in policy_names
+    }
+
+    def on_frame(kind: str, f: CameraFrame) -> None:
+        pf = bridge.on_frame(kind, f, rt.clock.now_ns())
+        if pf is not None:  # a policy input: streamed now, named by the request that uses it
+            frame_outs[pf.input].put(pf)
+
     for name in cfg.inputs:
         kind, _, cam = name.partition("/")
         rt.subscribe(
@@ -82,7 +107,7 @@ async def run(rt: Runtime, cfg: ExecBridgeConfig) -> None:
             rt.keys.camera(cam, _KIND_KEY[kind]),
             CameraFrame,
             Stream.CAMERA,  # type: ignore[arg-type]
-            on_message=lambda f, k=kind: bridge.on_frame(k, f),
+            on_message=lambda f, k=kind: on_frame(k, f),
         )
     rt.subscribe("state", rt.keys.robot_state, RobotState, Stream.STATE, on_message=bridge.on_state)
     if cfg.privileged:

@@ -3,9 +3,10 @@
 One control step ``k`` at sim time ``t_k``:
 
 1. ``tick()``: the RobotState and the privileged SceneObjects at ``t_k`` (every ``state_every`` steps), a capture
-   of every camera whose schedule is due at ``t_k`` (rendered now, queued for delivery), every queued frame whose
-   delivery time is ``<= t_k`` (``receive_ns = t_k``), and a SceneStatus every ``1 / scene_status_hz`` of sim
-   time;
+   of every camera whose schedule is due at ``t_k`` (queued for delivery and rendered meanwhile on the plant's
+   render thread, from a copy of the state at ``t_k``), every queued frame whose delivery time is ``<= t_k``
+   (``receive_ns = t_k``; waits for its render if need be), and a SceneStatus every ``1 / scene_status_hz`` of
+   sim time;
 2. ``advance(command)``: apply the newest command (or none) and step physics to ``t_{k+1}``.
 
 ``new_episode(episode, seed)`` resets the plant between two steps (a ``SimReset``): fresh layout, start posture,
@@ -19,6 +20,7 @@ The service publishes what ``tick`` returns (plus, in lockstep, the Clock for st
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -40,15 +42,19 @@ class TickOutput:
     frames: list[tuple[str, CameraFrame]] = field(default_factory=list)  # (kind, frame), delivery order
     status: SceneStatus | None = None
     status_changed: bool = False
+    captured: list[str] = field(default_factory=list)  # cameras captured at this step (rendering meanwhile)
     objects: SceneObjects | None = None
-    render_ms: dict[str, float] = field(default_factory=dict)  # per captured camera at this step
+    render_ms: dict[str, float] = field(default_factory=dict)  # per camera delivered at this step: its capture
 
 
 class SimLoop:
     """Steps a ``SimPlant`` at the control rate and schedules its sensors."""
 
-    def __init__(self, plant: SimPlant) -> None:
+    def __init__(self, plant: SimPlant, wanted: Callable[[str, str], bool] | None = None) -> None:
+        """``wanted(camera_id, kind)``: whether a stream is published at all (the service asks zenoh whether
+        anybody subscribes); unwanted streams are not rendered or computed. None: every stream."""
         self.plant = plant
+        self.wanted = wanted
         self.cfg = plant.cfg
         self.step = 0
         self.state_seq = 0
@@ -99,16 +105,24 @@ class SimLoop:
             objects = self._objects(self.state_seq)
             self.state_seq += 1
         out = TickOutput(self.step, t, state, objects=objects)
-        for cam, sch in self.schedules.items():
-            if sch.due(t):
-                images = p.capture(cam)
-                sch.push(t, images, p.capture_kinds(cam))
-                ms = sum(i.render_ms for i in images)
-                out.render_ms[cam] = ms
-                self.render_history[cam].append(ms)
+        due = [cam for cam, sch in self.schedules.items() if sch.due(t)]
+        out.captured = due
+        if due:
+            # rendered on the plant's render thread while physics goes on; needed at delivery (latency later)
+            streams = None
+            if self.wanted is not None:
+                w = self.wanted
+                streams = {cam: {k for k in p.capture_kinds(cam)[cam] if w(cam, k)} for cam in due}
+            capture = p.capture_async(due, streams)
+            for cam in due:
+                self.schedules[cam].push(t, capture, p.capture_kinds(cam))
         for sch in self.schedules.values():
             for pending in sch.pop_due(t):
                 out.frames.extend(to_messages(pending, receive_ns=t))
+                if pending.camera_id == pending.capture_camera:
+                    ms = sum(i.render_ms for i in pending.capture.result()[pending.capture_camera])
+                    out.render_ms[pending.capture_camera] = ms
+                    self.render_history[pending.capture_camera].append(ms)
         if t >= self._next_status_ns:
             self._next_status_ns = t + self._status_every_ns
             ev = p.evaluate()

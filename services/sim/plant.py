@@ -28,7 +28,9 @@ from __future__ import annotations
 
 import logging
 import math
+import threading
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 
 import mujoco
@@ -115,7 +117,14 @@ class BaseReference:
 
 
 class SimPlant:
-    """The simulated RB-Y1M in its scene. Not thread-safe: use it from one thread."""
+    """The simulated RB-Y1M in its scene. Not thread-safe: use it from one thread.
+
+    Cameras render on a thread of their own (it owns the GL contexts): ``capture`` waits for the images,
+    ``capture_async`` hands back a future and lets physics go on meanwhile. A capture renders a copy of the state
+    taken when it was asked for (``mj_copyData``), and captures run one at a time in the order they were asked
+    for (each capture's depth noise is seeded by seed, camera and capture number), so the images are the same
+    either way.
+    """
 
     def __init__(self, cfg: SimConfig, *, scene: Scene | None = None) -> None:
         self.cfg = cfg
@@ -151,6 +160,10 @@ class SimPlant:
         )
         self._renderer: CameraRenderer | None = None
         self._stereo: StereoDepth | None = None
+        self._render_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="sim-render")
+        self._snapshots: list[mujoco.MjData] = []  # free state copies for captures in flight
+        self._snap_lock = threading.Lock()
+        self._closed = False
         self.rig: dict[str, RigCamera] | None = calibrated_rig(cfg.calibration) if cfg.calibration else None
         self._q0 = self._initial_q()
         self.reset()
@@ -209,7 +222,7 @@ class SimPlant:
         d.qpos[self.idx.base_qpos] = (start.x, start.y, start.yaw)
         mujoco.mj_forward(m, d)
         self.start_pose = start
-        self._noise_rng = np.random.default_rng([self.seed, 1])
+        self._captures = dict.fromkeys(CAPTURE_CAMERAS, 0)  # per camera: captures since reset (seeds its noise)
         self.t_ns = round(self.cfg.start_time_s * 1e9) if t_ns is None else t_ns
         self.contacts.reset()
         if t_ns is None:
@@ -422,6 +435,7 @@ class SimPlant:
     # ------------------------------------------------------------------------------------------ cameras
     @property
     def renderer(self) -> CameraRenderer:
+        """The GL renderer; only used on the render thread (``_in_render``)."""
         if self._renderer is None:
             self._renderer = CameraRenderer(self.model, self.cfg.render_profile)
         return self._renderer
@@ -465,6 +479,9 @@ class SimPlant:
     def warm_up(self) -> None:
         """Create every renderer (GL context, texture upload: up to ~2 s) and the stereo matcher now, without
         touching state or seeded noise, so the first real capture is as fast as the others."""
+        self._render_pool.submit(self._warm_up).result()
+
+    def _warm_up(self) -> None:
         for cam in CAPTURE_CAMERAS:
             c = getattr(self.cfg.cameras, cam)
             if c.enabled:
@@ -487,18 +504,51 @@ class SimPlant:
         The head capture also yields 'head_right' when ``stereo.publish_right`` is on; with
         ``stereo.depth_source == 'sgbm'`` the head depth comes from matching the pair.
         """
-        if camera not in CAPTURE_CAMERAS:
-            raise ValueError(f"unknown camera {camera!r}; valid: {', '.join(CAPTURE_CAMERAS)}")
+        return self.capture_async([camera]).result()[camera]
+
+    def capture_async(
+        self, cameras: list[str], streams: dict[str, set[str]] | None = None
+    ) -> Future[dict[str, list[CameraImages]]]:
+        """Render a capture of each of ``cameras`` at the current state on the render thread; the future gives
+        ``camera -> images`` as ``capture`` returns them. ``streams`` limits a camera's configured streams to
+        those somebody wants (a depth buffer nobody needs is not rendered, a pointmap not computed)."""
+        for camera in cameras:
+            if camera not in CAPTURE_CAMERAS:
+                raise ValueError(f"unknown camera {camera!r}; valid: {', '.join(CAPTURE_CAMERAS)}")
+        with self._snap_lock:
+            snap = self._snapshots.pop() if self._snapshots else mujoco.MjData(self.model)
+        mujoco.mj_copyData(snap, self.model, self.data)
+        counts = {}
+        for cam in cameras:
+            counts[cam] = self._captures[cam]
+            self._captures[cam] += 1
+        return self._render_pool.submit(self._render_captures, list(cameras), snap, streams, counts)
+
+    def _render_captures(
+        self, cameras: list[str], snap: mujoco.MjData, streams: dict[str, set[str]] | None, counts: dict[str, int]
+    ) -> dict[str, list[CameraImages]]:
+        try:
+            return {
+                cam: self._render_capture(cam, snap, None if streams is None else streams[cam], counts[cam])
+                for cam in cameras
+            }
+        finally:
+            with self._snap_lock:
+                self._snapshots.append(snap)
+
+    def _render_capture(self, camera: str, data: mujoco.MjData, only: set[str] | None, n: int) -> list[CameraImages]:
+        """Render thread: capture ``n`` of ``camera`` from the state ``data`` (its streams, or those in ``only``).
+        Its depth noise is seeded by (seed, camera, n), so what other captures rendered never changes it."""
         t0 = time.perf_counter()
         c = getattr(self.cfg.cameras, camera)
-        want = set(c.streams)
+        want = set(c.streams) if only is None else set(c.streams) & only
         need_depth = bool(want & {"depth", "pointmap"})
         is_head = camera == HEAD_LEFT_CAM
         sgbm = is_head and need_depth and self.cfg.stereo.depth_source == "sgbm"
         right = is_head and (sgbm or self.cfg.stereo.publish_right)
         r = self.renderer
         left = r.render(
-            self.data,
+            data,
             camera,
             *self.render_size(camera),
             rgb=("rgb" in want) or sgbm,
@@ -510,13 +560,14 @@ class SimPlant:
         depth = left.depth
         right_img = None
         if right:
-            right_img = r.render(self.data, HEAD_RIGHT_CAM, *self.render_size(camera), rgb=True, depth=False).rgb
+            right_img = r.render(data, HEAD_RIGHT_CAM, *self.render_size(camera), rgb=True, depth=False).rgb
         if sgbm:
             if left.rgb is None or right_img is None:
                 raise RuntimeError("SGBM needs both head images")
             depth = self.stereo().depth(left.rgb, right_img)
         if depth is not None:
-            depth = self._letterbox(camera, add_depth_noise(depth, c.depth_noise_std_m, self._noise_rng))
+            rng = np.random.default_rng([self.seed, 1, CAPTURE_CAMERAS.index(camera), n])
+            depth = self._letterbox(camera, add_depth_noise(depth, c.depth_noise_std_m, rng))
         pointmap = None
         if "pointmap" in want and depth is not None:
             pointmap = depth_to_pointmap(depth, K)
@@ -525,7 +576,7 @@ class SimPlant:
             CameraImages(
                 camera_id=camera,
                 intrinsics=K,
-                T_base_camera=T_base_camera_pose7(self.data, self.idx.cameras[camera], base),
+                T_base_camera=T_base_camera_pose7(data, self.idx.cameras[camera], base),
                 rgb=self._letterbox(camera, left.rgb) if "rgb" in want else None,
                 depth=depth if "depth" in want else None,
                 pointmap=pointmap,
@@ -537,7 +588,7 @@ class SimPlant:
                 CameraImages(
                     camera_id=HEAD_RIGHT_CAM,
                     intrinsics=K,
-                    T_base_camera=T_base_camera_pose7(self.data, self.idx.cameras[HEAD_RIGHT_CAM], base),
+                    T_base_camera=T_base_camera_pose7(data, self.idx.cameras[HEAD_RIGHT_CAM], base),
                     rgb=self._letterbox(HEAD_RIGHT_CAM, right_img),
                 )
             )
@@ -564,6 +615,13 @@ class SimPlant:
         return self.names
 
     def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        self._render_pool.submit(self._close_renderer).result()
+        self._render_pool.shutdown(wait=True)
+
+    def _close_renderer(self) -> None:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None

@@ -116,6 +116,33 @@ def test_neck_layout_is_checked(mjcf_path: object) -> None:
         _neck_geometry(spec, nm)
 
 
+def test_cached_ik_model_is_the_compiled_one(tmp_path, mjcf_path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """The MJB cache gives back the model compiling gives, bit for bit, and a corrupt entry is rebuilt."""
+    import mujoco
+
+    monkeypatch.chdir(tmp_path)  # MuJoCo logs the unreadable entry to ./MUJOCO_LOG.TXT
+    from common.robot_model import load_spec
+    from services.wbc.ik_model import build_ik_model, compile_ik_model
+
+    def mjb(m: mujoco.MjModel) -> bytes:
+        buf = np.zeros(mujoco.mj_sizeModel(m), dtype=np.uint8)
+        mujoco.mj_saveModel(m, None, buf)
+        return buf.tobytes()
+
+    first = build_ik_model(str(mjcf_path), cache_dir=str(tmp_path))
+    (entry,) = tmp_path.glob("ik-*.mjb")
+    with_neck = build_ik_model(str(mjcf_path), keep_neck=True, cache_dir=str(tmp_path))
+    assert with_neck.nv == first.nv + 2 and len(list(tmp_path.glob("ik-*.mjb"))) == 2  # its own entry
+    again = build_ik_model(str(mjcf_path), cache_dir=str(tmp_path))
+    fresh = compile_ik_model(*load_spec(str(mjcf_path)))
+    assert mjb(first.model) == mjb(again.model) == mjb(fresh)
+    assert again.proxy_groups == first.proxy_groups and again.neck.pan_body == first.neck.pan_body
+    np.testing.assert_array_equal(again.neck.range, first.neck.range)
+    entry.write_bytes(b"not an mjb")
+    rebuilt = build_ik_model(str(mjcf_path), cache_dir=str(tmp_path))
+    assert mjb(rebuilt.model) == mjb(fresh)
+
+
 def test_wrist_camera_and_head_bracket_proxies_cover_the_camera_mounts(ik: IkModel) -> None:
     """The wrist camera proxy contains the camera centre of the sim/robot mount (common.robot_model), and the
     head sphere contains both stereo camera centres at every neck angle (it is centred on the pivot)."""

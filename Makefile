@@ -12,7 +12,7 @@ FILE      ?=
 BASE_PYTHON ?= python3
 
 .PHONY: venv up test test-fast lint format bench bench-codec bench-sim bench-wbc bench-bridge bench-policy \
-        bench-record bench-cameras bench-ingest ingest record replay info router clean
+        bench-record bench-cameras bench-ingest ingest demos record replay info router clean
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(BASE_PYTHON) -m venv $(VENV)
@@ -75,6 +75,15 @@ bench-ingest: venv
 ingest: venv
 	@test -n "$(SRC)" -a -n "$(OUT)" || { echo "usage: make ingest SRC=<export folder or run.mcap> OUT=<dataset.zarr>"; exit 2; }
 	$(PY) -m hommi.data.ingest "$(SRC)" "$(OUT)" $(ARGS)
+
+# make demos SCENE=laundry N=50 OUT=<export folder> [SEED0=0] [WORKERS=2] [ARGS="--set record.depth_on=all"]
+SCENE   ?= laundry
+N       ?= 50
+SEED0   ?= 0
+WORKERS ?= 1
+demos: venv
+	@test -n "$(OUT)" || { echo "usage: make demos SCENE=laundry N=50 OUT=<export folder>"; exit 2; }
+	MUJOCO_GL=egl $(PY) -m tools.demos --scene $(SCENE) --n $(N) --seed0 $(SEED0) --workers $(WORKERS) --out "$(OUT)" $(ARGS)
 
 bench-cameras: venv
 	@$(PY) -m services.drivers.cameras.bench

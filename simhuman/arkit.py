@@ -4,8 +4,9 @@
   average). ARKit's visual-inertial odometry is smooth from frame to frame and drifts slowly, and the shared
   world frame of a collaborative session is aligned per phone with its own small error, so the error is modelled
   per device as a slowly varying world-frame offset (an Ornstein-Uhlenbeck process, ``drift_time_constant_s``,
-  low-passed once more, ``smoothing_s``) in position and in orientation, scaled so that its **mean magnitude** is the paper's 5 mm and 0.8 deg, plus a
-  small white jitter. (White 5 mm noise per frame would instead add 0.4 m/s of fake velocity at 60 Hz.)
+  low-passed once more, ``smoothing_s``) in position and in orientation, scaled so that its **mean magnitude**
+  is the paper's 5 mm and 0.8 deg, plus a small white jitter. (White 5 mm noise per frame would instead add
+  0.4 m/s of fake velocity at 60 Hz.)
 - **Clocks**: each phone stamps with its own wall clock (notes-data.md section 1), ``offset_s`` from the truth
   (the ingest estimates and corrects the offsets between phones from their shared motion); each phone starts
   recording ``start_delay_s`` after the initiating one (the record message travels over MultipeerConnectivity).
@@ -61,12 +62,12 @@ def draw_clocks(rng: np.random.Generator, sides: tuple[str, ...], model: ClockMo
     delays = rng.uniform(0.0, model.max_start_delay_s, len(sides))
     delays -= delays.min()
     offs = np.clip(rng.normal(0.0, model.offset_std_s, len(sides)), -model.max_offset_s, model.max_offset_s)
-    return {s: DeviceClock(offset_s=float(o), start_delay_s=float(d)) for s, o, d in zip(sides, offs, delays, strict=True)}
+    return {
+        s: DeviceClock(offset_s=float(o), start_delay_s=float(d)) for s, o, d in zip(sides, offs, delays, strict=True)
+    }
 
 
-def frame_times(
-    rng: np.random.Generator, start_s: float, end_s: float, model: ClockModel, step_s: float
-) -> np.ndarray:
+def frame_times(rng: np.random.Generator, start_s: float, end_s: float, model: ClockModel, step_s: float) -> np.ndarray:
     """True capture times of a phone's ARFrames in [start_s, end_s): nominal rate plus jitter, snapped to the
     simulation's step grid, strictly increasing."""
     n = int(np.floor((end_s - start_s) * model.frame_rate_hz))

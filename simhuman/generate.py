@@ -75,8 +75,9 @@ class GenerateConfig(BaseModel):
 def sample_plan(plan: Any, t_s: np.ndarray, t0_s: float) -> PlanSamples:
     """A ``tasks.plan.HandEyePlan`` (times from ``plan.t0_ns``) on the grid ``t_s`` (recording time; the plan
     starts at ``t0_s``): its actions (``common.action_layout``) and its virtual base."""
-    from common import action_layout as al
     from tasks.plan import min_jerk
+
+    from common import action_layout as al
 
     t_ns = np.round((t_s - t0_s) * 1e9).astype(np.int64) + plan.t0_ns
     a = plan.sample(t_ns)
@@ -106,8 +107,10 @@ def initial_state(scene_state: Any, base: tuple[float, float, float], start: Sta
     from tasks.scene_state import ROBOT_BASE, ROBOT_HEAD, ROBOT_TCP_LEFT, ROBOT_TCP_RIGHT, SceneState
 
     x, y, yaw = base
-    T_base = make_T(np.array([[math.cos(yaw), -math.sin(yaw), 0], [math.sin(yaw), math.cos(yaw), 0], [0, 0, 1.0]]),
-                    np.array([x, y, 0.0]))
+    T_base = make_T(
+        np.array([[math.cos(yaw), -math.sin(yaw), 0], [math.sin(yaw), math.cos(yaw), 0], [0, 0, 1.0]]),
+        np.array([x, y, 0.0]),
+    )
     poses = dict(scene_state.poses)
     poses[ROBOT_BASE] = T_to_pose7(T_base)
     poses[ROBOT_TCP_LEFT] = T_to_pose7(T_base @ start.tcp("left"))
@@ -124,10 +127,10 @@ MOTION_HZ = 100.0
 
 def motion_on_grid(plan: Any, duration_s: float, op: Operator, rc: RecordConfig, rng: np.random.Generator) -> Any:
     """The person's motion for the whole recording on the physics grid (plan starts at ``rc.lead_in_s``)."""
-    tc = np.arange(int(math.ceil(duration_s * MOTION_HZ)) + 1) / MOTION_HZ
+    tc = np.arange(math.ceil(duration_s * MOTION_HZ) + 1) / MOTION_HZ
     samples = sample_plan(plan, tc, rc.lead_in_s)
     coarse = human_motion(samples, op, rc.cap, rc.motion, rng)
-    tf = np.arange(int(round(tc[-1] / PHYSICS_DT_S)) + 1) * PHYSICS_DT_S
+    tf = np.arange(round(tc[-1] / PHYSICS_DT_S) + 1) * PHYSICS_DT_S
     return upsample(coarse, tf)
 
 
@@ -170,9 +173,7 @@ def _head_pose(base: tuple[float, float, float], op: Operator, cfg: GenerateConf
     x, y, yaw = base
     Rz = np.array([[math.cos(yaw), -math.sin(yaw), 0], [math.sin(yaw), math.cos(yaw), 0], [0, 0, 1.0]])
     T_body = make_T(Rz, np.array([x, y, 0.0]))
-    T_neck = T_body @ make_T(
-        rot_y(START_HEAD_PITCH_DEG), np.array([cfg.record.motion.stand_forward_m, 0.0, op.neck_z])
-    )
+    T_neck = T_body @ make_T(rot_y(START_HEAD_PITCH_DEG), np.array([cfg.record.motion.stand_forward_m, 0.0, op.neck_z]))
     return cv.head_camera_to_head_link(T_neck @ cfg.record.cap.T_head_C())
 
 

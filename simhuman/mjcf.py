@@ -285,7 +285,9 @@ def add_rig(spec: mujoco.MjSpec, gripper: GripperRig, cap: CapRig, sizes: Camera
     for side in GRIPPERS:
         add_gripper(spec, side, gripper, sizes)
     add_cap(spec, sizes)
-    cams = {HEAD_CAMERA: HEAD_CAMERA, HEAD_ULTRAWIDE: HEAD_ULTRAWIDE} | {main_camera(s): main_camera(s) for s in GRIPPERS}
+    cams = {HEAD_CAMERA: HEAD_CAMERA, HEAD_ULTRAWIDE: HEAD_ULTRAWIDE} | {
+        main_camera(s): main_camera(s) for s in GRIPPERS
+    }
     cams |= {ultrawide_camera(s): ultrawide_camera(s) for s in GRIPPERS}
     return RigNames({s: gripper_body(s) for s in GRIPPERS}, CAP_BODY, cams)
 

@@ -24,17 +24,17 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from common.geometry import make_T, quat_to_mat
 from hommi.data import conventions as cv
-from hommi.data.iphone.layout import RecordingName
+from hommi.data.iphone.layout import SIMULATION_KEY, RecordingName
 from hommi.data.iphone.writer import RecordingWriter
 from simhuman import mjcf
 from simhuman.arkit import ClockModel, TrackingError, apply_error, draw_clocks, frame_times, tracking_error
 from simhuman.motion import HumanMotion, MotionConfig, Operator
-from simhuman.rig import GRIPPERS, CameraSizes, CapRig, GripperRig
+from simhuman.rig import CameraSizes, CapRig, GripperRig
 from simhuman.world import PHYSICS_DT_S, World
 
 SIDES = ("left", "right", "head")
 #: Key of the simulation's own metadata in every phone's JSON (the app keeps unknown keys; so does the reader).
-SIM_KEY = "simulation"
+SIM_KEY = SIMULATION_KEY
 
 
 class RecordConfig(BaseModel):
@@ -112,6 +112,24 @@ def _ns(t: float) -> int:
 # ----------------------------------------------------------------------------------------------- capture
 
 
+@dataclass
+class Truth:
+    """What the simulation knows per phone at its frame times (tests compare the ingest with it): true time from
+    the recording start (s), the main camera's true pose (ARKit axes, our world), the true opening (m)."""
+
+    t: dict[str, list[float]] = field(default_factory=dict)
+    T_O_I: dict[str, list[np.ndarray]] = field(default_factory=dict)
+    opening: dict[str, list[float]] = field(default_factory=dict)
+
+    def add(self, side: str, t: float, T: np.ndarray, opening: float) -> None:
+        self.t.setdefault(side, []).append(t)
+        self.T_O_I.setdefault(side, []).append(T.copy())
+        self.opening.setdefault(side, []).append(opening)
+
+    def arrays(self, side: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return np.array(self.t[side]), np.stack(self.T_O_I[side]), np.array(self.opening[side])
+
+
 class _Phone:
     """One phone's frame schedule, tracking error and writer."""
 
@@ -151,6 +169,7 @@ def capture(
     cfg: RecordConfig,
     rng: np.random.Generator,
     timing: dict[str, float],
+    truth: Truth | None = None,
 ) -> None:
     """The phone's ARFrame now: render its cameras and write them with its reported pose (call after
     ``world.forward()`` at the capture step, so bodies and cameras are where the physics put them)."""
@@ -174,6 +193,8 @@ def capture(
     )
     timing["render"] += t1 - t0
     timing["write"] += time.perf_counter() - t1
+    if truth is not None:
+        truth.add(side, float(phone.times[i]), T_O_I, world.opening(side) if side != "head" else float("nan"))
     phone.i += 1
 
 
@@ -205,6 +226,7 @@ def record_demo(
     calibration_names: dict[str, str],
     rng: np.random.Generator,
     on_frame: Any = None,
+    truth: Truth | None = None,
 ) -> DemoResult:
     """Run the physics along ``motion`` and write the three phones' recordings (``judge()`` -> Verdict at the
     end). ``motion`` is sampled on the physics grid from t = 0."""
@@ -255,7 +277,7 @@ def record_demo(
                 world.forward()
             timing["physics"] += time.perf_counter() - tp
             for ph in due:
-                capture(world, ph, t_abs0, cfg, rng, timing)
+                capture(world, ph, t_abs0, cfg, rng, timing, truth)
             if on_frame is not None and k % 30 == 0:
                 on_frame(k / max(1, n_steps - 1))
         verdict = judge()
@@ -361,4 +383,4 @@ def session_start(index: int, base: datetime | None = None) -> datetime:
     return b + timedelta(seconds=120 * index)
 
 
-__all__ = ["SIDES", "SIM_KEY", "DemoResult", "RecordConfig", "record_calibration", "record_demo", "session_start"]
+__all__ = ["SIDES", "SIM_KEY", "DemoResult", "Truth", "RecordConfig", "record_calibration", "record_demo", "session_start"]

@@ -133,7 +133,9 @@ class World:
             data=data,
             scene=scene,
             gripper_mocap={s: mocap(mjcf.gripper_target(s)) for s in GRIPPERS},
-            gripper_body={s: int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, b)) for s, b in names.grippers.items()},
+            gripper_body={
+                s: int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, b)) for s, b in names.grippers.items()
+            },
             gripper_qpos={s: qadr(f"{b}_free") for s, b in names.grippers.items()},
             cap_mocap=mocap(names.cap),
             finger_qpos={s: (qadr(mjcf.finger_joint(s, 0)), qadr(mjcf.finger_joint(s, 1))) for s in GRIPPERS},

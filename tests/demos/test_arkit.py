@@ -39,8 +39,11 @@ def test_tracking_error_has_the_papers_mean_magnitude_and_is_smooth() -> None:
 def test_zero_error_reports_the_truth() -> None:
     rng = np.random.default_rng(1)
     t = np.arange(0, 2.0, 1 / 60)
-    dp, dr = tracking_error(rng, t, TrackingError(mean_position_error_m=0, mean_rotation_error_deg=0,
-                                                  jitter_position_m=0, jitter_rotation_deg=0))
+    dp, dr = tracking_error(
+        rng,
+        t,
+        TrackingError(mean_position_error_m=0, mean_rotation_error_deg=0, jitter_position_m=0, jitter_rotation_deg=0),
+    )
     T = np.tile(np.eye(4), (t.size, 1, 1))
     T[:, :3, 3] = (1.0, 2.0, 3.0)
     assert np.array_equal(apply_error(T, dp, dr), T)

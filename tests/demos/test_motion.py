@@ -77,7 +77,11 @@ def test_walking_bobs_the_head_and_the_start_sway_is_shared() -> None:
     vh = np.gradient(m.T_cap_I[:, :3, 3], plan.t, axis=0)[sway]
     for T in (m.T_left, m.T_right):
         vg = np.gradient(T[:, :3, 3], plan.t, axis=0)[sway]
-        c = np.sum((vh - vh.mean(0)) * (vg - vg.mean(0))) / np.linalg.norm(vh - vh.mean(0)) / np.linalg.norm(vg - vg.mean(0))
+        c = (
+            np.sum((vh - vh.mean(0)) * (vg - vg.mean(0)))
+            / np.linalg.norm(vh - vh.mean(0))
+            / np.linalg.norm(vg - vg.mean(0))
+        )
         assert c > 0.8
 
 

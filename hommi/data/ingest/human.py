@@ -30,7 +30,7 @@ from hommi.data.input_error import InputError
 from hommi.data.iphone import tags as tagmod
 from hommi.data.iphone import video
 from hommi.data.iphone.discover import Demonstration
-from hommi.data.iphone.layout import depth_intrinsics
+from hommi.data.iphone.layout import SIMULATION_KEY, depth_intrinsics
 from hommi.data.iphone.reader import SideRecording, read_side
 
 CAMERAS = {"left": "wrist_left", "right": "wrist_right", "head": "head"}
@@ -312,6 +312,11 @@ def plan_demonstration(demo: Demonstration, cfg: IngestConfig, *, root: Path | N
         duration_s=float(grid[-1] - grid[0]),
         session=demo.session,
     )
+    sim = (recs["head"].meta.model_extra or {}).get(SIMULATION_KEY)
+    if sim is not None:
+        if not isinstance(sim, dict):
+            raise InputError(demo.sides["head"], f"{SIMULATION_KEY!r} must be a JSON object, got {type(sim).__name__}")
+        info[SIMULATION_KEY] = sim
     return EpisodePlan(
         name=demo.prefix,
         t=grid,

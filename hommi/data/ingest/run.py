@@ -33,6 +33,7 @@ from hommi.data.ingest.frames import render_chunk
 from hommi.data.ingest.human import EpisodePlan, demo_inputs, input_fingerprint, plan_demonstration
 from hommi.data.input_error import InputError
 from hommi.data.iphone.discover import discover
+from hommi.data.iphone.layout import SIMULATION_KEY
 from hommi.data.store import Dataset, DatasetWriter, ImageCodec, is_zip
 
 log = logging.getLogger("hommi.data.ingest")
@@ -124,9 +125,21 @@ def chunk_bounds(plan: EpisodePlan, cfg: IngestConfig) -> list[tuple[int, int]]:
 
 
 def meta_for(plan: EpisodePlan, cfg: IngestConfig, origin: str = "human") -> EpisodeMeta:
+    """The episode's metadata; a simulated recording (its JSON's ``simulation`` block, ``simhuman``) is
+    ``origin="sim"`` with its task, operator height and success label (a failed demonstration stays labelled)."""
+    sim = plan.info.get(SIMULATION_KEY)
+    labels: dict = {}
+    if isinstance(sim, dict):
+        origin = "sim"
+        labels = {
+            "task": str(sim.get("task", "")),
+            "operator_height_m": _opt_float(sim.get("operatorHeightM")),
+            "success": None if sim.get("success") is None else bool(sim["success"]),
+        }
     return EpisodeMeta(
         name=plan.name,
         origin=origin,
+        **labels,
         source_files=tuple(plan.source_files),
         ingest_config=cfg.model_dump(mode="json"),
         extra={
@@ -136,6 +149,10 @@ def meta_for(plan: EpisodePlan, cfg: IngestConfig, origin: str = "human") -> Epi
             "qa": [v.as_dict() for v in plan.verdicts],
         },
     )
+
+
+def _opt_float(v: object) -> float | None:
+    return None if v is None else float(v)  # type: ignore[arg-type]
 
 
 def write_plan(

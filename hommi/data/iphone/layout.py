@@ -33,6 +33,9 @@ SUFFIX_RGB = "_rgb.mp4"
 SUFFIX_ULTRAWIDE = "_ultrawidergb.mp4"
 SUFFIX_DEPTH = "_depth.raw"
 SUFFIX_DEPTH_PREVIEW = "_depthpreview.mp4"
+#: JSON key of a simulated recording's own metadata (``simhuman``: task, seed, operator height, success label);
+#: the app never writes it, the ingest carries it into the episode's metadata.
+SIMULATION_KEY = "simulation"
 
 _NAME = re.compile(
     r"^(?P<time>\d{4}-\d{2}-\d{2}T\d{2}-\d{2}-\d{2}(?:\.\d+)?Z)_(?P<rand>\d+)_(?P<session>[^_]+)_"
@@ -170,6 +173,7 @@ def parse_times(values: list[str], what: str) -> np.ndarray:
 __all__ = [
     "GRIPPER_SIDES",
     "SIDES",
+    "SIMULATION_KEY",
     "SUFFIX_DEPTH",
     "SUFFIX_JSON",
     "SUFFIX_RGB",

@@ -90,3 +90,34 @@ def test_rgb_pixels_and_points_correspond(ingested) -> None:
         assert iou > 0.85, (k, iou)
         # letterbox: 64 black rows top and bottom in the RGB, 32 empty rows in the pointmap
         assert rgb[:60].max() == 0 and rgb[-60:].max() == 0 and np.all(pm[:32] == 0) and np.all(pm[-32:] == 0)
+
+
+def test_dataset_feeds_the_training_set(ingested) -> None:
+    """The ingested human episode goes through the learning side's loader (issue 11) into model inputs."""
+    from hommi.config import get_config
+    from hommi.data.sampler import SamplerConfig
+    from hommi.data.samples import TrainingSet
+
+    _, out = ingested
+    cfg = get_config("tiny").model
+    ts = TrainingSet([str(out)], cfg, SamplerConfig(val_ratio=0.0))
+    assert len(ts.split.train) > 0
+    sample = ts.sample(ts.split.train, 0)
+    assert all(np.all(np.isfinite(v)) for v in sample.values() if np.issubdtype(np.asarray(v).dtype, np.floating))
+
+
+def test_task_labels_become_the_episode_task(copy_src, tmp_path) -> None:
+    import json
+
+    from hommi.data.ingest.config import IngestConfig
+    from hommi.data.ingest.run import ingest
+
+    src = copy_src()
+    p = next(src.rglob("*_demonstration_head.json"))
+    d = json.loads(p.read_text())
+    d["taskNames"] = ["fold the towel", "fold the towel"]
+    p.write_text(json.dumps(d))
+    out = tmp_path / "t.zarr"
+    res = ingest(src, out, IngestConfig(workers=1), progress=False)
+    assert [e.status for e in res.episodes] == ["written"]
+    assert Dataset(out).episodes[0].meta.task == "fold the towel"

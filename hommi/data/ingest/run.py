@@ -40,6 +40,7 @@ log = logging.getLogger("hommi.data.ingest")
 
 Status = Literal["written", "skipped", "rejected", "error", "stale"]
 FINGERPRINT_KEY = "ingest_fingerprint"
+MAX_CHUNK_S = 10.0
 
 
 @dataclass
@@ -120,7 +121,8 @@ def chunk_bounds(plan: EpisodePlan, cfg: IngestConfig) -> list[tuple[int, int]]:
             gop = max(gop, int(np.median(np.diff(s.video.key_pts)) * s.video.time_base * cfg.fps))
         elif s.video.key_pts.size <= 1:
             gop = max(gop, n)
-    size = max(int(cfg.chunk_s * cfg.fps), 3 * gop)
+    # bounded memory: a video with (almost) no keyframes re-decodes from its last keyframe per chunk instead
+    size = min(max(int(cfg.chunk_s * cfg.fps), 3 * gop), int(MAX_CHUNK_S * cfg.fps))
     return [(a, min(n, a + size)) for a in range(0, n, size)]
 
 
@@ -139,7 +141,7 @@ def meta_for(plan: EpisodePlan, cfg: IngestConfig, origin: str = "human") -> Epi
     return EpisodeMeta(
         name=plan.name,
         origin=origin,
-        **labels,
+        **({"task": "; ".join(plan.info.get("tasks", []))} | labels),
         source_files=tuple(plan.source_files),
         ingest_config=cfg.model_dump(mode="json"),
         extra={
@@ -265,6 +267,12 @@ def ingest(
                 except (InputError, DatasetError) as e:
                     results.append(EpisodeResult(d.prefix, "error", [str(e)], seconds=time.perf_counter() - t1))
                     log.error("%s", e)
+                    pbar.update(1)
+                    continue
+                except Exception as e:  # a bug or an unforeseen input: reported with the demo, the others go on
+                    msg = f"{d.prefix}: unexpected {type(e).__name__}: {e}"
+                    results.append(EpisodeResult(d.prefix, "error", [msg], seconds=time.perf_counter() - t1))
+                    log.exception("%s", msg)
                     pbar.update(1)
                     continue
                 if not plan.accepted:

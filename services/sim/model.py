@@ -37,6 +37,7 @@ from common.robot_model import (
 )
 from services.sim.cameras import add_rig_cameras, calibrated_rig
 from services.sim.config import SimConfig
+from simscene.bits import FLOOR_BITS
 
 #: Camera names in the model are the camera ids on the wire.
 HEAD_LEFT_CAM = "head"
@@ -51,10 +52,8 @@ BASE_SERVOS = {
     "servo_base_wz": (0.0, 0.0, 0.0, 0.0, 0.0, 1.0),
 }
 
-#: Collision bits: robot geoms keep the model's contype 1 / conaffinity 0 (no self-collision); the floor uses
-#: bit 2 only, so it never touches the robot; scene objects use both bits and touch robot, floor and each other.
-FLOOR_BITS = 2
-OBJECT_BITS = 3
+# Collision bits (simscene.bits): robot geoms keep the model's contype 1 / conaffinity 0 (no self-collision); the
+# floor uses bit 2 only, so it never touches the robot; scene objects use both bits.
 
 # MuJoCo cameras look along -z with y up; in the head link frame x is forward, y left, z up.
 _R_HEAD_LINK_CAM = np.array([[0.0, 0.0, -1.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])

@@ -52,7 +52,7 @@ from services.sim.config import POSTURES, SimConfig
 from services.sim.frames import CameraImages
 from services.sim.model import HEAD_LEFT_CAM, HEAD_RIGHT_CAM, RobotIndex, build_robot_spec, tune_gains
 from services.sim.render_profile import DecimationReport, apply_render_profile
-from services.sim.scenes import Scene, StartPose, make_scene
+from simscene import Scene, StartPose, make_scene
 from tasks.scene_state import ROBOT_BASE, ROBOT_HEAD, ROBOT_TCP_LEFT, ROBOT_TCP_RIGHT, SceneState, Verdict
 
 log = logging.getLogger("hommi.sim.plant")

@@ -15,7 +15,7 @@ from services.sim.cameras import T_base_camera_pose7, add_depth_noise, pinhole_i
 from services.sim.config import READY_POSE_DEG, StereoConfig
 from services.sim.frames import CameraImages
 from services.sim.plant import SimPlant
-from services.sim.scenes import Scene, StartPose
+from simscene import Scene, StartPose
 from tests.sim.conftest import sim_config, small_cameras
 
 WALL_NORMAL = np.array([-0.94, 0.2, 0.28])  # faces the robot, tilted in yaw and pitch

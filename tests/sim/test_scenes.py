@@ -10,8 +10,8 @@ import pytest
 
 from common.errors import ConfigError
 from services.sim.plant import SimPlant
-from services.sim.scenes import SCENES, make_scene
-from services.sim.scenes.base import free_qpos, mocap_id, yaw_quat
+from simscene import SCENES, make_scene
+from simscene.base import free_qpos, mocap_id, yaw_quat
 from tasks import delivery as dl
 from tasks import laundry as ld
 from tasks import tablescape as ts

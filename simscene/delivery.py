@@ -8,7 +8,7 @@ from typing import ClassVar
 import mujoco
 import numpy as np
 
-from services.sim.scenes.base import (
+from simscene.base import (
     Scene,
     StartPose,
     add_box,

@@ -19,7 +19,7 @@ from typing import ClassVar
 import mujoco
 import numpy as np
 
-from services.sim.model import OBJECT_BITS
+from simscene.bits import OBJECT_BITS
 from tasks.scene_state import SceneState
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from services.sim.scenes.base import Scene, StartPose
+from simscene.base import Scene, StartPose
 
 
 class EmptyScene(Scene):

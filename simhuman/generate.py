@@ -35,26 +35,33 @@ from simhuman.world import PHYSICS_DT_S, World
 MANIFEST = "simhuman_manifest.jsonl"
 
 
+#: The start hands (in the body = plan base frame): at the robot's "reach" TCP positions (services/sim/config.py
+#: ``REACH_POSE_DEG``, the task scenes' start and the WBC's nominal posture; tests/demos/test_generate.py checks
+#: them against the sim), fingers open sideways, approach tilted 35 deg forward from vertical, and both grippers
+#: held upright with the phone on top, as operators hold them (and as the ingest's flipped-hands check expects):
+#: that is the robot's right-hand reach orientation, for both hands. The robot's left arm in REACH_POSE_DEG is
+#: rolled 180 deg about its approach axis from this (its wrist camera underneath); a policy trained on these
+#: demonstrations is evaluated with the robot's left wrist rolled to match (left_arm_6 = 93.7 - 180 deg).
+UPRIGHT_R = ((0.0, 0.819152, -0.573576), (-1.0, 0.0, 0.0), (0.0, 0.573576, 0.819152))
+
+
 class StartPosture(BaseModel):
-    """Where the person holds the grippers at the start, in the body (plan base) frame: the expert's ``reach``
-    posture (fingers across, approach tilted forward from vertical), at the robot's nominal hand positions."""
+    """Where the person holds the grippers at the start, in the body (plan base) frame (the plan's TCP
+    orientations derive from it)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    left_m: tuple[float, float, float] = Field(default=(0.45, 0.22, 0.9))
-    right_m: tuple[float, float, float] = Field(default=(0.45, -0.22, 0.9))
-    approach_pitch_deg: float = Field(default=35.0, ge=0, le=90, description="approach tilt from vertical")
+    left_m: tuple[float, float, float] = Field(default=(0.62, 0.16, 0.85))
+    right_m: tuple[float, float, float] = Field(default=(0.62, -0.16, 0.85))
+    R_left: tuple[tuple[float, float, float], ...] = Field(default=UPRIGHT_R, description="rotation, rows")
+    R_right: tuple[tuple[float, float, float], ...] = Field(default=UPRIGHT_R, description="rotation, rows")
     opening_m: float = Field(default=0.085, ge=0, le=0.12)
 
     def tcp(self, side: str) -> np.ndarray:
-        """Our TCP in the body frame: x (finger axis) to the right, approach (-z) down and forward: the phone on
-        top of the gripper as a person holds it."""
-        a = math.radians(self.approach_pitch_deg)
-        approach = np.array([math.sin(a), 0.0, -math.cos(a)])
-        z = -approach
-        x = np.array([0.0, -1.0, 0.0])
-        R = np.stack([x, np.cross(z, x), z], axis=1)
-        return make_T(R, np.array(self.left_m if side == "left" else self.right_m))
+        """Our TCP in the body frame (re-orthonormalised)."""
+        R = np.asarray(self.R_left if side == "left" else self.R_right, dtype=np.float64)
+        u, _, vt = np.linalg.svd(R)
+        return make_T(u @ vt, np.array(self.left_m if side == "left" else self.right_m))
 
 
 class GenerateConfig(BaseModel):

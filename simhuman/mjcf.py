@@ -25,10 +25,10 @@ import numpy as np
 from common.geometry import mat_to_quat
 from hommi.data.iphone import tags as tagmod
 from simhuman.rig import GRIPPERS, CameraSizes, CapRig, GripperRig
+from simscene.bits import ROBOT_CONAFFINITY, ROBOT_CONTYPE
 
-#: Collision bits, as the robot sim's (services/sim/model.py): robot-like geoms contype 1 / conaffinity 0 touch
-#: scene objects (bits 1|2) but not each other or the floor (bit 2).
-HAND_CONTYPE, HAND_CONAFFINITY = 1, 0
+#: The finger pads collide like the robot's geoms (simscene.bits): with scene objects, not each other or the floor.
+HAND_CONTYPE, HAND_CONAFFINITY = ROBOT_CONTYPE, ROBOT_CONAFFINITY
 FINGER_MASS_KG = 0.05
 #: The gripper with its phone (kg), and how stiffly the hand holds it to where the person moves it: a weld to a
 #: mocap target with this time constant (s). A dynamic gripper (not a mocap body itself) has real velocities, so
@@ -138,6 +138,7 @@ def _box(
     quat: np.ndarray | None = None,
     collide: bool = False,
     friction: float = 1.0,
+    torsional_m: float = 0.005,
     mass: float = 0.0,
 ) -> mujoco.MjsGeom:
     g = body.add_geom()
@@ -150,7 +151,7 @@ def _box(
     g.material = mat
     if collide:
         g.contype, g.conaffinity = HAND_CONTYPE, HAND_CONAFFINITY
-        g.friction = np.array([friction, 0.005, 0.0001])
+        g.friction = np.array([friction, torsional_m, 0.0001])
         g.condim = 4
     else:
         g.contype = g.conaffinity = 0
@@ -211,7 +212,8 @@ def add_gripper(spec: mujoco.MjSpec, side: str, rig: GripperRig, sizes: CameraSi
     _camera(b, main_camera(side), T_P_I, rig.K_main(sizes.wrist_main), sizes.wrist_main)
     _camera(b, ultrawide_camera(side), rig.T_P_U(), rig.K_ultrawide(sizes.ultrawide), sizes.ultrawide)
     m_eff = FINGER_MASS_KG + FINGER_ARMATURE_KG
-    kp = m_eff * (2 * np.pi * rig.finger_bandwidth_hz) ** 2
+    # stiff enough that a closed hand presses with its full squeeze once a finger is 2 mm short of its target
+    kp = max(m_eff * (2 * np.pi * rig.finger_bandwidth_hz) ** 2, rig.squeeze_force_n / 0.002)
     kv = 2.0 * np.sqrt(kp * m_eff)
     plate = _tag_mesh(spec, rig.tag_size_m)
     for k, tag_id in enumerate(rig.tag_ids(side)):
@@ -236,6 +238,7 @@ def add_gripper(spec: mujoco.MjSpec, side: str, rig: GripperRig, sizes: CameraSi
             pad_mat,
             collide=True,
             friction=rig.finger_friction,
+            torsional_m=rig.finger_torsional_friction_m,
             mass=FINGER_MASS_KG,
         )
         # fin-ray body from the pad back and up to the tag (visual)

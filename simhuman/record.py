@@ -383,4 +383,13 @@ def session_start(index: int, base: datetime | None = None) -> datetime:
     return b + timedelta(seconds=120 * index)
 
 
-__all__ = ["SIDES", "SIM_KEY", "DemoResult", "Truth", "RecordConfig", "record_calibration", "record_demo", "session_start"]
+__all__ = [
+    "SIDES",
+    "SIM_KEY",
+    "DemoResult",
+    "Truth",
+    "RecordConfig",
+    "record_calibration",
+    "record_demo",
+    "session_start",
+]

@@ -107,8 +107,15 @@ class GripperRig(BaseModel):
     tag_tilt_deg: float = Field(default=12.0, ge=0, le=45, description="each tag turned toward the gripper centre")
     tag_size_m: float = Field(default=0.016, gt=0, description="ArUco marker side, black border included")
     max_opening_m: float = Field(default=fixture.MAX_OPENING_M, gt=0.02, le=0.12, description="finger gap, open")
-    squeeze_force_n: float = Field(default=15.0, gt=0, le=200, description="the hand's grip force per finger (N)")
+    squeeze_force_n: float = Field(default=30.0, gt=0, le=200, description="the hand's grip force per finger (N)")
     finger_friction: float = Field(default=1.5, gt=0, description="finger pad friction (rubber-like)")
+    finger_torsional_friction_m: float = Field(
+        default=0.005,
+        ge=0,
+        le=0.1,
+        description="torsional friction of the pads (m, MuJoCo's friction[1]): a soft fin-ray pad wraps the fold "
+        "over a patch and resists twisting about the closing axis",
+    )
     finger_bandwidth_hz: float = Field(default=6.0, gt=0, le=40, description="how fast a hand opens/closes")
 
     @field_validator("mount")

@@ -17,10 +17,10 @@ import numpy as np
 from common.geometry import mat_to_quat
 from simhuman import mjcf
 from simhuman.rig import GRIPPERS, CameraSizes, CapRig, GripperRig
+from simscene.bits import FLOOR_BITS
 
 #: Physics as the robot sim's (services/sim/model.py ``build_robot_spec``).
 PHYSICS_DT_S = 0.002
-FLOOR_BITS = 2  # the robot sim's floor bits: touches scene objects, not the hands
 
 
 class TaskScene(Protocol):
@@ -35,14 +35,22 @@ class TaskScene(Protocol):
     def state(self, model: mujoco.MjModel, data: mujoco.MjData) -> Any: ...
 
 
-def base_spec(sizes: CameraSizes) -> mujoco.MjSpec:
-    """Floor, light and physics options of the robot sim's world, without the robot."""
+def base_spec(sizes: CameraSizes, elliptic: bool = True) -> mujoco.MjSpec:
+    """Floor, light and physics options of the robot sim's world, without the robot.
+
+    ``elliptic``: elliptic friction cones with ``impratio`` 10 (the robot sim uses MuJoCo's default pyramidal
+    cone). With the soft pyramidal cone a cloth pinched at two folds creeps around the pinch line like a hinge
+    (60 deg over 15 s of carrying, measured) and hits the bin's rim when lowered; a real pinch does not creep.
+    """
     spec = mujoco.MjSpec()
     spec.option.timestep = PHYSICS_DT_S
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.solver = mujoco.mjtSolver.mjSOL_NEWTON
     spec.option.iterations = 50
     spec.option.tolerance = 1e-8
+    if elliptic:
+        spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+        spec.option.impratio = 10.0
     w = max(sizes.head_main[0], sizes.wrist_main[0], sizes.ultrawide[0], sizes.depth[0])
     h = max(sizes.head_main[1], sizes.wrist_main[1], sizes.ultrawide[1], sizes.depth[1])
     spec.visual.global_.offwidth = w
@@ -109,8 +117,8 @@ class World:
     _renderers: dict[tuple[int, int, bool], mujoco.Renderer] = field(default_factory=dict)
 
     @staticmethod
-    def build(scene: TaskScene, rig: GripperRig, cap: CapRig, sizes: CameraSizes) -> World:
-        spec = base_spec(sizes)
+    def build(scene: TaskScene, rig: GripperRig, cap: CapRig, sizes: CameraSizes, elliptic: bool = True) -> World:
+        spec = base_spec(sizes, elliptic)
         scene.build(spec)
         names = mjcf.add_rig(spec, rig, cap, sizes)
         model = spec.compile()
@@ -247,4 +255,4 @@ def _flags(r: mujoco.Renderer) -> None:
         sc.flags[f] = 0
 
 
-__all__ = ["FLOOR_BITS", "PHYSICS_DT_S", "TaskScene", "World", "base_spec"]
+__all__ = ["PHYSICS_DT_S", "TaskScene", "World", "base_spec"]

@@ -82,9 +82,8 @@ class GenerateConfig(BaseModel):
 def sample_plan(plan: Any, t_s: np.ndarray, t0_s: float) -> PlanSamples:
     """A ``tasks.plan.HandEyePlan`` (times from ``plan.t0_ns``) on the grid ``t_s`` (recording time; the plan
     starts at ``t0_s``): its actions (``common.action_layout``) and its virtual base."""
-    from tasks.plan import min_jerk
-
     from common import action_layout as al
+    from tasks.plan import min_jerk
 
     t_ns = np.round((t_s - t0_s) * 1e9).astype(np.int64) + plan.t0_ns
     a = plan.sample(t_ns)

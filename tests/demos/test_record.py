@@ -129,7 +129,7 @@ def test_poses_are_row_major_world_from_camera_in_arkit_axes(recorded: Recorded)
     assert 1.5 < np.median(T_W_I[:, 1, 3]) < 1.8
     # camera z points back toward the user: the optical axis (-z) looks down at the block (negative y)
     assert np.median(-T_W_I[:, 1, 2]) < -0.3
-    t, T_true, _ = recorded.truth.arrays("head")
+    _, T_true, _ = recorded.truth.arrays("head")
     err = np.linalg.norm(cv.arkit_world_to_ours(T_W_I)[:, :3, 3] - T_true[:, :3, 3], axis=1)
     assert 0.001 < err.mean() < 0.012  # the ARKit error we add (mean 5 mm), nothing else
 

@@ -49,6 +49,7 @@ from common.keys import Stream
 from common.schemas import Health, RobotState, SceneObjects, SimReset, WbcTarget
 from common.service import Runtime, open_session, query_health
 from deploy.launch import SERVICES, Launcher, service_env
+from hommi.config import PRESETS
 from tasks import TASKS, get_task
 
 log = logging.getLogger("hommi.eval")
@@ -66,8 +67,9 @@ COUNTERS = {
     ),
     "wbc": ("holds", "hold_ticks", "violations", "infeasible", "collision_stop"),
 }
-#: hommi presets an evaluation can name (``hommi.config.PRESETS``), so the CLI fails before anything starts.
-POLICY_CONFIGS = ("hommi", "wrist_only", "rgb_only", "head_only", "no_active_neck", "tiny")
+#: hommi presets an evaluation can name (``hommi.config.PRESETS``, the tiny_* ones included: a tiny checkpoint is
+#: evaluated as tiny_no_active_neck), so the CLI fails before anything starts.
+POLICY_CONFIGS = tuple(PRESETS)
 
 
 class EvalSpec(BaseModel):

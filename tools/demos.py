@@ -38,7 +38,14 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m tools.demos", description=__doc__)
     ap.add_argument("--scene", default=None, help="task scene (laundry, delivery, tablescape)")
     ap.add_argument("--n", type=int, default=None, help="number of demonstrations")
-    ap.add_argument("--out", type=Path, required=True, help="export folder to write (created; resumable)")
+    ap.add_argument("--out", type=Path, help="export folder to write (created; resumable)")
+    ap.add_argument(
+        "--robot-calibration",
+        type=Path,
+        metavar="FILE",
+        help="write a robot camera calibration whose wrist cameras see what the phones saw (for make eval: "
+        "--set sim:calibration=FILE) and exit",
+    )
     ap.add_argument("--seed0", type=int, default=None, help="seed of the first demonstration")
     ap.add_argument("--workers", type=int, default=None, help="processes (one MuJoCo world each)")
     ap.add_argument("--config", type=Path, help="YAML file with GenerateConfig fields")
@@ -64,6 +71,14 @@ def main(argv: list[str] | None = None) -> int:
     if a.print_config:
         print(yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False))
         return 0
+    if a.robot_calibration is not None:
+        from simhuman.robot_views import write
+
+        print(json.dumps({"robot_calibration": str(write(a.robot_calibration, cfg.record.gripper))}))
+        return 0
+    if a.out is None:
+        print("error: --out is required", file=sys.stderr)
+        return 2
     t0 = time.perf_counter()
     rows = list(generate(cfg, a.out, progress=not a.no_progress))
     from simhuman.generate import read_manifest

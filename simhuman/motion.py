@@ -144,14 +144,22 @@ def _lag(x: np.ndarray, t: np.ndarray, tau: float) -> np.ndarray:
     return y
 
 
-def camera_looking_at(pos: np.ndarray, target: np.ndarray, roll: np.ndarray) -> np.ndarray:
-    """OpenCV camera rotations (n, 3, 3) at ``pos`` looking at ``target``, image x horizontal, then rolled."""
+def camera_looking_at(pos: np.ndarray, target: np.ndarray, roll: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """OpenCV camera rotations (n, 3, 3) at ``pos`` looking at ``target``, then rolled by ``roll`` about the axis.
+
+    Image x is horizontal (``axis x world-up``) while the view is well away from vertical and turns smoothly into
+    the body's right (``right``, projected) when looking steeply down (within 25 deg of vertical): a person
+    bending over a bin keeps the head upright relative to the body, it never spins about the view axis (a
+    world-up construction alone flips its roll there)."""
     z = target - pos
     z /= np.linalg.norm(z, axis=-1, keepdims=True)
-    up = np.array([0.0, 0.0, 1.0])
-    x = np.cross(z, up)
-    n = np.linalg.norm(x, axis=-1, keepdims=True)
-    x = np.where(n > 1e-6, x / np.maximum(n, 1e-9), np.array([0.0, -1.0, 0.0]))
+    x_up = np.cross(z, np.array([0.0, 0.0, 1.0]))
+    s_up = np.linalg.norm(x_up, axis=-1, keepdims=True)  # sin of the angle to vertical
+    x_body = right - np.sum(right * z, axis=-1, keepdims=True) * z
+    x_body /= np.maximum(np.linalg.norm(x_body, axis=-1, keepdims=True), 1e-9)
+    w = np.clip((s_up - np.sin(np.deg2rad(10.0))) / (np.sin(np.deg2rad(25.0)) - np.sin(np.deg2rad(10.0))), 0.0, 1.0)
+    x = w * x_up / np.maximum(s_up, 1e-9) + (1.0 - w) * x_body
+    x /= np.linalg.norm(x, axis=-1, keepdims=True)
     y = np.cross(z, x)
     R = np.stack([x, y, z], axis=-1)
     c, s = np.cos(roll), np.sin(roll)
@@ -225,7 +233,7 @@ def human_motion(
     T_head_C = cap.T_head_C()
     cam = neck + np.einsum("nij,j->ni", R_trunk, T_head_C[:3, 3])
     for _ in range(3):  # the camera turns with the head: aim, move the camera with the head, re-aim
-        R_C = camera_looking_at(cam, gaze, jit[:, 2])
+        R_C = camera_looking_at(cam, gaze, jit[:, 2], -left)
         R_C = rotvec_to_mat(jit * np.array([1.0, 1.0, 0.0])) @ R_C
         R_head = R_C @ T_head_C[:3, :3].T
         cam = neck + np.einsum("nij,j->ni", R_head, T_head_C[:3, 3])

@@ -98,3 +98,21 @@ def test_seeded_and_upsampled() -> None:
     assert np.allclose(f.T_left[k, :3, 3], a.T_left[100:-1:50, :3, 3], atol=1e-6)
     R = f.T_cap_I[:, :3, :3]
     assert np.allclose(R @ np.swapaxes(R, 1, 2), np.eye(3), atol=1e-9)
+
+
+def test_the_head_never_spins_when_looking_straight_down() -> None:
+    """A gaze point that passes right under the cap (bending over a bin): no roll flip, bounded angular speed."""
+    plan = _plan(walk=False)
+    t = plan.t
+    s = np.clip((t - 3.0) / 6.0, 0, 1)
+    below = np.array([0.12, 0.0, 0.0])  # about under the cap camera (body at the origin, 12 cm ahead)
+    # from ahead on the table to straight under the cap and on to the left side (not behind the person)
+    a = np.clip(2 * s, 0, 1)[:, None]
+    b = np.clip(2 * s - 1, 0, 1)[:, None]
+    look = (1 - a) * np.array([1.2, 0.3, 0.5]) + a * below + b * np.array([0.0, 0.5, 0.0])
+    plan = PlanSamples(t, plan.base, plan.T_left, plan.T_right, look, plan.widths, plan.phase)
+    m = human_motion(plan, Operator(height_m=1.67), CapRig(), MotionConfig(), np.random.default_rng(0))
+    R = m.T_cap_I[:, :3, :3]
+    dR = np.einsum("nji,njk->nik", R[1:], R[:-1])
+    w = np.arccos(np.clip((np.trace(dR, axis1=1, axis2=2) - 1) / 2, -1, 1)) / np.diff(t)
+    assert w.max() < 3.0, w.max()  # rad/s (the ingest rejects > 25)

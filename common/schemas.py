@@ -219,6 +219,11 @@ class ActionChunk(Message):
     anchor_ns: int = Field(ge=0)
     dt_ns: int = Field(gt=0)
     actions: Arr("float64", (None, ACTION_DIM))  # type: ignore[valid-type]
+    head_pose: Pose7Seq | None = Field(
+        default=None,
+        description="6-DoF head poses (odometry frame) due with the actions, from a policy whose metadata says "
+        "head_pose (the rgb_only baseline): a WBC in head-pose mode tracks them instead of the look-at point",
+    )
     timings_ms: dict[str, float] = Field(default_factory=dict)
     status: Literal["ok", "error", "expired"] = "ok"
     error: str = ""
@@ -227,6 +232,8 @@ class ActionChunk(Message):
     def _check_actions(self) -> ActionChunk:
         if self.status == "ok" and self.actions.shape[0] < 1:
             raise ValueError("actions: at least one action is required when status is 'ok'")
+        if self.head_pose is not None and self.head_pose.shape[0] != self.actions.shape[0]:
+            raise ValueError(f"head_pose: expected {self.actions.shape[0]} poses, got {self.head_pose.shape[0]}")
         return self
 
     def times_ns(self) -> np.ndarray:
@@ -245,6 +252,7 @@ class PolicyMeta(Message):
     action_horizon: int = Field(gt=0)
     action_dim: int = ACTION_DIM
     obs_spec: dict[str, list[int]] = Field(default_factory=dict, description="input name -> per-step shape")
+    head_pose: bool = Field(default=False, description="every chunk carries ActionChunk.head_pose")
     ready: bool = False
 
 
@@ -262,9 +270,19 @@ class WbcTarget(Message):
     ee_left: Pose7 = Field(description="left TCP target in odometry")
     ee_right: Pose7 = Field(description="right TCP target in odometry")
     look_at: Vec3 = Field(description="gaze point in odometry")
+    head_pose: Pose7 | None = Field(
+        default=None,
+        description="6-DoF head target in odometry (rgb_only baseline; a WBC in head-pose mode tracks it with the "
+        "whole body instead of pointing the neck at look_at)",
+    )
     gripper_widths: Vec2
     hold: bool = False
     hold_reason: str = ""
+    head_pose: Pose7 | None = Field(
+        default=None,
+        description="optional 6-DoF head frame target (neck-tilt link, odometry): the WBC then tracks it as an "
+        "SE(3) task with the neck in the IK instead of the look-at controller (the paper's rgb_only baseline)",
+    )
 
 
 class RobotCommand(Message):
@@ -342,8 +360,21 @@ class Health(Message):
     errors: list[str] = Field(default_factory=list)
 
 
+class SceneGeom(WireModel):
+    """One primitive shape of a scene body, in that body's frame (MuJoCo ``geom_size`` semantics)."""
+
+    body: Name
+    kind: Literal["box", "sphere", "capsule", "ellipsoid", "cylinder"]
+    size: Vec3 = Field(
+        description="box, ellipsoid: half sizes; sphere: (radius, 0, 0); capsule, cylinder: (radius, half length, 0) "
+        "(m)"
+    )
+    pose: Pose7 = Field(description="the shape in its body's frame")
+    rgba: Arr("float64", (4,)) = Field(description="colour, 0..1")  # type: ignore[valid-type]
+
+
 class SceneStatus(Message):
-    """The sim's task scene and its success predicate."""
+    """The sim's task scene and its success predicate; ``geoms`` and ``bodies`` let a viewer draw the scene."""
 
     SCHEMA: ClassVar[str] = "SceneStatus"
 
@@ -352,6 +383,10 @@ class SceneStatus(Message):
     t_ns: int = Field(ge=0)
     success: bool
     detail: dict[str, float] = Field(default_factory=dict)
+    geoms: list[SceneGeom] = Field(default_factory=list, description="the scene's shapes (static, in body frames)")
+    bodies: dict[Name, Pose7] = Field(
+        default_factory=dict, description="pose in odometry of every body in ``geoms`` at ``t_ns`` ('world' too)"
+    )
 
 
 class SceneSnapshot(WireModel):

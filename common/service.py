@@ -15,13 +15,14 @@ import argparse
 import asyncio
 import contextlib
 import logging
+import os
 import signal
 import sys
 import threading
 import time
 from collections import deque
 from collections.abc import Awaitable, Callable
-from typing import Any, Generic, TypeVar
+from typing import Any, Generic, NoReturn, TypeVar
 
 import zenoh
 
@@ -50,8 +51,9 @@ _CONGESTION = {"drop": zenoh.CongestionControl.DROP, "block": zenoh.CongestionCo
 ENCODING = "application/msgpack"
 
 
-def zenoh_config(z: ZenohConfig) -> zenoh.Config:
-    """A zenoh ``Config`` from our typed section (scouting off unless asked)."""
+def zenoh_config(z: ZenohConfig, service: str | None = None) -> zenoh.Config:
+    """A zenoh ``Config`` from our typed section (scouting off unless asked). ``service`` names the process for
+    ``{service}`` in the TLS certificate paths."""
     import json
 
     cfg = zenoh.Config()
@@ -64,9 +66,46 @@ def zenoh_config(z: ZenohConfig) -> zenoh.Config:
     cfg.insert_json5("transport/shared_memory/enabled", json.dumps(z.shared_memory))
     cfg.insert_json5("transport/link/tx/lease", json.dumps(z.lease_ms))
     cfg.insert_json5("transport/link/tx/keep_alive", json.dumps(4))
+    for k, v in tls_settings(z, service).items():
+        cfg.insert_json5(k, json.dumps(v))
     for k, v in z.extra.items():
         cfg.insert_json5(k, json.dumps(v))
     return cfg
+
+
+def tls_settings(z: ZenohConfig, service: str | None = None) -> dict[str, Any]:
+    """The zenoh config keys for mTLS (empty without ``z.tls``); checks endpoints and files first.
+
+    Both sides send a certificate (``enable_mtls`` on the client too, or it never presents one) and only tls
+    links are allowed (``transport/link/protocols``), so a plain-tcp endpoint fails at open instead of silently
+    bypassing the ACL.
+    """
+    from pathlib import Path
+
+    endpoints = [*z.connect, *z.listen]
+    if z.tls is None:
+        bad = [e for e in endpoints if e.startswith(("tls/", "quic/"))]
+        if bad:
+            raise ConfigError(f"endpoints {bad} need zenoh.tls (ca, cert, key); see deploy/robot.yaml")
+        return {}
+    plain = [e for e in endpoints if not e.startswith("tls/")]
+    if plain:
+        raise ConfigError(f"zenoh.tls is set but endpoints {plain} are not tls/...; mTLS needs every link on tls")
+    t = z.tls.for_service(service)
+    for what, path in (("ca", t.ca), ("cert", t.cert), ("key", t.key)):
+        if not Path(path).is_file():
+            raise ConfigError(f"zenoh.tls.{what}: {path!r} does not exist (make certs, or python -m deploy.certs)")
+    tls: dict[str, Any] = {
+        "root_ca_certificate": t.ca,
+        "enable_mtls": True,
+        "verify_name_on_connect": t.verify_name,
+        "close_link_on_expiration": t.close_link_on_expiration,
+    }
+    if z.listen or z.mode == "router":
+        tls |= {"listen_certificate": t.cert, "listen_private_key": t.key}
+    if z.connect:
+        tls |= {"connect_certificate": t.cert, "connect_private_key": t.key}
+    return {"transport/link/tls": tls, "transport/link/protocols": ["tls"]}
 
 
 class Inbox(Generic[M]):
@@ -209,12 +248,19 @@ class Outbox(Generic[M]):
             express=qos.express,
         )
         self.last_seq = -1
+        self._last_payload: bytes | None = None
+
+    def republish(self) -> None:
+        """Send the last message again (lockstep: for a consumer that subscribed after it was sent)."""
+        if self._last_payload is not None:
+            self._pub.put(self._last_payload)
 
     def put(self, msg: M) -> int:
         if not isinstance(msg, self.schema):
             raise TypeError(f"{self.key} carries {self.schema.SCHEMA}, got {type(msg).__name__}")
         payload = codec.encode(msg)
         self._pub.put(payload)
+        self._last_payload = payload
         self.sent += 1
         self.bytes += len(payload)
         seq = getattr(msg, "seq", None)
@@ -261,6 +307,7 @@ class Runtime:
         self._token: Any = None
         self._seq_event = asyncio.Event()
         self._extra_health: list[Callable[[], dict[str, float]]] = []
+        self._acked_step = -1
         self.clock: Clock
         self.clock_master = clock_master
         if clock_master:
@@ -276,6 +323,9 @@ class Runtime:
             )
             self.clock = lc
             self.subscribe("clock", self.keys.clock, ClockMsg, Stream.CLOCK, on_message=lc.on_clock)
+        elif cfg.test_clock_offset_ms:
+            off = int(cfg.test_clock_offset_ms * 1e6)
+            self.clock = WallClock(lambda: time.monotonic_ns() + off)
         else:
             self.clock = WallClock()
         self._health_q = session.declare_queryable(self.keys.health(name), self._on_health_query)
@@ -323,6 +373,14 @@ class Runtime:
                 await asyncio.wait_for(self._seq_event.wait(), left)
 
     def _send_ack(self, msg: ClockMsg) -> None:
+        if msg.step == self._acked_step:
+            # The sim re-published this tick: someone has not acknowledged it, maybe a participant that subscribed
+            # late and waits for a seq we sent before it listened (the bridge's first target, with a WBC slow to
+            # start). Re-send our last messages, as the sim does for its own keys; consumers dedupe by seq.
+            for o in self.outboxes.values():
+                if o is not self._ack_out:
+                    o.republish()
+        self._acked_step = msg.step
         seqs = {o.key: o.last_seq for o in self.outboxes.values() if o.last_seq >= 0 and o is not self._ack_out}
         self._ack_out.put(ClockAck(service=self.name, t_ns=msg.t_ns, step=msg.step, seqs=seqs))
 
@@ -405,13 +463,14 @@ def query_health(session: zenoh.Session, keys: Keys, service: str, timeout: floa
 ServiceMain = Callable[[Runtime, C], Awaitable[None]]
 
 
-async def open_session(z: ZenohConfig) -> zenoh.Session:
+async def open_session(z: ZenohConfig, service: str | None = None) -> zenoh.Session:
     """Open the process's zenoh session, retrying while the router is not reachable yet (boot order, restarts)."""
     deadline = time.monotonic() + z.open_retry_s
     delay = 0.1
+    zenoh_config(z, service)  # config errors (endpoints, missing certificates) fail at once, not after retries
     while True:
         try:
-            return await asyncio.to_thread(zenoh.open, zenoh_config(z))
+            return await asyncio.to_thread(zenoh.open, zenoh_config(z, service))
         except zenoh.ZError as e:
             if time.monotonic() + delay > deadline:
                 raise ConfigError(f"cannot open a zenoh session to {z.connect} ({z.mode}): {e}") from e
@@ -429,7 +488,7 @@ async def serve(
     for sig in (signal.SIGINT, signal.SIGTERM):
         with contextlib.suppress(NotImplementedError, RuntimeError):
             loop.add_signal_handler(sig, stop.set)
-    session = await open_session(cfg.zenoh)
+    session = await open_session(cfg.zenoh, name)
     rt: Runtime | None = None
     rc = 0
     try:
@@ -483,10 +542,24 @@ def main(name: str, cfg_cls: type[C], run: ServiceMain[C], argv: list[str] | Non
         logging.getLogger(f"hommi.{name}").error("service could not start", extra={"error": str(e)})
         print(f"error: {e}", file=sys.stderr)
         sys.exit(1)
-    # zenoh's threads are joined by session.close(); exit promptly.
-    sys.stdout.flush()
-    sys.stderr.flush()
-    sys.exit(rc)
+    exit_now(rc)
+
+
+def exit_now(rc: int) -> NoReturn:
+    """End a process whose teardown is done (``serve`` returned: the service's own cleanup ran, its zenoh session
+    is closed; or a tool that closed what it opened): flush the logs and stdio, then ``os._exit``.
+
+    Skipped: the interpreter's finalisation (tearing down numpy, scipy, mujoco, pydantic, zenoh, ... module by
+    module; joining worker threads left idle, e.g. an inference pool). Measured on the shared 2-core VM (CPU from
+    the end of ``serve`` to exit, wait4 rusage): exec_bridge 0.13 s, policy_server 0.10 s, wbc 0.04 s; at load 15
+    that was 0.9-1.5 s of wall time, and `make up` killed services that had stopped cleanly 15 ms after Ctrl-C
+    because finalising outlasted their 1.5 s grace (tests/integration/test_launcher.py)."""
+    logging.shutdown()
+    with contextlib.suppress(Exception):
+        sys.stdout.flush()
+    with contextlib.suppress(Exception):
+        sys.stderr.flush()
+    os._exit(rc)
 
 
 def thread_name() -> str:

@@ -3,17 +3,19 @@
     python -m deploy.launch --config deploy/sim.yaml                 # until Ctrl-C
     python -m deploy.launch --config deploy/sim.yaml --duration 30   # 30 s of sim time, then a JSON summary
 
-Order: router, then sim, wbc, exec_bridge, policy_server. Ctrl-C (or SIGTERM) stops the services, then the
-router, within 2 s (SIGTERM, then SIGKILL for stragglers). With ``--duration`` the launcher follows the robot
-clock on the state stream, collects every service's health, prints one JSON summary as the last stdout line and
-exits non-zero if a service errored or crashed, or the bridge executed a stale action. In simulation the summary's
-``task`` reports the scene's success predicate (from the sim's privileged ``SceneObjects``): success, time to
-success from the episode's start, robot-furniture collisions.
+Order: router, then the config's ``launch.services`` (default sim, wbc, exec_bridge, policy_server; the robot
+workstation's deploy/robot.yaml lists rby1, cameras, wbc, exec_bridge). Ctrl-C (or SIGTERM) stops the services,
+then the router: SIGTERM, and SIGKILL for whatever still runs ``STOP_GRACE_S`` (1.5 s) later. With ``--duration``
+the launcher follows the robot clock on the state stream, collects every service's health, prints one JSON summary
+as the last stdout line and exits non-zero if a service errored or crashed, or the bridge executed a stale action.
+In simulation the summary's ``task`` reports the scene's success predicate (from the sim's privileged
+``SceneObjects``): success, time to success from the episode's start, robot-furniture collisions.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import signal
@@ -32,9 +34,13 @@ from common.config import ServiceConfig, ZenohConfig, load_config, read_yaml
 from common.errors import DecodeError, HommiError
 from common.keys import Keys
 from common.schemas import RobotState, SceneObjects
-from common.service import query_health, zenoh_config
+from common.service import exit_now, query_health, zenoh_config
 
 SERVICES = ("sim", "wbc", "exec_bridge", "policy_server")
+OPTIONAL_SERVICES = ("viz",)  # started after the pipeline with --with (``make up VIZ=1``)
+#: Every service the launcher can start, by name -> module (``services.<name>`` unless listed here).
+MODULES = {"rby1": "services.drivers.rby1", "cameras": "services.drivers.cameras"}
+KNOWN = (*SERVICES, *MODULES, *OPTIONAL_SERVICES)
 STOP_GRACE_S = 1.5
 
 
@@ -109,7 +115,7 @@ class Launcher:
         if not _wait_port(host, port, 10.0):
             raise HommiError(f"router did not open {listen[0]} within 10 s")
         for s in self.services:
-            self.spawn(s, f"services.{s}")
+            self.spawn(s, MODULES.get(s, f"services.{s}"))
 
     def poll_crashes(self) -> None:
         for name, p in self.procs.items():
@@ -118,27 +124,40 @@ class Launcher:
                 self.crashed[name] = rc
 
     def shutdown(self) -> dict[str, int | None]:
-        order = [s for s in reversed(self.services) if s in self.procs] + (["router"] if "router" in self.procs else [])
-        for name in order:
-            p = self.procs.get(name)
-            if p is not None and p.poll() is None:
-                p.send_signal(signal.SIGTERM)
-                if name == "router":
-                    break
+        """SIGTERM every service at once, the router once they are gone; whatever still runs at the grace deadline
+        (``STOP_GRACE_S`` after the first SIGTERM) gets SIGKILL, all of them at once, and is then reaped.
+
+        Killing and reaping one straggler after the other added up each one's teardown (a killed process with a
+        large address space takes a while to go on a loaded host); the router is last, so services close their
+        sessions on a live router."""
+        services = [s for s in reversed(self.services) if s in self.procs]
+        for name in services:
+            self._signal(name, signal.SIGTERM)
         deadline = time.monotonic() + STOP_GRACE_S
-        for name in order:
-            p = self.procs.get(name)
-            if p is None:
-                continue
-            if name == "router" and p.poll() is None:
-                # Services first: the router goes once they are gone (or the grace period ran out).
-                p.send_signal(signal.SIGTERM)
-            try:
-                p.wait(max(0.0, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+        self._wait(services, deadline)
+        if "router" in self.procs:
+            self._signal("router", signal.SIGTERM)
+            self._wait(["router"], deadline)
+        stragglers = [n for n, p in self.procs.items() if p.poll() is None]
+        for name in stragglers:
+            self._signal(name, signal.SIGKILL)
+        for name in stragglers:
+            self.procs[name].wait()
         return {n: p.returncode for n, p in self.procs.items()}
+
+    def _signal(self, name: str, sig: signal.Signals) -> None:
+        p = self.procs[name]
+        if p.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                p.send_signal(sig)
+
+    def _wait(self, names: list[str], deadline: float) -> None:
+        """Until every one of ``names`` has exited or ``deadline`` (monotonic s) has passed."""
+        for name in names:
+            try:
+                self.procs[name].wait(max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                return
 
 
 class TaskWatch:
@@ -154,6 +173,9 @@ class TaskWatch:
             o = codec.decode(sample.payload.to_bytes(), SceneObjects)
         except DecodeError:
             return
+        self.on_objects(o)
+
+    def on_objects(self, o: SceneObjects) -> None:
         with self.lock:
             if self.last is not None and o.episode != self.last.episode:
                 self.first_success_ns = None
@@ -215,15 +237,24 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(prog="python -m deploy.launch", description=__doc__.split("\n\n")[0])
     ap.add_argument("--config", required=True, help="deployment YAML (sections: common, router, sim, ...)")
     ap.add_argument("--duration", type=float, default=0.0, help="seconds of sim time to run, then summarise")
-    ap.add_argument("--services", default=",".join(SERVICES), help="comma-separated services to start")
+    ap.add_argument(
+        "--services", default="", help="comma-separated services to start (default: the config's launch.services)"
+    )
+    ap.add_argument("--with", dest="extra", action="append", default=[], choices=OPTIONAL_SERVICES, help="also start")
     ap.add_argument("--set", action="append", default=[], metavar="SVC:KEY=VALUE", help="e.g. sim:scene=laundry")
     ap.add_argument("--startup-timeout", type=float, default=120.0, help="max wall seconds until sim time moves")
     ap.add_argument("--external-router", action="store_true", help="do not start a router (one is already up)")
     args = ap.parse_args(argv)
-    services = [s for s in args.services.split(",") if s]
-    unknown = set(services) - set(SERVICES)
+    try:
+        listed = (read_yaml(args.config).get("launch") or {}).get("services", list(SERVICES))
+    except HommiError as e:
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(2)
+    services = [s for s in args.services.split(",") if s] or list(listed)
+    services += [s for s in args.extra if s not in services]
+    unknown = set(services) - set(KNOWN)
     if unknown:
-        print(f"error: unknown services {sorted(unknown)}; valid: {list(SERVICES)}", file=sys.stderr)
+        print(f"error: unknown services {sorted(unknown)}; valid: {list(KNOWN)}", file=sys.stderr)
         sys.exit(2)
     try:
         common = load_config(ServiceConfig, "launcher", args.config)
@@ -252,8 +283,9 @@ def main(argv: list[str] | None = None) -> None:
     session = None
     try:
         launcher.start(router=not args.external_router)
-        zc = ZenohConfig(mode="client", connect=common.zenoh.connect)
-        session = zenoh.open(zenoh_config(zc))
+        # the launcher watches as the 'monitor' identity (its certificate when the deployment uses mTLS)
+        zc = ZenohConfig(mode="client", connect=common.zenoh.connect, tls=common.zenoh.tls)
+        session = zenoh.open(zenoh_config(zc, "monitor"))
         sub = session.declare_subscriber(keys.robot_state, on_state)
         watch = TaskWatch()
         task_sub = session.declare_subscriber(keys.sim_objects, watch.on_sample)
@@ -284,12 +316,14 @@ def main(argv: list[str] | None = None) -> None:
         rc = 1
     finally:
         codes = launcher.shutdown()
+        # who stopped by itself (0) and who had to be killed (-9): one line on stderr, the summary stays on stdout
+        print(json.dumps({"launcher": "stopped", "exit_codes": codes}), file=sys.stderr, flush=True)
         if session is not None:
             session.close()
     if summary is not None:
         summary["exit_codes"] = codes
         print(json.dumps(summary), flush=True)
-    sys.exit(rc)
+    exit_now(rc)  # every child reaped, the session closed: skip the interpreter's finalisation
 
 
 if __name__ == "__main__":

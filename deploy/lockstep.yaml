@@ -35,3 +35,7 @@ policy_server:
   clock: wall
   backend:
     name: expert  # the scripted expert: solves the scene's task from the sim's privileged state
+
+viz:
+  # The viewer never follows the sim clock (it must never make the sim wait): `make up VIZ=1`.
+  clock: wall

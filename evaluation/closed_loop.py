@@ -67,9 +67,6 @@ COUNTERS = {
     ),
     "wbc": ("holds", "hold_ticks", "violations", "infeasible", "collision_stop"),
 }
-#: hommi presets an evaluation can name (``hommi.config.PRESETS``, the tiny_* ones included: a tiny checkpoint is
-#: evaluated as tiny_no_active_neck), so the CLI fails before anything starts.
-POLICY_CONFIGS = tuple(PRESETS)
 
 
 class EvalSpec(BaseModel):
@@ -101,8 +98,8 @@ class EvalSpec(BaseModel):
             raise ValueError(f"unknown scene {self.scene!r}; valid: {', '.join(TASKS)}")
         if self.policy != "expert" and not Path(self.policy).is_dir():
             raise ValueError(f"policy {self.policy!r} is neither 'expert' nor a checkpoint directory")
-        if self.policy_config is not None and self.policy_config not in POLICY_CONFIGS:
-            raise ValueError(f"unknown policy_config {self.policy_config!r}; valid: {', '.join(POLICY_CONFIGS)}")
+        if self.policy_config is not None and self.policy_config not in PRESETS:
+            raise ValueError(f"unknown policy_config {self.policy_config!r}; valid: {', '.join(PRESETS)}")
         return self
 
     @property
@@ -117,6 +114,9 @@ def deployment(spec: EvalSpec, port: int) -> dict[str, Any]:
         raise ConfigError(f"{spec.base_config}: an evaluation needs a lockstep deployment (common.clock: lockstep)")
     endpoint = f"tcp/127.0.0.1:{port}"
     cfg["common"]["zenoh"]["connect"] = [endpoint]
+    # a participant may take seconds for a step (the expert plans an episode when it starts; a learned policy on
+    # a CPU): the sim waits longer than the bridge waits for a reply (ExecBridgeConfig.lockstep_reply_timeout_s)
+    cfg["common"]["lockstep_timeout_s"] = max(float(cfg["common"].get("lockstep_timeout_s", 10.0)), 120.0)
     cfg.setdefault("router", {})["listen"] = [endpoint]
     sim = cfg.setdefault("sim", {})
     sim["scene"] = spec.scene
@@ -141,7 +141,14 @@ def deployment(spec: EvalSpec, port: int) -> dict[str, Any]:
         if spec.policy_config is not None:
             options["config"] = spec.policy_config
         pol["backend"] = {"name": "hommi", "options": options}
+        if _head_pose_policy(spec):
+            # the paper's rgb_only baseline: its 6-DoF head pose goes to the whole-body IK (WbcConfig.head_task)
+            cfg["wbc"].setdefault("head_task", {})["enabled"] = True
     return cfg
+
+
+def _head_pose_policy(spec: EvalSpec) -> bool:
+    return spec.policy_config is not None and PRESETS[spec.policy_config].model.action_space == "head_pose"
 
 
 # --------------------------------------------------------------------------------------------- results
@@ -386,6 +393,8 @@ async def run_episodes(spec: EvalSpec, config: Path, session: zenoh.Session, t_l
             _stop_recorder(ep.recorder)
     total = time.monotonic() - t_eval
     spec_json = json.loads(spec.model_dump_json()) | {"timeout_s": spec.timeout}
+    if _head_pose_policy(spec):
+        spec_json["head_mode"] = "pose"  # WbcConfig.head_task.enabled
     rep = EvalReport(spec_json, results, startup_s, total, resets)
     rep.aggregate = aggregate(results, startup_s, resets)
     return rep
@@ -393,8 +402,9 @@ async def run_episodes(spec: EvalSpec, config: Path, session: zenoh.Session, t_l
 
 async def _finish(ep: _Episode, session: zenoh.Session, rt: Runtime) -> EpisodeResult:
     end = await _health(session, rt)
-    assert ep.last is not None and ep.started_ns is not None and ep.first_tick_wall is not None
     o = ep.last
+    if o is None or ep.started_ns is None or ep.first_tick_wall is None:
+        raise HommiError(f"episode {ep.episode} ended before its first tick")
     errs = ep.errors_mm
     if ep.recorder is not None:
         await asyncio.to_thread(_stop_recorder, ep.recorder)

@@ -24,7 +24,7 @@ PHYSICS_DT_S = 0.002
 
 
 class TaskScene(Protocol):
-    """The robot sim's scene interface (services/sim/scenes/base.py ``Scene``)."""
+    """The robot sim's scene interface (simscene/base.py ``Scene``)."""
 
     name: str
 

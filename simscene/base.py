@@ -46,6 +46,16 @@ class Scene(ABC):
     objects: ClassVar[dict[str, str]] = {}
     #: Object joints reported in ``state``: state name -> joint name.
     joints: ClassVar[dict[str, str]] = {}
+    #: Elliptic friction cones and impratio 10, so static friction holds a pinched object (MuJoCo's default soft
+    #: contacts let a pinched 1 kg box creep out of the fingers, ~1 mm/s at 100 N grip, measured). Off for the
+    #: tablescape mat, whose knobs must pivot in the pinch.
+    hard_grasp: ClassVar[bool] = True
+
+    def physics_options(self, spec: mujoco.MjSpec) -> None:
+        """The scene's solver options (``hard_grasp``), applied after ``build``."""
+        if self.hard_grasp:
+            spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+            spec.option.impratio = 10.0
 
     @abstractmethod
     def build(self, spec: mujoco.MjSpec) -> None:
@@ -139,7 +149,9 @@ def add_box(
     *,
     mass: float | None = None,
     friction: float = 1.0,
+    torsional: float = 0.005,
 ) -> mujoco.MjsGeom:
+    """A box geom of a scene body; ``torsional`` is MuJoCo's torsional friction (m: torque per normal force)."""
     g = body.add_geom()
     g.name = name
     g.type = mujoco.mjtGeom.mjGEOM_BOX
@@ -148,11 +160,17 @@ def add_box(
     g.material = mat
     g.contype = OBJECT_BITS
     g.conaffinity = OBJECT_BITS
-    g.friction = np.array([friction, 0.005, 0.0001])
+    g.friction = np.array([friction, torsional, 0.0001])
     g.condim = 4
     if mass is not None:
         g.mass = mass
     return g
+
+
+#: Torsional friction of the grasp features (cloth folds, box flaps): a pinch's contact patch resists turning
+#: about the fingers' axis (torque = this x normal force; 2 cm, a rubber pad on cardboard or folded cloth). The
+#: default 5 mm let a 1 kg box swing out of a two-point pinch while the robot drove.
+PINCH_TORSIONAL = 0.02
 
 
 def add_mocap(spec: mujoco.MjSpec, name: str) -> mujoco.MjsBody:

@@ -19,6 +19,7 @@ from simscene.base import (
     set_free,
     set_mocap,
 )
+from simscene.bits import OBJECT_BITS
 from tasks import tablescape as task
 
 
@@ -28,6 +29,9 @@ class TablescapeScene(Scene):
     furniture = ("table",)
     objects: ClassVar[dict[str, str]] = {"mat": "mat", "mat_top": "mat_top"}
     joints: ClassVar[dict[str, str]] = {"mat_fold": "mat_fold"}
+    hard_grasp: ClassVar[bool] = (
+        False  # the knobs pivot in the pinch (with hard friction the mat's bottom panel lifted)
+    )
 
     def build(self, spec: mujoco.MjSpec) -> None:
         wood = material(spec, "tablescape_wood", (0.6, 0.45, 0.3, 1.0), checker=True)
@@ -37,7 +41,7 @@ class TablescapeScene(Scene):
         a = spec.worldbody.add_body()
         a.name = "mat"
         a.add_freejoint().name = "mat_free"
-        add_box(a, "mat_panel_a", task.PANEL_HALF, (0, 0, 0), mat_a, mass=task.PANEL_MASS, friction=1.0)
+        add_box(a, "mat_panel_a", task.PANEL_HALF, (0, 0, 0), mat_a, mass=task.BOTTOM_PANEL_MASS, friction=1.0)
         b = a.add_body()
         b.name = "mat_top"
         b.pos = np.array([hx, 0.0, t])  # the hinge: far edge of panel A, on its top surface
@@ -50,6 +54,27 @@ class TablescapeScene(Scene):
         j.damping = np.array([0.05, 0.0, 0.0])
         j.armature = 0.0
         add_box(b, "mat_panel_b", task.PANEL_HALF, (hx, 0.0, -t), mat_a, mass=task.PANEL_MASS, friction=1.0)
+        edge = 2 * hx
+        for side, sy in (("left", 1.0), ("right", -1.0)):
+            y = sy * task.KNOB_Y
+            stem = b.add_geom()
+            stem.name = f"mat_stem_{side}"
+            stem.type = mujoco.mjtGeom.mjGEOM_CAPSULE
+            stem.fromto = np.array([edge - 0.01, y, -t, edge + task.KNOB_OUT - task.KNOB_R, y, -t])
+            stem.size = np.array([0.003, 0.0, 0.0])
+            stem.material = mat_a
+            stem.contype = stem.conaffinity = OBJECT_BITS
+            stem.mass = 0.001
+            knob = b.add_geom()
+            knob.name = f"mat_knob_{side}"
+            knob.type = mujoco.mjtGeom.mjGEOM_SPHERE
+            knob.size = np.array([task.KNOB_R, 0.0, 0.0])
+            knob.pos = np.array([edge + task.KNOB_OUT, y, -t])
+            knob.material = mat_a
+            knob.contype = knob.conaffinity = OBJECT_BITS
+            knob.condim = 3  # no torsional friction: the panel pivots in a pinch about the fingers' axis
+            knob.friction = np.array([1.5, 0.0, 0.0])
+            knob.mass = task.KNOB_MASS
 
     def bind(self, model: mujoco.MjModel) -> None:
         self._table = mocap_id(model, "table")

@@ -5,6 +5,7 @@ and drives straight between the corners of the inflated obstacles (a visibility 
 from __future__ import annotations
 
 import heapq
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -96,16 +97,35 @@ BASE_RADIUS = math.hypot(max(-BASE_X[0], BASE_X[1]), BASE_HALF_Y)
 TURN_COST_M_PER_RAD = 0.3
 
 
-def route(start: Pose2, goal: Pose2, obstacles: list[Rect], margin: float) -> list[Pose2]:
+PathCache = dict[tuple[float, ...], bool]
+
+
+def _clear(a: Pose2, b: Pose2, obstacles: list[Rect], margin: float, cache: PathCache | None) -> bool:
+    """``path_clear`` memoised in ``cache`` (for one obstacle set and margin)."""
+    if cache is None:
+        return path_clear(a, b, obstacles, margin)
+    key = (round(a.x, 4), round(a.y, 4), round(a.yaw, 4), round(b.x, 4), round(b.y, 4), round(b.yaw, 4))
+    hit = cache.get(key)
+    if hit is None:
+        hit = cache[key] = path_clear(a, b, obstacles, margin)
+    return hit
+
+
+def route(
+    start: Pose2, goal: Pose2, obstacles: list[Rect], margin: float, cache: PathCache | None = None
+) -> list[Pose2]:
     """Base poses from ``start`` to ``goal`` (both included): turn in place toward the next point, drive straight,
     ...; for the last leg turn to the goal's yaw and slide in. Direct (turning while driving) if that is clear,
     else via the corners of the obstacles inflated by the base's radius. ``ValueError`` if nothing is clear."""
-    if path_clear(start, goal, obstacles, margin):
+    if _clear(start, goal, obstacles, margin, cache):
         return [start, goal]
     pts = [(start.x, start.y), (goal.x, goal.y)]
-    r = BASE_RADIUS + margin + 0.02
+    for back in (0.3, 0.6, 1.0):  # an approach corridor: straight into the goal along its heading
+        p = goal.compose(Pose2(-back, 0.0, 0.0))
+        pts.append((p.x, p.y))
     for o in obstacles:
-        pts.extend((float(c[0]), float(c[1])) for c in o.corners(r))
+        for r in (BASE_HALF_Y + margin + 0.03, BASE_RADIUS + margin + 0.02):
+            pts.extend((float(c[0]), float(c[1])) for c in o.corners(r))
     n = len(pts)
 
     def heading(i: int, j: int) -> float:
@@ -135,8 +155,8 @@ def route(start: Pose2, goal: Pose2, obstacles: list[Rect], margin: float) -> li
             h = goal.yaw if j == 1 else heading(i, j)
             turned = pose(i, h)
             if not (
-                path_clear(pose(i, yaw_i), turned, obstacles, margin)
-                and path_clear(turned, pose(j, h), obstacles, margin)
+                _clear(pose(i, yaw_i), turned, obstacles, margin, cache)
+                and _clear(turned, pose(j, h), obstacles, margin, cache)
             ):
                 continue
             c = cost + math.dist(pts[i], pts[j]) + TURN_COST_M_PER_RAD * abs(math.remainder(h - yaw_i, 2 * math.pi))
@@ -168,3 +188,11 @@ def _dedupe(poses: list[Pose2]) -> list[Pose2]:
         if math.hypot(p.x - q.x, p.y - q.y) > 1e-6 or abs(math.remainder(p.yaw - q.yaw, 2 * math.pi)) > 1e-6:
             out.append(p)
     return out
+
+
+def route_cost(legs: list[Pose2]) -> float:
+    """Travel (m) plus TURN_COST_M_PER_RAD per radian turned."""
+    cost = 0.0
+    for a, b in itertools.pairwise(legs):
+        cost += math.hypot(b.x - a.x, b.y - a.y) + TURN_COST_M_PER_RAD * abs(math.remainder(b.yaw - a.yaw, 2 * math.pi))
+    return cost

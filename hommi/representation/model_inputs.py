@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from common import action_layout as wire
-from common.geometry import pose7_to_T
+from common.geometry import T_to_pose7, pose7_to_T
 from common.schemas import ObservationWindow
 from hommi.config import InferenceConfig, ModelConfig
 from hommi.representation.frames import (
@@ -190,10 +190,13 @@ def actions_from_model(a: np.ndarray, T_odom_ref: np.ndarray, cfg: ModelConfig) 
 
 @dataclass(frozen=True)
 class WireActions:
-    """Decoded actions (T_p, 23) for the wire, and where their look-at points came from."""
+    """Decoded actions (T_p, 23) for the wire, where their look-at points came from, and for ``head_pose``
+    models the head poses (T_p, 7) (odometry frame, position + wxyz, the ``RobotState.head_pose`` frame) that
+    go out as ``ActionChunk.head_pose`` for the WBC's head task."""
 
     actions: np.ndarray
     look_at_source: str  # "policy" | "held:head_camera" | "held:head_pose" | "head_pose_action"
+    head_pose: np.ndarray | None = None
 
 
 def model_actions_to_wire(
@@ -202,22 +205,29 @@ def model_actions_to_wire(
     """Model-frame vectors (T_p, D) -> odometry-frame wire rows (T_p, 23) float64.
 
     Look-at column: the prediction (``look_at`` models, ``neck='policy'``); the held gaze (``grippers``
-    models, or ``neck='hold'``); or a point ahead of each predicted head pose (``head_pose`` models).
+    models, or ``neck='hold'``); or a point ahead of each predicted head pose (``head_pose`` models). A
+    ``head_pose`` model also returns its head poses (with ``neck='hold'``: the latest measured one, held).
     """
     T_odom_ref = reference_frame(obs.T_odom_left)
     dec = actions_from_model(a, T_odom_ref, cfg)
     n = dec.T_left.shape[0]
+    head_pose = None
+    if cfg.action_space == "head_pose":
+        if dec.T_head is None:
+            raise ValueError("a head_pose model decoded no head poses")
+        T_head = dec.T_head if inference.neck == "policy" else np.broadcast_to(obs.T_odom_head[-1], (n, 4, 4))
+        head_pose = T_to_pose7(T_head)
     if inference.neck == "hold" or cfg.action_space == "grippers":
         cam = obs.T_odom_camera.get(cfg.head.camera)
         point, src = held_gaze(obs.T_odom_head, cam, inference.gaze)
         look_at, source = np.broadcast_to(point, (n, 3)).copy(), f"held:{src}"
-    elif cfg.action_space == "head_pose":
-        assert dec.T_head is not None
+    elif dec.T_head is not None and cfg.action_space == "head_pose":
         look_at, source = look_at_from_head_poses(dec.T_head, inference.gaze), "head_pose_action"
-    else:
-        assert dec.look_at is not None
+    elif dec.look_at is not None:
         look_at, source = dec.look_at, "policy"
-    return WireActions(wire.pack(dec.T_left, dec.T_right, look_at, dec.widths), source)
+    else:
+        raise ValueError(f"a {cfg.action_space} model decoded no look-at points")
+    return WireActions(wire.pack(dec.T_left, dec.T_right, look_at, dec.widths), source, head_pose)
 
 
 # --------------------------------------------------------------------------------------------- training sampl

@@ -24,6 +24,7 @@ import time
 import numpy as np
 import zenoh
 
+from common.action_layout import ACTION_DIM
 from common.errors import HommiError
 from common.keys import Stream
 from common.schemas import ActionChunk, ObservationWindow, PolicyMeta
@@ -33,6 +34,7 @@ from services.policy_server.backend import PolicyBackend, make_backend
 from services.policy_server.config import PolicyServerConfig
 
 log = logging.getLogger("hommi.policy_server")
+RATE_BURST = 10  # windows a client may send back to back before max_request_hz applies
 
 
 class _Pending:
@@ -56,21 +58,67 @@ class PolicyServer:
         self.infer_ms = Window(cfg.stats_window, cfg.stats_skip)
         self.total_ms = Window(cfg.stats_window, cfg.stats_skip)
         self.last_request: dict[str, int] = {}
+        self.last_rx: dict[str, float] = {}
+        self._bucket: dict[str, tuple[float, float]] = {}
+        self._warned: dict[tuple[str, str], int] = {}
         self.episodes: dict[str, int] = {}  # worker thread only
         rt.add_health_metrics(lambda: {**self.infer_ms.summary("infer_ms"), **self.total_ms.summary("total_ms")})
 
     # ------------------------------------------------------------------------------------------ requests
     def on_obs(self, obs: ObservationWindow) -> None:
-        last = self.last_request.get(obs.client_id, -1)
+        now = time.monotonic()
+        client = obs.client_id
+        last = self.last_request.get(client, -1)
         if obs.request_id <= last:
-            self.rt.count("requests_out_of_order")
+            if now - self.last_rx.get(client, now) < self.cfg.client_restart_s:
+                self.rt.count("requests_out_of_order")
+                self._warn("requests_out_of_order", client, request_id=obs.request_id, last=last)
+                return
+            self.rt.count("client_restarts")  # its ids started over after a silence: a restarted client
+            log.info("client restarted", extra={"client": client, "request_id": obs.request_id, "last": last})
+        if not self._take_token(client, now):
+            self.rt.count("requests_rate_limited")
+            self._warn("requests_rate_limited", client, max_request_hz=self.cfg.max_request_hz)
             return
-        self.last_request[obs.client_id] = obs.request_id
-        if obs.client_id in self.pending:
+        self.last_request[client] = obs.request_id
+        self.last_rx[client] = now
+        if client in self.pending:
             self.rt.count("requests_superseded")
-        self.pending[obs.client_id] = _Pending(obs, time.monotonic())
+        self.pending[client] = _Pending(obs, now)
         self.rt.count("requests")
         self.wake.set()
+
+    def _take_token(self, client: str, now: float) -> bool:
+        """Per-client token bucket: ``max_request_hz`` sustained, bursts of ``RATE_BURST``."""
+        tokens, t = self._bucket.get(client, (float(RATE_BURST), now))
+        tokens = min(float(RATE_BURST), tokens + (now - t) * self.cfg.max_request_hz)
+        ok = tokens >= 1.0
+        self._bucket[client] = (tokens - 1.0 if ok else tokens, now)
+        return ok
+
+    def mismatch(self, obs: ObservationWindow, key_client: str) -> None:
+        """A window on policy/obs/<a> that names client <b>: its reply would go to <b>'s key. Rejected."""
+        self.rt.count("requests_key_mismatch")
+        self._warn("requests_key_mismatch", key_client, named=obs.client_id)
+
+    def on_unknown_client(self, sample: zenoh.Sample) -> None:
+        """zenoh thread: a window on policy/obs/<client> for a client not served. Counted, never decoded."""
+        client = str(sample.key_expr).rsplit("/", 1)[-1]
+        if client in self.cfg.clients:
+            return
+        with contextlib.suppress(RuntimeError):
+            self.rt.loop.call_soon_threadsafe(self._unknown, client, len(sample.payload))
+
+    def _unknown(self, client: str, nbytes: int) -> None:
+        self.rt.count("requests_unknown_client")
+        self._warn("requests_unknown_client", client, bytes=nbytes, served=self.cfg.clients)
+
+    def _warn(self, kind: str, client: str, **extra: object) -> None:
+        """A log line per kind and client: the first 5, then every 100th (the counters count all)."""
+        n = self._warned.get((kind, client), 0) + 1
+        self._warned[(kind, client)] = n
+        if n <= 5 or n % 100 == 0:
+            log.warning(kind.replace("_", " "), extra={"client": client, "count": n, **extra})
 
     def _outbox(self, client: str) -> Outbox[ActionChunk]:
         out = self.outboxes.get(client)
@@ -88,6 +136,7 @@ class PolicyServer:
         timings: dict[str, float],
         status: str = "ok",
         error: str = "",
+        head_pose: np.ndarray | None = None,
     ) -> None:
         chunk = ActionChunk(
             client_id=obs.client_id,
@@ -96,6 +145,7 @@ class PolicyServer:
             anchor_ns=obs.anchor_ns,
             dt_ns=self.backend.meta.dt_ns,
             actions=actions,
+            head_pose=head_pose,
             timings_ms=timings,
             status=status,  # type: ignore[arg-type]
             error=error,
@@ -107,16 +157,21 @@ class PolicyServer:
         leaves without another hop through the event loop. Returns the inference time in ms."""
         obs = p.obs
         t_start = time.monotonic()
-        empty = np.zeros((0, 23))
+        empty = np.zeros((0, ACTION_DIM))
         try:
             if self.episodes.setdefault(obs.client_id, obs.episode) != obs.episode:
                 self.episodes[obs.client_id] = obs.episode
                 self.backend.reset()
                 self.rt.loop.call_soon_threadsafe(self.rt.count, "episodes")
             actions = np.asarray(self.backend.infer(obs), dtype=np.float64)
-            want = (self.backend.meta.action_horizon, 23)
+            meta = self.backend.meta
+            want = (meta.action_horizon, ACTION_DIM + (7 if meta.head_pose else 0))
             if actions.shape != want or not np.isfinite(actions).all():
                 raise HommiError(f"backend returned {actions.shape} (finite={np.isfinite(actions).all()}), want {want}")
+            head = None
+            if meta.head_pose:
+                actions, head = actions[:, :ACTION_DIM], actions[:, ACTION_DIM:]
+                head[:, 3:] /= np.linalg.norm(head[:, 3:], axis=1, keepdims=True)
         except Exception as e:  # a failing backend answers with an error, the server stays up
             self.rt.loop.call_soon_threadsafe(self.rt.count, "infer_errors")
             self.rt.loop.call_soon_threadsafe(self.rt.error, f"inference failed for request {obs.request_id}: {e}")
@@ -124,7 +179,7 @@ class PolicyServer:
             return -1.0
         infer_ms = (time.monotonic() - t_start) * 1e3
         total_ms = (time.monotonic() - p.rx_mono) * 1e3
-        self._reply(obs, actions, {"queue_ms": queue_ms, "infer_ms": infer_ms, "total_ms": total_ms})
+        self._reply(obs, actions, {"queue_ms": queue_ms, "infer_ms": infer_ms, "total_ms": total_ms}, head_pose=head)
         return infer_ms
 
     async def _serve_one(self, client: str, p: _Pending) -> None:
@@ -179,6 +234,7 @@ class PolicyServer:
             obs_steps=m.obs_steps,
             action_horizon=m.action_horizon,
             obs_spec={k: list(v) for k, v in m.obs_spec.items()} | {"obs_dt_ns": [m.obs_dt_ns]},
+            head_pose=m.head_pose,
             ready=ready,
         )
 
@@ -193,15 +249,29 @@ async def run(rt: Runtime, cfg: PolicyServerConfig) -> None:
         reply_with(query, lambda: server.meta(ready))
 
     queryable = rt.session.declare_queryable(rt.keys.policy_meta, on_meta)
+    unknown_sub = None
     try:
-        rt.subscribe(
-            "obs",
-            rt.keys.policy_obs_any,
-            ObservationWindow,
-            Stream.POLICY_OBS,
-            on_message=server.on_obs,
-            seq_of=lambda o: o.request_id,
-        )
+        if cfg.clients:
+            # Served clients only: a window of another client is counted by its key and never decoded.
+            for client in cfg.clients:
+                rt.subscribe(
+                    f"obs_{client}",
+                    rt.keys.policy_obs(client),
+                    ObservationWindow,
+                    Stream.POLICY_OBS,
+                    on_message=lambda o, c=client: server.on_obs(o) if o.client_id == c else server.mismatch(o, c),
+                    seq_of=lambda o: o.request_id,
+                )
+            unknown_sub = rt.session.declare_subscriber(rt.keys.policy_obs_any, server.on_unknown_client)
+        else:
+            rt.subscribe(
+                "obs",
+                rt.keys.policy_obs_any,
+                ObservationWindow,
+                Stream.POLICY_OBS,
+                on_message=server.on_obs,
+                seq_of=lambda o: o.request_id,
+            )
         if cfg.warmup:
             t0 = time.monotonic()
             await loop.run_in_executor(server.pool, backend.warmup)
@@ -214,4 +284,7 @@ async def run(rt: Runtime, cfg: PolicyServerConfig) -> None:
     finally:
         with contextlib.suppress(Exception):
             queryable.undeclare()
+        if unknown_sub is not None:
+            with contextlib.suppress(Exception):
+                unknown_sub.undeclare()
         server.pool.shutdown(wait=False, cancel_futures=True)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from common.geometry import look_at_rotation
-from common.robot_model import BODY_JOINTS, HEAD_SITE
+from common.robot_model import BODY_JOINTS, HEAD_CAMERA_POS, HEAD_SITE
 from services.wbc.ik_model import IkModel
 from services.wbc.neck import R_LINK_CAMERA, NeckController, NeckLimits, head_rotation, neck_angles_for
 from services.wbc.plant import READY_POSE
@@ -45,6 +45,24 @@ def test_look_at_coincident_point_is_counted_and_holds_the_neck() -> None:
     q = ctl.desired(np.zeros(3), np.eye(3), np.array([0.2, 0.1]), np.zeros(3))
     np.testing.assert_allclose(q, [0.2, 0.1])
     assert ctl.degenerate == 1
+
+
+@pytest.mark.parametrize(
+    ("look_at", "degenerate"), [((0.0, 0.0, 0.0), 1), ((0.05, 0.0, 0.02), 1), ((0.5, 0.0, 0.0), 0)]
+)
+def test_look_at_point_inside_the_camera_centre_sphere_is_counted(
+    look_at: tuple[float, float, float], degenerate: int
+) -> None:
+    """Aimed from the camera centre (0.06, 0, 0.05) m off the pivot: a point at the pivot, or anywhere nearer to
+    it than the camera centre, cannot be looked at; counted, the neck keeps its angles. 0.5 m ahead can."""
+    lim = NeckLimits(np.array([-0.5, -0.3]), np.array([0.5, 1.5]), np.array([3.0, 3.0]))
+    ctl = NeckController(lim, 0.01, camera_pos=HEAD_CAMERA_POS)
+    q = ctl.desired(np.zeros(3), np.eye(3), np.array([0.2, 0.1]), np.array(look_at))
+    assert ctl.degenerate == degenerate
+    if degenerate:
+        np.testing.assert_allclose(q, [0.2, 0.1])
+    else:
+        assert abs(q[0]) < 1e-9 and q[1] > 0.0  # straight ahead, down to the pivot height (the camera sits above)
 
 
 @pytest.mark.parametrize(
@@ -102,3 +120,27 @@ def test_neck_command_is_clamped_and_rate_limited() -> None:
 
 def test_body_joint_order_assumption() -> None:
     assert BODY_JOINTS[:6] == tuple(f"torso_{i}" for i in range(6))
+
+
+@pytest.mark.parametrize("pitch_deg", [0.0, 15.0])
+def test_gaze_is_aimed_from_the_camera_optical_centre(pitch_deg: float) -> None:
+    """The camera's optical axis (from its centre, HEAD_CAMERA_POS in the tilt link, pitched down) passes
+    through the look-at point; aiming from the pivot instead misses it by degrees at 0.6 m."""
+    from common.robot_model import HEAD_CAMERA_POS
+    from services.wbc.neck import NeckController, NeckLimits, rot_y, rot_z
+
+    lim = NeckLimits(np.array([-3.0, -3.0]), np.array([3.0, 3.0]), np.array([1e3, 1e3]))
+    pitch = np.radians(pitch_deg)
+    ctrl = NeckController(lim, 0.01, camera_pos=HEAD_CAMERA_POS, camera_pitch=pitch)
+    pivot, R_pan, look = np.array([0.1, 0.0, 1.4]), np.eye(3), np.array([0.55, 0.25, 0.9])
+
+    def miss_deg(q: np.ndarray) -> float:
+        c = ctrl.camera_centre(pivot, R_pan, q)
+        axis = R_pan @ rot_z(q[0]) @ rot_y(q[1] + pitch) @ np.array([1.0, 0.0, 0.0])
+        d = (look - c) / np.linalg.norm(look - c)
+        return float(np.degrees(np.arccos(min(1.0, axis @ d))))
+
+    q = ctrl.desired(pivot, R_pan, np.zeros(2), look)
+    assert miss_deg(q) < 1e-3
+    from_pivot = NeckController(lim, 0.01).desired(pivot, R_pan, np.zeros(2), look)
+    assert miss_deg(from_pivot - np.array([0.0, pitch])) > 2.0

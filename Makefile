@@ -20,7 +20,7 @@ EVAL_ARGS ?=
 BASE_PYTHON ?= python3
 
 .PHONY: venv up eval test test-fast lint format bench bench-codec bench-sim bench-wbc bench-wbc-sim bench-bridge bench-policy \
-        bench-record bench-train bench-ingest bench-cameras ingest record replay info router train certs soak viz clean
+        bench-record bench-train bench-ingest bench-cameras ingest demos record replay info router train certs soak viz clean
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(BASE_PYTHON) -m venv $(VENV)
@@ -107,6 +107,15 @@ train: venv
 	@test -n "$(DATA)" || (echo "usage: make train CONFIG=hommi DATA=data.zarr [OUT=runs/x] [SET=...] [ARGS=...]" >&2; exit 2)
 	$(PY) -m hommi.training.train --config $(TRAIN_CONFIG) --data $(DATA) --out $(OUT) \
 		$(foreach s,$(SET),--set $(s)) $(ARGS)
+
+## Simulated human demonstrations in the iPhone layout (simhuman/README.md):
+## `make demos SCENE=laundry N=50 OUT=<export folder>` [SEED0=0] [WORKERS=2] [ARGS="--set record.depth_on=all"]
+## (SCENE and N are shared with `make eval`: default laundry, 20)
+SEED0   ?= 0
+WORKERS ?= 1
+demos: venv
+	@test "$(origin OUT)" != "file" || { echo "usage: make demos SCENE=laundry N=50 OUT=<export folder>" >&2; exit 2; }
+	MUJOCO_GL=egl $(PY) -m tools.demos --scene $(SCENE) --n $(N) --seed0 $(SEED0) --workers $(WORKERS) --out "$(OUT)" $(ARGS)
 
 bench-cameras: venv
 	@$(PY) -m services.drivers.cameras.bench

@@ -8,8 +8,7 @@ from typing import ClassVar
 import mujoco
 import numpy as np
 
-from services.sim.model import OBJECT_BITS
-from services.sim.scenes.base import (
+from simscene.base import (
     Scene,
     StartPose,
     add_box,
@@ -20,6 +19,7 @@ from services.sim.scenes.base import (
     set_free,
     set_mocap,
 )
+from simscene.bits import OBJECT_BITS
 from tasks import tablescape as task
 
 

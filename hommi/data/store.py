@@ -41,12 +41,10 @@ handle (the ``Bad CRC-32`` trap).
 
 from __future__ import annotations
 
-import contextlib
 import fcntl
 import json
 import os
 import shutil
-import subprocess
 import uuid
 import zipfile
 from collections.abc import Iterator, Mapping, Sequence
@@ -59,6 +57,7 @@ import numpy as np
 import zarr
 from imagecodecs.numcodecs import Jpeg, Jpegxl, register_codecs
 
+from common.code_version import code_version
 from common.geometry import T_to_pose7
 from hommi.data.episode import DatasetError, Episode, EpisodeMeta, Steps, check_steps
 
@@ -98,20 +97,6 @@ class ImageCodec:
 
 
 POINTMAP_CODEC = numcodecs.Blosc(cname="zstd", clevel=5, shuffle=numcodecs.Blosc.BITSHUFFLE)
-
-
-def code_version() -> str:
-    """``git describe --always --dirty`` of this checkout, or '' (for ``EpisodeMeta.code_version``)."""
-    with contextlib.suppress(OSError, subprocess.SubprocessError):
-        return subprocess.run(
-            ["git", "describe", "--always", "--dirty", "--abbrev=12"],
-            cwd=Path(__file__).resolve().parents[2],
-            capture_output=True,
-            text=True,
-            timeout=2,
-            check=True,
-        ).stdout.strip()
-    return ""
 
 
 def is_zip(path: str | Path) -> bool:
@@ -688,7 +673,6 @@ __all__ = [
     "EpisodeAppender",
     "EpisodeInfo",
     "ImageCodec",
-    "code_version",
     "read_json_attrs",
     "steps_to_columns",
 ]

@@ -38,12 +38,13 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from common.errors import HommiError
 
 Origin = Literal["human", "sim", "robot"]
 POSE_KEYS = ("T_left", "T_right", "T_head_camera")
+LEGACY_FINGERPRINT_KEY = "ingest_fingerprint"  # where format-v1 datasets kept it: EpisodeMeta.extra[...]
 
 
 class DatasetError(HommiError):
@@ -72,8 +73,30 @@ class EpisodeMeta(BaseModel):
     success: bool | None = Field(default=None, description="success label (robot runs, labelled demos)")
     source_files: tuple[SourceFile, ...] = ()
     ingest_config: dict[str, Any] = Field(default_factory=dict, description="the config the ingest ran with")
+    ingest_fingerprint: str = Field(
+        default="",
+        pattern=r"^([0-9a-f]{64})?$",
+        description="sha256 (hex) of the inputs and the output-relevant ingest config it was built from: a re-run "
+        "skips the episode when it matches and replaces it when it differs ('' = not written by the ingest)",
+    )
     code_version: str = Field(default="", description="git describe / commit of the code that wrote it")
     extra: dict[str, Any] = Field(default_factory=dict, description="anything else (JSON-serialisable)")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _fingerprint_from_extra(cls, data: Any) -> Any:
+        """Episodes written before the field existed kept it in ``extra["ingest_fingerprint"]``."""
+        if not isinstance(data, dict) or not isinstance(data.get("extra"), dict):
+            return data
+        if LEGACY_FINGERPRINT_KEY not in data["extra"]:
+            return data
+        extra = dict(data["extra"])
+        fp = extra.pop(LEGACY_FINGERPRINT_KEY)
+        if data.get("ingest_fingerprint") not in (None, "", fp):
+            raise ValueError(
+                f"ingest_fingerprint {data['ingest_fingerprint']!r} and extra.{LEGACY_FINGERPRINT_KEY} {fp!r} differ"
+            )
+        return {**data, "extra": extra, "ingest_fingerprint": fp}
 
 
 @dataclass

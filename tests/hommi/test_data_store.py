@@ -15,7 +15,7 @@ import zarr
 from imagecodecs.numcodecs import Jpegxl
 
 from hommi.data.conventions import head_from_camera, robot_tcp_to_umi, umi_tcp_to_robot
-from hommi.data.episode import DatasetError, Episode
+from hommi.data.episode import DatasetError, Episode, EpisodeMeta
 from hommi.data.layouts import pose_from_pos_rotvec
 from hommi.data.store import Dataset, DatasetWriter, ImageCodec
 from hommi.data.synthetic import synthetic_episode
@@ -342,3 +342,26 @@ def test_forked_readers_of_one_zip_do_not_share_a_handle(tmp_path: Path) -> None
     for p in procs:
         p.join(30)
     assert got == [expect, expect]
+
+
+def test_ingest_fingerprint_is_a_field_and_old_datasets_keep_theirs(tmp_path: Path) -> None:
+    import json
+
+    fp = "ab" * 32
+    ep = small(0)
+    ep = Episode(meta=ep.meta.model_copy(update={"ingest_fingerprint": fp}), steps=ep.steps)
+    path = tmp_path / "fp.zarr"
+    write(path, [ep, small(1)])
+    assert [e.meta.ingest_fingerprint for e in Dataset(path).episodes] == [fp, ""]
+    attrs_file = path / ".zattrs"
+    attrs = json.loads(attrs_file.read_text())
+    for m in attrs["episodes"]:  # what the first writers stored: extra["ingest_fingerprint"], no field
+        m["extra"]["ingest_fingerprint"] = m.pop("ingest_fingerprint")
+    attrs_file.write_text(json.dumps(attrs))
+    old = Dataset(path).episodes
+    assert [e.meta.ingest_fingerprint for e in old] == [fp, ""]
+    assert all("ingest_fingerprint" not in e.meta.extra for e in old)
+    with pytest.raises(ValueError, match="differ"):
+        EpisodeMeta.model_validate({**ep.meta.model_dump(), "extra": {"ingest_fingerprint": "cd" * 32}})
+    with pytest.raises(ValueError, match="ingest_fingerprint"):
+        EpisodeMeta(name="x", origin="human", ingest_fingerprint="not a sha256")

@@ -60,7 +60,7 @@ def _letterbox(img: np.ndarray, out: int, *, nearest: bool) -> np.ndarray:
 
 def ingest_mcap(src: Path, out: Path, cfg: IngestConfig, *, progress: bool = True):
     from hommi.data.ingest.human import EpisodePlan  # noqa: F401 (type only)
-    from hommi.data.ingest.run import FINGERPRINT_KEY, EpisodeResult, SessionResult, existing_episodes
+    from hommi.data.ingest.run import EpisodeResult, SessionResult, existing_episodes
 
     t0 = time.perf_counter()
     name = f"robot_{src.stem}"
@@ -156,8 +156,8 @@ def ingest_mcap(src: Path, out: Path, cfg: IngestConfig, *, progress: bool = Tru
         success=success,
         source_files=(SourceFile(path=src.name, sha256=_sha256(src), size_bytes=src.stat().st_size),),
         ingest_config=cfg.model_dump(mode="json"),
+        ingest_fingerprint=h,
         extra={
-            FINGERPRINT_KEY: h,
             "look_at_source": look_src,
             "head_geometry": head_geo,
             "note": note,

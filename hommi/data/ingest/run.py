@@ -2,7 +2,7 @@
 
 - Discovery, then per demonstration: plan (``human.plan_demonstration``) in the process pool, then its frames in
   chunks (``frames.render_chunk``) in the pool, appended in order by the one ``DatasetWriter`` in this process.
-- Idempotent and resumable: an episode already in the dataset with the same ``ingest_fingerprint`` (inputs'
+- Idempotent and resumable: an episode already in the dataset with the same ``EpisodeMeta.ingest_fingerprint`` (inputs'
   names, sizes, mtimes, JSON contents, and the config) is skipped; with another fingerprint it is reported as
   stale (the dataset format has no replace: ingest into a new dataset). Each written episode is committed on its
   own (directory datasets), so a killed ingest leaves every finished episode and nothing of the one in progress.
@@ -38,7 +38,6 @@ from hommi.data.store import Dataset, DatasetWriter, ImageCodec, is_zip
 log = logging.getLogger("hommi.data.ingest")
 
 Status = Literal["written", "skipped", "rejected", "error", "stale"]
-FINGERPRINT_KEY = "ingest_fingerprint"
 MAX_CHUNK_S = 10.0
 
 
@@ -81,7 +80,7 @@ def existing_episodes(out: Path) -> dict[str, str]:
     if not out.exists():
         return {}
     ds = Dataset(out)
-    return {e.meta.name: str(e.meta.extra.get(FINGERPRINT_KEY, "")) for e in ds.episodes}
+    return {e.meta.name: e.meta.ingest_fingerprint for e in ds.episodes}
 
 
 def plan_steps(plan: EpisodePlan) -> Steps:
@@ -132,8 +131,8 @@ def meta_for(plan: EpisodePlan, cfg: IngestConfig, origin: str = "human") -> Epi
         task="; ".join(plan.info.get("tasks", [])),
         source_files=tuple(plan.source_files),
         ingest_config=cfg.model_dump(mode="json"),
+        ingest_fingerprint=plan.fingerprint,
         extra={
-            FINGERPRINT_KEY: plan.fingerprint,
             "info": plan.info,
             "clock_offsets": [e.as_dict() for e in plan.clock],
             "qa": [v.as_dict() for v in plan.verdicts],
@@ -291,7 +290,6 @@ def ingest(
 
 
 __all__ = [
-    "FINGERPRINT_KEY",
     "EpisodeResult",
     "SessionResult",
     "existing_episodes",

@@ -60,9 +60,24 @@ def mean_across(env: DistEnv, values: dict[str, float]) -> dict[str, float]:
     return {k: float(v) / env.world_size for k, v in zip(keys, t.tolist(), strict=True)}
 
 
+def gather(env: DistEnv, t: torch.Tensor) -> list[torch.Tensor]:
+    """Every rank's copy of a 1-D tensor (same length on every rank), on the CPU, in rank order."""
+    if not env.distributed:
+        return [t.detach().cpu()]
+    n = torch.tensor([t.numel()], dtype=torch.int64, device=env.device)
+    sizes = [torch.zeros_like(n) for _ in range(env.world_size)]
+    dist.all_gather(sizes, n)
+    if any(int(s) != t.numel() for s in sizes):
+        raise RuntimeError(f"ddp.gather: ranks hold tensors of lengths {[int(s) for s in sizes]}")
+    x = t.detach().to(env.device).contiguous()
+    out = [torch.empty_like(x) for _ in range(env.world_size)]
+    dist.all_gather(out, x)
+    return [o.cpu() for o in out]
+
+
 def barrier(env: DistEnv) -> None:
     if env.distributed:
         dist.barrier()
 
 
-__all__ = ["DistEnv", "barrier", "mean_across", "setup", "teardown"]
+__all__ = ["DistEnv", "barrier", "gather", "mean_across", "setup", "teardown"]

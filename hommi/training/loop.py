@@ -12,7 +12,7 @@ Per optimizer step: ``grad_accum_steps`` micro-batches of ``batch_size`` per ran
 gradient clipping, AdamW, the warm-up + cosine schedule, the EMA update. Validation (EMA weights) every
 ``val_every_epochs`` and at the end: held-out loss and DDIM-sampled action errors; ``best`` keeps the lowest
 ``val/action_mse`` (the authors' ``val_action_mse_error``). ``resume=True`` continues from ``latest``
-exactly: weights, EMA, optimizer, schedule, RNG, and the sampler position (epoch, batch).
+exactly: weights, EMA, optimizer, schedule, every rank's RNG, and the sampler position (epoch, batch).
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ from hommi.training.data import SampleDataset, make_loader
 from hommi.training.logs import RunLog
 from hommi.training.metrics import evaluate
 from hommi.training.optim import make_optimizer, make_scheduler
-from hommi.training.state import Progress, load_training_state, save_training_state
+from hommi.training.state import Progress, gather_rng_states, load_training_state, save_training_state
 
 log = logging.getLogger("hommi.training")
 
@@ -125,9 +125,18 @@ class Trainer:
         self.opt = make_optimizer(self.policy, self.tc, world_size=self.env.world_size)
         self.sched = make_scheduler(self.opt, self.tc.epochs * steps_per_epoch, self.tc)
         self.progress = Progress()
-        if resume:
-            self.progress = load_training_state(latest, self.policy, self.ema, self.opt, self.sched)
-        if not resume:  # noise and augmentation draws differ per rank (a resumed run restores rank 0's state)
+        if resume:  # every rank continues its own RNG stream (hommi.training.state)
+            self.progress = load_training_state(
+                latest,
+                self.policy,
+                self.ema,
+                self.opt,
+                self.sched,
+                rank=self.env.rank,
+                world_size=self.env.world_size,
+                seed=self.tc.seed,
+            )
+        else:  # noise and augmentation draws differ per rank
             torch.manual_seed(self.tc.seed + self.env.rank)
         self.autocast = torch.bfloat16 if self._bf16() else None
         self.log = RunLog(self.out, enabled=self.env.is_main)
@@ -194,6 +203,7 @@ class Trainer:
         return ddp.mean_across(self.env, res)
 
     def _save(self, name: str, val: dict[str, float]) -> None:
+        rng = gather_rng_states(self.env)  # a collective: every rank takes part, rank 0 writes
         if not self.env.is_main:
             return
         info = {
@@ -204,7 +214,7 @@ class Trainer:
             "val_episodes": self.data.split.val_episodes,
         }
         save_training_state(
-            self.out / name, self.cfg, self.policy, self.ema, self.opt, self.sched, self.progress, info=info
+            self.out / name, self.cfg, self.policy, self.ema, self.opt, self.sched, self.progress, info, rng
         )
 
     def _after_validation(self, val: dict[str, float]) -> None:

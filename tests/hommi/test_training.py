@@ -178,3 +178,28 @@ def test_torchrun_ddp_on_cpu_with_two_processes(tmp_path: Path, data: Path) -> N
     assert summary["step"] == 2
     state = json.loads((out / "latest" / "train_state.json").read_text())
     assert state["step"] == 2 and (out / "latest" / "ema.safetensors").is_file()
+
+
+@pytest.mark.integration
+@pytest.mark.timeout(900)
+def test_ddp_resume_continues_every_ranks_rng(tmp_path: Path, data: Path) -> None:
+    """torchrun, gloo, 2 processes (``tests/hommi/ddp_resume.py``): 5 steps straight == 2 steps + resume to 5,
+    bit for bit; the checkpoint holds one RNG state per rank, and they differ."""
+    env = {**os.environ, "PYTHONPATH": str(REPO), "OMP_NUM_THREADS": "1"}
+    cmd = [
+        sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2",
+        "-m", "tests.hommi.ddp_resume", str(data), str(tmp_path),
+    ]  # fmt: skip
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=850, cwd=REPO, check=False)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    a, b = tmp_path / "straight" / "latest", tmp_path / "resumed" / "latest"
+    for f in ("model.safetensors", "ema.safetensors"):
+        ta, tb = load_file(str(a / f)), load_file(str(b / f))
+        assert ta.keys() == tb.keys()
+        assert all(torch.equal(ta[k], tb[k]) for k in ta), f
+    sa, sb = (json.loads((p / "train_state.json").read_text()) for p in (a, b))
+    assert (sa["step"], sa["epoch"], sa["batch"]) == (sb["step"], sb["epoch"], sb["batch"]) == (5, 1, 1)
+    assert sb["rng_world_size"] == 2
+    rng = load_file(str(b / "train_state.safetensors"))
+    assert not torch.equal(rng["rng.0.cpu"], rng["rng.1.cpu"])
+    assert "not exact" not in proc.stderr

@@ -103,3 +103,51 @@ def test_input_perturbation_keeps_the_unperturbed_noise_as_target(tiny: PolicyCo
     policy.denoiser = _RecoverInputNoise(policy, x0)  # type: ignore[assignment]
     loss = float(policy.compute_loss(batch, generator=torch.Generator().manual_seed(0), input_perturbation=p))
     assert loss == pytest.approx(p**2, rel=0.1, abs=1e-6)
+
+
+def test_training_state_restores_each_ranks_rng(tiny: PolicyConfig, tmp_path, caplog: pytest.LogCaptureFixture) -> None:
+    """Rank r restores the state rank r saved; another world size (or an old single-state checkpoint read by
+    two ranks) re-seeds with a warning; an old checkpoint (``rng.cpu``) still resumes one process exactly."""
+    import json
+
+    from safetensors.torch import load_file, save_file
+
+    from hommi.training.optim import make_optimizer, make_scheduler
+    from hommi.training.state import Progress, load_training_state, save_training_state
+
+    policy = random_policy(tiny)
+    opt = make_optimizer(policy, tiny.train, world_size=1)
+    sched = make_scheduler(opt, 10, tiny.train)
+    states = []
+    for r in range(2):
+        torch.manual_seed(100 + r)
+        states.append({"cpu": torch.get_rng_state()})
+    path = save_training_state(tmp_path / "latest", tiny, policy, None, opt, sched, Progress(step=3), {}, states)
+
+    def draw_after(**kw: int) -> torch.Tensor:
+        torch.manual_seed(0)
+        load_training_state(path, policy, None, opt, sched, **kw)
+        return torch.rand(4)
+
+    def expected(r: int) -> torch.Tensor:
+        torch.set_rng_state(states[r]["cpu"])
+        return torch.rand(4)
+
+    for r in range(2):
+        want = expected(r)
+        assert torch.equal(draw_after(rank=r, world_size=2), want)
+    with caplog.at_level("WARNING", logger="hommi.training"):
+        a, b = draw_after(rank=0, world_size=1, seed=5), draw_after(rank=0, world_size=1, seed=5)
+    assert torch.equal(a, b) and "not exact" in caplog.text  # deterministic re-seed, and said so
+    t = load_file(str(path / "train_state.safetensors"))
+    legacy = {k: v for k, v in t.items() if not k.startswith("rng.")} | {"rng.cpu": states[1]["cpu"]}
+    save_file(legacy, str(path / "train_state.safetensors"))
+    meta = json.loads((path / "train_state.json").read_text())
+    del meta["rng_world_size"]
+    (path / "train_state.json").write_text(json.dumps(meta))
+    caplog.clear()
+    with caplog.at_level("WARNING", logger="hommi.training"):
+        want = expected(1)
+        assert torch.equal(draw_after(rank=0, world_size=1), want) and "not exact" not in caplog.text
+        draw_after(rank=1, world_size=2)
+    assert "not exact" in caplog.text

@@ -25,6 +25,11 @@ field               dtype, shape              meaning
                                               ``head``); RGB order
 ``pointmaps``       {camera: (N,h,w,3)}       points in that camera's optical frame (m); (0, 0, 0) = no point;
                                               stored float16
+``frame_index``     {'rgb/<cam>' or           optional, per frame key: the frame shown at each step, numbered
+                    'pointmap/<cam>':         within the episode (0 = its first frame of that key). A key with
+                    int64 (N,)}               an index holds only its *new* frames (M rows, any M >= 0, appended
+                                              to the episode's earlier ones), so a 20 Hz camera in a 60 Hz
+                                              episode stores each frame once (``hommi.data.store``)
 ==================  ========================  =================================================================
 
 The world frame is any fixed frame per episode (odometry for robot runs, the host ARKit world for human
@@ -112,6 +117,7 @@ class Steps:
     T_head: np.ndarray | None = None
     rgb: Mapping[str, np.ndarray] = field(default_factory=dict)
     pointmaps: Mapping[str, np.ndarray] = field(default_factory=dict)
+    frame_index: Mapping[str, np.ndarray] = field(default_factory=dict)
 
     def __len__(self) -> int:
         return int(np.asarray(self.timestamps_ns).shape[0])
@@ -174,6 +180,16 @@ def check_pose_array(episode: str, key: str, T: np.ndarray, n: int) -> None:
         raise _fail(episode, key, f"{bad.size} steps are not rigid transforms (first at step {int(bad[0])})")
 
 
+def _frame_rows(episode: str, key: str, frames: Any, index: Mapping[str, np.ndarray], n: int) -> int:
+    """How many rows ``frames`` must have: one per step, or any number when the key has a frame index."""
+    if key not in index:
+        return n
+    idx = _check_array(episode, f"{key} frame_index", index[key], n, (), "iu", finite=False)
+    if n and int(idx.min()) < 0:
+        raise _fail(episode, f"{key} frame_index", f"negative frame number {int(idx.min())}")
+    return int(np.shape(frames)[0]) if np.ndim(frames) else -1
+
+
 def check_steps(s: Steps, episode: str) -> None:
     ts = _check_array(episode, "timestamps_ns", s.timestamps_ns, len(s), (), "iu", finite=True)
     n = ts.shape[0]
@@ -189,12 +205,22 @@ def check_steps(s: Steps, episode: str) -> None:
         raise _fail(episode, "widths", f"values in [{w.min():.4f}, {w.max():.4f}] m, expected within [0, 1]")
     if s.look_at is not None:
         _check_array(episode, "look_at", s.look_at, n, (3,), "f", finite=True)
+    known = {f"rgb/{c}" for c in s.rgb} | {f"pointmap/{c}" for c in s.pointmaps}
+    for key in s.frame_index:
+        if key not in known:
+            raise _fail(episode, key, f"has a frame index but no frames (frame keys: {sorted(known)})")
     for cam, img in s.rgb.items():
-        _check_array(episode, f"rgb/{cam}", img, n, (None, None, 3), "u", finite=False)
+        key = f"rgb/{cam}"
+        _check_array(
+            episode, key, img, _frame_rows(episode, key, img, s.frame_index, n), (None, None, 3), "u", finite=False
+        )
         if img.dtype != np.uint8:
-            raise _fail(episode, f"rgb/{cam}", f"dtype {img.dtype}, expected uint8")
+            raise _fail(episode, key, f"dtype {img.dtype}, expected uint8")
     for cam, pm in s.pointmaps.items():
-        _check_array(episode, f"pointmap/{cam}", pm, n, (None, None, 3), "f", finite=True)
+        key = f"pointmap/{cam}"
+        _check_array(
+            episode, key, pm, _frame_rows(episode, key, pm, s.frame_index, n), (None, None, 3), "f", finite=True
+        )
         if cam != "head":
             raise _fail(
                 episode, f"pointmap/{cam}", "only the head camera's pointmap is stored (its pose is T_head_camera)"

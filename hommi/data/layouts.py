@@ -1,6 +1,6 @@
 """The two on-disk layouts ``Dataset`` reads, turned into one in-memory view (numpy).
 
-- ``hommi``: ours (``hommi.data.store`` module docstring).
+- ``hommi``: ours (``hommi.data.store`` module docstring), format versions 1 and 2.
 - ``authors``: the HoMMI authors' / UMI ``ReplayBuffer`` (``dataset.zarr.zip``; notes-data.md section 3): no
   format attribute; ``data/gripper_{left,right,head}_eef_pos`` + ``_eef_rot_axis_angle`` (rotation vectors, UMI
   TCP axes, converted by ``conventions.umi_tcp_to_robot``; the head pose is already the camera optical
@@ -15,7 +15,8 @@ error names the episode (by name) and the key.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -38,11 +39,33 @@ AUTHORS_POINTMAPS = {"camera_head_pointmap": "head"}
 class LayoutView:
     name: str
     step_rate_hz: float
-    episode_ends: np.ndarray
+    episode_starts: np.ndarray  # (E,) first step row of each episode
+    episode_ends: np.ndarray  # (E,) one past its last
     episode_meta: list[EpisodeMeta]
-    low_dim: Steps
+    low_dim: Steps  # every stored step row
     rgb_keys: dict[str, str]  # camera -> data/<key>
     pointmap_keys: dict[str, str]
+    n_rows: int = 0
+    frame_index: dict[str, np.ndarray] = field(default_factory=dict)  # data/<key> -> (n_rows,) stored frame row
+
+
+class _Rows:
+    """Step row -> (episode name, step within it), for error messages."""
+
+    def __init__(self, starts: np.ndarray, ends: np.ndarray, names: list[str]) -> None:
+        self.order = np.argsort(starts, kind="stable")
+        self.starts, self.ends, self.names = starts, ends, names
+
+    def fail(self, row: int, key: str, what: str) -> DatasetError:
+        """``episode '<name>', key '<key>': <what> at step <i>`` (or the row, outside every episode)."""
+        k = int(np.searchsorted(self.starts[self.order], row, side="right")) - 1
+        if k >= 0:
+            e = int(self.order[k])
+            if row < int(self.ends[e]):
+                return DatasetError(
+                    f"episode {self.names[e]!r}, key {key!r}: {what} at step {row - int(self.starts[e])}"
+                )
+        return DatasetError(f"key {key!r}: {what} at step row {row} (of a deleted or replaced episode)")
 
 
 def _rotvec_to_mat(rv: np.ndarray) -> np.ndarray:
@@ -93,9 +116,7 @@ def _check_ends(path: Path, ends: np.ndarray, names: list[str], n_rows: int | No
         )
 
 
-def _lowdim(
-    root: zarr.Group, key: str, n: int, path: Path, width: int | None, names: list[str], ends: np.ndarray
-) -> np.ndarray:
+def _lowdim(root: zarr.Group, key: str, n: int, path: Path, width: int | None, rows: _Rows) -> np.ndarray:
     if key not in root["data"]:
         raise DatasetError(f"dataset {str(path)!r}, key 'data/{key}': missing")
     arr = root["data"][key]
@@ -112,18 +133,16 @@ def _lowdim(
     if a.dtype.kind == "f":
         bad = ~np.isfinite(a.reshape(n, -1)).all(axis=1)
         if bad.any():
-            i = int(np.flatnonzero(bad)[0])
-            e = int(np.searchsorted(ends, i, side="right"))
-            start = int(ends[e - 1]) if e else 0
-            raise DatasetError(f"episode {names[e]!r}, key 'data/{key}': NaN or inf at step {i - start}")
+            raise rows.fail(int(np.flatnonzero(bad)[0]), f"data/{key}", "NaN or inf")
     return a
 
 
-def _check_frames(root: zarr.Group, keys: dict[str, str], n: int, path: Path, kind: str) -> None:
+def _check_frames(root: zarr.Group, keys: dict[str, str], rows: Mapping[str, int], path: Path, kind: str) -> None:
     for key in keys.values():
         if key not in root["data"]:
             raise DatasetError(f"dataset {str(path)!r}, key 'data/{key}': missing")
         arr = root["data"][key]
+        n = rows[key]
         if arr.ndim != 4 or arr.shape[-1] != 3 or arr.shape[0] < n:
             raise DatasetError(
                 f"dataset {str(path)!r}, key 'data/{key}': shape {arr.shape}, expected (N>={n}, H, W, 3)"
@@ -134,11 +153,10 @@ def _check_frames(root: zarr.Group, keys: dict[str, str], n: int, path: Path, ki
             raise DatasetError(f"dataset {str(path)!r}, key 'data/{key}': dtype {arr.dtype}, expected float")
 
 
-def _check_poses(steps: Steps, ends: np.ndarray, names: list[str], keys: dict[str, str]) -> None:
+def _check_poses(steps: Steps, rows: _Rows, keys: dict[str, str]) -> None:
     """Per-episode ``check_steps`` so an error names the episode (and the on-disk key)."""
-    start = 0
-    for name, end in zip(names, ends, strict=True):
-        sl = slice(start, int(end))
+    for name, start, end in zip(rows.names, rows.starts, rows.ends, strict=True):
+        sl = slice(int(start), int(end))
         part = Steps(
             timestamps_ns=steps.timestamps_ns[sl],
             T_left=steps.T_left[sl],
@@ -152,59 +170,114 @@ def _check_poses(steps: Steps, ends: np.ndarray, names: list[str], keys: dict[st
             check_steps(part, name)
         except DatasetError as e:
             msg = str(e)
-            for field, disk in keys.items():
-                msg = msg.replace(f"key {field!r}", f"key 'data/{disk}'")
+            for field_name, disk in keys.items():
+                msg = msg.replace(f"key {field_name!r}", f"key 'data/{disk}'")
             raise DatasetError(msg) from None
-        start = int(end)
+
+
+def _hommi_ranges(
+    path: Path, root: zarr.Group, attrs: dict[str, Any], names: list[str]
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """(starts, ends, stored step rows): version 2's ranges, or version 1's contiguous ``meta/episode_ends``."""
+    n_ep = len(names)
+    if attrs["format_version"] == 1:
+        if "meta/episode_ends" not in root:
+            raise DatasetError(f"dataset {str(path)!r}, key 'meta/episode_ends': missing")
+        ends = np.asarray(root["meta/episode_ends"][:n_ep])
+        if len(ends) != n_ep:
+            raise DatasetError(f"dataset {str(path)!r}, key 'meta/episode_ends': {len(ends)} ends for {n_ep} episodes")
+        _check_ends(path, ends, names, None)
+        n = int(attrs["n_steps"])
+        if int(ends[-1]) != n:
+            raise DatasetError(
+                f"dataset {str(path)!r}, key 'meta/episode_ends': last end {int(ends[-1])} != n_steps {n}"
+            )
+        return np.r_[0, ends[:-1]].astype(np.int64), ends.astype(np.int64), n
+    ranges = np.asarray(attrs.get("ranges", []), dtype=np.int64).reshape(-1, 2)
+    n = int(attrs["n_rows"])
+    if ranges.shape[0] != n_ep:
+        raise DatasetError(f"dataset {str(path)!r}: {ranges.shape[0]} ranges for {n_ep} episodes")
+    starts, ends = ranges[:, 0], ranges[:, 1]
+    for name, a, b in zip(names, starts, ends, strict=True):
+        if not 0 <= a < b <= n:
+            raise DatasetError(f"episode {name!r}: step rows [{a}, {b}) are empty or outside the {n} stored rows")
+    order = np.argsort(starts)
+    if np.any(starts[order][1:] < ends[order][:-1]):
+        k = int(np.flatnonzero(starts[order][1:] < ends[order][:-1])[0])
+        raise DatasetError(f"episodes {names[order[k]]!r} and {names[order[k + 1]]!r} share step rows")
+    return starts, ends, n
+
+
+def _frame_index(root: zarr.Group, key: str, n: int, frames: int, path: Path, rows: _Rows) -> np.ndarray:
+    """Version 2's ``index/<key>``: one stored frame row per step row, each inside ``[0, frames)``."""
+    from hommi.data.store import INDEX_GROUP
+
+    where = f"{INDEX_GROUP}/{key}"
+    if where not in root:
+        raise DatasetError(f"dataset {str(path)!r}, key {where!r}: missing")
+    arr = root[where]
+    if arr.ndim != 1 or arr.shape[0] < n or arr.dtype.kind not in "iu":
+        raise DatasetError(f"dataset {str(path)!r}, key {where!r}: shape {arr.shape} {arr.dtype}, expected ({n},) int")
+    try:
+        idx = np.asarray(arr[:n], dtype=np.int64)
+    except Exception as e:
+        raise DatasetError(f"dataset {str(path)!r}, key {where!r}: cannot be read ({type(e).__name__}: {e})") from e
+    live = np.zeros(n, dtype=bool)
+    for a, b in zip(rows.starts, rows.ends, strict=True):
+        live[int(a) : int(b)] = True
+    bad = live & ((idx < 0) | (idx >= frames))
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise rows.fail(i, where, f"frame row {int(idx[i])} outside the {frames} stored frames")
+    return idx
 
 
 def open_hommi(path: Path, root: zarr.Group, attrs: dict[str, Any]) -> LayoutView:
     from hommi.data.store import LOWDIM, POINTMAP_PREFIX, POSE7_KEYS, RGB_PREFIX
 
-    n, n_ep = int(attrs["n_steps"]), int(attrs["n_episodes"])
-    if "meta/episode_ends" not in root:
-        raise DatasetError(f"dataset {str(path)!r}, key 'meta/episode_ends': missing")
-    ends = np.asarray(root["meta/episode_ends"][:n_ep])
+    n_ep = int(attrs["n_episodes"])
     try:
         metas = [EpisodeMeta.model_validate(m) for m in attrs["episodes"][:n_ep]]
     except Exception as e:
         raise DatasetError(f"dataset {str(path)!r}: invalid episode metadata: {e}") from e
     names = [m.name for m in metas]
-    if len(ends) != n_ep or len(metas) != n_ep:
-        raise DatasetError(f"dataset {str(path)!r}, key 'meta/episode_ends': {len(ends)} ends for {n_ep} episodes")
-    _check_ends(path, ends, names, None)
-    if int(ends[-1]) != n:
-        raise DatasetError(f"dataset {str(path)!r}, key 'meta/episode_ends': last end {int(ends[-1])} != n_steps {n}")
+    if len(metas) != n_ep:
+        raise DatasetError(f"dataset {str(path)!r}: {len(metas)} episode records for {n_ep} episodes")
+    starts, ends, n = _hommi_ranges(path, root, attrs, names)
+    rows = _Rows(starts, ends, names)
     stored = dict(attrs["keys"])
     fields: dict[str, Any] = {}
     disk_of: dict[str, str] = {}
-    for key, (field, tail, dtype, required) in LOWDIM.items():
+    for key, (field_name, tail, dtype, required) in LOWDIM.items():
         if key not in stored:
             if required:
                 raise DatasetError(f"dataset {str(path)!r}, key 'data/{key}': missing")
             continue
-        a = _lowdim(root, key, n, path, tail[0] if tail else 0, names, ends)
+        a = _lowdim(root, key, n, path, tail[0] if tail else 0, rows)
         if np.dtype(dtype).kind != a.dtype.kind:
             raise DatasetError(f"dataset {str(path)!r}, key 'data/{key}': dtype {a.dtype}, expected {dtype}")
         if key in POSE7_KEYS:
             q = np.linalg.norm(a[:, 3:7], axis=1)
             if np.any(np.abs(q - 1) > 1e-3):
                 i = int(np.flatnonzero(np.abs(q - 1) > 1e-3)[0])
-                e = int(np.searchsorted(ends, i, side="right"))
-                raise DatasetError(
-                    f"episode {names[e]!r}, key 'data/{key}': quaternion of norm {q[i]:.4f} at step "
-                    f"{i - (int(ends[e - 1]) if e else 0)}"
-                )
+                raise rows.fail(i, f"data/{key}", f"quaternion of norm {q[i]:.4f}")
             a = pose7_to_T(a)
-        fields[field] = a
-        disk_of[field] = key
+        fields[field_name] = a
+        disk_of[field_name] = key
     rgb = {k[len(RGB_PREFIX) :]: k for k in stored if k.startswith(RGB_PREFIX)}
     pms = {k[len(POINTMAP_PREFIX) :]: k for k in stored if k.startswith(POINTMAP_PREFIX)}
-    _check_frames(root, rgb, n, path, "rgb")
-    _check_frames(root, pms, n, path, "pointmap")
+    frame_keys = [*rgb.values(), *pms.values()]
+    if attrs["format_version"] == 1:
+        frame_rows = dict.fromkeys(frame_keys, n)
+        index: dict[str, np.ndarray] = {}
+    else:
+        frame_rows = {k: int(attrs["frame_rows"].get(k, -1)) for k in frame_keys}
+        index = {k: _frame_index(root, k, n, frame_rows[k], path, rows) for k in frame_keys}
+    _check_frames(root, rgb, frame_rows, path, "rgb")
+    _check_frames(root, pms, frame_rows, path, "pointmap")
     steps = Steps(**fields)
-    _check_poses(steps, ends, names, disk_of)
-    return LayoutView("hommi", float(attrs["step_rate_hz"]), ends.astype(np.int64), metas, steps, rgb, pms)
+    _check_poses(steps, rows, disk_of)
+    return LayoutView("hommi", float(attrs["step_rate_hz"]), starts, ends, metas, steps, rgb, pms, n, index)
 
 
 def open_authors(path: Path, root: zarr.Group, step_rate_hz: float) -> LayoutView:
@@ -214,20 +287,22 @@ def open_authors(path: Path, root: zarr.Group, step_rate_hz: float) -> LayoutVie
         raise DatasetError(f"dataset {str(path)!r}, key 'data': missing")
     ends = np.asarray(root["meta/episode_ends"][:])
     names = _episode_names(ends, root)
-    rows = [root["data"][k].shape[0] for k in root["data"].array_keys()]
-    _check_ends(path, ends, names, min(rows) if rows else 0)
+    n_arrays = [root["data"][k].shape[0] for k in root["data"].array_keys()]
+    _check_ends(path, ends, names, min(n_arrays) if n_arrays else 0)
     n = int(ends[-1])
+    starts = np.r_[0, ends[:-1]].astype(np.int64)
+    rows = _Rows(starts, ends.astype(np.int64), names)
 
     def ld(key: str, width: int) -> np.ndarray:
-        return _lowdim(root, key, n, path, width, names, ends).astype(np.float64)
+        return _lowdim(root, key, n, path, width, rows).astype(np.float64)
 
     fields: dict[str, Any] = {}
     disk_of: dict[str, str] = {}
-    for side, field in (("left", "T_left"), ("right", "T_right"), ("head", "T_head_camera")):
+    for side, field_name in (("left", "T_left"), ("right", "T_right"), ("head", "T_head_camera")):
         pos_key, rot_key = f"gripper_{side}_eef_pos", f"gripper_{side}_eef_rot_axis_angle"
         T = pose_from_pos_rotvec(ld(pos_key, 3), ld(rot_key, 3))
-        fields[field] = T if side == "head" else umi_tcp_to_robot(T, side)
-        disk_of[field] = pos_key
+        fields[field_name] = T if side == "head" else umi_tcp_to_robot(T, side)
+        disk_of[field_name] = pos_key
     fields["widths"] = np.concatenate(
         [ld("gripper_left_gripper_width", 1), ld("gripper_right_gripper_width", 1)], axis=1
     )
@@ -237,28 +312,27 @@ def open_authors(path: Path, root: zarr.Group, step_rate_hz: float) -> LayoutVie
         H = fields["T_head_camera"]
         fields["look_at"] = np.einsum("nij,nj->ni", H[:, :3, :3], p) + H[:, :3, 3]
         disk_of["look_at"] = "camera_head_lookatpoint"
-    starts = np.r_[0, ends[:-1]]
     step = np.arange(n) - np.repeat(starts, np.diff(np.r_[0, ends]))
     fields["timestamps_ns"] = np.round(step * (1e9 / step_rate_hz)).astype(np.int64)
     rgb = {cam: k for k, cam in AUTHORS_CAMERAS.items() if k in root["data"]}
     pms = {cam: k for k, cam in AUTHORS_POINTMAPS.items() if k in root["data"]}
-    _check_frames(root, rgb, n, path, "rgb")
-    _check_frames(root, pms, n, path, "pointmap")
+    _check_frames(root, rgb, dict.fromkeys(rgb.values(), n), path, "rgb")
+    _check_frames(root, pms, dict.fromkeys(pms.values(), n), path, "pointmap")
     steps = Steps(**fields)
-    _check_poses(steps, ends, names, disk_of)
+    _check_poses(steps, rows, disk_of)
     metas = [EpisodeMeta(name=nm, origin="human", extra={"layout": "authors", "source": str(path)}) for nm in names]
-    return LayoutView("authors", step_rate_hz, ends.astype(np.int64), metas, steps, rgb, pms)
+    return LayoutView("authors", step_rate_hz, starts, ends.astype(np.int64), metas, steps, rgb, pms, n)
 
 
 def open_layout(path: Path, root: zarr.Group, *, authors_step_rate_hz: float = 60.0) -> LayoutView:
-    from hommi.data.store import FORMAT, FORMAT_VERSION
+    from hommi.data.store import FORMAT, READABLE_VERSIONS
 
     attrs = dict(root.attrs.asdict())
     if attrs.get("format") == FORMAT:
-        if attrs.get("format_version") != FORMAT_VERSION:
+        if attrs.get("format_version") not in READABLE_VERSIONS:
             raise DatasetError(
                 f"dataset {str(path)!r}: format version {attrs.get('format_version')!r}, "
-                f"this code reads {FORMAT_VERSION}"
+                f"this code reads {', '.join(map(str, READABLE_VERSIONS))}"
             )
         if int(attrs.get("n_episodes", 0)) == 0:
             raise DatasetError(f"dataset {str(path)!r} has no committed episodes")

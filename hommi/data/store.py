@@ -1,42 +1,50 @@
 """The on-disk dataset: a zarr (format 2) replay buffer in the UMI / HoMMI layout, written atomically.
 
-Layout (``DatasetWriter``; a directory ``*.zarr`` or a single file ``*.zarr.zip``)::
+Layout, format version 2 (``DatasetWriter``; a directory ``*.zarr`` or a single file ``*.zarr.zip``)::
 
-    .zattrs                 {"format": "hommi-replay-buffer", "format_version": 1, "step_rate_hz": 60.0,
-                             "n_episodes": E, "n_steps": N, "keys": {...}, "episodes": [EpisodeMeta...]}
-    data/timestamp_ns       (N,)        int64
-    data/tcp_left_pose7     (N, 7)      float64  x y z qw qx qy qz (``common.geometry`` pose7), robot TCP axes
-    data/tcp_right_pose7    (N, 7)      float64
-    data/head_camera_pose7  (N, 7)      float64  head camera optical frame
-    data/head_pose7         (N, 7)      float64  optional: the head link (``Steps.T_head``)
-    data/gripper_widths     (N, 2)      float64  [left, right] (m)
-    data/look_at            (N, 3)      float64  optional: world frame (m)
-    data/rgb_<camera>       (N,H,W,3)   uint8    chunks (1,H,W,3), JPEG (imagecodecs ``imagecodecs_jpeg``)
-    data/pointmap_head      (N,h,w,3)   float16  chunks (1,h,w,3), Blosc zstd-5 bitshuffle, camera frame
-    meta/episode_ends       (E,)        int64    cumulative step counts (UMI's ReplayBuffer convention)
+    .zattrs                 {"format": "hommi-replay-buffer", "format_version": 2, "step_rate_hz": 60.0,
+                             "n_rows": R, "frame_rows": {"rgb_head": F, ...}, "keys": {...},
+                             "n_episodes": E, "episodes": [EpisodeMeta...], "ranges": [[start, end], ...]}
+    data/timestamp_ns       (R,)        int64
+    data/tcp_left_pose7     (R, 7)      float64  x y z qw qx qy qz (``common.geometry`` pose7), robot TCP axes
+    data/tcp_right_pose7    (R, 7)      float64
+    data/head_camera_pose7  (R, 7)      float64  head camera optical frame
+    data/head_pose7         (R, 7)      float64  optional: the head link (``Steps.T_head``)
+    data/gripper_widths     (R, 2)      float64  [left, right] (m)
+    data/look_at            (R, 3)      float64  optional: world frame (m)
+    data/rgb_<camera>       (F,H,W,3)   uint8    stored frames, chunks (1,H,W,3), JPEG (``imagecodecs_jpeg``)
+    data/pointmap_head      (F,h,w,3)   float16  chunks (1,h,w,3), Blosc zstd-5 bitshuffle, camera frame
+    index/<frame key>       (R,)        int64    row of ``data/<frame key>`` shown at each step
+
+Episode ``e`` is the step rows ``ranges[e]``; its frames are ``data/<key>[index/<key>[start:end]]``. The
+frame index is the authors' ``upsample_index`` made general: a 20 Hz camera in a 60 Hz robot run stores each
+frame once and its index repeats it over three steps (the sampler and the loader see 60 Hz steps either way).
+Format version 1 (the first writers: ``n_steps``, ``meta/episode_ends``, one frame per step, no index) is read
+as contiguous ranges with the identity index; appending to it writes version 2.
 
 **Commit point.** The root ``.zattrs`` (one file, replaced atomically by zarr's DirectoryStore) is the only
-record of what is committed: ``n_steps``, ``n_episodes``, the keys and the episode metadata. Arrays may be
-longer than ``n_steps`` while a writer is appending or after it died; readers only ever see ``[0, n_steps)``,
-and the next writer truncates the rest. A ``.zarr.zip`` is staged in a directory beside it and replaces the
-old file with ``os.replace`` at ``commit()``. So an interrupted or failed write leaves the dataset as it was.
-One writer at a time (``<path>.lock``, ``fcntl.flock``).
+record of what is committed: the row and frame counts, the keys, the episodes and their ranges. Arrays may be
+longer than their committed counts while a writer is appending or after it died; readers only ever see the
+committed rows, and the next writer truncates the rest. A ``.zarr.zip`` is staged in a directory beside it
+and replaces the old file with ``os.replace`` at ``commit()``. So an interrupted or failed write leaves the
+dataset as it was. One writer at a time (``<path>.lock``, ``fcntl.flock``).
 
-**Step rate.** A dataset has one step rate (``step_rate_hz``; human demos 60, robot runs 20). The loader
+**Step rate.** A dataset has one step rate (``step_rate_hz``; human demos and robot runs 60 Hz). The loader
 derives its stride from it (``stride = step_rate_hz / policy rate``, an integer). Each episode's median step
 interval must match it within 5 %.
 
-**Image codec.** JPEG q95 by default (``ImageCodec``): ~0.2 ms to encode a 224^2 frame against ~15 ms for the
-authors' JPEG-XL q99 (notes-data.md section 9), which is what keeps the ingest near the video-decode rate; JPEG
-also decodes ~5x faster in the loader. JPEG-XL (lossy, ``numthreads=1``) is available for writing and is
-always readable (the authors' files). **zarr 2.18** (not 3): the authors' format, and measured here 1.5-2.4x
-faster random frame reads (224^2 JPEG 0.46 vs 1.1 ms, 512^2 f16 Blosc 1.6 vs 2.9 ms, low-dim row 0.04 vs 0.22
-ms); zarr 3 reads and writes the same v2 files (round trip tested), so a later move is a reader change.
+**Image codec.** JPEG q95 by default (``frame_codec.ImageCodec``): ~0.2 ms to encode a 224^2 frame against
+~15 ms for the authors' JPEG-XL q99 (notes-data.md section 9), which is what keeps the ingest near the
+video-decode rate; JPEG also decodes ~5x faster in the loader. JPEG-XL (lossy, ``numthreads=1``) is available
+for writing and is always readable (the authors' files). **zarr 2.18** (not 3): the authors' format, and
+measured here 1.5-2.4x faster random frame reads (224^2 JPEG 0.46 vs 1.1 ms, 512^2 f16 Blosc 1.6 vs 2.9 ms,
+low-dim row 0.04 vs 0.22 ms); zarr 3 reads and writes the same v2 files (round trip tested), so a later move
+is a reader change.
 
 ``Dataset`` reads both this layout and the authors' ``dataset.zarr.zip`` (``hommi.data.layouts``), validates
-keys, shapes, dtypes and finiteness on open (naming the episode and key), keeps the low-dim arrays in memory
-and reads frames lazily; it opens its store once per process, so forked loader workers never share a zip
-handle (the ``Bad CRC-32`` trap).
+keys, shapes, dtypes, finiteness and the frame index on open (naming the episode and key), keeps the low-dim
+arrays and the index in memory and reads frames lazily; it opens its store once per process, so forked loader
+workers never share a zip handle (the ``Bad CRC-32`` trap).
 """
 
 from __future__ import annotations
@@ -52,21 +60,20 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-import numcodecs
 import numpy as np
 import zarr
-from imagecodecs.numcodecs import Jpeg, Jpegxl, register_codecs
 
 from common.code_version import code_version
 from common.geometry import T_to_pose7
 from hommi.data.episode import DatasetError, Episode, EpisodeMeta, Steps, check_steps
-
-register_codecs()  # the authors' imagecodecs_jpegxl and our imagecodecs_jpeg must be known before any read
+from hommi.data.frame_codec import POINTMAP_CODEC, FrameCodecError, ImageCodec, decode_chunk
 
 FORMAT = "hommi-replay-buffer"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+READABLE_VERSIONS = (1, 2)
 STEP_RATE_TOLERANCE = 0.05
 LOWDIM_CHUNK_BYTES = 1 << 20
+INDEX_GROUP = "index"
 
 #: Low-dim keys: on-disk name -> (Steps field, trailing shape, dtype, required)
 LOWDIM: dict[str, tuple[str, tuple[int, ...], str, bool]] = {
@@ -83,24 +90,18 @@ RGB_PREFIX = "rgb_"
 POINTMAP_PREFIX = "pointmap_"
 
 
-@dataclass(frozen=True)
-class ImageCodec:
-    """How RGB frames are compressed when written (reading accepts any registered codec)."""
-
-    kind: Literal["jpeg", "jpegxl"] = "jpeg"
-    quality: int = 95
-
-    def make(self) -> numcodecs.abc.Codec:
-        if self.kind == "jpeg":
-            return Jpeg(level=self.quality)
-        return Jpegxl(level=self.quality, lossless=False, numthreads=1)
-
-
-POINTMAP_CODEC = numcodecs.Blosc(cname="zstd", clevel=5, shuffle=numcodecs.Blosc.BITSHUFFLE)
-
-
 def is_zip(path: str | Path) -> bool:
     return str(path).endswith(".zip")
+
+
+def is_frame_key(key: str) -> bool:
+    return key.startswith((RGB_PREFIX, POINTMAP_PREFIX))
+
+
+def frame_key(steps_key: str) -> str:
+    """``Steps.frame_index`` key ('rgb/head', 'pointmap/head') -> on-disk key ('rgb_head', 'pointmap_head')."""
+    kind, cam = steps_key.split("/", 1)
+    return (RGB_PREFIX if kind == "rgb" else POINTMAP_PREFIX) + cam
 
 
 # --------------------------------------------------------------------------------------------- writing
@@ -110,8 +111,9 @@ def _pose7(T: np.ndarray) -> np.ndarray:
     return np.asarray(T_to_pose7(np.asarray(T, dtype=np.float64)), dtype=np.float64)
 
 
-def steps_to_columns(s: Steps) -> dict[str, np.ndarray]:
-    """The on-disk arrays of ``s`` (key -> array with N rows)."""
+def steps_to_columns(s: Steps) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """(the on-disk arrays of ``s``: key -> array, N rows for low-dim keys and one row per given frame;
+    the given frame indices: frame key -> (N,) episode-local frame numbers)."""
     cols: dict[str, np.ndarray] = {
         "timestamp_ns": np.asarray(s.timestamps_ns, dtype=np.int64),
         "tcp_left_pose7": _pose7(s.T_left),
@@ -127,11 +129,25 @@ def steps_to_columns(s: Steps) -> dict[str, np.ndarray]:
         cols[RGB_PREFIX + cam] = np.asarray(img, dtype=np.uint8)
     for cam, pm in s.pointmaps.items():
         cols[POINTMAP_PREFIX + cam] = np.asarray(pm, dtype=np.float16)
-    return cols
+    index = {frame_key(k): np.asarray(v, dtype=np.int64) for k, v in s.frame_index.items()}
+    return cols, index
 
 
-def _key_spec(key: str, a: np.ndarray) -> dict[str, Any]:
+def _key_spec(a: np.ndarray) -> dict[str, Any]:
     return {"shape": list(a.shape[1:]), "dtype": str(a.dtype)}
+
+
+@dataclass
+class _Entry:
+    """One episode of the list the next commit writes: its metadata (JSON) and step rows [start, end)."""
+
+    meta: dict[str, Any]
+    start: int
+    end: int
+
+    @property
+    def name(self) -> str:
+        return str(self.meta["name"])
 
 
 class _Lock:
@@ -158,12 +174,17 @@ class _Lock:
 
 class EpisodeAppender:
     """Streams one episode's steps into the writer (``DatasetWriter.open_episode``); nothing is visible to
-    readers before ``DatasetWriter.commit()``. Use as a context manager: an exception discards the episode."""
+    readers before ``DatasetWriter.commit()``. Use as a context manager: an exception discards the episode.
+
+    A chunk's frames are one per step, or, for the keys in ``Steps.frame_index``, only the chunk's new frames
+    (appended to the episode's frames of that key) with each step's episode-local frame number: a frame an
+    earlier chunk stored can be shown again without storing it again."""
 
     def __init__(self, writer: DatasetWriter, meta: EpisodeMeta) -> None:
         self.writer = writer
         self.meta = meta
         self.n = 0
+        self.frames: dict[str, int] = {}  # frame key -> frames stored for this episode so far
         self._last_ts: int | None = None
         self._closed = False
 
@@ -178,7 +199,8 @@ class EpisodeAppender:
             raise DatasetError(
                 f"episode {self.meta.name!r}, key 'timestamps_ns': chunk starts at or before the last step"
             )
-        self.writer._append_columns(self.meta.name, steps_to_columns(steps))
+        cols, index = steps_to_columns(steps)
+        self.writer._append_columns(self, cols, index)
         self._last_ts = int(ts[-1])
         self.n += len(steps)
 
@@ -243,7 +265,9 @@ class DatasetWriter:
                 shutil.rmtree(old, ignore_errors=True)  # a dead writer's stage (we hold the lock)
             store_dir = self._stage
             if self.path.exists():
-                Dataset(self.path)  # refuse to extend a broken file
+                attrs = read_json_attrs(self.path)
+                if int(attrs.get("n_episodes", 0)):
+                    Dataset(self.path)  # refuse to extend a broken file
                 with zipfile.ZipFile(self.path) as zf:
                     zf.extractall(store_dir)
         else:
@@ -259,52 +283,88 @@ class DatasetWriter:
                 "format": FORMAT,
                 "format_version": FORMAT_VERSION,
                 "step_rate_hz": float(step_rate_hz),
-                "n_episodes": 0,
-                "n_steps": 0,
+                "n_rows": 0,
+                "frame_rows": {},
                 "keys": {},
+                "n_episodes": 0,
                 "episodes": [],
+                "ranges": [],
                 "info": info,
             }
             self.root.require_group("data")
             self.root.require_group("meta")
             self.root.attrs.put(attrs)
-        elif attrs.get("format") != FORMAT or attrs.get("format_version") != FORMAT_VERSION:
+        elif attrs.get("format") != FORMAT or attrs.get("format_version") not in READABLE_VERSIONS:
             raise DatasetError(
                 f"dataset {str(self.path)!r} has format {attrs.get('format')!r} v{attrs.get('format_version')!r}; "
-                f"only {FORMAT!r} v{FORMAT_VERSION} can be appended to"
+                f"only {FORMAT!r} v{'/'.join(map(str, READABLE_VERSIONS))} can be appended to"
             )
         elif step_rate_hz is not None and abs(float(attrs["step_rate_hz"]) - float(step_rate_hz)) > 1e-9:
             raise DatasetError(
                 f"dataset {str(self.path)!r} has step_rate_hz {attrs['step_rate_hz']}, writer asked for {step_rate_hz}"
             )
-        self._attrs = attrs
+        self.root.require_group(INDEX_GROUP)
         self.step_rate_hz = float(attrs["step_rate_hz"])
-        self._committed_steps = int(attrs["n_steps"])
         self._keys: dict[str, dict[str, Any]] = dict(attrs["keys"])
-        self._episodes: list[dict[str, Any]] = list(attrs["episodes"])
-        self._ends: list[int] = (
-            [int(e) for e in self.root["meta/episode_ends"][: int(attrs["n_episodes"])]]
-            if "meta/episode_ends" in self.root
-            else []
-        )
-        self._truncate(self._committed_steps)
-        self._n = self._committed_steps  # steps written (committed + staged)
-        self._staged: list[tuple[dict[str, Any], int]] = []
+        if attrs["format_version"] == 1:
+            self._open_v1(attrs)
+        else:
+            self._committed_rows = int(attrs["n_rows"])
+            self._committed_frames = {k: int(v) for k, v in attrs["frame_rows"].items()}
+            self._committed = [
+                _Entry(dict(m), int(a), int(b)) for m, (a, b) in zip(attrs["episodes"], attrs["ranges"], strict=True)
+            ]
+        self._attrs = attrs
+        self._truncate(self._committed_rows, self._committed_frames)
+        self._n = self._committed_rows  # step rows written (committed + staged)
+        self._nf = dict(self._committed_frames)  # frame rows written per frame key
+        self._live = list(self._committed)  # the episode list the next commit writes
+        self._dirty = False
         self._staged_keys: dict[str, dict[str, Any]] = {}
         self._current: EpisodeAppender | None = None
         self._current_start = self._n
-        self._names = {e["name"] for e in self._episodes}
+        self._current_frames = dict(self._nf)
 
-    def _truncate(self, n: int) -> None:
-        data = self.root["data"]
-        for key in list(data.array_keys()):
-            arr = data[key]
-            if key not in self._keys:
-                del data[key]  # created by a writer that never committed
-            elif arr.shape[0] != n:
-                arr.resize((n, *arr.shape[1:]))
+    def _open_v1(self, attrs: dict[str, Any]) -> None:
+        """A version-1 dataset: contiguous episodes, one frame per step. Its index arrays (the identity) are
+        written now, invisible to readers until a commit makes the dataset version 2."""
+        n, n_ep = int(attrs["n_steps"]), int(attrs["n_episodes"])
+        ends = [int(e) for e in self.root["meta/episode_ends"][:n_ep]] if "meta/episode_ends" in self.root else []
+        starts = [0, *ends[:-1]]
+        self._committed_rows = n
+        self._committed_frames = {k: n for k in self._keys if is_frame_key(k)}
+        self._committed = [
+            _Entry(dict(m), a, b) for m, a, b in zip(attrs["episodes"][:n_ep], starts, ends, strict=True)
+        ]
+        index = self.root[INDEX_GROUP]
+        for key in self._committed_frames:
+            if key in index:
+                del index[key]
+            self._create_index(key, np.arange(n, dtype=np.int64))
+
+    def _create_index(self, key: str, rows: np.ndarray) -> zarr.Array:
+        chunk = max(1, LOWDIM_CHUNK_BYTES // 8)
+        return self.root[INDEX_GROUP].array(key, rows, chunks=(chunk,), dtype=np.int64, compressor=None)
+
+    def _truncate(self, rows: int, frames: Mapping[str, int]) -> None:
+        """Drop what no commit refers to: arrays of uncommitted keys, rows past the committed counts."""
+        for group in ("data", INDEX_GROUP):
+            g = self.root[group]
+            for key in list(g.array_keys()):
+                arr = g[key]
+                if key not in self._keys or (group == INDEX_GROUP and not is_frame_key(key)):
+                    del g[key]  # created by a writer that never committed
+                    continue
+                want = frames[key] if group == "data" and is_frame_key(key) else rows
+                if arr.shape[0] != want:
+                    arr.resize((want, *arr.shape[1:]))
 
     # ------------------------------------------------------------------------------------------ episodes
+
+    @property
+    def episode_names(self) -> list[str]:
+        """The episodes the next commit writes, in order."""
+        return [e.name for e in self._live]
 
     def add_episode(self, episode: Episode) -> None:
         """Stage a whole in-memory episode (validated first)."""
@@ -316,15 +376,20 @@ class DatasetWriter:
         """Start streaming an episode (``append`` chunks of ``Steps``, then ``close``)."""
         if self._current is not None:
             raise DatasetError(f"episode {self._current.meta.name!r} is still open; close it first")
-        if meta.name in self._names:
+        if meta.name in self.episode_names:
             raise DatasetError(f"episode {meta.name!r}: the dataset already has an episode of that name")
         self._current = EpisodeAppender(self, meta)
         self._current_start = self._n
+        self._current_frames = dict(self._nf)
         return self._current
+
+    def _spec(self) -> dict[str, dict[str, Any]]:
+        """The keys every episode must have: the committed ones, else those of the first staged chunk."""
+        return self._keys or self._staged_keys
 
     def _array_for(self, episode: str, key: str, a: np.ndarray) -> zarr.Array:
         data = self.root["data"]
-        spec = _key_spec(key, a)
+        spec = _key_spec(a)
         want = self._spec().get(key)
         if want is not None and want != spec:
             raise DatasetError(
@@ -341,33 +406,63 @@ class DatasetWriter:
         else:
             row = max(1, int(np.prod(tail, dtype=np.int64)) * a.dtype.itemsize)
             chunks, comp = (max(1, LOWDIM_CHUNK_BYTES // row), *tail), None
-        return data.create(key, shape=(self._n, *tail), chunks=chunks, dtype=a.dtype, compressor=comp)
+        rows = self._nf.get(key, 0) if is_frame_key(key) else self._n
+        if is_frame_key(key):
+            self._nf.setdefault(key, rows)
+            self._current_frames.setdefault(key, rows)
+            if key not in self.root[INDEX_GROUP]:
+                self._create_index(key, np.zeros(self._n, dtype=np.int64))
+        return data.create(key, shape=(rows, *tail), chunks=chunks, dtype=a.dtype, compressor=comp)
 
-    def _spec(self) -> dict[str, dict[str, Any]]:
-        """The keys every episode must have: the committed ones, else those of the first staged chunk."""
-        return self._keys or self._staged_keys
-
-    def _append_columns(self, episode: str, cols: dict[str, np.ndarray]) -> None:
-        n = next(iter(cols.values())).shape[0]
+    def _append_columns(self, app: EpisodeAppender, cols: dict[str, np.ndarray], index: dict[str, np.ndarray]) -> None:
+        episode = app.meta.name
+        n = cols["timestamp_ns"].shape[0]
         spec = self._spec()
         if spec and set(cols) != set(spec):
             missing, extra = sorted(set(spec) - set(cols)), sorted(set(cols) - set(spec))
             raise DatasetError(
                 f"episode {episode!r}: keys differ from the dataset's (missing {missing}, extra {extra})"
             )
+        # validate everything before writing anything
         arrays = {k: self._array_for(episode, k, a) for k, a in cols.items()}
+        rows_of: dict[str, np.ndarray] = {}
+        for k, a in cols.items():
+            if not is_frame_key(k):
+                continue
+            before = app.frames.get(k, 0)
+            local = index.get(k)
+            if local is None:
+                local = before + np.arange(n, dtype=np.int64)
+            elif local.size and (local.min() < 0 or local.max() >= before + a.shape[0]):
+                raise DatasetError(
+                    f"episode {episode!r}, key {k!r}: frame index values in [{int(local.min())}, {int(local.max())}], "
+                    f"the episode has {before + a.shape[0]} frames so far"
+                )
+            rows_of[k] = self._current_frames[k] + local
         for k, a in cols.items():
             arr = arrays[k]
-            if arr.shape[0] != self._n:
-                arr.resize((self._n, *arr.shape[1:]))
-            arr.append(a, axis=0)
+            if is_frame_key(k):
+                if arr.shape[0] != self._nf[k]:
+                    arr.resize((self._nf[k], *arr.shape[1:]))
+                arr.append(a, axis=0)
+                self._nf[k] += a.shape[0]
+                app.frames[k] = app.frames.get(k, 0) + a.shape[0]
+                idx = self.root[INDEX_GROUP][k]
+                if idx.shape[0] != self._n:
+                    idx.resize((self._n,))
+                idx.append(rows_of[k])
+            else:
+                if arr.shape[0] != self._n:
+                    arr.resize((self._n, *arr.shape[1:]))
+                arr.append(a, axis=0)
         if not spec:
-            self._staged_keys = {k: _key_spec(k, a) for k, a in cols.items()}
+            self._staged_keys = {k: _key_spec(a) for k, a in cols.items()}
         self._n += n
 
     def _finish_episode(self, app: EpisodeAppender) -> None:
         self._current = None
         if app.n == 0:
+            self._drop_current()
             raise DatasetError(f"episode {app.meta.name!r}: has no steps")
         ts = self.root["data/timestamp_ns"][self._current_start : self._n]
         if ts.shape[0] > 1:
@@ -382,13 +477,15 @@ class DatasetWriter:
         meta = app.meta.model_dump(mode="json")
         if not meta["code_version"]:
             meta["code_version"] = code_version()
-        self._staged.append((meta, self._n))
-        self._names.add(app.meta.name)
+        self._live.append(_Entry(meta, self._current_start, self._n))
+        self._dirty = True
 
     def _drop_current(self) -> None:
         self._n = self._current_start
-        if not self._staged and not self._keys:
+        self._nf = dict(self._current_frames)
+        if not self._keys and not self._live:
             self._staged_keys = {}
+            self._nf = {}
         self._truncate_staged()
 
     def _discard_episode(self, app: EpisodeAppender) -> None:
@@ -396,11 +493,18 @@ class DatasetWriter:
         self._drop_current()
 
     def _truncate_staged(self) -> None:
-        data = self.root["data"]
-        for key in list(data.array_keys()):
-            arr = data[key]
-            if arr.shape[0] > self._n:
-                arr.resize((self._n, *arr.shape[1:]))
+        """Cut every array back to what has been written (committed + closed episodes)."""
+        keys = self._keys or self._staged_keys
+        for group in ("data", INDEX_GROUP):
+            g = self.root[group]
+            for key in list(g.array_keys()):
+                if key not in keys:
+                    del g[key]
+                    continue
+                arr = g[key]
+                want = self._nf.get(key, 0) if group == "data" and is_frame_key(key) else self._n
+                if arr.shape[0] > want:
+                    arr.resize((want, *arr.shape[1:]))
 
     # ------------------------------------------------------------------------------------------ commit
 
@@ -408,31 +512,31 @@ class DatasetWriter:
         """Make every closed episode visible (atomically); an open episode stays staged."""
         if self._current is not None:
             raise DatasetError(f"episode {self._current.meta.name!r} is still open; close it before commit()")
-        if not self._staged:
+        if not self._dirty:
             if self._stage is not None and not self.path.exists():
                 self._write_zip()
             return
-        end = self._staged[-1][1]
-        keys = self._spec()
-        for meta, e in self._staged:
-            self._episodes.append(meta)
-            self._ends.append(e)
-        meta_group = self.root["meta"]
-        ends = np.asarray(self._ends, dtype=np.int64)
-        if "episode_ends" in meta_group:
-            arr = meta_group["episode_ends"]
-            arr.resize(ends.shape)
-            arr[:] = ends
-        else:
-            meta_group.array("episode_ends", ends, chunks=(max(1, ends.shape[0]),), compressor=None)
+        keys = dict(self._spec())
         self._truncate_staged()
-        attrs = dict(self._attrs)
-        attrs.update(n_episodes=len(self._ends), n_steps=int(end), keys=keys, episodes=self._episodes)
+        attrs = {k: v for k, v in self._attrs.items() if k not in ("n_steps",)}
+        attrs.update(
+            format_version=FORMAT_VERSION,
+            n_rows=int(self._n),
+            frame_rows={k: int(self._nf[k]) for k in keys if is_frame_key(k)},
+            keys=keys,
+            n_episodes=len(self._live),
+            episodes=[e.meta for e in self._live],
+            ranges=[[e.start, e.end] for e in self._live],
+        )
         self.root.attrs.put(attrs)  # the commit point (directory store: one atomic file replace)
+        if "episode_ends" in self.root["meta"]:
+            del self.root["meta/episode_ends"]  # version 1's episode list, superseded by the ranges above
         self._attrs = attrs
-        self._keys = dict(keys)
-        self._committed_steps = int(end)
-        self._staged = []
+        self._keys = keys
+        self._committed_rows = self._n
+        self._committed_frames = dict(attrs["frame_rows"])
+        self._committed = list(self._live)
+        self._dirty = False
         if self._stage is not None:
             self._write_zip()
 
@@ -453,10 +557,12 @@ class DatasetWriter:
     def abort(self) -> None:
         """Drop everything staged since the last commit."""
         self._current = None
-        self._staged = []
+        self._live = list(self._committed)
+        self._dirty = False
         self._staged_keys = {}
-        self._n = self._committed_steps
-        self._truncate(self._committed_steps)
+        self._n = self._committed_rows
+        self._nf = dict(self._committed_frames)
+        self._truncate(self._committed_rows, self._committed_frames)
 
     def close(self) -> None:
         if self._stage is not None:
@@ -477,7 +583,7 @@ class DatasetWriter:
 
     @property
     def n_episodes(self) -> int:
-        return len(self._ends)
+        return len(self._live)
 
 
 # --------------------------------------------------------------------------------------------- reading
@@ -486,8 +592,8 @@ class DatasetWriter:
 @dataclass(frozen=True)
 class EpisodeInfo:
     index: int
-    start: int
-    end: int
+    start: int  # first step row
+    end: int  # one past the last step row
     meta: EpisodeMeta
 
     def __len__(self) -> int:
@@ -497,9 +603,9 @@ class EpisodeInfo:
 class Dataset:
     """A read-only dataset (this layout or the authors'); validated on open.
 
-    ``low_dim`` holds every low-dim field as ``Steps`` arrays over all N steps (poses as 4x4); frames are read
-    per step with ``frames(key, index)``. ``steps(i0, i1)`` / ``episode(e)`` load whole ranges (small data,
-    tests, tools).
+    ``low_dim`` holds every low-dim field as ``Steps`` arrays over all step rows (poses as 4x4); episode ``e``
+    is the rows ``episodes[e].start .. end``. Frames are read per step row with ``frame(kind, camera, row)``
+    (through the frame index). ``steps(i0, i1)`` / ``episode(e)`` load whole ranges (small data, tests, tools).
     """
 
     def __init__(self, path: str | Path, *, authors_step_rate_hz: float = 60.0) -> None:
@@ -510,13 +616,13 @@ class Dataset:
         self._root: zarr.Group | None = None
         self.layout = open_layout(self.path, self._open_root(), authors_step_rate_hz=authors_step_rate_hz)
         self.step_rate_hz = self.layout.step_rate_hz
-        self.episode_ends = self.layout.episode_ends
+        lay = self.layout
         self.episodes = [
             EpisodeInfo(i, int(s), int(e), m)
-            for i, (s, e, m) in enumerate(
-                zip(np.r_[0, self.episode_ends[:-1]], self.episode_ends, self.layout.episode_meta, strict=True)
-            )
+            for i, (s, e, m) in enumerate(zip(lay.episode_starts, lay.episode_ends, lay.episode_meta, strict=True))
         ]
+        self._by_start = np.argsort(lay.episode_starts, kind="stable")
+        self._starts_sorted = lay.episode_starts[self._by_start]
         self.low_dim: Steps = self.layout.low_dim
 
     # ------------------------------------------------------------------------------------------ store
@@ -549,7 +655,13 @@ class Dataset:
     # ------------------------------------------------------------------------------------------ access
 
     def __len__(self) -> int:
-        return int(self.episode_ends[-1]) if len(self.episode_ends) else 0
+        """Steps in episodes (the rows of deleted or replaced episodes do not count)."""
+        return int(sum(len(e) for e in self.episodes))
+
+    @property
+    def n_rows(self) -> int:
+        """Step rows stored (``len(self)`` plus the rows of deleted or replaced episodes)."""
+        return self.layout.n_rows
 
     @property
     def n_episodes(self) -> int:
@@ -566,30 +678,51 @@ class Dataset:
     def frame_shape(self, kind: Literal["rgb", "pointmap"], camera: str) -> tuple[int, ...]:
         return tuple(self._array(kind, camera).shape[1:])
 
-    def episode_of(self, index: int) -> EpisodeInfo:
-        return self.episodes[int(np.searchsorted(self.episode_ends, index, side="right"))]
+    def n_frames(self, kind: Literal["rgb", "pointmap"], camera: str) -> int:
+        """Distinct frames the episodes show (a 20 Hz camera in a 60 Hz episode: a third of its steps)."""
+        index = self.layout.frame_index.get(self._key(kind, camera))
+        if index is None:
+            return len(self)
+        return int(sum(np.unique(index[e.start : e.end]).size for e in self.episodes))
 
-    def _array(self, kind: Literal["rgb", "pointmap"], camera: str) -> zarr.Array:
+    def episode_of(self, row: int) -> EpisodeInfo:
+        """The episode holding step row ``row``."""
+        k = int(np.searchsorted(self._starts_sorted, row, side="right")) - 1
+        if k >= 0:
+            ep = self.episodes[int(self._by_start[k])]
+            if ep.start <= row < ep.end:
+                return ep
+        raise DatasetError(f"dataset {str(self.path)!r}: step row {row} belongs to no episode")
+
+    def _key(self, kind: Literal["rgb", "pointmap"], camera: str) -> str:
         keys = self.layout.rgb_keys if kind == "rgb" else self.layout.pointmap_keys
         if camera not in keys:
             raise DatasetError(f"dataset {str(self.path)!r} has no {kind} for camera {camera!r}; has {sorted(keys)}")
-        return self._open_root()["data"][keys[camera]]
+        return keys[camera]
 
-    def frame(self, kind: Literal["rgb", "pointmap"], camera: str, index: int) -> np.ndarray:
-        """One decoded frame (H, W, 3): uint8 RGB, or float32 pointmap (camera frame)."""
+    def _array(self, kind: Literal["rgb", "pointmap"], camera: str) -> zarr.Array:
+        return self._open_root()["data"][self._key(kind, camera)]
+
+    def frame_row(self, kind: Literal["rgb", "pointmap"], camera: str, row: int) -> int:
+        """The stored frame shown at step row ``row``."""
+        index = self.layout.frame_index.get(self._key(kind, camera))
+        return int(row) if index is None else int(index[row])
+
+    def frame(self, kind: Literal["rgb", "pointmap"], camera: str, row: int) -> np.ndarray:
+        """The decoded frame (H, W, 3) at step row ``row``: uint8 RGB, or float32 pointmap (camera frame)."""
         arr = self._array(kind, camera)
         try:
-            out = _read_row(arr, int(index))
+            out = _read_row(arr, self.frame_row(kind, camera, row))
         except DatasetError as e:
-            ep = self.episode_of(index)
-            raise DatasetError(f"episode {ep.meta.name!r}, key {arr.path!r}, step {index - ep.start}: {e}") from None
+            ep = self.episode_of(row)
+            raise DatasetError(f"episode {ep.meta.name!r}, key {arr.path!r}, step {row - ep.start}: {e}") from None
         return out if kind == "rgb" else out.astype(np.float32)
 
-    def frames(self, kind: Literal["rgb", "pointmap"], camera: str, indices: Sequence[int]) -> np.ndarray:
-        return np.stack([self.frame(kind, camera, i) for i in indices])
+    def frames(self, kind: Literal["rgb", "pointmap"], camera: str, rows: Sequence[int]) -> np.ndarray:
+        return np.stack([self.frame(kind, camera, i) for i in rows])
 
     def steps(self, i0: int, i1: int, *, cameras: Sequence[str] | None = None) -> Steps:
-        """Steps [i0, i1) with their frames (``cameras``: RGB cameras to load; None = all)."""
+        """Step rows [i0, i1) with their frames, one per step (``cameras``: RGB cameras to load; None = all)."""
         idx = range(i0, i1)
         ld = self.low_dim
         cams = self.cameras if cameras is None else tuple(cameras)
@@ -614,16 +747,21 @@ class Dataset:
             yield self.episode(e)
 
     def validate_frames(self) -> None:
-        """Decode every frame of every camera (slow; ``Dataset(...)`` already checks everything else)."""
+        """Decode every stored frame an episode shows (slow; ``Dataset(...)`` already checks everything else)."""
         for cams, kind in ((self.cameras, "rgb"), (self.pointmap_cameras, "pointmap")):
             for cam in cams:
-                for i in range(len(self)):
-                    f = self.frame(kind, cam, i)  # type: ignore[arg-type]
-                    if kind == "pointmap" and not np.isfinite(f).all():
-                        ep = self.episode_of(i)
-                        raise DatasetError(
-                            f"episode {ep.meta.name!r}, key 'pointmap/{cam}', step {i - ep.start}: NaN or inf"
-                        )
+                for ep in self.episodes:
+                    seen: set[int] = set()
+                    for i in range(ep.start, ep.end):
+                        r = self.frame_row(kind, cam, i)  # type: ignore[arg-type]
+                        if r in seen:
+                            continue
+                        seen.add(r)
+                        f = self.frame(kind, cam, i)  # type: ignore[arg-type]
+                        if kind == "pointmap" and not np.isfinite(f).all():
+                            raise DatasetError(
+                                f"episode {ep.meta.name!r}, key 'pointmap/{cam}', step {i - ep.start}: NaN or inf"
+                            )
 
 
 def _read_row(arr: zarr.Array, i: int) -> np.ndarray:
@@ -641,11 +779,9 @@ def _read_row(arr: zarr.Array, i: int) -> np.ndarray:
     except (zipfile.BadZipFile, OSError, zlib_error()) as e:
         raise DatasetError(f"cannot read the chunk: {e}") from None
     try:
-        dec = arr.compressor.decode(raw) if arr.compressor is not None else raw
-        out = np.frombuffer(dec, dtype=arr.dtype) if not isinstance(dec, np.ndarray) else dec
-        return out.reshape(arr.shape[1:]).astype(arr.dtype, copy=False)
-    except Exception as e:  # codecs raise their own error types (imagecodecs.JpegError, RuntimeError, ...)
-        raise DatasetError(f"cannot decode the chunk ({type(e).__name__}: {e})") from None
+        return decode_chunk(arr.compressor, raw, arr.shape[1:], arr.dtype)
+    except FrameCodecError as e:
+        raise DatasetError(str(e)) from None
 
 
 def zlib_error() -> type[Exception]:
@@ -666,13 +802,14 @@ def read_json_attrs(path: str | Path) -> dict[str, Any]:
 __all__ = [
     "FORMAT",
     "FORMAT_VERSION",
+    "INDEX_GROUP",
     "LOWDIM",
-    "POINTMAP_CODEC",
     "Dataset",
     "DatasetWriter",
     "EpisodeAppender",
     "EpisodeInfo",
-    "ImageCodec",
+    "frame_key",
+    "is_frame_key",
     "read_json_attrs",
     "steps_to_columns",
 ]

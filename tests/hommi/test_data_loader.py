@@ -17,6 +17,7 @@ from hommi.data.store import Dataset, DatasetWriter
 from hommi.data.synthetic import synthetic_episode
 from hommi.make_checkpoint import make_random_checkpoint
 from hommi.representation.frames import reference_frame
+from tests.hommi.held_frames import append_indexed, held_frames
 
 NEXT = SamplerConfig(query_period_s=1 / 60)
 
@@ -82,13 +83,33 @@ def small_cfg(name: str = "tiny") -> PolicyConfig:
     return _update(get_config(name), model={"wrist": {"image_size": 32}, "head": {"image_size": 64, "num_tokens": 8}})
 
 
+def _episodes() -> list:
+    return [synthetic_episode(120, seed=s, wrist_size=32, head_size=64, pointmap_size=128) for s in range(3)]
+
+
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
     path = tmp_path_factory.mktemp("ds") / "d.zarr"
     with DatasetWriter(path, step_rate_hz=60.0) as w:
-        for s in range(3):
-            w.add_episode(synthetic_episode(120, seed=s, wrist_size=32, head_size=64, pointmap_size=128))
+        for ep in _episodes():
+            w.add_episode(ep)
     return path
+
+
+@pytest.fixture(scope="module")
+def held_datasets(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """The same episodes with 20 Hz frames over 60 Hz steps (a robot run's cameras): (one frame stored per
+    step, repeating; each frame stored once with the frame index)."""
+    root = tmp_path_factory.mktemp("held")
+    held = [held_frames(ep) for ep in _episodes()]
+    with DatasetWriter(root / "repeated.zarr", step_rate_hz=60.0) as w:
+        for ep, _ in held:
+            w.add_episode(ep)
+    with DatasetWriter(root / "indexed.zarr", step_rate_hz=60.0) as w:
+        for ep, shown in held:
+            with w.open_episode(ep.meta) as app:
+                append_indexed(app, ep, shown, chunk=50)
+    return root / "repeated.zarr", root / "indexed.zarr"
 
 
 def test_samples_are_in_the_latest_left_gripper_frame(dataset: Path) -> None:
@@ -107,11 +128,30 @@ def test_samples_are_in_the_latest_left_gripper_frame(dataset: Path) -> None:
     assert sample["rgb/wrist_left"].shape == (2, 32, 32, 3) and sample["rgb/head"].shape == (2, 64, 64, 3)
 
 
-def test_train_and_serve_build_identical_model_inputs(dataset: Path, tmp_path: Path) -> None:
+def test_frame_index_gives_the_training_set_the_same_samples(held_datasets: tuple[Path, Path]) -> None:
+    repeated, indexed = held_datasets
+    cfg = small_cfg()
+    a, b = (TrainingSet([str(p)], cfg.model, NEXT.model_copy(update={"val_ratio": 0.0})) for p in (repeated, indexed))
+    assert Dataset(indexed).n_frames("rgb", "head") == 3 * 40 and Dataset(repeated).n_frames("rgb", "head") == 360
+    assert len(a.split.train) == len(b.split.train) > 0
+    for i in range(0, len(a.split.train), 7):
+        sa, sb = a.sample(a.split.train, i), b.sample(b.split.train, i)
+        assert sa.keys() == sb.keys()
+        for k in sa:
+            np.testing.assert_array_equal(sa[k], sb[k], err_msg=f"sample {i}, {k}")
+
+
+@pytest.mark.parametrize("which", ["per_step", "indexed"])
+def test_train_and_serve_build_identical_model_inputs(
+    which: str, dataset: Path, held_datasets: tuple[Path, Path], tmp_path: Path
+) -> None:
     """One episode through the dataset path and through the policy server backend's path (an
     ObservationWindow as the bridge would send it: model-size images, the 512-like pointmap
-    nearest-downsampled to one point per patch) gives identical model inputs."""
+    nearest-downsampled to one point per patch) gives identical model inputs; also for a dataset whose
+    frames go through the frame index (a robot run's 20 Hz cameras)."""
     from services.policy_server.backends.hommi import make_backend
+
+    dataset = dataset if which == "per_step" else held_datasets[1]
 
     cfg = small_cfg()
     ts = TrainingSet([str(dataset)], cfg.model, NEXT.model_copy(update={"val_ratio": 0.0}))

@@ -15,10 +15,12 @@ import zarr
 from imagecodecs.numcodecs import Jpegxl
 
 from hommi.data.conventions import head_from_camera, robot_tcp_to_umi, umi_tcp_to_robot
-from hommi.data.episode import DatasetError, Episode, EpisodeMeta
+from hommi.data.episode import DatasetError, Episode, EpisodeMeta, Steps
+from hommi.data.frame_codec import ImageCodec
 from hommi.data.layouts import pose_from_pos_rotvec
-from hommi.data.store import Dataset, DatasetWriter, ImageCodec
+from hommi.data.store import Dataset, DatasetWriter, read_json_attrs
 from hommi.data.synthetic import synthetic_episode
+from tests.hommi.held_frames import FRAME_KEYS, append_indexed, held_frames
 
 SMALL = {"wrist_size": 32, "head_size": 32}
 
@@ -279,7 +281,9 @@ def test_empty_episode_is_named(tmp_path: Path) -> None:
     path = _dataset(tmp_path)
 
     def empty(r: zarr.Group) -> None:
-        r["meta/episode_ends"][:] = [12, 12, 36]
+        attrs = r.attrs.asdict()
+        attrs["ranges"][1] = [12, 12]
+        r.attrs.put(attrs)
 
     _tamper(path, empty)
     with pytest.raises(DatasetError, match=r"episode 'synthetic_00001'.*empty"):
@@ -365,3 +369,104 @@ def test_ingest_fingerprint_is_a_field_and_old_datasets_keep_theirs(tmp_path: Pa
         EpisodeMeta.model_validate({**ep.meta.model_dump(), "extra": {"ingest_fingerprint": "cd" * 32}})
     with pytest.raises(ValueError, match="ingest_fingerprint"):
         EpisodeMeta(name="x", origin="human", ingest_fingerprint="not a sha256")
+
+
+# --------------------------------------------------------------------------------------------- frame index
+
+
+@pytest.mark.parametrize("name", ["i.zarr", "i.zarr.zip"])
+def test_frame_index_stores_each_frame_once_and_reads_per_step(tmp_path: Path, name: str) -> None:
+    path = tmp_path / name
+    held, shown = held_frames(small(4, 20))
+    with DatasetWriter(path, step_rate_hz=60.0) as w:
+        w.add_episode(small(0))
+        with w.open_episode(held.meta) as app:
+            append_indexed(app, held, shown, chunk=7)  # chunks start mid-frame: steps 7, 14 repeat earlier frames
+        w.add_episode(small(1))
+    ds = Dataset(path)
+    assert [len(e) for e in ds.episodes] == [12, 20, 12] and ds.n_rows == 44
+    assert ds.n_frames("rgb", "head") == 12 + 7 + 12 and ds.n_frames("pointmap", "head") == 31
+    root = zarr.open_group(zarr.ZipStore(str(path), mode="r") if name.endswith(".zip") else str(path), mode="r")
+    assert root["data/rgb_head"].shape[0] == 31 and root["index/rgb_head"].shape == (44,)
+    back = ds.episode(1).steps
+    ref = held.steps
+    np.testing.assert_array_equal(back.pointmaps["head"], ref.pointmaps["head"].astype(np.float32))
+    for cam in ("wrist_left", "wrist_right", "head"):
+        assert np.abs(back.rgb[cam].astype(int) - ref.rgb[cam].astype(int)).mean() < 2.0
+        np.testing.assert_array_equal(back.rgb[cam][0::3], back.rgb[cam][1::3][: len(back.rgb[cam][0::3])])
+    np.testing.assert_array_equal(
+        ds.episode(2).steps.pointmaps["head"], small(1).steps.pointmaps["head"].astype(np.float32)
+    )
+    ds.validate_frames()
+
+
+def test_frame_index_is_checked(tmp_path: Path) -> None:
+    held, shown = held_frames(small(4, 9))
+    path = tmp_path / "x.zarr"
+    with DatasetWriter(path, step_rate_hz=60.0) as w, w.open_episode(held.meta) as app:
+        bad = Steps(**{**held.steps.__dict__, "rgb": {c: v[:2] for c, v in held.steps.rgb.items()}})
+        bad.frame_index = dict.fromkeys(FRAME_KEYS[:3], shown)  # shows frame 2 of 2
+        with pytest.raises(DatasetError, match=r"key 'rgb_\w+': frame index values in \[0, 2\], the episode has 2"):
+            app.append(bad)
+        with pytest.raises(DatasetError, match=r"key 'rgb/head': has a frame index but no frames"):
+            app.append(Steps(**{**held.steps.__dict__, "rgb": {}, "frame_index": {"rgb/head": shown}}))
+        append_indexed(app, held, shown, chunk=4)
+    with DatasetWriter(path) as w:
+        w.add_episode(small(1))
+
+    def point_past_the_frames(r: zarr.Group) -> None:
+        idx = r["index/rgb_head"]
+        idx[10] = r["data/rgb_head"].shape[0]  # step 1 of the second episode
+
+    _tamper(path, point_past_the_frames)
+    with pytest.raises(DatasetError, match=r"episode 'synthetic_00001', key 'index/rgb_head': frame row 15 outside"):
+        Dataset(path)
+
+
+def as_version_1(path: Path) -> None:
+    """Rewrite a contiguous directory dataset the way the first writers stored it (format version 1): one frame
+    per step, ``n_steps``, ``meta/episode_ends``, no index, no ranges."""
+    root = zarr.open_group(str(path), mode="a")
+    attrs = root.attrs.asdict()
+    for key in attrs["frame_rows"]:  # the stored chunks, copied (not re-encoded) to one per step
+        old, idx = root["data"][key], root["index"][key][:]
+        raw = [root.store[f"data/{key}/{r}.0.0.0"] for r in idx]
+        tail, comp, dtype = old.shape[1:], old.compressor, old.dtype
+        del root["data"][key]
+        root["data"].create(key, shape=(len(raw), *tail), chunks=(1, *tail), dtype=dtype, compressor=comp)
+        for i, b in enumerate(raw):
+            root.store[f"data/{key}/{i}.0.0.0"] = b
+    del root["index"]
+    ends = np.asarray([b for _, b in attrs["ranges"]], dtype=np.int64)
+    assert np.array_equal(ends, np.cumsum([b - a for a, b in attrs["ranges"]]))
+    root["meta"].array("episode_ends", ends, compressor=None)
+    n = attrs.pop("n_rows")
+    for k in ("frame_rows", "ranges"):
+        del attrs[k]
+    root.attrs.put({**attrs, "format_version": 1, "n_steps": n})
+
+
+def test_version_1_datasets_are_read_and_appended_to(tmp_path: Path) -> None:
+    path = tmp_path / "v1.zarr"
+    held, shown = held_frames(small(4, 15))
+    with DatasetWriter(path, step_rate_hz=60.0) as w:
+        w.add_episode(small(0))
+        with w.open_episode(held.meta) as app:
+            append_indexed(app, held, shown, chunk=4)
+    before = [Dataset(path).episode(e).steps for e in range(2)]
+    as_version_1(path)
+    assert read_json_attrs(path)["format_version"] == 1 and not (path / "index").exists()
+    v1 = Dataset(path)
+    assert v1.layout.frame_index == {} and v1.n_frames("rgb", "head") == 27
+    for e in range(2):
+        np.testing.assert_array_equal(v1.episode(e).steps.rgb["head"], before[e].rgb["head"])
+    with DatasetWriter(path) as w:  # appending writes version 2 (the identity index for the old rows)
+        w.add_episode(small(2))
+    attrs = read_json_attrs(path)
+    assert attrs["format_version"] == 2 and attrs["ranges"] == [[0, 12], [12, 27], [27, 39]]
+    assert "n_steps" not in attrs and not (path / "meta" / "episode_ends").exists()
+    v2 = Dataset(path)
+    for e in range(2):
+        np.testing.assert_array_equal(v2.episode(e).steps.pointmaps["head"], before[e].pointmaps["head"])
+        np.testing.assert_array_equal(v2.episode(e).steps.rgb["wrist_left"], before[e].rgb["wrist_left"])
+    assert v2.n_frames("rgb", "head") == 39

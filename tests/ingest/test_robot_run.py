@@ -91,7 +91,8 @@ def test_robot_run_episode(tmp_path: Path) -> None:
     out = tmp_path / "ds.zarr"
     res = ingest(run, out, IngestConfig(), progress=False)
     assert [e.status for e in res.episodes] == ["written"]
-    ep = Dataset(out).episode(0)
+    ds = Dataset(out)
+    ep = ds.episode(0)
     s = ep.steps
     assert ep.meta.origin == "robot" and Dataset(out).step_rate_hz == 60.0
     t = s.timestamps_ns
@@ -107,6 +108,10 @@ def test_robot_run_episode(tmp_path: Path) -> None:
     v = s.rgb["wrist_left"][:, 112, 112, 0].astype(int)
     k_latest = ((t - 1_000_000_000) // 50_000_000) * 5
     assert np.all(v == k_latest % 255)
+    # ... and stored once each (the frame index repeats it): 20 Hz of storage, not 60 Hz
+    n_frames = len(np.unique(k_latest))
+    assert ds.n_frames("rgb", "wrist_left") == n_frames == ds.n_frames("pointmap", "head")
+    assert ds.layout.frame_index["rgb_head"].max() + 1 == n_frames and len(s) >= 3 * n_frames - 3
     assert s.rgb["head"].shape[1:] == (512, 512, 3) and s.pointmaps["head"].shape[1:] == (256, 256, 3)
     assert np.allclose(s.pointmaps["head"][0, 128, 128, 2], 1.5, atol=1e-3)
     # idempotent

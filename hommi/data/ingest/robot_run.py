@@ -9,9 +9,11 @@ What is read (keys of ``common.keys``, messages of ``common.schemas``):
 
 The grid is the dataset's step rate (``IngestConfig.fps``, so robot runs and human demos share a dataset) over the
 span every stream covers, on the robot clock (capture times). Per step: each camera's latest frame at or before
-it (a 20 Hz camera repeats over three 60 Hz steps), the state interpolated (slerp) at it, the head camera pose
-``T_odom_base(t) @ T_base_camera`` of the frame shown. Frames are letterboxed to the dataset's sizes like the
-human data. Streamed in two passes (low-dim first, then frames), so a long run never sits in memory.
+it, the state interpolated (slerp) at it, the head camera pose ``T_odom_base(t) @ T_base_camera`` of the frame
+shown. Each camera frame is stored once and shown at every step it covers through the dataset's frame index
+(``Steps.frame_index``: a 20 Hz camera over 60 Hz steps costs 20 Hz of storage). Frames are letterboxed to the
+dataset's sizes like the human data. Streamed in two passes (low-dim first, then frames), so a long run never
+sits in memory.
 """
 
 from __future__ import annotations
@@ -29,12 +31,13 @@ from common.pointmap import depth_to_pointmap
 from common.robot_model import HEAD_FORWARD_AXIS
 from common.schemas import CameraFrame, RobotState, SceneStatus, WbcTarget
 from hommi.data.episode import EpisodeMeta, SourceFile, Steps
+from hommi.data.frame_codec import ImageCodec
 from hommi.data.ingest import align
 from hommi.data.ingest.config import IngestConfig
 from hommi.data.ingest.human import _sha256
 from hommi.data.input_error import InputError
 from hommi.data.iphone.video import letterbox_geometry
-from hommi.data.store import DatasetWriter, ImageCodec
+from hommi.data.store import DatasetWriter
 from recording.reader import RecordingError, RecordingReader
 
 CAMS = ("head", "wrist_left", "wrist_right")
@@ -165,6 +168,11 @@ def ingest_mcap(src: Path, out: Path, cfg: IngestConfig, *, progress: bool = Tru
         },
     )
     buf: dict[str, list[np.ndarray]] = {"head": [], "wrist_left": [], "wrist_right": [], "pm": []}
+    shape = {c: (res_for[c], res_for[c], 3) for c in CAMS} | {"pm": (cfg.pointmap_res, cfg.pointmap_res, 3)}
+    key_of = {c: f"rgb/{c}" for c in CAMS} | {"pm": "pointmap/head"}
+    shown: dict[str, list[int]] = {k: [] for k in buf}  # episode-local frame number at each step of the chunk
+    stored = dict.fromkeys(buf, 0)  # frames stored so far per key
+    last: dict[str, CameraFrame | None] = dict.fromkeys(buf)
     Thc: list[np.ndarray] = []
     i = 0
     bar = tqdm(total=n, unit="step", desc=name, disable=not progress)
@@ -187,12 +195,19 @@ def ingest_mcap(src: Path, out: Path, cfg: IngestConfig, *, progress: bool = Tru
                         raise InputError(src, f"no {k[0]} {k[1]} frame at or before step {i}")
                 cam_frames = {k: pending[k][0][1] for k in streams}
                 for c in CAMS:
-                    buf[c].append(_letterbox(cam_frames[(c, "rgb")].data, res_for[c], nearest=False))
+                    f = cam_frames[(c, "rgb")]
+                    if f is not last[c]:
+                        buf[c].append(_letterbox(f.data, res_for[c], nearest=False))
+                        last[c], stored[c] = f, stored[c] + 1
+                    shown[c].append(stored[c] - 1)
                 g = cam_frames[("head", head_geo)]
-                pm = g.data if head_geo == "pointmap" else depth_to_pointmap(g.data, g.intrinsics)
-                buf["pm"].append(
-                    _letterbox(np.asarray(pm, dtype=np.float32), cfg.pointmap_res, nearest=True).astype(np.float16)
-                )
+                if g is not last["pm"]:
+                    pm = g.data if head_geo == "pointmap" else depth_to_pointmap(g.data, g.intrinsics)
+                    buf["pm"].append(
+                        _letterbox(np.asarray(pm, dtype=np.float32), cfg.pointmap_res, nearest=True).astype(np.float16)
+                    )
+                    last["pm"], stored["pm"] = g, stored["pm"] + 1
+                shown["pm"].append(stored["pm"] - 1)
                 Thc.append(Tb[i] @ pose7_to_T(np.asarray(cam_frames[("head", "rgb")].T_base_camera)))
                 i += 1
                 if len(Thc) == chunk or i == n:
@@ -206,13 +221,14 @@ def ingest_mcap(src: Path, out: Path, cfg: IngestConfig, *, progress: bool = Tru
                             widths=widths[a:i],
                             look_at=look[a:i],
                             T_head=Th[a:i],
-                            rgb={c: np.stack(buf[c]) for c in CAMS},
-                            pointmaps={"head": np.stack(buf["pm"])},
+                            rgb={c: _stack(buf[c], shape[c], np.uint8) for c in CAMS},
+                            pointmaps={"head": _stack(buf["pm"], shape["pm"], np.float16)},
+                            frame_index={key_of[k]: np.asarray(v, dtype=np.int64) for k, v in shown.items()},
                         )
                     )
                     bar.update(len(Thc))
-                    for v in buf.values():
-                        v.clear()
+                    for lst in (*buf.values(), *shown.values()):
+                        lst.clear()
                     Thc.clear()
 
         for m in reader.messages():
@@ -236,6 +252,11 @@ def ingest_mcap(src: Path, out: Path, cfg: IngestConfig, *, progress: bool = Tru
         [],
         time.perf_counter() - t0,
     )
+
+
+def _stack(frames: list[np.ndarray], shape: tuple[int, ...], dtype: type) -> np.ndarray:
+    """The chunk's new frames (none when every step shows a frame an earlier chunk stored)."""
+    return np.stack(frames) if frames else np.zeros((0, *shape), dtype=dtype)
 
 
 def _quat(T: np.ndarray) -> np.ndarray:

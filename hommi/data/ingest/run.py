@@ -28,12 +28,13 @@ from tqdm import tqdm
 
 from hommi.data import conventions as cv
 from hommi.data.episode import DatasetError, EpisodeMeta, Steps
+from hommi.data.frame_codec import ImageCodec
 from hommi.data.ingest.config import IngestConfig
 from hommi.data.ingest.frames import render_chunk
 from hommi.data.ingest.human import EpisodePlan, demo_inputs, input_fingerprint, plan_demonstration
 from hommi.data.input_error import InputError
 from hommi.data.iphone.discover import discover
-from hommi.data.store import Dataset, DatasetWriter, ImageCodec, is_zip
+from hommi.data.store import Dataset, DatasetWriter, is_zip
 
 log = logging.getLogger("hommi.data.ingest")
 

@@ -16,14 +16,18 @@ Layout, format version 2 (``DatasetWriter``; a directory ``*.zarr`` or a single 
     data/pointmap_head      (F,h,w,3)   float16  chunks (1,h,w,3), Blosc zstd-5 bitshuffle, camera frame
     index/<frame key>       (R,)        int64    row of ``data/<frame key>`` shown at each step
 
-Episode ``e`` is the step rows ``ranges[e]``; its frames are ``data/<key>[index/<key>[start:end]]``. The
+Episode ``e`` is the step rows ``ranges[e]``; its frames are ``data/<key>[index/<key>[start:end]]``. Rows and
+frames are only ever appended: replacing an episode appends the new one and points its list entry (same name,
+same position) at the new rows; deleting one drops its entry. The rows they leave behind are unreferenced
+("dead": ``Dataset.n_rows - len(Dataset)``) until the dataset is copied into a new one. The
 frame index is the authors' ``upsample_index`` made general: a 20 Hz camera in a 60 Hz robot run stores each
 frame once and its index repeats it over three steps (the sampler and the loader see 60 Hz steps either way).
 Format version 1 (the first writers: ``n_steps``, ``meta/episode_ends``, one frame per step, no index) is read
 as contiguous ranges with the identity index; appending to it writes version 2.
 
 **Commit point.** The root ``.zattrs`` (one file, replaced atomically by zarr's DirectoryStore) is the only
-record of what is committed: the row and frame counts, the keys, the episodes and their ranges. Arrays may be
+record of what is committed: the row and frame counts, the keys, the episodes and their ranges; so an append,
+a replace and a delete become visible together, or not at all. Arrays may be
 longer than their committed counts while a writer is appending or after it died; readers only ever see the
 committed rows, and the next writer truncates the rest. A ``.zarr.zip`` is staged in a directory beside it
 and replaces the old file with ``os.replace`` at ``commit()``. So an interrupted or failed write leaves the
@@ -366,22 +370,39 @@ class DatasetWriter:
         """The episodes the next commit writes, in order."""
         return [e.name for e in self._live]
 
-    def add_episode(self, episode: Episode) -> None:
-        """Stage a whole in-memory episode (validated first)."""
+    def add_episode(self, episode: Episode, *, replace: bool = False) -> None:
+        """Stage a whole in-memory episode (validated first); ``replace``: see ``open_episode``."""
         episode.validate()
-        with self.open_episode(episode.meta) as app:
+        with self.open_episode(episode.meta, replace=replace) as app:
             app.append(episode.steps)
 
-    def open_episode(self, meta: EpisodeMeta) -> EpisodeAppender:
-        """Start streaming an episode (``append`` chunks of ``Steps``, then ``close``)."""
+    def open_episode(self, meta: EpisodeMeta, *, replace: bool = False) -> EpisodeAppender:
+        """Start streaming an episode (``append`` chunks of ``Steps``, then ``close``). ``replace=True``: the
+        dataset has an episode of this name, which the new one replaces at ``commit()`` (same position in the
+        episode list; the old rows become dead)."""
         if self._current is not None:
             raise DatasetError(f"episode {self._current.meta.name!r} is still open; close it first")
-        if meta.name in self.episode_names:
-            raise DatasetError(f"episode {meta.name!r}: the dataset already has an episode of that name")
+        have = meta.name in self.episode_names
+        if have and not replace:
+            raise DatasetError(
+                f"episode {meta.name!r}: the dataset already has an episode of that name (replace=True replaces it)"
+            )
+        if replace and not have:
+            raise DatasetError(f"episode {meta.name!r}: the dataset has no episode of that name to replace")
         self._current = EpisodeAppender(self, meta)
         self._current_start = self._n
         self._current_frames = dict(self._nf)
         return self._current
+
+    def delete_episode(self, name: str) -> None:
+        """Remove episode ``name`` at the next ``commit()`` (its rows become dead)."""
+        if self._current is not None:
+            raise DatasetError(f"episode {self._current.meta.name!r} is still open; close it first")
+        names = self.episode_names
+        if name not in names:
+            raise DatasetError(f"episode {name!r}: the dataset has no episode of that name to delete")
+        del self._live[names.index(name)]
+        self._dirty = True
 
     def _spec(self) -> dict[str, dict[str, Any]]:
         """The keys every episode must have: the committed ones, else those of the first staged chunk."""
@@ -477,7 +498,12 @@ class DatasetWriter:
         meta = app.meta.model_dump(mode="json")
         if not meta["code_version"]:
             meta["code_version"] = code_version()
-        self._live.append(_Entry(meta, self._current_start, self._n))
+        entry = _Entry(meta, self._current_start, self._n)
+        names = self.episode_names
+        if app.meta.name in names:  # opened with replace=True
+            self._live[names.index(app.meta.name)] = entry
+        else:
+            self._live.append(entry)
         self._dirty = True
 
     def _drop_current(self) -> None:
@@ -585,6 +611,11 @@ class DatasetWriter:
     def n_episodes(self) -> int:
         return len(self._live)
 
+    @property
+    def dead_rows(self) -> int:
+        """Step rows written (committed or staged) that no episode of the list refers to."""
+        return self._n - sum(e.end - e.start for e in self._live)
+
 
 # --------------------------------------------------------------------------------------------- reading
 
@@ -662,6 +693,11 @@ class Dataset:
     def n_rows(self) -> int:
         """Step rows stored (``len(self)`` plus the rows of deleted or replaced episodes)."""
         return self.layout.n_rows
+
+    @property
+    def dead_rows(self) -> int:
+        """Step rows of deleted or replaced episodes (space a copy into a new dataset would reclaim)."""
+        return self.n_rows - len(self)
 
     @property
     def n_episodes(self) -> int:

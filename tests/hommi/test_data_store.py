@@ -18,6 +18,8 @@ from hommi.data.conventions import head_from_camera, robot_tcp_to_umi, umi_tcp_t
 from hommi.data.episode import DatasetError, Episode, EpisodeMeta, Steps
 from hommi.data.frame_codec import ImageCodec
 from hommi.data.layouts import pose_from_pos_rotvec
+from hommi.data.sampler import SamplerConfig
+from hommi.data.samples import TrainingSet
 from hommi.data.store import Dataset, DatasetWriter, read_json_attrs
 from hommi.data.synthetic import synthetic_episode
 from tests.hommi.held_frames import FRAME_KEYS, append_indexed, held_frames
@@ -470,3 +472,81 @@ def test_version_1_datasets_are_read_and_appended_to(tmp_path: Path) -> None:
         np.testing.assert_array_equal(v2.episode(e).steps.pointmaps["head"], before[e].pointmaps["head"])
         np.testing.assert_array_equal(v2.episode(e).steps.rgb["wrist_left"], before[e].rgb["wrist_left"])
     assert v2.n_frames("rgb", "head") == 39
+
+
+# --------------------------------------------------------------------------------------------- replace, delete
+
+
+def _renamed(ep: Episode, name: str) -> Episode:
+    return Episode(meta=ep.meta.model_copy(update={"name": name}), steps=ep.steps)
+
+
+@pytest.mark.parametrize("name", ["r.zarr", "r.zarr.zip"])
+def test_replace_keeps_the_position_and_delete_removes(tmp_path: Path, name: str) -> None:
+    path = tmp_path / name
+    write(path, [small(0), small(1), small(2)])
+    new = _renamed(small(7, 20), "synthetic_00001")
+    with DatasetWriter(path) as w:
+        with pytest.raises(DatasetError, match=r"already has an episode of that name \(replace=True"):
+            w.add_episode(new)
+        with pytest.raises(DatasetError, match="no episode of that name to replace"):
+            w.add_episode(small(5), replace=True)
+        w.add_episode(new, replace=True)
+        assert w.dead_rows == 12
+    ds = Dataset(path)
+    assert [e.meta.name for e in ds.episodes] == ["synthetic_00000", "synthetic_00001", "synthetic_00002"]
+    assert [len(e) for e in ds.episodes] == [12, 20, 12] and ds.n_rows == 56 and ds.dead_rows == 12
+    assert ds.episodes[1].start == 36 and ds.episode_of(40).meta.name == "synthetic_00001"
+    got = ds.episode(1).steps
+    np.testing.assert_array_equal(got.timestamps_ns, new.steps.timestamps_ns)
+    np.testing.assert_array_equal(got.pointmaps["head"], new.steps.pointmaps["head"].astype(np.float32))
+    np.testing.assert_array_equal(
+        ds.episode(2).steps.pointmaps["head"], small(2).steps.pointmaps["head"].astype(np.float32)
+    )
+    with pytest.raises(DatasetError, match="step row 20 belongs to no episode"):
+        ds.episode_of(20)
+    ds.validate_frames()
+    with DatasetWriter(path) as w:
+        w.delete_episode("synthetic_00000")
+        with pytest.raises(DatasetError, match="no episode of that name to delete"):
+            w.delete_episode("synthetic_00000")
+        w.add_episode(small(3))
+    ds = Dataset(path)
+    assert [e.meta.name for e in ds.episodes] == ["synthetic_00001", "synthetic_00002", "synthetic_00003"]
+    assert len(ds) == 44 and ds.dead_rows == 24
+    ts = TrainingSet([str(path)], _tiny_model(), SamplerConfig(query_period_s=1 / 60, pad_end=True, val_ratio=0.0))
+    for s in (ts.split.train[i] for i in range(len(ts.split.train))):
+        ep = ds.episodes[s.episode]
+        assert ep.start <= s.obs.min() and s.actions.max() < ep.end  # samples never reach into dead rows
+
+
+def _tiny_model():  # type: ignore[no-untyped-def]
+    from hommi.config import _update, get_config
+
+    return _update(
+        get_config("tiny"), model={"wrist": {"image_size": 32}, "head": {"image_size": 32, "num_tokens": 4}}
+    ).model
+
+
+def _killed_replacer(path: str) -> None:
+    w = DatasetWriter(path)
+    w.delete_episode("synthetic_00000")
+    w.add_episode(_renamed(small(8, 30), "synthetic_00001"), replace=True)
+    os.kill(os.getpid(), signal.SIGKILL)  # dies before commit()
+
+
+@pytest.mark.parametrize("name", ["kr.zarr", "kr.zarr.zip"])
+def test_killed_replace_leaves_the_previous_dataset(tmp_path: Path, name: str) -> None:
+    path = tmp_path / name
+    write(path, [small(0), small(1)])
+    proc = mp.get_context("fork").Process(target=_killed_replacer, args=(str(path),))
+    proc.start()
+    proc.join(60)
+    assert proc.exitcode == -signal.SIGKILL
+    ds = Dataset(path)
+    assert [(e.meta.name, len(e)) for e in ds.episodes] == [("synthetic_00000", 12), ("synthetic_00001", 12)]
+    assert ds.dead_rows == 0
+    ds.validate_frames()
+    with DatasetWriter(path) as w:  # the next writer cuts the dead writer's rows and goes on
+        w.add_episode(_renamed(small(8, 30), "synthetic_00001"), replace=True)
+    assert Dataset(path).n_rows == 54 and len(Dataset(path)) == 42

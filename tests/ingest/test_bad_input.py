@@ -16,7 +16,7 @@ import pytest
 
 from hommi.data.ingest.config import IngestConfig
 from hommi.data.ingest.run import ingest
-from hommi.data.store import Dataset
+from hommi.data.store import Dataset, read_json_attrs
 
 CFG = IngestConfig(workers=1)
 
@@ -138,12 +138,37 @@ def test_depth_gap_rejected(copy_src, tmp_path: Path) -> None:
     assert e.status == "rejected" and any("head: depth repeats" in r for r in e.reasons), e.reasons
 
 
-def test_rerun_skips_and_changed_config_is_stale(ingested, session_src, tmp_path: Path) -> None:
-    _, out = ingested
+def test_rerun_skips_and_changed_inputs_replace_the_episode(ingested, session_src, tmp_path: Path) -> None:
+    """Same inputs and config: skipped. Changed config: re-ingested, replacing the episode in place (or stale and
+    kept with replace_changed=False). Changed so that QA rejects it: the old episode is removed."""
+    import shutil
+
+    from hommi.data.ingest.run import REMOVED
+
+    out = tmp_path / "ds.zarr"
+    shutil.copytree(ingested[1], out)  # the session fixture's dataset stays as it is
+    before = Dataset(out)
+    name, old_fp, n = before.episodes[0].meta.name, before.episodes[0].meta.ingest_fingerprint, len(before)
     again = ingest(session_src.root, out, IngestConfig(workers=2), progress=False)
     assert [e.status for e in again.episodes] == ["skipped"]
-    changed = ingest(session_src.root, out, IngestConfig(workers=2, look_at_rule="authors"), progress=False)
-    assert [e.status for e in changed.episodes] == ["stale"] and not changed.ok
+    authors = IngestConfig(workers=2, look_at_rule="authors")
+    kept = ingest(session_src.root, out, authors.model_copy(update={"replace_changed": False}), progress=False)
+    assert [e.status for e in kept.episodes] == ["stale"] and not kept.ok
+    assert Dataset(out).episodes[0].meta.ingest_fingerprint == old_fp
+    changed = ingest(session_src.root, out, authors, progress=False)
+    assert [e.status for e in changed.episodes] == ["replaced"] and changed.ok
+    ds = Dataset(out)
+    assert [e.meta.name for e in ds.episodes] == [name] and len(ds) == n and ds.dead_rows == n
+    meta = ds.episodes[0].meta
+    assert meta.ingest_fingerprint not in ("", old_fp) and meta.ingest_config["look_at_rule"] == "authors"
+    assert not np.array_equal(ds.low_dim.look_at[ds.episodes[0].start :], before.low_dim.look_at[:n])
+    strict = authors.model_copy(update={"qa": authors.qa.model_copy(update={"min_duration_s": 100.0})})
+    rejected = ingest(session_src.root, out, strict, progress=False)
+    e = rejected.episodes[0]
+    assert e.status == "rejected" and REMOVED in e.reasons and any("duration" in r for r in e.reasons)
+    assert read_json_attrs(out)["n_episodes"] == 0
+    back = ingest(session_src.root, out, IngestConfig(workers=2), progress=False)  # into the emptied dataset
+    assert [e.status for e in back.episodes] == ["written"] and Dataset(out).n_episodes == 1
 
 
 def test_source_untouched(ingested, session_src) -> None:

@@ -117,6 +117,15 @@ def test_robot_run_episode(tmp_path: Path) -> None:
     # idempotent
     again = ingest(run, out, IngestConfig(), progress=False)
     assert [e.status for e in again.episodes] == ["skipped"]
+    # a changed config: re-ingested in place (or stale and kept)
+    other = IngestConfig(qa={"max_speed_m_s": 4.0})
+    kept = ingest(run, out, other.model_copy(update={"replace_changed": False}), progress=False)
+    assert [e.status for e in kept.episodes] == ["stale"] and not kept.ok
+    replaced = ingest(run, out, other, progress=False)
+    assert [e.status for e in replaced.episodes] == ["replaced"]
+    ds2 = Dataset(out)
+    assert ds2.n_episodes == 1 and len(ds2) == len(s) and ds2.dead_rows == len(s)
+    assert ds2.episodes[0].meta.ingest_fingerprint != ep.meta.ingest_fingerprint
 
 
 def test_robot_run_missing_camera(tmp_path: Path) -> None:

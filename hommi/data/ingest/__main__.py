@@ -1,6 +1,7 @@
 """``python -m hommi.data.ingest SRC OUT``: iPhUMI export folder (or a robot run's ``.mcap``) -> dataset, plus a
-session report. Exit status 0 when every demonstration was written, skipped or rejected by QA; 1 when any had
-an input error (named with its file in the report and on stderr) or is stale."""
+session report. Exit status 0 when every demonstration was written, replaced (its inputs or the config changed),
+skipped or rejected by QA; 1 when any had an input error (named with its file in the report and on stderr) or is
+stale (changed, with ``--keep-changed``)."""
 
 from __future__ import annotations
 
@@ -36,17 +37,25 @@ def main(argv: list[str] | None = None) -> int:
         metavar="KEY=VALUE",
         help="override a config field (e.g. qa.max_speed_m_s=4)",
     )
+    ap.add_argument(
+        "--keep-changed",
+        action="store_true",
+        help="leave episodes whose inputs or config changed as they are and report them as stale "
+        "(default: re-ingest and replace them; = --set replace_changed=false)",
+    )
     ap.add_argument("--report", type=Path, help="report folder (default: <out>.report)")
     ap.add_argument("--no-plots", action="store_true")
     ap.add_argument("--print-config", action="store_true")
     ap.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
     a = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(message)s")
-    raw = yaml.safe_load(a.config.read_text()) if a.config else {}
+    raw = (yaml.safe_load(a.config.read_text()) if a.config else {}) or {}
     for kv in a.set:
         k, _, v = kv.partition("=")
         _set(raw, k, v)
-    cfg = IngestConfig.model_validate(raw or {})
+    if a.keep_changed:
+        raw["replace_changed"] = False
+    cfg = IngestConfig.model_validate(raw)
     if a.print_config:
         print(json.dumps(cfg.model_dump(mode="json"), indent=2))
         return 0
@@ -56,6 +65,7 @@ def main(argv: list[str] | None = None) -> int:
         "dataset": str(a.out),
         "report": str(report),
         "written": res.count("written"),
+        "replaced": res.count("replaced"),
         "skipped": res.count("skipped"),
         "rejected": res.count("rejected"),
         "errors": res.count("error"),
@@ -63,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
         "wall_s": round(res.wall_s, 2),
     }
     for e in res.episodes:
-        if e.status in ("error", "stale", "rejected"):
+        if e.status in ("error", "stale", "rejected", "replaced"):
             print(f"{e.status}: {e.name}: {'; '.join(e.reasons)}", file=sys.stderr)
     print(json.dumps(summary))
     return 0 if res.ok else 1

@@ -147,6 +147,11 @@ class IngestConfig(_Section):
         default=0, ge=0, description="threads per video decoder (0 = the CPU count divided by the workers, at least 1)"
     )
     workers: int = Field(default=0, ge=0, description="process-pool size (0 = the CPU count)")
+    replace_changed: bool = Field(
+        default=True,
+        description="an episode already in the dataset whose inputs or config changed is re-ingested and replaces "
+        "it (atomically, same name and position); False: it is reported as stale (exit status 1) and left as it is",
+    )
     image_codec: Literal["jpeg", "jpegxl"] = Field(
         default="jpeg",
         description="codec for the stored RGB (JPEG q95: 0.16 ms per 224^2 frame; the authors' JPEG-XL costs ~15 ms)",
@@ -174,8 +179,9 @@ class IngestConfig(_Section):
         return MOUNTS[self.mount_default]
 
     def fingerprint(self) -> str:
-        """sha256 of the canonical JSON of everything that changes the output (not workers, threads, chunking)."""
-        d = self.model_dump(mode="json", exclude={"workers", "decode_threads", "chunk_s"})
+        """sha256 of the canonical JSON of everything that changes the output (not workers, threads, chunking,
+        what to do with changed episodes)."""
+        d = self.model_dump(mode="json", exclude={"workers", "decode_threads", "chunk_s", "replace_changed"})
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
 
 

@@ -107,7 +107,8 @@ def write_report(result: SessionResult, out_dir: str | Path, *, plots: bool = Tr
         f"- source: `{result.source}`",
         f"- dataset: `{result.dataset}`",
         f"- wall time: {result.wall_s:.1f} s",
-        f"- episodes: {result.count('written')} written, {result.count('skipped')} skipped (already there), "
+        f"- episodes: {result.count('written')} written, {result.count('replaced')} replaced (inputs or config "
+        f"changed), {result.count('skipped')} skipped (already there), "
         f"{result.count('rejected')} rejected (QA), {result.count('error')} failed (input errors), "
         f"{result.count('stale')} stale",
         "",

@@ -63,7 +63,7 @@ def _letterbox(img: np.ndarray, out: int, *, nearest: bool) -> np.ndarray:
 
 def ingest_mcap(src: Path, out: Path, cfg: IngestConfig, *, progress: bool = True):
     from hommi.data.ingest.human import EpisodePlan  # noqa: F401 (type only)
-    from hommi.data.ingest.run import EpisodeResult, SessionResult, existing_episodes
+    from hommi.data.ingest.run import CHANGED, EpisodeResult, SessionResult, existing_episodes
 
     t0 = time.perf_counter()
     name = f"robot_{src.stem}"
@@ -77,15 +77,14 @@ def ingest_mcap(src: Path, out: Path, cfg: IngestConfig, *, progress: bool = Tru
         .hexdigest()
     )
     have = existing_episodes(out)
-    if name in have:
-        status = "skipped" if have[name] == h else "stale"
-        return SessionResult(
-            str(src),
-            str(out),
-            [EpisodeResult(name, status, [f"{name} already in the dataset"])],
-            [],
-            time.perf_counter() - t0,
+    replace = name in have and have[name] != h and cfg.replace_changed
+    if name in have and not replace:
+        status, why = (
+            ("skipped", "already in the dataset with the same recording and config")
+            if have[name] == h
+            else ("stale", "in the dataset, but the recording or the config changed (replace_changed=false)")
         )
+        return SessionResult(str(src), str(out), [EpisodeResult(name, status, [why])], [], time.perf_counter() - t0)
 
     # pass 1: low-dim and camera times
     st_t, st_l, st_r, st_h, st_b, st_w = [], [], [], [], [], []
@@ -178,7 +177,7 @@ def ingest_mcap(src: Path, out: Path, cfg: IngestConfig, *, progress: bool = Tru
     bar = tqdm(total=n, unit="step", desc=name, disable=not progress)
     with (
         DatasetWriter(out, step_rate_hz=cfg.fps, image_codec=ImageCodec(cfg.image_codec)) as w,
-        w.open_episode(meta) as app,
+        w.open_episode(meta, replace=replace) as app,
     ):
 
         def ready(t_ns: int) -> bool:
@@ -248,7 +247,16 @@ def ingest_mcap(src: Path, out: Path, cfg: IngestConfig, *, progress: bool = Tru
     return SessionResult(
         str(src),
         str(out),
-        [EpisodeResult(name, "written", [note] if note else [], None, n, time.perf_counter() - t0)],
+        [
+            EpisodeResult(
+                name,
+                "replaced" if replace else "written",
+                [r for r in (CHANGED if replace else "", note) if r],
+                None,
+                n,
+                time.perf_counter() - t0,
+            )
+        ],
         [],
         time.perf_counter() - t0,
     )

@@ -3,9 +3,12 @@
 - Discovery, then per demonstration: plan (``human.plan_demonstration``) in the process pool, then its frames in
   chunks (``frames.render_chunk``) in the pool, appended in order by the one ``DatasetWriter`` in this process.
 - Idempotent and resumable: an episode already in the dataset with the same ``EpisodeMeta.ingest_fingerprint`` (inputs'
-  names, sizes, mtimes, JSON contents, and the config) is skipped; with another fingerprint it is reported as
-  stale (the dataset format has no replace: ingest into a new dataset). Each written episode is committed on its
-  own (directory datasets), so a killed ingest leaves every finished episode and nothing of the one in progress.
+  names, sizes, mtimes, JSON contents, and the config) is skipped; with another fingerprint it is re-ingested and
+  replaces the old one atomically (``DatasetWriter.open_episode(replace=True)``; the same name and position), or,
+  with ``replace_changed=False``, reported as stale and left as it is. A changed demonstration that QA now rejects
+  is removed from the dataset (the dataset follows its inputs and config); one that fails with an input error is
+  left as it was (and reported). Each written episode is committed on its own (directory datasets), so a killed
+  ingest leaves every finished episode and nothing of the one in progress.
 - Never writes into the source folder.
 - Rejected (QA) and failed (input error) demonstrations are listed in the result and the report with reasons.
 """
@@ -34,11 +37,14 @@ from hommi.data.ingest.frames import render_chunk
 from hommi.data.ingest.human import EpisodePlan, demo_inputs, input_fingerprint, plan_demonstration
 from hommi.data.input_error import InputError
 from hommi.data.iphone.discover import discover
-from hommi.data.store import Dataset, DatasetWriter, is_zip
+from hommi.data.store import Dataset, DatasetWriter, is_zip, read_json_attrs
 
 log = logging.getLogger("hommi.data.ingest")
 
-Status = Literal["written", "skipped", "rejected", "error", "stale"]
+Status = Literal["written", "replaced", "skipped", "rejected", "error", "stale"]
+CHANGED = "its inputs or the config changed since it was written: re-ingested, replacing it"
+KEPT = "the episode already in the dataset (from older inputs or config) was kept"
+REMOVED = "the episode already in the dataset (from older inputs or config) was removed"
 MAX_CHUNK_S = 10.0
 
 
@@ -78,8 +84,8 @@ def _threads(cfg: IngestConfig) -> int:
 
 def existing_episodes(out: Path) -> dict[str, str]:
     """name -> ingest fingerprint of the episodes already committed in ``out`` ('' for other writers')."""
-    if not out.exists():
-        return {}
+    if not out.exists() or not int(read_json_attrs(out).get("n_episodes", 0)):
+        return {}  # no dataset yet, or every episode was removed
     ds = Dataset(out)
     return {e.meta.name: e.meta.ingest_fingerprint for e in ds.episodes}
 
@@ -142,9 +148,16 @@ def meta_for(plan: EpisodePlan, cfg: IngestConfig, origin: str = "human") -> Epi
 
 
 def write_plan(
-    writer: DatasetWriter, plan: EpisodePlan, cfg: IngestConfig, pool: ProcessPoolExecutor | None, bar: tqdm | None
+    writer: DatasetWriter,
+    plan: EpisodePlan,
+    cfg: IngestConfig,
+    pool: ProcessPoolExecutor | None,
+    bar: tqdm | None,
+    *,
+    replace: bool = False,
 ) -> int:
-    """Decode and append one episode (chunks in the pool, appended in order); returns its steps."""
+    """Decode and append one episode (chunks in the pool, appended in order; ``replace``: it replaces the
+    dataset's episode of that name); returns its steps."""
     low = plan_steps(plan)
     bounds = chunk_bounds(plan, cfg)
     threads = _threads(cfg)
@@ -168,7 +181,7 @@ def write_plan(
     for _ in range(_workers(cfg) + 1):
         if not submit():
             break
-    with writer.open_episode(meta_for(plan, cfg)) as app:
+    with writer.open_episode(meta_for(plan, cfg), replace=replace) as app:
         while inflight:
             f = inflight.popleft()
             rgb, pms = f.result()
@@ -204,6 +217,7 @@ def ingest(
     existing = existing_episodes(out)
     results: list[EpisodeResult] = []
     todo = []
+    changed: set[str] = set()  # in the dataset with another fingerprint: re-ingested, replacing it
     for d in disc.demonstrations:
         if d.prefix in existing:
             fp = input_fingerprint(demo_inputs(d), cfg) if not d.problems else ""
@@ -211,15 +225,20 @@ def ingest(
                 results.append(
                     EpisodeResult(d.prefix, "skipped", ["already in the dataset with the same inputs and config"])
                 )
-            else:
+                continue
+            if not cfg.replace_changed:
                 results.append(
                     EpisodeResult(
                         d.prefix,
                         "stale",
-                        ["in the dataset, but its inputs or the config changed since: ingest into a new dataset"],
+                        [
+                            "in the dataset, but its inputs or the config changed since (replace_changed=false: "
+                            "left as it is)"
+                        ],
                     )
                 )
-            continue
+                continue
+            changed.add(d.prefix)
         todo.append(d)
     pool = _pool(cfg)
     commit_each = not is_zip(out)
@@ -227,7 +246,7 @@ def ingest(
         with contextlib.ExitStack() as stack:
             if pool is not None:
                 stack.callback(pool.shutdown, cancel_futures=True)
-            writer = None
+            writer: DatasetWriter | None = None
             plans: deque[tuple] = deque()
             queue = iter(todo)
 
@@ -242,43 +261,61 @@ def ingest(
                 submit_plan()
             bar = tqdm(total=None, unit="step", desc="ingest", disable=not progress)
             pbar = tqdm(total=len(todo), unit="demo", desc="demos", disable=not progress, position=1)
+
+            def open_writer() -> DatasetWriter:
+                nonlocal writer
+                if writer is None:
+                    writer = stack.enter_context(
+                        DatasetWriter(out, step_rate_hz=cfg.fps, image_codec=ImageCodec(cfg.image_codec))
+                    )
+                return writer
+
             while plans:
                 d, f = plans.popleft()
                 submit_plan()
                 t1 = time.perf_counter()
+                kept = [KEPT] if d.prefix in changed else []
                 try:
                     plan = f.result() if f is not None else plan_demonstration(d, cfg, root=src)
                 except (InputError, DatasetError) as e:
-                    results.append(EpisodeResult(d.prefix, "error", [str(e)], seconds=time.perf_counter() - t1))
+                    results.append(EpisodeResult(d.prefix, "error", [str(e), *kept], seconds=time.perf_counter() - t1))
                     log.error("%s", e)
                     pbar.update(1)
                     continue
                 except Exception as e:  # a bug or an unforeseen input: reported with the demo, the others go on
                     msg = f"{d.prefix}: unexpected {type(e).__name__}: {e}"
-                    results.append(EpisodeResult(d.prefix, "error", [msg], seconds=time.perf_counter() - t1))
+                    results.append(EpisodeResult(d.prefix, "error", [msg, *kept], seconds=time.perf_counter() - t1))
                     log.exception("%s", msg)
                     pbar.update(1)
                     continue
                 if not plan.accepted:
+                    removed = []
+                    if d.prefix in changed:
+                        open_writer().delete_episode(d.prefix)
+                        if commit_each:
+                            open_writer().commit()
+                        removed = [REMOVED]
                     results.append(
-                        EpisodeResult(d.prefix, "rejected", plan.reasons, plan, plan.t.size, time.perf_counter() - t1)
+                        EpisodeResult(
+                            d.prefix, "rejected", plan.reasons + removed, plan, plan.t.size, time.perf_counter() - t1
+                        )
                     )
                     pbar.update(1)
                     continue
-                if writer is None:
-                    writer = stack.enter_context(
-                        DatasetWriter(out, step_rate_hz=cfg.fps, image_codec=ImageCodec(cfg.image_codec))
-                    )
                 try:
-                    n = write_plan(writer, plan, cfg, pool, bar)
+                    n = write_plan(open_writer(), plan, cfg, pool, bar, replace=d.prefix in changed)
                 except (InputError, DatasetError) as e:
-                    results.append(EpisodeResult(d.prefix, "error", [str(e)], plan, seconds=time.perf_counter() - t1))
+                    results.append(
+                        EpisodeResult(d.prefix, "error", [str(e), *kept], plan, seconds=time.perf_counter() - t1)
+                    )
                     log.error("%s", e)
                     pbar.update(1)
                     continue
                 if commit_each:
-                    writer.commit()
-                results.append(EpisodeResult(d.prefix, "written", [], plan, n, time.perf_counter() - t1))
+                    open_writer().commit()
+                status: Status = "replaced" if d.prefix in changed else "written"
+                why = [CHANGED] if d.prefix in changed else []
+                results.append(EpisodeResult(d.prefix, status, why, plan, n, time.perf_counter() - t1))
                 pbar.update(1)
             bar.close()
             pbar.close()

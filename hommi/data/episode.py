@@ -22,7 +22,9 @@ field               dtype, shape              meaning
                                               the wire calls ``head_pose``; None: derived from
                                               ``T_head_camera`` by ``conventions.head_from_camera``
 ``rgb``             {camera: uint8 (N,H,W,3)} camera ids as on the wire (``wrist_left``, ``wrist_right``,
-                                              ``head``); RGB order
+                                              ``head``); RGB order. Frames (RGB or pointmaps) may also be
+                                              ``frame_codec.EncodedFrames``: compressed already, with the
+                                              dataset's codec (the ingest's workers)
 ``pointmaps``       {camera: (N,h,w,3)}       points in that camera's optical frame (m); (0, 0, 0) = no point;
                                               stored float16
 ``frame_index``     {'rgb/<cam>' or           optional, per frame key: the frame shown at each step, numbered
@@ -46,6 +48,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from common.errors import HommiError
+from hommi.data.frame_codec import STORED_DTYPE, EncodedFrames
 
 Origin = Literal["human", "sim", "robot"]
 POSE_KEYS = ("T_left", "T_right", "T_head_camera")
@@ -115,8 +118,8 @@ class Steps:
     widths: np.ndarray
     look_at: np.ndarray | None = None
     T_head: np.ndarray | None = None
-    rgb: Mapping[str, np.ndarray] = field(default_factory=dict)
-    pointmaps: Mapping[str, np.ndarray] = field(default_factory=dict)
+    rgb: Mapping[str, np.ndarray | EncodedFrames] = field(default_factory=dict)
+    pointmaps: Mapping[str, np.ndarray | EncodedFrames] = field(default_factory=dict)
     frame_index: Mapping[str, np.ndarray] = field(default_factory=dict)
 
     def __len__(self) -> int:
@@ -180,14 +183,28 @@ def check_pose_array(episode: str, key: str, T: np.ndarray, n: int) -> None:
         raise _fail(episode, key, f"{bad.size} steps are not rigid transforms (first at step {int(bad[0])})")
 
 
-def _frame_rows(episode: str, key: str, frames: Any, index: Mapping[str, np.ndarray], n: int) -> int:
-    """How many rows ``frames`` must have: one per step, or any number when the key has a frame index."""
-    if key not in index:
-        return n
-    idx = _check_array(episode, f"{key} frame_index", index[key], n, (), "iu", finite=False)
-    if n and int(idx.min()) < 0:
-        raise _fail(episode, f"{key} frame_index", f"negative frame number {int(idx.min())}")
-    return int(np.shape(frames)[0]) if np.ndim(frames) else -1
+def _check_frames(
+    episode: str, key: str, frames: Any, index: Mapping[str, np.ndarray], n: int, kind: Literal["rgb", "pointmap"]
+) -> None:
+    """Frames (an array, or ``EncodedFrames`` compressed with the dataset's codec): one per step, or any
+    number when the key has a frame index (then the index has one non-negative frame number per step)."""
+    rows = n
+    if key in index:
+        idx = _check_array(episode, f"{key} frame_index", index[key], n, (), "iu", finite=False)
+        if n and int(idx.min()) < 0:
+            raise _fail(episode, f"{key} frame_index", f"negative frame number {int(idx.min())}")
+        rows = len(frames) if isinstance(frames, EncodedFrames) else int(np.shape(frames)[0]) if np.ndim(frames) else -1
+    if isinstance(frames, EncodedFrames):
+        if len(frames) != rows:
+            raise _fail(episode, key, f"{len(frames)} encoded frames, expected {rows}")
+        if len(frames.frame_shape) != 3 or frames.frame_shape[-1] != 3:
+            raise _fail(episode, key, f"encoded frames of shape {frames.frame_shape}, expected (H, W, 3)")
+        if frames.dtype != STORED_DTYPE[kind]:
+            raise _fail(episode, key, f"encoded frames of dtype {frames.dtype}, expected {STORED_DTYPE[kind]}")
+        return
+    _check_array(episode, key, frames, rows, (None, None, 3), "u" if kind == "rgb" else "f", finite=kind != "rgb")
+    if kind == "rgb" and frames.dtype != np.uint8:
+        raise _fail(episode, key, f"dtype {frames.dtype}, expected uint8")
 
 
 def check_steps(s: Steps, episode: str) -> None:
@@ -210,17 +227,9 @@ def check_steps(s: Steps, episode: str) -> None:
         if key not in known:
             raise _fail(episode, key, f"has a frame index but no frames (frame keys: {sorted(known)})")
     for cam, img in s.rgb.items():
-        key = f"rgb/{cam}"
-        _check_array(
-            episode, key, img, _frame_rows(episode, key, img, s.frame_index, n), (None, None, 3), "u", finite=False
-        )
-        if img.dtype != np.uint8:
-            raise _fail(episode, key, f"dtype {img.dtype}, expected uint8")
+        _check_frames(episode, f"rgb/{cam}", img, s.frame_index, n, "rgb")
     for cam, pm in s.pointmaps.items():
-        key = f"pointmap/{cam}"
-        _check_array(
-            episode, key, pm, _frame_rows(episode, key, pm, s.frame_index, n), (None, None, 3), "f", finite=True
-        )
+        _check_frames(episode, f"pointmap/{cam}", pm, s.frame_index, n, "pointmap")
         if cam != "head":
             raise _fail(
                 episode, f"pointmap/{cam}", "only the head camera's pointmap is stored (its pose is T_head_camera)"

@@ -1,13 +1,16 @@
 """How stored frames are compressed: one chunk per frame, RGB as JPEG (or JPEG-XL), pointmaps float16 Blosc.
 
-The bytes of one frame are exactly the zarr chunk ``(1, H, W, 3)`` of its row.
+The dataset writer compresses arrays itself, or takes frames its callers already compressed with the same
+codec (``EncodedFrames``): the ingest's worker processes encode their chunks in parallel, so the single writer
+only stores bytes (``hommi.data.ingest``). Either way the bytes of one frame are exactly the zarr chunk
+``(1, H, W, 3)`` of that row, so readers cannot tell the two apart.
 
 Numpy + numcodecs/imagecodecs only (no zarr): worker processes import it.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -42,8 +45,45 @@ def codec_for(kind: FrameKind, image_codec: ImageCodec) -> numcodecs.abc.Codec:
     return image_codec.make() if kind == "rgb" else POINTMAP_CODEC
 
 
+@dataclass(frozen=True)
+class EncodedFrames:
+    """Frames compressed one chunk each with ``codec`` (its numcodecs config, ``get_config()``)."""
+
+    codec: Mapping[str, Any]
+    frame_shape: tuple[int, ...]  # one frame, (H, W, 3)
+    dtype: str  # the stored dtype: uint8 (RGB), float16 (pointmaps)
+    chunks: tuple[bytes, ...]
+
+    def __len__(self) -> int:
+        return len(self.chunks)
+
+    @property
+    def nbytes(self) -> int:
+        return sum(len(c) for c in self.chunks)
+
+
 class FrameCodecError(ValueError):
-    """A stored chunk that does not decode to its frame."""
+    """Frames that cannot be encoded (wrong dtype, NaN) or a chunk that does not decode to its frame."""
+
+
+def encode_frames(frames: np.ndarray, kind: FrameKind, codec: numcodecs.abc.Codec) -> EncodedFrames:
+    """Compress (M, H, W, 3) frames: uint8 RGB, or float pointmaps (finite; stored as float16)."""
+    a = np.asarray(frames)
+    if a.ndim != 4 or a.shape[-1] != 3:
+        raise FrameCodecError(f"{kind} frames: shape {a.shape}, expected (M, H, W, 3)")
+    if kind == "rgb" and a.dtype != np.uint8:
+        raise FrameCodecError(f"rgb frames: dtype {a.dtype}, expected uint8")
+    if kind == "pointmap":
+        if a.dtype.kind != "f":
+            raise FrameCodecError(f"pointmap frames: dtype {a.dtype} is not a float")
+        a = a.astype(np.float16, copy=False)
+        bad = ~np.isfinite(a).all(axis=(1, 2, 3))
+        if bad.any():
+            raise FrameCodecError(
+                f"pointmap frames: {int(bad.sum())} hold NaN or inf (first {int(np.flatnonzero(bad)[0])})"
+            )
+    chunks = tuple(bytes(codec.encode(np.ascontiguousarray(f))) for f in a)
+    return EncodedFrames(dict(codec.get_config()), tuple(int(x) for x in a.shape[1:]), STORED_DTYPE[kind], chunks)
 
 
 def decode_chunk(codec: numcodecs.abc.Codec | None, raw: bytes, shape: Sequence[int], dtype: Any) -> np.ndarray:
@@ -65,9 +105,11 @@ def decode_chunk(codec: numcodecs.abc.Codec | None, raw: bytes, shape: Sequence[
 __all__ = [
     "POINTMAP_CODEC",
     "STORED_DTYPE",
+    "EncodedFrames",
     "FrameCodecError",
     "FrameKind",
     "ImageCodec",
     "codec_for",
     "decode_chunk",
+    "encode_frames",
 ]

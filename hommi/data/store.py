@@ -70,7 +70,14 @@ import zarr
 from common.code_version import code_version
 from common.geometry import T_to_pose7
 from hommi.data.episode import DatasetError, Episode, EpisodeMeta, Steps, check_steps
-from hommi.data.frame_codec import POINTMAP_CODEC, FrameCodecError, ImageCodec, decode_chunk
+from hommi.data.frame_codec import (
+    POINTMAP_CODEC,
+    EncodedFrames,
+    FrameCodecError,
+    ImageCodec,
+    decode_chunk,
+    encode_frames,
+)
 
 FORMAT = "hommi-replay-buffer"
 FORMAT_VERSION = 2
@@ -115,7 +122,10 @@ def _pose7(T: np.ndarray) -> np.ndarray:
     return np.asarray(T_to_pose7(np.asarray(T, dtype=np.float64)), dtype=np.float64)
 
 
-def steps_to_columns(s: Steps) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+Column = np.ndarray | EncodedFrames
+
+
+def steps_to_columns(s: Steps) -> tuple[dict[str, Column], dict[str, np.ndarray]]:
     """(the on-disk arrays of ``s``: key -> array, N rows for low-dim keys and one row per given frame;
     the given frame indices: frame key -> (N,) episode-local frame numbers)."""
     cols: dict[str, np.ndarray] = {
@@ -130,15 +140,27 @@ def steps_to_columns(s: Steps) -> tuple[dict[str, np.ndarray], dict[str, np.ndar
     if s.look_at is not None:
         cols["look_at"] = np.asarray(s.look_at, dtype=np.float64)
     for cam, img in s.rgb.items():
-        cols[RGB_PREFIX + cam] = np.asarray(img, dtype=np.uint8)
+        cols[RGB_PREFIX + cam] = img if isinstance(img, EncodedFrames) else np.asarray(img, dtype=np.uint8)
     for cam, pm in s.pointmaps.items():
-        cols[POINTMAP_PREFIX + cam] = np.asarray(pm, dtype=np.float16)
+        cols[POINTMAP_PREFIX + cam] = pm if isinstance(pm, EncodedFrames) else np.asarray(pm, dtype=np.float16)
     index = {frame_key(k): np.asarray(v, dtype=np.int64) for k, v in s.frame_index.items()}
     return cols, index
 
 
-def _key_spec(a: np.ndarray) -> dict[str, Any]:
-    return {"shape": list(a.shape[1:]), "dtype": str(a.dtype)}
+def _tail(a: Column) -> tuple[tuple[int, ...], np.dtype]:
+    """(shape of one row / frame, dtype) of a column."""
+    if isinstance(a, EncodedFrames):
+        return tuple(a.frame_shape), np.dtype(a.dtype)
+    return tuple(a.shape[1:]), a.dtype
+
+
+def _rows(a: Column) -> int:
+    return len(a) if isinstance(a, EncodedFrames) else int(a.shape[0])
+
+
+def _key_spec(a: Column) -> dict[str, Any]:
+    tail, dtype = _tail(a)
+    return {"shape": list(tail), "dtype": str(dtype)}
 
 
 @dataclass
@@ -408,7 +430,7 @@ class DatasetWriter:
         """The keys every episode must have: the committed ones, else those of the first staged chunk."""
         return self._keys or self._staged_keys
 
-    def _array_for(self, episode: str, key: str, a: np.ndarray) -> zarr.Array:
+    def _array_for(self, episode: str, key: str, a: Column) -> zarr.Array:
         data = self.root["data"]
         spec = _key_spec(a)
         want = self._spec().get(key)
@@ -419,13 +441,13 @@ class DatasetWriter:
             )
         if key in data:
             return data[key]
-        tail = tuple(a.shape[1:])
+        tail, dtype = _tail(a)
         if key.startswith(RGB_PREFIX):
             chunks, comp = (1, *tail), self.codec.make()
         elif key.startswith(POINTMAP_PREFIX):
             chunks, comp = (1, *tail), POINTMAP_CODEC
         else:
-            row = max(1, int(np.prod(tail, dtype=np.int64)) * a.dtype.itemsize)
+            row = max(1, int(np.prod(tail, dtype=np.int64)) * dtype.itemsize)
             chunks, comp = (max(1, LOWDIM_CHUNK_BYTES // row), *tail), None
         rows = self._nf.get(key, 0) if is_frame_key(key) else self._n
         if is_frame_key(key):
@@ -433,11 +455,29 @@ class DatasetWriter:
             self._current_frames.setdefault(key, rows)
             if key not in self.root[INDEX_GROUP]:
                 self._create_index(key, np.zeros(self._n, dtype=np.int64))
-        return data.create(key, shape=(rows, *tail), chunks=chunks, dtype=a.dtype, compressor=comp)
+        return data.create(key, shape=(rows, *tail), chunks=chunks, dtype=dtype, compressor=comp)
 
-    def _append_columns(self, app: EpisodeAppender, cols: dict[str, np.ndarray], index: dict[str, np.ndarray]) -> None:
+    def _encoded(self, episode: str, key: str, a: Column, arr: zarr.Array) -> EncodedFrames:
+        """The frames as the chunks to store: arrays compressed here; frames compressed by the caller checked
+        (the array's codec and settings, and the first frame decodes to the stored shape)."""
+        kind = "rgb" if key.startswith(RGB_PREFIX) else "pointmap"
+        try:
+            if not isinstance(a, EncodedFrames):
+                return encode_frames(a, kind, arr.compressor)
+            want = arr.compressor.get_config()
+            if dict(a.codec) != want:
+                raise DatasetError(
+                    f"episode {episode!r}, key {key!r}: frames encoded with {dict(a.codec)}, the dataset stores {want}"
+                )
+            if len(a):
+                decode_chunk(arr.compressor, a.chunks[0], arr.shape[1:], arr.dtype)
+            return a
+        except FrameCodecError as e:
+            raise DatasetError(f"episode {episode!r}, key {key!r}: {e}") from None
+
+    def _append_columns(self, app: EpisodeAppender, cols: dict[str, Column], index: dict[str, np.ndarray]) -> None:
         episode = app.meta.name
-        n = cols["timestamp_ns"].shape[0]
+        n = _rows(cols["timestamp_ns"])
         spec = self._spec()
         if spec and set(cols) != set(spec):
             missing, extra = sorted(set(spec) - set(cols)), sorted(set(cols) - set(spec))
@@ -447,27 +487,32 @@ class DatasetWriter:
         # validate everything before writing anything
         arrays = {k: self._array_for(episode, k, a) for k, a in cols.items()}
         rows_of: dict[str, np.ndarray] = {}
+        encoded: dict[str, EncodedFrames] = {}
         for k, a in cols.items():
             if not is_frame_key(k):
                 continue
-            before = app.frames.get(k, 0)
+            before, m = app.frames.get(k, 0), _rows(a)
             local = index.get(k)
             if local is None:
                 local = before + np.arange(n, dtype=np.int64)
-            elif local.size and (local.min() < 0 or local.max() >= before + a.shape[0]):
+            elif local.size and (local.min() < 0 or local.max() >= before + m):
                 raise DatasetError(
                     f"episode {episode!r}, key {k!r}: frame index values in [{int(local.min())}, {int(local.max())}], "
-                    f"the episode has {before + a.shape[0]} frames so far"
+                    f"the episode has {before + m} frames so far"
                 )
             rows_of[k] = self._current_frames[k] + local
+            encoded[k] = self._encoded(episode, k, a, arrays[k])
         for k, a in cols.items():
             arr = arrays[k]
             if is_frame_key(k):
-                if arr.shape[0] != self._nf[k]:
-                    arr.resize((self._nf[k], *arr.shape[1:]))
-                arr.append(a, axis=0)
-                self._nf[k] += a.shape[0]
-                app.frames[k] = app.frames.get(k, 0) + a.shape[0]
+                base, enc = self._nf[k], encoded[k]
+                if arr.shape[0] != base:
+                    arr.resize((base, *arr.shape[1:]))
+                for j, raw in enumerate(enc.chunks):  # the chunk (1, H, W, 3) of row base + j
+                    self.store[f"{arr.path}/{base + j}{'.0' * (arr.ndim - 1)}"] = raw
+                arr.resize((base + len(enc), *arr.shape[1:]))
+                self._nf[k] += len(enc)
+                app.frames[k] = app.frames.get(k, 0) + len(enc)
                 idx = self.root[INDEX_GROUP][k]
                 if idx.shape[0] != self._n:
                     idx.resize((self._n,))

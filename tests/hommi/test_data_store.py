@@ -16,7 +16,7 @@ from imagecodecs.numcodecs import Jpegxl
 
 from hommi.data.conventions import head_from_camera, robot_tcp_to_umi, umi_tcp_to_robot
 from hommi.data.episode import DatasetError, Episode, EpisodeMeta, Steps
-from hommi.data.frame_codec import ImageCodec
+from hommi.data.frame_codec import POINTMAP_CODEC, EncodedFrames, FrameCodecError, ImageCodec, encode_frames
 from hommi.data.layouts import pose_from_pos_rotvec
 from hommi.data.sampler import SamplerConfig
 from hommi.data.samples import TrainingSet
@@ -550,3 +550,67 @@ def test_killed_replace_leaves_the_previous_dataset(tmp_path: Path, name: str) -
     with DatasetWriter(path) as w:  # the next writer cuts the dead writer's rows and goes on
         w.add_episode(_renamed(small(8, 30), "synthetic_00001"), replace=True)
     assert Dataset(path).n_rows == 54 and len(Dataset(path)) == 42
+
+
+# --------------------------------------------------------------------------------------------- encoded frames
+
+
+def _encoded(ep: Episode, codec: ImageCodec | None = None) -> Steps:
+    s = ep.steps
+    c = (codec or ImageCodec()).make()
+    return Steps(
+        **{
+            **s.__dict__,
+            "rgb": {k: encode_frames(v, "rgb", c) for k, v in s.rgb.items()},
+            "pointmaps": {k: encode_frames(v, "pointmap", POINTMAP_CODEC) for k, v in s.pointmaps.items()},
+        }
+    )
+
+
+def test_frames_encoded_by_the_caller_are_stored_as_the_writer_would(tmp_path: Path) -> None:
+    ep = small(3, 10)
+    write(tmp_path / "a.zarr", [ep])
+    with DatasetWriter(tmp_path / "e.zarr", step_rate_hz=60.0) as w, w.open_episode(ep.meta) as app:
+        app.append(_encoded(ep))
+    for key in ("rgb_head", "rgb_wrist_left", "pointmap_head"):
+        for i in range(10):
+            a = (tmp_path / "a.zarr" / "data" / key / f"{i}.0.0.0").read_bytes()
+            assert a == (tmp_path / "e.zarr" / "data" / key / f"{i}.0.0.0").read_bytes(), (key, i)
+    np.testing.assert_array_equal(
+        Dataset(tmp_path / "e.zarr").episode(0).steps.rgb["head"],
+        Dataset(tmp_path / "a.zarr").episode(0).steps.rgb["head"],
+    )
+
+
+def test_encoded_frames_are_checked(tmp_path: Path) -> None:
+    ep = small(3, 6)
+    path = tmp_path / "c.zarr"
+    with DatasetWriter(path, step_rate_hz=60.0) as w, w.open_episode(ep.meta) as app:
+        with pytest.raises(
+            DatasetError, match=r"key 'rgb_\w+': frames encoded with \{'id': 'imagecodecs_jpeg', 'level': 80"
+        ):
+            app.append(_encoded(ep, ImageCodec("jpeg", 80)))
+        bad = _encoded(ep)
+        head = bad.rgb["head"]
+        bad.rgb = {
+            **bad.rgb,
+            "head": EncodedFrames(head.codec, head.frame_shape, head.dtype, (b"not a jpeg", *head.chunks[1:])),
+        }
+        with pytest.raises(DatasetError, match=r"key 'rgb_head': cannot decode the chunk"):
+            app.append(bad)
+        small_head = encode_frames(ep.steps.rgb["head"][:, :16, :16], "rgb", ImageCodec().make())
+        bad.rgb = {**bad.rgb, "head": EncodedFrames(head.codec, head.frame_shape, head.dtype, small_head.chunks)}
+        with pytest.raises(DatasetError, match=r"key 'rgb_head': decodes to .*768"):
+            app.append(bad)
+        bad.rgb = {**bad.rgb, "head": head}
+        bad.pointmaps = {"head": EncodedFrames(head.codec, (32, 32, 3), "float32", head.chunks)}
+        with pytest.raises(
+            DatasetError, match=r"key 'pointmap/head': encoded frames of dtype float32, expected float16"
+        ):
+            app.append(bad)
+        pm = ep.steps.pointmaps["head"].copy()
+        pm[2, 0, 0, 0] = np.nan
+        with pytest.raises(FrameCodecError, match="1 hold NaN or inf"):
+            encode_frames(pm, "pointmap", POINTMAP_CODEC)
+        app.append(_encoded(ep))  # nothing of the refused chunks was kept
+    assert len(Dataset(path)) == 6 and Dataset(path).n_frames("rgb", "head") == 6

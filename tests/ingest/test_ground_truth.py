@@ -121,3 +121,21 @@ def test_task_labels_become_the_episode_task(copy_src, tmp_path) -> None:
     res = ingest(src, out, IngestConfig(workers=1), progress=False)
     assert [e.status for e in res.episodes] == ["written"]
     assert Dataset(out).episodes[0].meta.task == "fold the towel"
+
+
+def test_compressing_in_the_workers_stores_the_same_bytes(ingested, session_src: syn.SessionTruth, tmp_path) -> None:
+    """encode_in='workers' (the default: the writer only stores bytes) and 'writer' (the old data flow) write
+    the same dataset: every decoded frame and pose identical."""
+    from hommi.data.ingest.config import IngestConfig
+    from hommi.data.ingest.run import ingest
+
+    _, out = ingested  # encode_in="workers", 2 workers
+    base = tmp_path / "writer.zarr"
+    res = ingest(session_src.root, base, IngestConfig(workers=1, encode_in="writer"), progress=False)
+    assert [e.status for e in res.episodes] == ["written"]
+    a, b = Dataset(out).episode(0), Dataset(base).episode(0)
+    assert len(a) == len(b)
+    for cam in a.steps.rgb:
+        np.testing.assert_array_equal(np.asarray(a.steps.rgb[cam]), np.asarray(b.steps.rgb[cam]))
+    np.testing.assert_array_equal(np.asarray(a.steps.pointmaps["head"]), np.asarray(b.steps.pointmaps["head"]))
+    np.testing.assert_array_equal(a.steps.T_left, b.steps.T_left)

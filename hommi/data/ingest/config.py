@@ -89,6 +89,10 @@ class ClockConfig(_Section):
     )
 
 
+#: How the ingest runs, not what it writes: left out of the fingerprint.
+RUN_FIELDS = ("workers", "decode_threads", "chunk_s", "encode_in", "replace_changed")
+
+
 class IngestConfig(_Section):
     fps: float = Field(default=60.0, gt=0, description="the aligned grid (Hz): every stored step")
     policy_hz: float = Field(
@@ -147,6 +151,12 @@ class IngestConfig(_Section):
         default=0, ge=0, description="threads per video decoder (0 = the CPU count divided by the workers, at least 1)"
     )
     workers: int = Field(default=0, ge=0, description="process-pool size (0 = the CPU count)")
+    encode_in: Literal["workers", "writer"] = Field(
+        default="workers",
+        description="where frames are compressed: workers (in parallel, the writer only stores bytes: the ingest "
+        "scales with cores) or writer (the single writer process; the data flow before, kept as the benchmark's "
+        "baseline). The stored bytes are the same",
+    )
     replace_changed: bool = Field(
         default=True,
         description="an episode already in the dataset whose inputs or config changed is re-ingested and replaces "
@@ -180,8 +190,10 @@ class IngestConfig(_Section):
 
     def fingerprint(self) -> str:
         """sha256 of the canonical JSON of everything that changes the output (not workers, threads, chunking,
-        what to do with changed episodes)."""
-        d = self.model_dump(mode="json", exclude={"workers", "decode_threads", "chunk_s", "replace_changed"})
+        where frames are compressed, what to do with changed episodes)."""
+        d = self.model_dump(
+            mode="json", exclude={"workers", "decode_threads", "chunk_s", "replace_changed", "encode_in"}
+        )
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
 
 

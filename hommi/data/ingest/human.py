@@ -16,6 +16,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import os
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -68,6 +69,7 @@ class EpisodePlan:
     source_files: list[SourceFile]
     fingerprint: str
     info: dict = field(default_factory=dict)
+    cpu_s: float = 0.0  # process CPU seconds of planning (reading, tags, clock, alignment, look-at labels)
     # raw things for the report
     width_samples: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
     look_at_both: dict[str, np.ndarray] = field(default_factory=dict)
@@ -148,6 +150,7 @@ def tag_track(rec: SideRecording, time_offset_s: float = 0.0) -> tagmod.TagTrack
 
 def plan_demonstration(demo: Demonstration, cfg: IngestConfig, *, root: Path | None = None) -> EpisodePlan:
     """Read, check and align one demonstration (``InputError`` on bad input)."""
+    cpu0 = time.process_time()
     if demo.problems:
         raise InputError(next(iter(demo.sides.values()), demo.prefix), "; ".join(demo.problems))
     missing = [s for s in REQUIRED_SIDES if s not in demo.sides]
@@ -339,6 +342,7 @@ def plan_demonstration(demo: Demonstration, cfg: IngestConfig, *, root: Path | N
         info=info,
         width_samples={s: width_fn[s] for s in width_fn},
         look_at_both={"ray": np.array([z_ray[int(i)] for i in depth_idx]), **({"authors": z} if z_auth else {})},
+        cpu_s=time.process_time() - cpu0,
     )
 
 

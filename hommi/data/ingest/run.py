@@ -33,7 +33,7 @@ from hommi.data import conventions as cv
 from hommi.data.episode import DatasetError, EpisodeMeta, Steps
 from hommi.data.frame_codec import ImageCodec
 from hommi.data.ingest.config import IngestConfig
-from hommi.data.ingest.frames import render_chunk
+from hommi.data.ingest.frames import Chunk, render_chunk
 from hommi.data.ingest.human import EpisodePlan, demo_inputs, input_fingerprint, plan_demonstration
 from hommi.data.input_error import InputError
 from hommi.data.iphone.discover import discover
@@ -56,6 +56,7 @@ class EpisodeResult:
     plan: EpisodePlan | None = None
     steps: int = 0
     seconds: float = 0.0
+    cpu_s: dict[str, float] = field(default_factory=dict)  # process CPU seconds per stage (``write_plan``)
 
 
 @dataclass
@@ -103,7 +104,7 @@ def plan_steps(plan: EpisodePlan) -> Steps:
     )
 
 
-def _slice(s: Steps, a: int, b: int, rgb: dict, pms: dict) -> Steps:
+def _slice(s: Steps, a: int, b: int, chunk: Chunk) -> Steps:
     return Steps(
         timestamps_ns=s.timestamps_ns[a:b],
         T_left=s.T_left[a:b],
@@ -112,8 +113,9 @@ def _slice(s: Steps, a: int, b: int, rgb: dict, pms: dict) -> Steps:
         widths=s.widths[a:b],
         look_at=None if s.look_at is None else s.look_at[a:b],
         T_head=None if s.T_head is None else s.T_head[a:b],
-        rgb=rgb,
-        pointmaps=pms,
+        rgb=chunk.rgb,
+        pointmaps=chunk.pointmaps,
+        frame_index=chunk.frame_index,
     )
 
 
@@ -155,12 +157,17 @@ def write_plan(
     bar: tqdm | None,
     *,
     replace: bool = False,
+    cpu_s: dict[str, float] | None = None,
 ) -> int:
-    """Decode and append one episode (chunks in the pool, appended in order; ``replace``: it replaces the
-    dataset's episode of that name); returns its steps."""
+    """Decode (and, with ``encode_in="workers"``, compress) chunks in the pool and append them in order
+    (``replace``: the episode replaces the dataset's episode of that name); returns its steps. ``cpu_s``
+    accumulates the process CPU seconds per stage (decode, pointmap, encode in the workers; write: the
+    appends in this process, which include the compression with ``encode_in="writer"``)."""
     low = plan_steps(plan)
     bounds = chunk_bounds(plan, cfg)
     threads = _threads(cfg)
+    codec = ImageCodec(cfg.image_codec) if cfg.encode_in == "workers" else None
+    cpu = cpu_s if cpu_s is not None else {}
     inflight: deque[Future] = deque()
     it = iter(bounds)
 
@@ -168,7 +175,7 @@ def write_plan(
         ab = next(it, None)
         if ab is None:
             return False
-        args = (plan.streams, ab[0], ab[1], plan.pointmap_res, threads)
+        args = (plan.streams, ab[0], ab[1], plan.pointmap_res, threads, codec)
         if pool is None:
             f: Future = Future()
             f.set_result(render_chunk(*args))
@@ -184,10 +191,14 @@ def write_plan(
     with writer.open_episode(meta_for(plan, cfg), replace=replace) as app:
         while inflight:
             f = inflight.popleft()
-            rgb, pms = f.result()
+            chunk: Chunk = f.result()
             a, b = f.ab  # type: ignore[attr-defined]
             submit()
-            app.append(_slice(low, a, b, rgb, pms))
+            for k, v in chunk.cpu_s.items():
+                cpu[k] = cpu.get(k, 0.0) + v
+            t0 = time.process_time()
+            app.append(_slice(low, a, b, chunk))
+            cpu["write"] = cpu.get("write", 0.0) + time.process_time() - t0
             if bar is not None:
                 bar.update(b - a)
     return plan.t.size
@@ -302,8 +313,9 @@ def ingest(
                     )
                     pbar.update(1)
                     continue
+                cpu = {"plan": plan.cpu_s}
                 try:
-                    n = write_plan(open_writer(), plan, cfg, pool, bar, replace=d.prefix in changed)
+                    n = write_plan(open_writer(), plan, cfg, pool, bar, replace=d.prefix in changed, cpu_s=cpu)
                 except (InputError, DatasetError) as e:
                     results.append(
                         EpisodeResult(d.prefix, "error", [str(e), *kept], plan, seconds=time.perf_counter() - t1)
@@ -315,7 +327,7 @@ def ingest(
                     open_writer().commit()
                 status: Status = "replaced" if d.prefix in changed else "written"
                 why = [CHANGED] if d.prefix in changed else []
-                results.append(EpisodeResult(d.prefix, status, why, plan, n, time.perf_counter() - t1))
+                results.append(EpisodeResult(d.prefix, status, why, plan, n, time.perf_counter() - t1, cpu))
                 pbar.update(1)
             bar.close()
             pbar.close()

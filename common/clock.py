@@ -12,6 +12,7 @@ Services never read the wall clock directly; they ask the runtime's clock.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import time
 from collections import deque
 from collections.abc import Awaitable, Callable
@@ -32,6 +33,8 @@ class Tick:
     overrun: bool = False
     #: lockstep: the Clock's seqs (last seq per key published before this tick); empty in wall mode
     seqs: dict[str, int] = field(default_factory=dict)
+    #: lockstep: the sim's episode (``Clock.episode``); 0 in wall mode
+    episode: int = 0
 
 
 class Clock(Protocol):
@@ -62,9 +65,11 @@ class WallClock:
         return self._now()
 
     async def sleep_until(self, t_ns: int) -> None:
+        """Sleep until ``t_ns``; a time already past still yields to the event loop once. A loop that runs behind
+        its schedule (every tick overrunning on a loaded host) otherwise never yields: signals (Ctrl-C), incoming
+        messages and every other task wait until it catches up."""
         dt = (t_ns - self._now()) / 1e9
-        if dt > 0:
-            await asyncio.sleep(dt)
+        await asyncio.sleep(dt if dt > 0 else 0)
 
     def ticker(self, period_ns: int) -> WallTicker:
         return WallTicker(self, period_ns)
@@ -106,7 +111,10 @@ class LockstepClock:
     """Follows the sim's ``Clock`` messages (fed by ``on_clock`` from the runtime's subscriber).
 
     ``ack`` is called with every tick once the participant is done with it; ``catch_up`` waits until the
-    inputs the sim published before the tick have arrived (``Clock.seqs``).
+    inputs the sim published before the tick have arrived (``Clock.seqs``). ``timeout_s`` bounds the silence of
+    the clock master, not the time between two steps: while it waits for someone else (a participant still
+    loading its model at start-up) it re-publishes its tick, and every copy counts as a sign of life. Before the
+    first tick arrives the wait is ``startup_timeout_s`` (the master itself may still be starting).
     """
 
     lockstep = True
@@ -116,6 +124,7 @@ class LockstepClock:
         ack: Callable[[ClockMsg], None] | None = None,
         catch_up: Callable[[dict[str, int]], Awaitable[None]] | None = None,
         timeout_s: float = 10.0,
+        startup_timeout_s: float | None = None,
     ) -> None:
         self._t_ns = 0
         self._started = False
@@ -124,9 +133,12 @@ class LockstepClock:
         self._ack = ack
         self._catch_up = catch_up
         self.timeout_s = timeout_s
+        self.startup_timeout_s = timeout_s if startup_timeout_s is None else startup_timeout_s
+        self._heard_any = False
         self._tickers: list[LockstepTicker] = []
         self._last_step = -1
         self._acked_last = False
+        self._heard = time.monotonic()
 
     def now_ns(self) -> int:
         return self._t_ns
@@ -138,9 +150,12 @@ class LockstepClock:
     def on_clock(self, msg: ClockMsg) -> None:
         """Deliver a tick (event-loop thread). The sim re-publishes a tick until it is acknowledged, so
         ticks at or before the last one seen are acknowledged again and otherwise ignored."""
+        self._heard = time.monotonic()
+        self._heard_any = True
         if msg.step <= self._last_step:
             if msg.step == self._last_step and self._acked_last:
                 self.ack(msg)
+            self._event.set()  # a sign of life for next_msg's timeout
             return
         self._last_step = msg.step
         self._acked_last = False
@@ -148,12 +163,15 @@ class LockstepClock:
         self._event.set()
 
     async def next_msg(self) -> ClockMsg:
+        waiting_since = time.monotonic()
         while not self._queue:
             self._event.clear()
-            try:
-                await asyncio.wait_for(self._event.wait(), self.timeout_s)
-            except TimeoutError as e:
-                raise TopicTimeout(f"no lockstep clock tick for {self.timeout_s} s") from e
+            limit = self.timeout_s if self._heard_any else self.startup_timeout_s  # the master may still start
+            left = max(self._heard, waiting_since) + limit - time.monotonic()
+            if left <= 0:
+                raise TopicTimeout(f"no lockstep clock tick for {limit} s")
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(self._event.wait(), left)
         msg = self._queue.popleft()
         if self._catch_up is not None and msg.seqs:
             await self._catch_up(msg.seqs)
@@ -183,7 +201,15 @@ class LockstepClock:
 
 class LockstepTicker:
     """Yields the ticks whose time reached the next due time; acknowledges every clock message, the ones
-    that were due only once the loop body finished (on the next ``__anext__``)."""
+    that were due only once the loop body finished (on the next ``__anext__``).
+
+    The first clock message is a handshake: it is acknowledged at once and yields no tick. A participant
+    declares all its subscriptions before its ticker runs, so once the clock master has every participant's
+    acknowledgement of its first tick, everyone listens to everyone; anything a participant publishes for
+    another from the next tick on reaches it, and the seqs the next Clocks name always arrive. (Without it, a
+    target the bridge published in the first tick could be published before the WBC had subscribed: lost, yet
+    named in the next Clock, so the WBC timed out; seen under CPU load.)
+    """
 
     def __init__(self, clock: LockstepClock, period_ns: int) -> None:
         if period_ns <= 0:
@@ -194,6 +220,7 @@ class LockstepTicker:
         self._pending: ClockMsg | None = None
         self._index = 0
         self.overruns = 0
+        self._joined = False
 
     def __aiter__(self) -> LockstepTicker:
         return self
@@ -207,13 +234,17 @@ class LockstepTicker:
         self.close()
         while True:
             msg = await self.clock.next_msg()
+            if not self._joined:  # the handshake tick (class docstring)
+                self._joined = True
+                self.clock.ack(msg)
+                continue
             if self._next is None:
                 self._next = -(-msg.t_ns // self.period_ns) * self.period_ns
             if msg.t_ns >= self._next:
                 t = self._next
                 self._next = (msg.t_ns // self.period_ns + 1) * self.period_ns
                 self._pending = msg
-                tick = Tick(t, self._index, msg.t_ns - t, False, dict(msg.seqs))
+                tick = Tick(t, self._index, msg.t_ns - t, False, dict(msg.seqs), msg.episode)
                 self._index += 1
                 return tick
             self.clock.ack(msg)

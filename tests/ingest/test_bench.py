@@ -12,7 +12,10 @@ from hommi.data.ingest import bench
 @pytest.mark.integration
 def test_bench_prints_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert bench.main(["--duration", "1.5", "--size", "320", "240", "--workers", "1"]) == 0
-    line = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    for k in ("realtime_factor", "decode_only_realtime_factor", "frames_per_s", "ratio", "workers"):
-        assert k in line and line[k] > 0
-    assert line["bench"] == "ingest"
+    lines = [json.loads(x) for x in capsys.readouterr().out.strip().splitlines()]
+    assert [x["encode_in"] for x in lines] == ["writer", "workers"]  # the same-run baseline first
+    for line in lines:
+        for k in ("realtime_factor", "decode_only_realtime_factor", "frames_per_s", "ratio", "workers"):
+            assert k in line and line[k] > 0
+        assert line["bench"] == "ingest" and {"decode", "encode", "write"} <= set(line["cpu_s"])
+    assert lines[0]["speedup_vs_writer_encoding"] == 1.0

@@ -1,8 +1,10 @@
 """``make bench-ingest``: ingest throughput on a generated 3-phone recording (1920x1440 @ 60 Hz H.264 main video per
 phone, 640x480 ultrawide at 10 Hz, 256x192 depth), against decoding the same three videos alone in the same run.
 
-One JSON line per worker count (``--workers``, default 1 and the CPU count):
-``{"bench": "ingest", "workers", "duration_s", "realtime_factor" (recording s / ingest wall s),
+Two JSON lines per worker count (``--workers``, default 1 and the CPU count), one per ``encode_in``: ``writer``
+(the single writer process compresses every frame: the same-run baseline) then ``workers`` (the default):
+``{"bench": "ingest", "workers", "encode_in", "speedup_vs_writer_encoding", "cpu_s" (per stage), "duration_s",
+"realtime_factor" (recording s / ingest wall s),
 "decode_only_realtime_factor" (recording s / wall s to decode the three main videos, one process per video,
 ``workers`` at a time, no conversion), "ratio" (ingest / decode-only), "frames_per_s" (main-video frames ingested
 per wall second), "episode_s", ...}``. The recording is written with x264 ``superfast`` (CABAC, no
@@ -70,41 +72,42 @@ def main(argv: list[str] | None = None) -> int:
         videos = sorted(str(p) for p in src.rglob("*_demonstration_*_rgb.mp4"))
         mb = sum(Path(p).stat().st_size for p in videos) / 1e6
         for w in counts:
-            cfg = IngestConfig(workers=w)
             threads = max(1, cpus // w)
             dec_s, n_dec = decode_only(videos, w, threads)
-            out = tmp / f"ds_w{w}.zarr"
-            shutil.rmtree(out, ignore_errors=True)
-            t1 = time.perf_counter()
-            res = ingest(src, out, cfg, progress=False)
-            ing_s = time.perf_counter() - t1
-            e = res.episodes[0]
-            if e.status != "written":
-                raise SystemExit(f"bench recording was not written: {e.status} {e.reasons}")
-            dur = e.steps / cfg.fps
-            print(
-                json.dumps(
-                    {
-                        "bench": "ingest",
-                        "workers": w,
-                        "cpus": cpus,
-                        "decode_threads": threads,
-                        "duration_s": round(dur, 3),
-                        "main_video": f"{a.size[0]}x{a.size[1]}@60 h264 x3",
-                        "video_mb": round(mb, 1),
-                        "realtime_factor": round(dur / ing_s, 3),
-                        "decode_only_realtime_factor": round(dur / dec_s, 3),
-                        "ratio": round(dec_s / ing_s, 3),
-                        "frames_per_s": round(3 * e.steps / ing_s, 1),
-                        "decode_only_frames_per_s": round(n_dec / dec_s, 1),
-                        "ingest_wall_s": round(ing_s, 2),
-                        "decode_wall_s": round(dec_s, 2),
-                        "episode_s": round(e.seconds, 2),
-                        "generate_s": round(gen_s, 1),
-                    }
-                ),
-                flush=True,
-            )
+            wall: dict[str, float] = {}
+            for mode in ("writer", "workers"):  # the single-writer compression first: the same-run baseline
+                cfg = IngestConfig(workers=w, encode_in=mode)
+                out = tmp / f"ds_w{w}_{mode}.zarr"
+                shutil.rmtree(out, ignore_errors=True)
+                t1 = time.perf_counter()
+                res = ingest(src, out, cfg, progress=False)
+                ing_s = wall[mode] = time.perf_counter() - t1
+                e = res.episodes[0]
+                if e.status != "written":
+                    raise SystemExit(f"bench recording was not written: {e.status} {e.reasons}")
+                dur = e.steps / cfg.fps
+                row = {
+                    "bench": "ingest",
+                    "workers": w,
+                    "encode_in": mode,
+                    "cpus": cpus,
+                    "decode_threads": threads,
+                    "duration_s": round(dur, 3),
+                    "main_video": f"{a.size[0]}x{a.size[1]}@60 h264 x3",
+                    "video_mb": round(mb, 1),
+                    "realtime_factor": round(dur / ing_s, 3),
+                    "decode_only_realtime_factor": round(dur / dec_s, 3),
+                    "ratio": round(dec_s / ing_s, 3),
+                    "speedup_vs_writer_encoding": round(wall["writer"] / ing_s, 3),
+                    "frames_per_s": round(3 * e.steps / ing_s, 1),
+                    "decode_only_frames_per_s": round(n_dec / dec_s, 1),
+                    "ingest_wall_s": round(ing_s, 2),
+                    "decode_wall_s": round(dec_s, 2),
+                    "episode_s": round(e.seconds, 2),
+                    "cpu_s": {k: round(v, 2) for k, v in e.cpu_s.items()},
+                    "generate_s": round(gen_s, 1),
+                }
+                print(json.dumps(row), flush=True)
     finally:
         if not a.keep:
             shutil.rmtree(tmp, ignore_errors=True)

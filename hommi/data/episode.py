@@ -22,9 +22,16 @@ field               dtype, shape              meaning
                                               the wire calls ``head_pose``; None: derived from
                                               ``T_head_camera`` by ``conventions.head_from_camera``
 ``rgb``             {camera: uint8 (N,H,W,3)} camera ids as on the wire (``wrist_left``, ``wrist_right``,
-                                              ``head``); RGB order
+                                              ``head``); RGB order. Frames (RGB or pointmaps) may also be
+                                              ``frame_codec.EncodedFrames``: compressed already, with the
+                                              dataset's codec (the ingest's workers)
 ``pointmaps``       {camera: (N,h,w,3)}       points in that camera's optical frame (m); (0, 0, 0) = no point;
                                               stored float16
+``frame_index``     {'rgb/<cam>' or           optional, per frame key: the frame shown at each step, numbered
+                    'pointmap/<cam>':         within the episode (0 = its first frame of that key). A key with
+                    int64 (N,)}               an index holds only its *new* frames (M rows, any M >= 0, appended
+                                              to the episode's earlier ones), so a 20 Hz camera in a 60 Hz
+                                              episode stores each frame once (``hommi.data.store``)
 ==================  ========================  =================================================================
 
 The world frame is any fixed frame per episode (odometry for robot runs, the host ARKit world for human
@@ -38,12 +45,14 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from common.errors import HommiError
+from hommi.data.frame_codec import STORED_DTYPE, EncodedFrames
 
 Origin = Literal["human", "sim", "robot"]
 POSE_KEYS = ("T_left", "T_right", "T_head_camera")
+LEGACY_FINGERPRINT_KEY = "ingest_fingerprint"  # where format-v1 datasets kept it: EpisodeMeta.extra[...]
 
 
 class DatasetError(HommiError):
@@ -72,8 +81,30 @@ class EpisodeMeta(BaseModel):
     success: bool | None = Field(default=None, description="success label (robot runs, labelled demos)")
     source_files: tuple[SourceFile, ...] = ()
     ingest_config: dict[str, Any] = Field(default_factory=dict, description="the config the ingest ran with")
+    ingest_fingerprint: str = Field(
+        default="",
+        pattern=r"^([0-9a-f]{64})?$",
+        description="sha256 (hex) of the inputs and the output-relevant ingest config it was built from: a re-run "
+        "skips the episode when it matches and replaces it when it differs ('' = not written by the ingest)",
+    )
     code_version: str = Field(default="", description="git describe / commit of the code that wrote it")
     extra: dict[str, Any] = Field(default_factory=dict, description="anything else (JSON-serialisable)")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _fingerprint_from_extra(cls, data: Any) -> Any:
+        """Episodes written before the field existed kept it in ``extra["ingest_fingerprint"]``."""
+        if not isinstance(data, dict) or not isinstance(data.get("extra"), dict):
+            return data
+        if LEGACY_FINGERPRINT_KEY not in data["extra"]:
+            return data
+        extra = dict(data["extra"])
+        fp = extra.pop(LEGACY_FINGERPRINT_KEY)
+        if data.get("ingest_fingerprint") not in (None, "", fp):
+            raise ValueError(
+                f"ingest_fingerprint {data['ingest_fingerprint']!r} and extra.{LEGACY_FINGERPRINT_KEY} {fp!r} differ"
+            )
+        return {**data, "extra": extra, "ingest_fingerprint": fp}
 
 
 @dataclass
@@ -87,8 +118,9 @@ class Steps:
     widths: np.ndarray
     look_at: np.ndarray | None = None
     T_head: np.ndarray | None = None
-    rgb: Mapping[str, np.ndarray] = field(default_factory=dict)
-    pointmaps: Mapping[str, np.ndarray] = field(default_factory=dict)
+    rgb: Mapping[str, np.ndarray | EncodedFrames] = field(default_factory=dict)
+    pointmaps: Mapping[str, np.ndarray | EncodedFrames] = field(default_factory=dict)
+    frame_index: Mapping[str, np.ndarray] = field(default_factory=dict)
 
     def __len__(self) -> int:
         return int(np.asarray(self.timestamps_ns).shape[0])
@@ -151,6 +183,30 @@ def check_pose_array(episode: str, key: str, T: np.ndarray, n: int) -> None:
         raise _fail(episode, key, f"{bad.size} steps are not rigid transforms (first at step {int(bad[0])})")
 
 
+def _check_frames(
+    episode: str, key: str, frames: Any, index: Mapping[str, np.ndarray], n: int, kind: Literal["rgb", "pointmap"]
+) -> None:
+    """Frames (an array, or ``EncodedFrames`` compressed with the dataset's codec): one per step, or any
+    number when the key has a frame index (then the index has one non-negative frame number per step)."""
+    rows = n
+    if key in index:
+        idx = _check_array(episode, f"{key} frame_index", index[key], n, (), "iu", finite=False)
+        if n and int(idx.min()) < 0:
+            raise _fail(episode, f"{key} frame_index", f"negative frame number {int(idx.min())}")
+        rows = len(frames) if isinstance(frames, EncodedFrames) else int(np.shape(frames)[0]) if np.ndim(frames) else -1
+    if isinstance(frames, EncodedFrames):
+        if len(frames) != rows:
+            raise _fail(episode, key, f"{len(frames)} encoded frames, expected {rows}")
+        if len(frames.frame_shape) != 3 or frames.frame_shape[-1] != 3:
+            raise _fail(episode, key, f"encoded frames of shape {frames.frame_shape}, expected (H, W, 3)")
+        if frames.dtype != STORED_DTYPE[kind]:
+            raise _fail(episode, key, f"encoded frames of dtype {frames.dtype}, expected {STORED_DTYPE[kind]}")
+        return
+    _check_array(episode, key, frames, rows, (None, None, 3), "u" if kind == "rgb" else "f", finite=kind != "rgb")
+    if kind == "rgb" and frames.dtype != np.uint8:
+        raise _fail(episode, key, f"dtype {frames.dtype}, expected uint8")
+
+
 def check_steps(s: Steps, episode: str) -> None:
     ts = _check_array(episode, "timestamps_ns", s.timestamps_ns, len(s), (), "iu", finite=True)
     n = ts.shape[0]
@@ -166,12 +222,14 @@ def check_steps(s: Steps, episode: str) -> None:
         raise _fail(episode, "widths", f"values in [{w.min():.4f}, {w.max():.4f}] m, expected within [0, 1]")
     if s.look_at is not None:
         _check_array(episode, "look_at", s.look_at, n, (3,), "f", finite=True)
+    known = {f"rgb/{c}" for c in s.rgb} | {f"pointmap/{c}" for c in s.pointmaps}
+    for key in s.frame_index:
+        if key not in known:
+            raise _fail(episode, key, f"has a frame index but no frames (frame keys: {sorted(known)})")
     for cam, img in s.rgb.items():
-        _check_array(episode, f"rgb/{cam}", img, n, (None, None, 3), "u", finite=False)
-        if img.dtype != np.uint8:
-            raise _fail(episode, f"rgb/{cam}", f"dtype {img.dtype}, expected uint8")
+        _check_frames(episode, f"rgb/{cam}", img, s.frame_index, n, "rgb")
     for cam, pm in s.pointmaps.items():
-        _check_array(episode, f"pointmap/{cam}", pm, n, (None, None, 3), "f", finite=True)
+        _check_frames(episode, f"pointmap/{cam}", pm, s.frame_index, n, "pointmap")
         if cam != "head":
             raise _fail(
                 episode, f"pointmap/{cam}", "only the head camera's pointmap is stored (its pose is T_head_camera)"

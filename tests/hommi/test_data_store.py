@@ -15,10 +15,14 @@ import zarr
 from imagecodecs.numcodecs import Jpegxl
 
 from hommi.data.conventions import head_from_camera, robot_tcp_to_umi, umi_tcp_to_robot
-from hommi.data.episode import DatasetError, Episode
+from hommi.data.episode import DatasetError, Episode, EpisodeMeta, Steps
+from hommi.data.frame_codec import POINTMAP_CODEC, EncodedFrames, FrameCodecError, ImageCodec, encode_frames
 from hommi.data.layouts import pose_from_pos_rotvec
-from hommi.data.store import Dataset, DatasetWriter, ImageCodec
+from hommi.data.sampler import SamplerConfig
+from hommi.data.samples import TrainingSet
+from hommi.data.store import Dataset, DatasetWriter, read_json_attrs
 from hommi.data.synthetic import synthetic_episode
+from tests.hommi.held_frames import FRAME_KEYS, append_indexed, held_frames
 
 SMALL = {"wrist_size": 32, "head_size": 32}
 
@@ -279,7 +283,9 @@ def test_empty_episode_is_named(tmp_path: Path) -> None:
     path = _dataset(tmp_path)
 
     def empty(r: zarr.Group) -> None:
-        r["meta/episode_ends"][:] = [12, 12, 36]
+        attrs = r.attrs.asdict()
+        attrs["ranges"][1] = [12, 12]
+        r.attrs.put(attrs)
 
     _tamper(path, empty)
     with pytest.raises(DatasetError, match=r"episode 'synthetic_00001'.*empty"):
@@ -342,3 +348,269 @@ def test_forked_readers_of_one_zip_do_not_share_a_handle(tmp_path: Path) -> None
     for p in procs:
         p.join(30)
     assert got == [expect, expect]
+
+
+def test_ingest_fingerprint_is_a_field_and_old_datasets_keep_theirs(tmp_path: Path) -> None:
+    import json
+
+    fp = "ab" * 32
+    ep = small(0)
+    ep = Episode(meta=ep.meta.model_copy(update={"ingest_fingerprint": fp}), steps=ep.steps)
+    path = tmp_path / "fp.zarr"
+    write(path, [ep, small(1)])
+    assert [e.meta.ingest_fingerprint for e in Dataset(path).episodes] == [fp, ""]
+    attrs_file = path / ".zattrs"
+    attrs = json.loads(attrs_file.read_text())
+    for m in attrs["episodes"]:  # what the first writers stored: extra["ingest_fingerprint"], no field
+        m["extra"]["ingest_fingerprint"] = m.pop("ingest_fingerprint")
+    attrs_file.write_text(json.dumps(attrs))
+    old = Dataset(path).episodes
+    assert [e.meta.ingest_fingerprint for e in old] == [fp, ""]
+    assert all("ingest_fingerprint" not in e.meta.extra for e in old)
+    with pytest.raises(ValueError, match="differ"):
+        EpisodeMeta.model_validate({**ep.meta.model_dump(), "extra": {"ingest_fingerprint": "cd" * 32}})
+    with pytest.raises(ValueError, match="ingest_fingerprint"):
+        EpisodeMeta(name="x", origin="human", ingest_fingerprint="not a sha256")
+
+
+# --------------------------------------------------------------------------------------------- frame index
+
+
+@pytest.mark.parametrize("name", ["i.zarr", "i.zarr.zip"])
+def test_frame_index_stores_each_frame_once_and_reads_per_step(tmp_path: Path, name: str) -> None:
+    path = tmp_path / name
+    held, shown = held_frames(small(4, 20))
+    with DatasetWriter(path, step_rate_hz=60.0) as w:
+        w.add_episode(small(0))
+        with w.open_episode(held.meta) as app:
+            append_indexed(app, held, shown, chunk=7)  # chunks start mid-frame: steps 7, 14 repeat earlier frames
+        w.add_episode(small(1))
+    ds = Dataset(path)
+    assert [len(e) for e in ds.episodes] == [12, 20, 12] and ds.n_rows == 44
+    assert ds.n_frames("rgb", "head") == 12 + 7 + 12 and ds.n_frames("pointmap", "head") == 31
+    root = zarr.open_group(zarr.ZipStore(str(path), mode="r") if name.endswith(".zip") else str(path), mode="r")
+    assert root["data/rgb_head"].shape[0] == 31 and root["index/rgb_head"].shape == (44,)
+    back = ds.episode(1).steps
+    ref = held.steps
+    np.testing.assert_array_equal(back.pointmaps["head"], ref.pointmaps["head"].astype(np.float32))
+    for cam in ("wrist_left", "wrist_right", "head"):
+        assert np.abs(back.rgb[cam].astype(int) - ref.rgb[cam].astype(int)).mean() < 2.0
+        np.testing.assert_array_equal(back.rgb[cam][0::3], back.rgb[cam][1::3][: len(back.rgb[cam][0::3])])
+    np.testing.assert_array_equal(
+        ds.episode(2).steps.pointmaps["head"], small(1).steps.pointmaps["head"].astype(np.float32)
+    )
+    ds.validate_frames()
+
+
+def test_frame_index_is_checked(tmp_path: Path) -> None:
+    held, shown = held_frames(small(4, 9))
+    path = tmp_path / "x.zarr"
+    with DatasetWriter(path, step_rate_hz=60.0) as w, w.open_episode(held.meta) as app:
+        bad = Steps(**{**held.steps.__dict__, "rgb": {c: v[:2] for c, v in held.steps.rgb.items()}})
+        bad.frame_index = dict.fromkeys(FRAME_KEYS[:3], shown)  # shows frame 2 of 2
+        with pytest.raises(DatasetError, match=r"key 'rgb_\w+': frame index values in \[0, 2\], the episode has 2"):
+            app.append(bad)
+        with pytest.raises(DatasetError, match=r"key 'rgb/head': has a frame index but no frames"):
+            app.append(Steps(**{**held.steps.__dict__, "rgb": {}, "frame_index": {"rgb/head": shown}}))
+        append_indexed(app, held, shown, chunk=4)
+    with DatasetWriter(path) as w:
+        w.add_episode(small(1))
+
+    def point_past_the_frames(r: zarr.Group) -> None:
+        idx = r["index/rgb_head"]
+        idx[10] = r["data/rgb_head"].shape[0]  # step 1 of the second episode
+
+    _tamper(path, point_past_the_frames)
+    with pytest.raises(DatasetError, match=r"episode 'synthetic_00001', key 'index/rgb_head': frame row 15 outside"):
+        Dataset(path)
+
+
+def as_version_1(path: Path) -> None:
+    """Rewrite a contiguous directory dataset the way the first writers stored it (format version 1): one frame
+    per step, ``n_steps``, ``meta/episode_ends``, no index, no ranges."""
+    root = zarr.open_group(str(path), mode="a")
+    attrs = root.attrs.asdict()
+    for key in attrs["frame_rows"]:  # the stored chunks, copied (not re-encoded) to one per step
+        old, idx = root["data"][key], root["index"][key][:]
+        raw = [root.store[f"data/{key}/{r}.0.0.0"] for r in idx]
+        tail, comp, dtype = old.shape[1:], old.compressor, old.dtype
+        del root["data"][key]
+        root["data"].create(key, shape=(len(raw), *tail), chunks=(1, *tail), dtype=dtype, compressor=comp)
+        for i, b in enumerate(raw):
+            root.store[f"data/{key}/{i}.0.0.0"] = b
+    del root["index"]
+    ends = np.asarray([b for _, b in attrs["ranges"]], dtype=np.int64)
+    assert np.array_equal(ends, np.cumsum([b - a for a, b in attrs["ranges"]]))
+    root["meta"].array("episode_ends", ends, compressor=None)
+    n = attrs.pop("n_rows")
+    for k in ("frame_rows", "ranges"):
+        del attrs[k]
+    root.attrs.put({**attrs, "format_version": 1, "n_steps": n})
+
+
+def test_version_1_datasets_are_read_and_appended_to(tmp_path: Path) -> None:
+    path = tmp_path / "v1.zarr"
+    held, shown = held_frames(small(4, 15))
+    with DatasetWriter(path, step_rate_hz=60.0) as w:
+        w.add_episode(small(0))
+        with w.open_episode(held.meta) as app:
+            append_indexed(app, held, shown, chunk=4)
+    before = [Dataset(path).episode(e).steps for e in range(2)]
+    as_version_1(path)
+    assert read_json_attrs(path)["format_version"] == 1 and not (path / "index").exists()
+    v1 = Dataset(path)
+    assert v1.layout.frame_index == {} and v1.n_frames("rgb", "head") == 27
+    for e in range(2):
+        np.testing.assert_array_equal(v1.episode(e).steps.rgb["head"], before[e].rgb["head"])
+    with DatasetWriter(path) as w:  # appending writes version 2 (the identity index for the old rows)
+        w.add_episode(small(2))
+    attrs = read_json_attrs(path)
+    assert attrs["format_version"] == 2 and attrs["ranges"] == [[0, 12], [12, 27], [27, 39]]
+    assert "n_steps" not in attrs and not (path / "meta" / "episode_ends").exists()
+    v2 = Dataset(path)
+    for e in range(2):
+        np.testing.assert_array_equal(v2.episode(e).steps.pointmaps["head"], before[e].pointmaps["head"])
+        np.testing.assert_array_equal(v2.episode(e).steps.rgb["wrist_left"], before[e].rgb["wrist_left"])
+    assert v2.n_frames("rgb", "head") == 39
+
+
+# --------------------------------------------------------------------------------------------- replace, delete
+
+
+def _renamed(ep: Episode, name: str) -> Episode:
+    return Episode(meta=ep.meta.model_copy(update={"name": name}), steps=ep.steps)
+
+
+@pytest.mark.parametrize("name", ["r.zarr", "r.zarr.zip"])
+def test_replace_keeps_the_position_and_delete_removes(tmp_path: Path, name: str) -> None:
+    path = tmp_path / name
+    write(path, [small(0), small(1), small(2)])
+    new = _renamed(small(7, 20), "synthetic_00001")
+    with DatasetWriter(path) as w:
+        with pytest.raises(DatasetError, match=r"already has an episode of that name \(replace=True"):
+            w.add_episode(new)
+        with pytest.raises(DatasetError, match="no episode of that name to replace"):
+            w.add_episode(small(5), replace=True)
+        w.add_episode(new, replace=True)
+        assert w.dead_rows == 12
+    ds = Dataset(path)
+    assert [e.meta.name for e in ds.episodes] == ["synthetic_00000", "synthetic_00001", "synthetic_00002"]
+    assert [len(e) for e in ds.episodes] == [12, 20, 12] and ds.n_rows == 56 and ds.dead_rows == 12
+    assert ds.episodes[1].start == 36 and ds.episode_of(40).meta.name == "synthetic_00001"
+    got = ds.episode(1).steps
+    np.testing.assert_array_equal(got.timestamps_ns, new.steps.timestamps_ns)
+    np.testing.assert_array_equal(got.pointmaps["head"], new.steps.pointmaps["head"].astype(np.float32))
+    np.testing.assert_array_equal(
+        ds.episode(2).steps.pointmaps["head"], small(2).steps.pointmaps["head"].astype(np.float32)
+    )
+    with pytest.raises(DatasetError, match="step row 20 belongs to no episode"):
+        ds.episode_of(20)
+    ds.validate_frames()
+    with DatasetWriter(path) as w:
+        w.delete_episode("synthetic_00000")
+        with pytest.raises(DatasetError, match="no episode of that name to delete"):
+            w.delete_episode("synthetic_00000")
+        w.add_episode(small(3))
+    ds = Dataset(path)
+    assert [e.meta.name for e in ds.episodes] == ["synthetic_00001", "synthetic_00002", "synthetic_00003"]
+    assert len(ds) == 44 and ds.dead_rows == 24
+    ts = TrainingSet([str(path)], _tiny_model(), SamplerConfig(query_period_s=1 / 60, pad_end=True, val_ratio=0.0))
+    for s in (ts.split.train[i] for i in range(len(ts.split.train))):
+        ep = ds.episodes[s.episode]
+        assert ep.start <= s.obs.min() and s.actions.max() < ep.end  # samples never reach into dead rows
+
+
+def _tiny_model():  # type: ignore[no-untyped-def]
+    from hommi.config import _update, get_config
+
+    return _update(
+        get_config("tiny"), model={"wrist": {"image_size": 32}, "head": {"image_size": 32, "num_tokens": 4}}
+    ).model
+
+
+def _killed_replacer(path: str) -> None:
+    w = DatasetWriter(path)
+    w.delete_episode("synthetic_00000")
+    w.add_episode(_renamed(small(8, 30), "synthetic_00001"), replace=True)
+    os.kill(os.getpid(), signal.SIGKILL)  # dies before commit()
+
+
+@pytest.mark.parametrize("name", ["kr.zarr", "kr.zarr.zip"])
+def test_killed_replace_leaves_the_previous_dataset(tmp_path: Path, name: str) -> None:
+    path = tmp_path / name
+    write(path, [small(0), small(1)])
+    proc = mp.get_context("fork").Process(target=_killed_replacer, args=(str(path),))
+    proc.start()
+    proc.join(60)
+    assert proc.exitcode == -signal.SIGKILL
+    ds = Dataset(path)
+    assert [(e.meta.name, len(e)) for e in ds.episodes] == [("synthetic_00000", 12), ("synthetic_00001", 12)]
+    assert ds.dead_rows == 0
+    ds.validate_frames()
+    with DatasetWriter(path) as w:  # the next writer cuts the dead writer's rows and goes on
+        w.add_episode(_renamed(small(8, 30), "synthetic_00001"), replace=True)
+    assert Dataset(path).n_rows == 54 and len(Dataset(path)) == 42
+
+
+# --------------------------------------------------------------------------------------------- encoded frames
+
+
+def _encoded(ep: Episode, codec: ImageCodec | None = None) -> Steps:
+    s = ep.steps
+    c = (codec or ImageCodec()).make()
+    return Steps(
+        **{
+            **s.__dict__,
+            "rgb": {k: encode_frames(v, "rgb", c) for k, v in s.rgb.items()},
+            "pointmaps": {k: encode_frames(v, "pointmap", POINTMAP_CODEC) for k, v in s.pointmaps.items()},
+        }
+    )
+
+
+def test_frames_encoded_by_the_caller_are_stored_as_the_writer_would(tmp_path: Path) -> None:
+    ep = small(3, 10)
+    write(tmp_path / "a.zarr", [ep])
+    with DatasetWriter(tmp_path / "e.zarr", step_rate_hz=60.0) as w, w.open_episode(ep.meta) as app:
+        app.append(_encoded(ep))
+    for key in ("rgb_head", "rgb_wrist_left", "pointmap_head"):
+        for i in range(10):
+            a = (tmp_path / "a.zarr" / "data" / key / f"{i}.0.0.0").read_bytes()
+            assert a == (tmp_path / "e.zarr" / "data" / key / f"{i}.0.0.0").read_bytes(), (key, i)
+    np.testing.assert_array_equal(
+        Dataset(tmp_path / "e.zarr").episode(0).steps.rgb["head"],
+        Dataset(tmp_path / "a.zarr").episode(0).steps.rgb["head"],
+    )
+
+
+def test_encoded_frames_are_checked(tmp_path: Path) -> None:
+    ep = small(3, 6)
+    path = tmp_path / "c.zarr"
+    with DatasetWriter(path, step_rate_hz=60.0) as w, w.open_episode(ep.meta) as app:
+        with pytest.raises(
+            DatasetError, match=r"key 'rgb_\w+': frames encoded with \{'id': 'imagecodecs_jpeg', 'level': 80"
+        ):
+            app.append(_encoded(ep, ImageCodec("jpeg", 80)))
+        bad = _encoded(ep)
+        head = bad.rgb["head"]
+        bad.rgb = {
+            **bad.rgb,
+            "head": EncodedFrames(head.codec, head.frame_shape, head.dtype, (b"not a jpeg", *head.chunks[1:])),
+        }
+        with pytest.raises(DatasetError, match=r"key 'rgb_head': cannot decode the chunk"):
+            app.append(bad)
+        small_head = encode_frames(ep.steps.rgb["head"][:, :16, :16], "rgb", ImageCodec().make())
+        bad.rgb = {**bad.rgb, "head": EncodedFrames(head.codec, head.frame_shape, head.dtype, small_head.chunks)}
+        with pytest.raises(DatasetError, match=r"key 'rgb_head': decodes to .*768"):
+            app.append(bad)
+        bad.rgb = {**bad.rgb, "head": head}
+        bad.pointmaps = {"head": EncodedFrames(head.codec, (32, 32, 3), "float32", head.chunks)}
+        with pytest.raises(
+            DatasetError, match=r"key 'pointmap/head': encoded frames of dtype float32, expected float16"
+        ):
+            app.append(bad)
+        pm = ep.steps.pointmaps["head"].copy()
+        pm[2, 0, 0, 0] = np.nan
+        with pytest.raises(FrameCodecError, match="1 hold NaN or inf"):
+            encode_frames(pm, "pointmap", POINTMAP_CODEC)
+        app.append(_encoded(ep))  # nothing of the refused chunks was kept
+    assert len(Dataset(path)) == 6 and Dataset(path).n_frames("rgb", "head") == 6

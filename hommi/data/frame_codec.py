@@ -1,0 +1,115 @@
+"""How stored frames are compressed: one chunk per frame, RGB as JPEG (or JPEG-XL), pointmaps float16 Blosc.
+
+The dataset writer compresses arrays itself, or takes frames its callers already compressed with the same
+codec (``EncodedFrames``): the ingest's worker processes encode their chunks in parallel, so the single writer
+only stores bytes (``hommi.data.ingest``). Either way the bytes of one frame are exactly the zarr chunk
+``(1, H, W, 3)`` of that row, so readers cannot tell the two apart.
+
+Numpy + numcodecs/imagecodecs only (no zarr): worker processes import it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numcodecs
+import numpy as np
+from imagecodecs.numcodecs import Jpeg, Jpegxl, register_codecs
+
+register_codecs()  # the authors' imagecodecs_jpegxl and our imagecodecs_jpeg must be known before any read
+
+FrameKind = Literal["rgb", "pointmap"]
+STORED_DTYPE: dict[FrameKind, str] = {"rgb": "uint8", "pointmap": "float16"}
+
+
+@dataclass(frozen=True)
+class ImageCodec:
+    """How RGB frames are compressed when written (reading accepts any registered codec)."""
+
+    kind: Literal["jpeg", "jpegxl"] = "jpeg"
+    quality: int = 95
+
+    def make(self) -> numcodecs.abc.Codec:
+        if self.kind == "jpeg":
+            return Jpeg(level=self.quality)
+        return Jpegxl(level=self.quality, lossless=False, numthreads=1)
+
+
+POINTMAP_CODEC = numcodecs.Blosc(cname="zstd", clevel=5, shuffle=numcodecs.Blosc.BITSHUFFLE)
+
+
+def codec_for(kind: FrameKind, image_codec: ImageCodec) -> numcodecs.abc.Codec:
+    """The codec a dataset written with ``image_codec`` uses for frames of ``kind``."""
+    return image_codec.make() if kind == "rgb" else POINTMAP_CODEC
+
+
+@dataclass(frozen=True)
+class EncodedFrames:
+    """Frames compressed one chunk each with ``codec`` (its numcodecs config, ``get_config()``)."""
+
+    codec: Mapping[str, Any]
+    frame_shape: tuple[int, ...]  # one frame, (H, W, 3)
+    dtype: str  # the stored dtype: uint8 (RGB), float16 (pointmaps)
+    chunks: tuple[bytes, ...]
+
+    def __len__(self) -> int:
+        return len(self.chunks)
+
+    @property
+    def nbytes(self) -> int:
+        return sum(len(c) for c in self.chunks)
+
+
+class FrameCodecError(ValueError):
+    """Frames that cannot be encoded (wrong dtype, NaN) or a chunk that does not decode to its frame."""
+
+
+def encode_frames(frames: np.ndarray, kind: FrameKind, codec: numcodecs.abc.Codec) -> EncodedFrames:
+    """Compress (M, H, W, 3) frames: uint8 RGB, or float pointmaps (finite; stored as float16)."""
+    a = np.asarray(frames)
+    if a.ndim != 4 or a.shape[-1] != 3:
+        raise FrameCodecError(f"{kind} frames: shape {a.shape}, expected (M, H, W, 3)")
+    if kind == "rgb" and a.dtype != np.uint8:
+        raise FrameCodecError(f"rgb frames: dtype {a.dtype}, expected uint8")
+    if kind == "pointmap":
+        if a.dtype.kind != "f":
+            raise FrameCodecError(f"pointmap frames: dtype {a.dtype} is not a float")
+        a = a.astype(np.float16, copy=False)
+        bad = ~np.isfinite(a).all(axis=(1, 2, 3))
+        if bad.any():
+            raise FrameCodecError(
+                f"pointmap frames: {int(bad.sum())} hold NaN or inf (first {int(np.flatnonzero(bad)[0])})"
+            )
+    chunks = tuple(bytes(codec.encode(np.ascontiguousarray(f))) for f in a)
+    return EncodedFrames(dict(codec.get_config()), tuple(int(x) for x in a.shape[1:]), STORED_DTYPE[kind], chunks)
+
+
+def decode_chunk(codec: numcodecs.abc.Codec | None, raw: bytes, shape: Sequence[int], dtype: Any) -> np.ndarray:
+    """One stored chunk -> its frame ``shape``; ``FrameCodecError`` when it does not decode to that."""
+    try:
+        dec = codec.decode(raw) if codec is not None else raw
+        out = np.frombuffer(dec, dtype=dtype) if not isinstance(dec, np.ndarray) else dec
+        if out.size != int(np.prod(shape)):
+            raise FrameCodecError(f"decodes to {out.size} values, a frame {tuple(shape)} has {int(np.prod(shape))}")
+        if isinstance(dec, np.ndarray) and dec.ndim == len(shape) and tuple(dec.shape) != tuple(shape):
+            raise FrameCodecError(f"decodes to shape {dec.shape}, expected {tuple(shape)}")
+        return out.reshape(tuple(shape)).astype(dtype, copy=False)
+    except FrameCodecError:
+        raise
+    except Exception as e:  # codecs raise their own error types (imagecodecs.JpegError, RuntimeError, ...)
+        raise FrameCodecError(f"cannot decode the chunk ({type(e).__name__}: {e})") from None
+
+
+__all__ = [
+    "POINTMAP_CODEC",
+    "STORED_DTYPE",
+    "EncodedFrames",
+    "FrameCodecError",
+    "FrameKind",
+    "ImageCodec",
+    "codec_for",
+    "decode_chunk",
+    "encode_frames",
+]

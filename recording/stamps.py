@@ -23,6 +23,7 @@ TIME_FIELD: dict[str, str] = {
     "Clock": "t_ns",
     "ClockAck": "t_ns",
     "SceneStatus": "t_ns",
+    "SceneObjects": "capture_ns",
     "Health": "t_ns",
 }
 AVAILABLE_FIELD: dict[str, str] = {**TIME_FIELD, "CameraFrame": "receive_ns"}
@@ -41,8 +42,11 @@ ABSOLUTE_TIMES: dict[str, tuple[str, ...]] = {
     "Clock": ("t_ns",),
     "ClockAck": ("t_ns",),
     "SceneStatus": ("t_ns",),
+    "SceneObjects": ("capture_ns", "episode_start_ns"),
     "Health": ("t_ns",),
 }
+#: ``*_ns`` fields that are durations, not robot-clock times
+DURATIONS = frozenset({"dt_ns", "duration_ns"})
 UINT64_MAX = (1 << 64) - 1
 
 

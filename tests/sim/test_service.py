@@ -22,7 +22,7 @@ from common.config import ServiceConfig
 from common.errors import TopicTimeout
 from common.keys import Stream
 from common.robot_model import COMMAND_JOINTS
-from common.schemas import CameraFrame, Clock, RobotCommand, RobotState
+from common.schemas import CameraFrame, Clock, RobotCommand, RobotState, SceneObjects
 from common.service import Runtime, query_health, zenoh_config
 from services.sim.config import CameraConfig, CamerasConfig, SimConfig
 from services.sim.service import run as sim_run
@@ -69,6 +69,7 @@ def fake_wbc(record: Participant, ticks: int) -> object:
         k = rt.keys
         state = rt.subscribe("state", k.robot_state, RobotState, Stream.STATE)
         rt.subscribe("clock_spy", k.clock, Clock, Stream.CLOCK, on_message=record.clocks.append)
+        rt.subscribe("objects", k.sim_objects, SceneObjects, Stream.SIM_OBJECTS)  # privileged, in Clock.seqs too
         for kind in ("rgb", "depth"):
             rt.subscribe(
                 f"head_{kind}", k.camera("head", kind), CameraFrame, Stream.CAMERA, on_message=record.frames.append

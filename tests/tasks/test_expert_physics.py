@@ -17,4 +17,5 @@ def test_the_expert_solves_the_scene_in_physics(scene: str) -> None:
     run = run_expert(scene, seed=0)
     assert run.success, (run.detail, run.phases)
     assert run.collisions == 0 and run.collision_steps == 0
-    assert len(run.track_mm) > 50 and float(np.percentile(run.track_mm, 95)) < 10.0
+    # outside contact = the approach before the first touch (laundry: ~3.6 s at 10 Hz) and any free-hand phase
+    assert len(run.track_mm) >= 30 and float(np.percentile(run.track_mm, 95)) < 10.0

@@ -69,6 +69,10 @@ COUNTERS = {
 }
 
 
+#: tracking counts "outside contact" only this long after the robot's last contact with an object (s)
+CONTACT_HOLDOFF_S = 0.5
+
+
 class EvalSpec(BaseModel):
     """What to evaluate, where, and how long."""
 
@@ -266,14 +270,23 @@ class _Episode:
         self.base: dict[str, Health | None] = {}
         self.targets: dict[int, WbcTarget] = {}  # due time -> target
         self.errors_mm: list[float] = []
+        self.last_contact_ns: int | None = None
         self.recorder: subprocess.Popen[bytes] | None = None
         self.mcap: Path | None = None
 
 
+def in_contact(t_ns: int, last_contact_ns: int | None) -> bool:
+    """Within ``CONTACT_HOLDOFF_S`` of the robot's last contact with an object or furniture: a pinch on a small
+    grasp feature touches only on some physics steps, yet the hand is loaded the whole time."""
+    return last_contact_ns is not None and t_ns - last_contact_ns < CONTACT_HOLDOFF_S * 1e9
+
+
 def _tracking(ep: _Episode, st: RobotState, objs: SceneObjects) -> None:
-    """TCP error of the worse hand at a target's due time, outside contact."""
+    """TCP error of the worse hand at a target's due time, outside contact (``in_contact``)."""
+    if objs.object_contact or objs.furniture_contact:
+        ep.last_contact_ns = objs.capture_ns
     tgt = ep.targets.pop(st.capture_ns, None)
-    if tgt is None or tgt.hold or objs.object_contact or objs.furniture_contact:
+    if tgt is None or tgt.hold or in_contact(objs.capture_ns, ep.last_contact_ns):
         return
     e = max(
         float(np.linalg.norm(st.ee_left[:3] - tgt.ee_left[:3])),

@@ -12,6 +12,7 @@ import numpy as np
 from common import action_layout as al
 from common.geometry import T_to_pose7
 from common.schemas import WbcTarget
+from evaluation.closed_loop import in_contact
 from services.sim.config import CameraConfig, CamerasConfig, JointServoConfig, SimConfig
 from services.sim.plant import SimPlant
 from services.wbc.config import WbcConfig
@@ -28,6 +29,7 @@ class InprocRun:
     collisions: int
     collision_steps: int
     track_mm: list[float] = field(default_factory=list)  # at target due times, no object contact, not holding
+    track_t_s: list[float] = field(default_factory=list)  # when each track_mm sample was taken (s from the start)
     phases: list[tuple[float, str]] = field(default_factory=list)
     detail: dict[str, float] = field(default_factory=dict)
     plant: SimPlant | None = None
@@ -56,6 +58,7 @@ def run_expert(
     run = InprocRun(False, None, 0, 0)
     due: list[tuple[int, WbcTarget]] = []
     last_phase = ""
+    last_contact: int | None = None
     while plant.t_ns < end_ns:
         t = plant.t_ns
         if (t - t0) % TARGET_NS == 0:
@@ -78,13 +81,16 @@ def run_expert(
                 run.phases.append(((t - t0) / 1e9, ph))
                 last_phase = ph
         st = plant.state()
+        if plant.contacts.object_now or plant.contacts.furniture_now:
+            last_contact = t
         while due and due[0][0] <= t:
             _, tg = due.pop(0)
-            if not plant.contacts.object_now and not tg.hold:
+            if not in_contact(t, last_contact) and not tg.hold:
                 e = max(
                     np.linalg.norm(st.ee_left[:3] - tg.ee_left[:3]), np.linalg.norm(st.ee_right[:3] - tg.ee_right[:3])
                 )
                 run.track_mm.append(1e3 * float(e))
+                run.track_t_s.append((t - t0) / 1e9)
         cmd = ctrl.step(st, t)
         plant.step(cmd)
         if on_step is not None:

@@ -1,6 +1,7 @@
 """Each scene is physically solvable: the expert's plan, through the WBC and the MuJoCo sim in one process (no
 zenoh, no cameras; the way the bridge makes targets), succeeds for a seed, with no robot-furniture collision and
-TCP tracking within 10 mm (p95) outside contact. The grasps really hold: the sim has no attachment shortcut."""
+TCP tracking within 10 mm (p95) outside contact (from 0.5 s after the last touch, ``CONTACT_HOLDOFF_S``). The
+grasps really hold: the sim has no attachment shortcut."""
 
 from __future__ import annotations
 
@@ -17,5 +18,6 @@ def test_the_expert_solves_the_scene_in_physics(scene: str) -> None:
     run = run_expert(scene, seed=0)
     assert run.success, (run.detail, run.phases)
     assert run.collisions == 0 and run.collision_steps == 0
-    # outside contact = the approach before the first touch (laundry: ~3.6 s at 10 Hz) and any free-hand phase
-    assert len(run.track_mm) >= 30 and float(np.percentile(run.track_mm, 95)) < 10.0
+    # outside contact (evaluation.closed_loop.in_contact) = the approach before the first touch and any free-hand
+    # phase: 33-54 targets at 10 Hz for seed 0 of the three scenes
+    assert len(run.track_mm) >= 25 and float(np.percentile(run.track_mm, 95)) < 10.0

@@ -95,9 +95,17 @@ class Browser:
             path.write_bytes(png)
         return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"))
 
-    def wait_for(self, check: Callable[[np.ndarray], bool], timeout_s: float, every_s: float = 1.0) -> np.ndarray:
-        """Screenshots until ``check(image)`` holds; TimeoutError with the last image's stats otherwise. A
-        screenshot the busy renderer does not deliver in time (chromedriver gives up after 10 s) is retried."""
+    def wait_for(
+        self,
+        check: Callable[[np.ndarray], bool],
+        timeout_s: float,
+        every_s: float = 1.0,
+        describe: Callable[[np.ndarray], object] | None = None,
+        save_to: Path | None = None,
+    ) -> np.ndarray:
+        """Screenshots until ``check(image)`` holds; TimeoutError with ``describe(last image)`` otherwise (the last
+        image saved to ``save_to`` for a person to look at). A screenshot the busy renderer does not deliver in time
+        (chromedriver gives up after 10 s) is retried."""
         from selenium.common.exceptions import TimeoutException
         from urllib3.exceptions import HTTPError
 
@@ -111,9 +119,18 @@ class Browser:
             if img is not None and check(img):
                 return img
             if time.monotonic() > deadline:
-                last = stats(img) if img is not None else "no screenshot"
+                last = (describe or stats)(img) if img is not None else "no screenshot"
+                if img is not None and save_to is not None:
+                    save_png(save_to, img)
                 raise TimeoutError(f"viewer never passed the check within {timeout_s} s (last: {last})")
             time.sleep(every_s)
+
+
+def save_png(path: Path, img: np.ndarray) -> None:
+    from PIL import Image
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(img).save(path)
 
 
 def stats(img: np.ndarray) -> dict[str, float]:

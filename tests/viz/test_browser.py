@@ -53,6 +53,16 @@ def head_drawn(img: np.ndarray) -> bool:
     return s["std"] >= 8 and s["colours"] >= 25
 
 
+def describe(img: np.ndarray) -> dict[str, object]:
+    """Why a screenshot fails the checks: each region's statistics and brightness."""
+    return {
+        "world": {**browser.stats(crop(img, WORLD_REGION)), "mean": float(crop(img, WORLD_REGION).mean())},
+        "head": browser.stats(crop(img, HEAD_REGION)),
+        "world_drawn": world_drawn(img),
+        "head_drawn": head_drawn(img),
+    }
+
+
 class SimTime:
     """The newest robot-state time seen on the bus."""
 
@@ -135,7 +145,12 @@ def test_web_viewer_draws_the_robot_and_the_cameras_and_follows_sim_time(tmp_pat
         with browser.Browser() as b:
             b.open(url)
             _say(t0, "page loaded")
-            first = b.wait_for(lambda im: world_drawn(im) and head_drawn(im), timeout_s=240.0)
+            first = b.wait_for(
+                lambda im: world_drawn(im) and head_drawn(im),
+                timeout_s=240.0,
+                describe=describe,
+                save_to=ARTEFACTS / "browser_timeout.png",
+            )
             t1 = clock.t_ns
             b.screenshot(ARTEFACTS / "browser_live.png")
             _say(t0, f"3D view and head image drawn at sim time {t1 / 1e9:.2f} s")

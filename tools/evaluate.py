@@ -3,9 +3,10 @@
     python -m tools.evaluate --policy expert --scene laundry --episodes 20 [--out eval_out/laundry]
     python -m tools.evaluate --policy /path/to/ckpt --policy-config rgb_only --scene delivery --episodes 20
 
-Writes results.json, results.md and results.png (and episode MCAPs with --mcap) into --out, shows a progress bar
-on stderr and prints the aggregate as one JSON line on stdout. Exit code 0 when the run completed (whatever the
-success rate), 2 for a bad argument, 1 when the pipeline failed. The work is ``evaluation.closed_loop``.
+Writes results.json, results.md and results.png (and episode MCAPs with --mcap; with --rrd also a rerun
+recording per episode, ``rerun <file>.rrd``, drawn from its MCAP by ``viz.recording.save_rrd``) into --out, shows
+a progress bar on stderr and prints the aggregate as one JSON line on stdout. Exit code 0 when the run completed
+(whatever the success rate), 2 for a bad argument, 1 when the pipeline failed. The work is ``evaluation.closed_loop``.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--config", type=Path, default=None, help="base lockstep deployment (default deploy/lockstep.yaml)")
     ap.add_argument("--cameras", choices=("full", "small"), default="full")
     ap.add_argument("--mcap", action="store_true", help="record every episode to an MCAP file")
+    ap.add_argument("--rrd", action="store_true", help="also a rerun .rrd per episode (implies --mcap; viz extra)")
     ap.add_argument("--set", action="append", default=[], metavar="SVC:KEY=VALUE", help="service overrides")
     args = ap.parse_args(argv)
     name = "expert" if args.policy == "expert" else Path(args.policy).name
@@ -45,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
         "timeout_s": args.timeout,
         "out_dir": args.out or Path("eval_out") / f"{name}_{args.scene}",
         "cameras": args.cameras,
-        "mcap": args.mcap,
+        "mcap": args.mcap or args.rrd,
         "sets": args.set,
     }
     if args.config is not None:
@@ -60,8 +62,26 @@ def main(argv: list[str] | None = None) -> int:
     except HommiError as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
-    print(json.dumps({"aggregate": report.aggregate, "files": report.files}), flush=True)
+    out: dict[str, object] = {"aggregate": report.aggregate, "files": report.files}
+    if args.rrd:
+        out["rrd"] = [str(p) for p in write_rrds([Path(e.mcap) for e in report.episodes if e.mcap])]
+    print(json.dumps(out), flush=True)
     return 0
+
+
+def write_rrds(mcaps: list[Path]) -> list[Path]:
+    """A rerun recording next to each episode's MCAP (one robot model loaded for all of them)."""
+    from tqdm import tqdm
+
+    from viz.recording import save_rrd
+    from viz.robot import RobotKinematics
+
+    robot = RobotKinematics()
+    out = []
+    for m in tqdm(mcaps, desc="rrd", unit="ep", file=sys.stderr):
+        save_rrd(m, m.with_suffix(".rrd"), robot=robot)
+        out.append(m.with_suffix(".rrd"))
+    return out
 
 
 if __name__ == "__main__":

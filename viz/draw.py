@@ -30,7 +30,7 @@ import rerun as rr
 
 from common.action_layout import unpack
 from common.geometry import mat_to_quat, pose7_to_T, transform_points
-from common.pointmap import downsample_nearest, valid_points
+from common.pointmap import downsample_nearest, pointmap_at, valid_points
 from common.schemas import ActionChunk, CameraFrame, Health, Message, RobotState, SceneStatus, WbcTarget
 from viz import paths
 from viz.arm_mask import ROBOT_FORWARD_AXIS, arm_points
@@ -117,12 +117,16 @@ def draw_head_points(
     grid: int,
     image_entity: str | None,
     forward_axis: np.ndarray = ROBOT_FORWARD_AXIS,
+    source_width: int | None = None,
 ) -> int:
     """The head pointmap (H, W, 3, camera frame) as ``grid`` x ``grid`` points in odometry coloured by ``rgb``;
     with ``grippers`` (T_odom_left, T_odom_right) the points the policy's arm mask drops are magenta, in 3D and
-    (with ``image_entity``, the head pinhole) over the head image. Returns how many points were masked."""
+    (with ``image_entity``, the head pinhole) over the head image. ``source_width``: the camera image's width when
+    ``pointmap`` is already the downsampled grid (from depth, ``pointmap_at``). Returns how many points were
+    masked."""
     h, w = pointmap.shape[:2]
     g = min(grid, h, w)
+    w = source_width or w
     pm = downsample_nearest(pointmap, (g, g)).reshape(-1, 3).astype(np.float64)
     colours = downsample_nearest(rgb, (g, g)).reshape(-1, 3) if rgb is not None else np.full((g * g, 3), 160, np.uint8)
     valid = valid_points(pm)
@@ -327,7 +331,7 @@ class Drawer:
                 self._look_at_overlay()
             self.drawn[f"image/{cam}"] += 1
             return True
-        if f.encoding == "xyz32f":
+        if f.encoding in ("xyz32f", "depth32f") and cam == "head":
             if not self.gate.allow(f"points/{cam}", f.capture_ns, self.cfg.points_hz):
                 return False
             rgb = next((r for r in self._rgb.get(cam, ()) if r.capture_ns == f.capture_ns), None)
@@ -346,15 +350,21 @@ class Drawer:
             self.drawn["points_without_pose"] += 1
             return False
         self._time(pm_frame.capture_ns)
+        pm, source_width = pm_frame.data, None
+        if pm_frame.encoding == "depth32f":  # the points of a grid of pixels, without the full-size pointmap
+            h, w = pm.shape[:2]
+            g = min(self.cfg.points_grid, h, w)
+            pm, source_width = pointmap_at(pm_frame.data, pm_frame.intrinsics, (g, g)), w
         draw_head_points(
             self.rec,
-            pm_frame.data,
+            pm,
             rgb.data if rgb is not None else None,
             T,
             (pose.T_odom_left, pose.T_odom_right) if self.cfg.arm_mask else None,
             fx=pm_frame.intrinsics.fx,
             grid=self.cfg.points_grid,
             image_entity=paths.cam(rgb.camera_id) if rgb is not None else None,
+            source_width=source_width,
         )
         self.drawn["points"] += 1
         return True

@@ -1,9 +1,9 @@
 """The live viewer: zenoh subscriptions into latest-only slots, one drawing thread, one health-polling thread.
 
-- Subscriptions (raw callbacks, no decoding): RGB of every drawn camera and the head pointmap (latest only), the
-  robot state (latest only), WBC targets and action chunks (the last 16 each: small, and every hold and chunk is
-  worth seeing), the scene status (latest). The pipeline never waits for the viewer: a callback only stores the
-  sample's payload.
+- Subscriptions (raw callbacks, no decoding): RGB of every drawn camera and the head depth (latest only; drawn
+  as points), the robot state (latest only), WBC targets and action chunks (the last 16 each: small, and every
+  hold and chunk is worth seeing), the scene status (latest). The pipeline never waits for the viewer: a callback
+  only stores the sample's payload.
 - Drawing thread at ``tick_hz``: takes what arrived, decodes it (undecodable samples are counted and shown as
   events) and draws it with ``viz.draw.Drawer``; rerun may block this thread when a viewer is slow, which only
   means more samples are replaced in the slots.
@@ -45,7 +45,8 @@ def stream_table(keys: Keys, cfg: VizConfig) -> list[tuple[str, str, type[Messag
     for cam in cfg.draw.cameras:
         out.append((f"rgb_{cam}", keys.camera(cam, "rgb"), CameraFrame, 1))
     if "head" in cfg.draw.cameras:
-        out.append(("pointmap_head", keys.camera("head", "pointmap"), CameraFrame, 1))
+        # depth, not the pointmap: a third of the bytes, and the sim renders no pointmap nobody else needs
+        out.append(("depth_head", keys.camera("head", "depth"), CameraFrame, 1))
     actions = f"{keys.prefix}/policy/actions/{cfg.policy_clients}"
     out += [
         ("target", keys.wbc_target, WbcTarget, 16),

@@ -27,7 +27,7 @@ def test_wilson_interval() -> None:
 def test_make_eval_runs_two_short_expert_episodes_and_writes_the_report(tmp_path: Path) -> None:
     out = tmp_path / "eval"
     venv = Path(sys.prefix)
-    args = f"--timeout 4 --cameras small --out {out}"
+    args = f"--timeout 4 --cameras small --rrd --out {out}"
     p = subprocess.run(
         [
             "make",
@@ -67,3 +67,9 @@ def test_make_eval_runs_two_short_expert_episodes_and_writes_the_report(tmp_path
     assert "success **0/2" in md and md.count("\n| ") == 3  # header + 2 episodes
     assert (out / "results.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert (out / "deployment.yaml").is_file() and (out / "logs" / "sim.log").is_file()
+    # --rrd: an MCAP per episode and the rerun recording drawn from it
+    assert len(summary["rrd"]) == 2
+    for e in eps:
+        mcap = Path(e["mcap"])
+        assert mcap.stat().st_size > 10_000 and mcap.with_suffix(".rrd").stat().st_size > 10_000
+        assert str(mcap.with_suffix(".rrd")) in summary["rrd"]

@@ -90,7 +90,9 @@ class SimTime:
 
 
 def _viz_config(tmp: Path, port: int, grpc: int, web: int) -> Path:
-    path = lockstep_config(tmp, port, scene="laundry")
+    # the expert backend: the robot does the laundry task (a scripted drift would leave the view's framing while a
+    # slow browser catches up)
+    path = lockstep_config(tmp, port, scene="laundry", backend={"name": "expert", "options": {"scene": "laundry"}})
     cfg = read_yaml(path)
     cfg["common"]["lockstep_timeout_s"] = 60.0  # the browser shares the 2 cores: start-up can take a while
     cfg["viz"] = {**cfg.get("viz", {}), "bind": "127.0.0.1", "grpc_port": grpc, "web_port": web}

@@ -208,3 +208,26 @@ def test_camera_pose_uses_the_state_and_the_frame_extrinsics() -> None:
     p_cam = np.array([[0.0, 0.0, 1.0]])  # one metre along the optical axis is one metre ahead of the base
     np.testing.assert_allclose(transform_points(T, p_cam)[0], [2.0, 0.0, synth.CAM_HEIGHT], atol=1e-9)
     np.testing.assert_allclose(array(spy.last(paths.cam("head"), rr.Transform3D).translation)[0], T[:3, 3])
+
+
+def test_head_depth_is_drawn_as_the_points_of_its_pointmap() -> None:
+    """The live viewer subscribes to the head depth (a third of the bytes): it draws the same points, colours and
+    radii as the camera's full pointmap (``common.pointmap.depth_to_pointmap``, what the sim publishes)."""
+    from common.pointmap import depth_to_pointmap
+
+    rgb, pm = synth.head_frames(0)
+    depth = pm.model_copy(update={"encoding": "depth32f", "data": np.ascontiguousarray(pm.data[..., 2])})
+    full = pm.model_copy(update={"data": depth_to_pointmap(depth.data, depth.intrinsics)})
+    drawn = {}
+    for name, frame in (("depth", depth), ("pointmap", full)):
+        d, spy = drawer(points_grid=16)
+        d.state(synth.state(0, base_x=2.0))
+        d.frame(rgb)
+        d.frame(frame)
+        drawn[name] = [spy.last(f"{paths.HEAD_POINTS}/{part}", rr.Points3D) for part in ("scene", "arm_masked")]
+    for a, b in zip(drawn["depth"], drawn["pointmap"], strict=True):
+        assert len(array(a.positions)) > 0 or len(array(b.positions)) == 0
+        np.testing.assert_allclose(array(a.positions), array(b.positions), atol=1e-5)
+        np.testing.assert_allclose(array(a.radii), array(b.radii), rtol=1e-5)
+    n = sum(len(array(p.positions)) for p in drawn["depth"])
+    assert n == 16 * 16

@@ -36,7 +36,7 @@ def test_every_deployment_file_configures_the_viewer() -> None:
 def test_streams_are_latest_only_except_targets_and_chunks() -> None:
     table = {name: (key, depth) for name, key, _, depth in stream_table(KEYS, VizConfig())}
     assert table["state"] == (KEYS.robot_state, 1)
-    assert table["pointmap_head"] == (KEYS.camera("head", "pointmap"), 1)
+    assert table["depth_head"] == (KEYS.camera("head", "depth"), 1)
     assert table["rgb_wrist_left"][1] == 1
     assert table["target"][1] == 16 and table["chunk"] == (f"{KEYS.prefix}/policy/actions/*", 16)
 

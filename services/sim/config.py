@@ -108,7 +108,9 @@ class CameraConfig(_Section):
 
 
 def _head_default() -> CameraConfig:
-    return CameraConfig(width=512, height=512, fovy_deg=90.0, streams=["rgb", "depth", "pointmap"])
+    # no pointmap stream by default: the bridge and the viewer compute the points they need from the depth (a third
+    # of the bytes), and in lockstep every configured stream is produced whether anyone subscribes or not
+    return CameraConfig(width=512, height=512, fovy_deg=90.0, streams=["rgb", "depth"])
 
 
 class CamerasConfig(_Section):

@@ -123,8 +123,12 @@ class SimService:
         self.rt.state = "ready"
 
     def _wanted(self, cam: str, kind: str) -> bool:
+        """Render, compute and send a stream only while somebody subscribes to it (real time). In lockstep every
+        configured stream is produced: a publisher's matching status changes on zenoh's schedule, not the sim's,
+        so skipping on it made a lockstep run depend on timing (a remote bridge's first request saw a missing
+        frame in one run and not in another)."""
         out = self._cam_out.get((cam, kind))
-        return out is not None and out.matched
+        return out is not None and (self.lockstep or out.matched)
 
     def _camera_streams(self) -> dict[str, tuple[str, ...]]:
         assert self.plant is not None and self.loop is not None

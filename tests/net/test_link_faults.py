@@ -78,7 +78,9 @@ def test_latency_with_jitter_and_offset_server_clock_change_nothing(tmp_path: Pa
     for name, (summary, proxy, chunks, targets) in runs.items():
         assert summary["stale_executed"] == 0 and summary["errors"] == 0, name
         a, b = _common_prefix(chunks, base_chunks)
-        assert len(a) >= 25 and a == b, f"{name}: chunks differ from the clean run"
+        counters = {k: summary["services"][k]["counters"] for k in ("exec_bridge", "policy_server")}
+        first = [(c[0], c[1]) for c in chunks[:3]], [(c[0], c[1]) for c in base_chunks[:3]]
+        assert len(a) >= 25 and a == b, f"{name}: chunks differ from the clean run: first {first}, {counters}"
         a, b = _common_prefix(targets, base_targets)
         assert len(a) >= 25 and a == b, f"{name}: targets differ from the clean run"
         if name != "clean":

@@ -20,7 +20,7 @@ def test_defaults_follow_the_issue() -> None:
     assert (c.physics_dt, c.control_dt, c.substeps, c.watchdog_s) == (0.002, 0.01, 5, 0.2)
     assert (c.cameras.head.width, c.cameras.head.height, c.cameras.wrist_left.width) == (512, 512, 224)
     assert all(cam.rate_hz == 20.0 for _, cam in c.cameras.items())
-    assert c.cameras.head.streams == ["rgb", "depth", "pointmap"]
+    assert c.cameras.head.streams == ["rgb", "depth"]  # consumers compute points from the depth
     assert c.lockstep_participants == ["wbc"] and c.render_profile == "light"
 
 

@@ -31,6 +31,7 @@ def test_make_eval_runs_two_short_expert_episodes_and_writes_the_report(tmp_path
     p = subprocess.run(
         [
             "make",
+            "--no-print-directory",  # under `make test` the parent's MAKEFLAGS would add "make[1]: ..." lines
             "-o",
             str(venv / ".installed-stamp"),
             f"VENV={venv}",
@@ -48,7 +49,7 @@ def test_make_eval_runs_two_short_expert_episodes_and_writes_the_report(tmp_path
         check=False,
     )
     assert p.returncode == 0, p.stderr[-4000:]
-    summary = json.loads(p.stdout.strip().splitlines()[-1])
+    summary = json.loads([ln for ln in p.stdout.splitlines() if ln.startswith("{")][-1])
     res = json.loads((out / "results.json").read_text())
     assert summary["aggregate"] == res["aggregate"]
     eps = res["episodes"]

@@ -209,7 +209,9 @@ def test_second_bridge_refuses_and_unknown_client_flood_does_not_starve_the_real
         served = _counter(s, keys, "exec_bridge", "replies") - n0
         # ~10 Hz nominal; a loaded 2-core CI machine gets less, but never nothing
         assert served >= 8, f"the real client got {served} replies in 2 s of flood"
-        hb, hp = query_health(s, keys, "exec_bridge", 2.0), query_health(s, keys, "policy_server", 2.0)
+        # the server's count first: the bridge keeps sending, so its later count can only be higher
+        hp = query_health(s, keys, "policy_server", 2.0)
+        hb = query_health(s, keys, "exec_bridge", 2.0)
         assert hb is not None and hp is not None
         assert hp.counters["requests"] <= hb.counters["requests"]  # the server took only the real client's
         assert "intruder" not in str(hp.streams)

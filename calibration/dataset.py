@@ -14,8 +14,9 @@
       head: {stereo: head}
 
 ``shots.jsonl``: one JSON object per line, ``{"images": {"<camera>": "relative/path.png", ...}, "joints":
-{"<joint>": rad, ...}}``; images of one shot are taken at the same time with the robot standing still (the
-capture tool, ``python -m services.drivers.cameras.capture``, writes this format). Images are stored as the
+{"<joint>": rad, ...}}``; images of one shot are taken at the same time with the robot standing still
+(``write_shot`` writes one; a live capture tool that records shots from the cameras and ``state/robot`` does not
+exist yet: services/drivers/cameras/README.md, "Not done"). Images are stored as the
 camera delivered them, RGB in PNG.
 """
 

@@ -16,10 +16,10 @@ HERE_REPO = Path(__file__).resolve().parents[2]
 
 def _head() -> str:
     if shutil.which("git") is None:
-        pytest.skip("git is not installed")
+        pytest.fail("git is not installed: the tests run in a git checkout of the project")
     proc = subprocess.run(["git", "rev-parse", "HEAD"], cwd=HERE_REPO, capture_output=True, text=True, check=False)
     if proc.returncode != 0:
-        pytest.skip("not a git checkout")
+        pytest.fail("not a git checkout: the tests run in a git checkout of the project")
     return proc.stdout.strip()
 
 

@@ -116,3 +116,21 @@ def max_abs_diff_commands(a: Streams, b: Streams) -> tuple[int, float]:
         for f in ("q", "dq", "base_velocity", "gripper_widths"):
             worst = max(worst, float(np.max(np.abs(getattr(x, f) - getattr(y, f)))))
     return len(common), worst
+
+
+#: how close to the recording's last Clock a request may be and still miss its chunk in the recording: the golden
+#: run is stopped at an arbitrary moment, so a request sent in its last ~reply latency has no recorded answer
+END_WINDOW_NS = 300_000_000
+
+
+def unanswerable_at_the_end(missing_anchors: list[int], g: Streams) -> bool:
+    """Every request the stand-in could not answer lies at the very end of the recording (at most one)."""
+    last = max(g.clock_t)
+    return len(missing_anchors) <= 1 and all(a >= last - END_WINDOW_NS for a in missing_anchors)
+
+
+def replayable_targets(g: Streams) -> int:
+    """Golden targets a lockstep replay can publish: a target is on the bus during the tick it is stamped with, so
+    the replay publishes it at the next recorded Clock; one stamped at the last recorded Clock has none."""
+    last = max(g.clock_t)
+    return sum(1 for start_ns, _ in g.targets if start_ns < last)

@@ -19,7 +19,15 @@ import pytest
 from recording import info
 from services.exec_bridge.config import ExecBridgeConfig
 from tests.replay.conftest import Golden, ReplayRun, replay_live
-from tests.replay.streams import Streams, load, max_abs_diff_commands, max_abs_diff_targets, stale_executions
+from tests.replay.streams import (
+    Streams,
+    load,
+    max_abs_diff_commands,
+    max_abs_diff_targets,
+    replayable_targets,
+    stale_executions,
+    unanswerable_at_the_end,
+)
 
 pytestmark = [pytest.mark.replay, pytest.mark.integration]  # zenoh sessions, processes
 
@@ -51,7 +59,8 @@ def test_replay_stands_in_for_sim_and_policy_and_reproduces_the_golden_outputs(
     run = standin_replays[0]
     g, r = load(golden.path), load(run.path)
     pol = run.summary["policy"]
-    assert pol["requests"] >= 25 and pol["missing"] == 0 and pol["answered"] == pol["requests"]
+    assert pol["requests"] >= 25 and unanswerable_at_the_end(pol["missing_anchors"], g), pol
+    assert pol["answered"] == pol["requests"] - pol["missing"]
     bridge = run.health["exec_bridge"]["counters"]
     assert bridge.get("stale_executed", 0) == 0 and bridge["replies"] >= 25
     assert bridge.get("replies_late", 0) == 0 and bridge.get("replies_error", 0) == 0
@@ -98,8 +107,8 @@ def test_replay_stands_in_for_sim_and_bridge_in_front_of_a_live_wbc(golden: Gold
         ["--lockstep", "--keys", "state/robot", "bridge/target", "--set", "lockstep_participants=[wbc]"],
     )
     g, r = load(golden.path), load(run.path)
-    assert run.summary["published"]["hommi/@v1/rby1/bridge/target"] == len(g.targets)
-    assert run.health["wbc"]["counters"]["targets"] == len(g.targets)
+    assert run.summary["published"]["hommi/@v1/rby1/bridge/target"] == replayable_targets(g) >= len(g.targets) - 1
+    assert run.health["wbc"]["counters"]["targets"] == replayable_targets(g)
     n, d = max_abs_diff_commands(g, r)
     assert n >= 0.95 * len(g.commands) and d == 0.0, (n, d)
     assert_identical_commands("golden vs WBC-only replay", g, r)

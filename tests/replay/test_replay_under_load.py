@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from tests.replay.conftest import record_golden, replay_live
-from tests.replay.streams import load, stale_executions
+from tests.replay.streams import load, stale_executions, unanswerable_at_the_end
 from tests.replay.test_pipeline_replay import STALE_ARGS, assert_identical_commands
 
 pytestmark = [pytest.mark.replay, pytest.mark.integration]
@@ -41,7 +41,8 @@ def test_golden_and_replay_are_bit_identical_with_every_core_busy(tmp_path: Path
         run = replay_live(golden, tmp_path / "replay", ["wbc", "exec_bridge"], ["--lockstep", "--as-policy"])
         assert all(h.poll() is None for h in hogs), "the load ran throughout"
     g, r = load(golden.path), load(run.path)
-    assert run.summary["policy"]["missing"] == 0 and golden.launch["stale_executed"] == 0
+    assert unanswerable_at_the_end(run.summary["policy"]["missing_anchors"], g), run.summary["policy"]
+    assert golden.launch["stale_executed"] == 0
     assert stale_executions(r, *STALE_ARGS) == []
     for name in ("targets", "obs", "chunks"):
         xg, xr = getattr(g, name), getattr(r, name)

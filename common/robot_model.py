@@ -289,3 +289,24 @@ def add_frame_sites(spec: mujoco.MjSpec, nm: NameMap) -> None:
     s.name = HEAD_SITE
     s.size = np.array([0.01, 0.01, 0.01])
     s.group = 5
+
+
+def shared_spec(path: str | os.PathLike[str] | None = None) -> tuple[mujoco.MjSpec, NameMap]:
+    """The MJCF with the edits every consumer shares (planar base, TCP and head sites), still editable."""
+    spec, nm = load_spec(path)
+    make_planar_base(spec, nm)
+    add_frame_sites(spec, nm)
+    return spec, nm
+
+
+def kinematic_model(
+    path: str | os.PathLike[str] | None = None, purpose: str = "kinematics"
+) -> tuple[mujoco.MjModel, NameMap]:
+    """``shared_spec`` compiled (forward kinematics only: the driver's state poses, the viewer, FK references).
+
+    ``purpose`` names the consumer in the ``ModelError`` a bad MJCF raises."""
+    spec, nm = shared_spec(path)
+    try:
+        return spec.compile(), nm
+    except Exception as e:
+        raise ModelError(f"cannot compile the RB-Y1M model for {purpose}: {e}") from e

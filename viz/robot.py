@@ -18,7 +18,7 @@ import numpy as np
 
 from common.errors import ModelError
 from common.geometry import quat_to_mat, yaw_of
-from common.robot_model import PLANAR_BASE, NameMap, add_frame_sites, load_spec, make_planar_base
+from common.robot_model import PLANAR_BASE, NameMap, kinematic_model
 from common.schemas import RobotState
 from viz.shapes import TriMesh, decimate, merge, primitive_mesh
 
@@ -46,13 +46,7 @@ class RobotKinematics:
     def __init__(self, mjcf: str | os.PathLike[str] | None = None, *, mesh_keep: float = 1.0) -> None:
         """``mesh_keep``: share of each visual mesh's triangles kept (quadric decimation; 1 = the MJCF's)."""
         self.mesh_keep = mesh_keep
-        spec, nm = load_spec(mjcf)
-        make_planar_base(spec, nm)
-        add_frame_sites(spec, nm)
-        try:
-            self.model = spec.compile()
-        except Exception as e:
-            raise ModelError(f"cannot compile the RB-Y1M model for the viewer: {e}") from e
+        self.model, nm = kinematic_model(mjcf, "the viewer")
         self.data = mujoco.MjData(self.model)
         self.names: NameMap = nm
         m = self.model

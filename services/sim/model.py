@@ -31,9 +31,7 @@ from common.robot_model import (
     TCP_LEFT_SITE,
     TCP_RIGHT_SITE,
     NameMap,
-    add_frame_sites,
-    load_spec,
-    make_planar_base,
+    shared_spec,
 )
 from services.sim.cameras import add_rig_cameras, calibrated_rig
 from services.sim.config import SimConfig
@@ -266,9 +264,7 @@ def _filter_floor(spec: mujoco.MjSpec, nm: NameMap) -> None:
 
 def build_robot_spec(cfg: SimConfig) -> tuple[mujoco.MjSpec, NameMap]:
     """Load the configured MJCF and apply every sim edit (scenes and render profile are added later)."""
-    spec, nm = load_spec(cfg.mjcf)
-    make_planar_base(spec, nm)
-    add_frame_sites(spec, nm)
+    spec, nm = shared_spec(cfg.mjcf)
     _freeze_wheels(spec, nm)
     _add_servos(spec, nm, cfg)
     add_cameras(spec, nm, cfg)

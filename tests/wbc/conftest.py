@@ -7,7 +7,7 @@ from pathlib import Path
 import mujoco
 import pytest
 
-from common.robot_model import add_frame_sites, load_spec, make_planar_base
+from common.robot_model import kinematic_model
 from services.wbc.ik_model import IkModel, build_ik_model
 
 
@@ -19,7 +19,4 @@ def ik(mjcf_path: Path) -> IkModel:
 @pytest.fixture(scope="session")
 def full_model(mjcf_path: Path) -> mujoco.MjModel:
     """The whole MJCF with the shared edits only (planar base, TCP and head sites): the reference for FK."""
-    spec, nm = load_spec(str(mjcf_path))
-    make_planar_base(spec, nm)
-    add_frame_sites(spec, nm)
-    return spec.compile()
+    return kinematic_model(str(mjcf_path), "the FK reference")[0]

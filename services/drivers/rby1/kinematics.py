@@ -11,16 +11,13 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from common.errors import ModelError
 from common.robot_model import (
     COMMAND_JOINTS,
     HEAD_SITE,
     PLANAR_BASE,
     TCP_LEFT_SITE,
     TCP_RIGHT_SITE,
-    add_frame_sites,
-    load_spec,
-    make_planar_base,
+    kinematic_model,
 )
 
 F64 = NDArray[np.float64]
@@ -38,13 +35,7 @@ class Kinematics:
     """``poses(base_xyyaw, q)`` -> (ee_left, ee_right, head) 7-vectors in odometry."""
 
     def __init__(self, mjcf: str | None = None) -> None:
-        spec, nm = load_spec(mjcf)
-        make_planar_base(spec, nm)
-        add_frame_sites(spec, nm)
-        try:
-            self.model = spec.compile()
-        except Exception as e:
-            raise ModelError(f"cannot compile the RB-Y1M model for kinematics: {e}") from e
+        self.model, nm = kinematic_model(mjcf, "kinematics")
         self.data = mujoco.MjData(self.model)
         m = self.model
         self._joint_ids = np.array([m.joint(nm.joint(j)).id for j in COMMAND_JOINTS])

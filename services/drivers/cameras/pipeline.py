@@ -356,6 +356,8 @@ class CameraPipeline:
         now = self.now_ns()
         for cam, r in self.readers.items():
             m[f"{cam}_up"] = 1.0 if r.state == "open" else 0.0
+            if r.timer.timing.stamp == "device":  # 0 while frames fall back to receive stamps (or none yet)
+                m[f"{cam}_device_stamps"] = 1.0 if r.device_stamps else 0.0
         for name, s in self.stats.items():
             m.update(s.process_ms.summary(f"{name}_process_ms"))
             m.update(s.latency_ms.summary(f"{name}_latency_ms"))

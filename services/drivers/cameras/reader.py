@@ -5,7 +5,10 @@ a fake clock; ``ReaderThread`` loops it. A failure to open (camera missing) or a
 no frame for ``stall_s``) puts the reader ``down``: it closes the source, reports the reason once per outage
 (``on_error``), and retries every ``reconnect_s`` without touching any other camera. Counters: frames,
 dropped (device frame-counter gaps), timeouts, disconnects, reconnects, open_failures, untimed (no clock sync
-yet), non_monotonic (capture time not after the previous one), clock_resyncs.
+yet, or no usable device stamp and nothing to fall back on), non_monotonic (capture time not after the previous
+one), clock_resyncs, stamp_fallbacks (device-timed frames stamped on receive because their device stamp was
+unusable: ``timing.FrameTimer``). The first unusable device stamp of a run of them is reported (``on_error``)
+with its reason; ``device_stamps`` is False while they last (a health flag).
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ COUNTERS = (
     "untimed",
     "non_monotonic",
     "clock_resyncs",
+    "stamp_fallbacks",
 )
 
 
@@ -68,6 +72,9 @@ class CameraReader:
         self._seq = -1
         self._ever_open = False
         self._reported = False
+        self._stamp_reported = False
+        #: the last frame had a usable device stamp (None: receive-stamped camera, or no frame yet)
+        self.device_stamps: bool | None = None
 
     @property
     def clock(self) -> DeviceClock | None:
@@ -142,6 +149,7 @@ class CameraReader:
         self._last_frame_ns = raw.receive_ns
         self.counts["dropped"] += self._drops.observe(raw.frame_id)
         cap = self.timer.capture_ns(raw)
+        self._note_stamp(cap)
         if cap is None:
             self.counts["untimed"] += 1
             return None
@@ -152,6 +160,28 @@ class CameraReader:
         self._seq += 1
         self.counts["frames"] += 1
         return TimedFrame(self.name, self._seq, cap, raw)
+
+    def _note_stamp(self, cap: int | None) -> None:
+        if self.timer.timing.stamp != "device" or (cap is None and self.timer.fallback_reason is None):
+            return  # receive stamps, or the clock is not synchronised yet
+        why = self.timer.fallback_reason
+        self.device_stamps = why is None
+        if why is None:
+            if self._stamp_reported:
+                self._stamp_reported = False
+                log.info("device timestamps usable again", extra={"camera": self.name})
+            return
+        if cap is not None:
+            self.counts["stamp_fallbacks"] += 1
+        if not self._stamp_reported:
+            self._stamp_reported = True
+            then = (
+                "stamped on receive minus the transfer delay of the last good frames until they are usable again"
+                if cap is not None
+                else "frame dropped: no frame with a usable device stamp yet to fall back on (a camera without "
+                "device timestamps needs timing.stamp 'receive', measured with services.drivers.cameras.latency)"
+            )
+            self.on_error(f"camera {self.name}: unusable device timestamp ({why}); {then}")
 
     def close(self) -> None:
         self.source.close()

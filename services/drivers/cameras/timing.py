@@ -6,7 +6,11 @@ read here; every function takes the times it needs, so the logic is tested with 
   offset and drift over a window of the tightest samples; a sample that disagrees with the fit by more than
   ``resync_ns`` (camera reset, counter jump) restarts the fit and counts a resync.
 - ``FrameTimer``: ``capture_ns = stamp - latency``, the stamp being the mapped device time or the receive time
-  (``common.calibration.CameraTiming``, measured with ``services.drivers.cameras.latency``).
+  (``common.calibration.CameraTiming``, measured with ``services.drivers.cameras.latency``). A device stamp
+  is checked against the frame's receive time (it must come before it, by at most ``max_stamp_delay_ns``); a
+  frame without a usable one (no stamp, a jump) is stamped ``receive - median transfer delay`` of the last
+  good frames instead, counted and with its reason in ``fallback_reason`` (never silently); with no good
+  frame seen yet there is nothing to fall back on and the frame stays untimed.
 - ``DropCounter``: gaps in the device frame counter are dropped frames; a counter that goes back is a resync.
 """
 
@@ -105,20 +109,60 @@ class DeviceClock:
 class FrameTimer:
     """``capture_ns`` of a raw frame: its stamp minus the camera's measured latency."""
 
-    def __init__(self, timing: CameraTiming, clock: DeviceClock | None = None) -> None:
+    def __init__(
+        self,
+        timing: CameraTiming,
+        clock: DeviceClock | None = None,
+        *,
+        max_stamp_delay_ns: int = 500_000_000,
+        transfer_window: int = 32,
+    ) -> None:
         if timing.stamp == "device" and clock is None:
             raise ValueError("device stamps need a DeviceClock")
+        if max_stamp_delay_ns <= 0:
+            raise ValueError(f"max_stamp_delay_ns must be > 0, got {max_stamp_delay_ns}")
         self.timing = timing
         self.clock = clock
         self.latency_ns = round(timing.latency_ms * 1e6)
+        self.max_stamp_delay_ns = max_stamp_delay_ns
+        self._delays: deque[int] = deque(maxlen=transfer_window)  # receive - mapped stamp of good frames
+        #: why the last frame had no usable device stamp (None: it had one, or receive stamping)
+        self.fallback_reason: str | None = None
+        self.fallbacks = 0  # frames stamped on receive because their device stamp was unusable
+
+    def _check(self, raw: RawFrame) -> tuple[int | None, str | None]:
+        """(mapped device time, None) for a usable device stamp, else (None, why not)."""
+        assert self.clock is not None
+        if raw.device_ns is None:
+            return None, "the frame carries no device timestamp"
+        t = self.clock.to_robot(raw.device_ns)
+        delay = raw.receive_ns - t
+        if delay < 0:
+            return None, f"device stamp {-delay / 1e6:.1f} ms after the frame was received"
+        if delay > self.max_stamp_delay_ns:
+            return None, (
+                f"device stamp {delay / 1e6:.0f} ms before the frame was received "
+                f"(max {self.max_stamp_delay_ns / 1e6:.0f} ms)"
+            )
+        return t, None
 
     def capture_ns(self, raw: RawFrame) -> int | None:
-        """None when the frame cannot be timed (device stamp missing, clock not synchronised yet)."""
+        """None when the frame cannot be timed (clock not synchronised yet; or no usable device stamp and no
+        good frame yet whose transfer delay a receive-time fallback could use)."""
+        self.fallback_reason = None
         if self.timing.stamp == "receive":
             return raw.receive_ns - self.latency_ns
-        if raw.device_ns is None or self.clock is None or not self.clock.ready:
+        if self.clock is None or not self.clock.ready:
             return None
-        return self.clock.to_robot(raw.device_ns) - self.latency_ns
+        t, why = self._check(raw)
+        if t is not None:
+            self._delays.append(raw.receive_ns - t)
+            return t - self.latency_ns
+        self.fallback_reason = why
+        if not self._delays:
+            return None
+        self.fallbacks += 1
+        return raw.receive_ns - int(np.median(self._delays)) - self.latency_ns
 
 
 class DropCounter:

@@ -325,7 +325,11 @@ class FakeHarvester:
 
 
 class FakeVideoCapture:
-    """``cv2.VideoCapture`` of one UVC device: frames at ``fps`` on the fake clock, ``transfer_ns`` late, BGR."""
+    """``cv2.VideoCapture`` of one UVC device: frames at ``fps`` on the fake clock, ``transfer_ns`` late, BGR.
+
+    ``CAP_PROP_POS_MSEC`` is the last read buffer's V4L2 timestamp (OpenCV's V4L2 backend): ``buffer_stamp(k,
+    exposure_ns)`` of frame ``k`` (ms; e.g. the exposure on CLOCK_MONOTONIC), 0 before the first read and
+    always 0 when ``buffer_stamp`` is None (a driver without buffer timestamps)."""
 
     def __init__(
         self,
@@ -336,6 +340,7 @@ class FakeVideoCapture:
         height: int = 48,
         transfer_ns: int = 30_000_000,
         present: bool = True,
+        buffer_stamp: Callable[[int, int], float] | None = None,
     ) -> None:
         import cv2
 
@@ -351,6 +356,9 @@ class FakeVideoCapture:
         self._next: int | None = None
         self._t0 = 0
         self.exposures: list[int] = []
+        self.buffer_stamp = buffer_stamp
+        self._frames = 0
+        self._pos_msec = 0.0
 
     def isOpened(self) -> bool:
         return self.present and not self.unplugged and not self.released
@@ -365,6 +373,8 @@ class FakeVideoCapture:
             return float(self.size[0])
         if prop == cv2.CAP_PROP_FRAME_HEIGHT:
             return float(self.size[1])
+        if prop == cv2.CAP_PROP_POS_MSEC:
+            return self._pos_msec
         return self.props.get(prop, 0.0)
 
     def read(self) -> tuple[bool, np.ndarray | None]:
@@ -383,6 +393,9 @@ class FakeVideoCapture:
         if self.unplugged:
             return False, None
         self.exposures.append(exposure)
+        if self.buffer_stamp is not None:
+            self._pos_msec = float(self.buffer_stamp(self._frames, exposure))
+        self._frames += 1
         rgb = self.render(exposure)
         return True, self._cv2.cvtColor(rgb, self._cv2.COLOR_RGB2BGR)
 

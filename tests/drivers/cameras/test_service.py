@@ -131,6 +131,7 @@ async def test_service_publishes_the_sim_streams_and_survives_a_replug(port: int
                 )
                 h = await asyncio.to_thread(query_health, s, k, "cameras")
                 assert h is not None and h.state == "ready"
+                assert h.metrics["head_left_device_stamps"] == 1.0 and "wrist_left_device_stamps" not in h.metrics
                 # counters lag 0.1 s; unpaired frames happen here when a reader thread is starved (2 busy cores)
                 assert h.counters["head_pairs"] >= 3 and h.counters["head_unpaired_right"] <= h.counters["head_pairs"]
                 # unplug the wrist camera: the head keeps publishing, health reports the fault

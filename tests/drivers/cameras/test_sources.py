@@ -285,3 +285,84 @@ def test_uvc_resolution_mismatch_is_refused() -> None:
     )
     with pytest.raises(CameraNotFound, match="delivers 64x48, configured 1280x720"):
         cam.open()
+
+
+MONO_OFFSET = 7_000_000_000_123  # CLOCK_MONOTONIC as V4L2 reads it = robot clock + this (any offset maps)
+
+
+def uvc_reader(
+    clock: FakeClock, buffer_stamp: object, errors: list[str], latency_ms: float = 0.0
+) -> tuple[CameraReader, list[FakeVideoCapture]]:
+    caps: list[FakeVideoCapture] = []
+
+    def factory(device: str) -> FakeVideoCapture:
+        caps.append(FakeVideoCapture(clock, colour_image, transfer_ns=30 * MS, buffer_stamp=buffer_stamp))  # type: ignore[arg-type]
+        return caps[-1]
+
+    cam = UvcCamera(
+        "wrist_left",
+        UvcSource(device="/dev/fake0", width=64, height=48),
+        rate_hz=RATE,
+        now_ns=clock.now_ns,
+        capture_factory=factory,
+        monotonic_ns=lambda: clock.now_ns() + MONO_OFFSET,
+    )
+    return reader_for(cam, clock, CameraTiming(stamp="device", latency_ms=latency_ms), errors), caps
+
+
+def test_uvc_buffer_timestamps_map_to_exposure_without_read_jitter() -> None:
+    """V4L2 buffer stamps (CAP_PROP_POS_MSEC on CLOCK_MONOTONIC, offset from the robot clock) map onto the
+    exposure exactly (1 us: the ms double), while reads scheduled 0-20 ms late would make receive stamps late."""
+    clock = FakeClock()
+    errors: list[str] = []
+    r, caps = uvc_reader(clock, lambda k, e: (e + MONO_OFFSET) / 1e6, errors, latency_ms=-1.0)
+    rng = np.random.default_rng(0)
+    frames, late = [], []
+    for _ in range(30):
+        clock.advance(PERIOD + int(rng.uniform(0, 20) * MS))  # the next frame is there; the read comes late
+        f = poll_frames(r, clock, 1)[0]
+        frames.append(f)
+        late.append(f.raw.receive_ns - 30 * MS - caps[0].exposures[-1])
+    err = [f.capture_ns - round(1.0 * MS) - e for f, e in zip(frames, caps[0].exposures, strict=True)]
+    assert max(abs(x) for x in err) < 1_000, err
+    assert max(late) > 5 * MS  # what receive stamping would have carried
+    assert r.counts["stamp_fallbacks"] == 0 and r.device_stamps is True and not errors
+
+
+def test_uvc_buffer_timestamp_jumps_and_zeros_fall_back_counted_and_reported() -> None:
+    """Unusable buffer stamps (a jump 2 s ahead = after receive, 2 s back = too old, 0 = none) fall back to
+    receive time minus the transfer delay of the good frames (here exactly the exposure), each counted, the
+    run reported once with its reason, the health flag down while it lasts and up again after."""
+    bad = {10: 2e3, 11: 2e3, 12: -2e3, 13: None, 14: None}
+
+    def stamp(k: int, e: int) -> float:
+        if k in bad:
+            j = bad[k]
+            return 0.0 if j is None else (e + MONO_OFFSET) / 1e6 + j
+        return (e + MONO_OFFSET) / 1e6
+
+    clock = FakeClock()
+    errors: list[str] = []
+    r, caps = uvc_reader(clock, stamp, errors)
+    flags = []
+    frames = []
+    for _ in range(20):
+        frames += poll_frames(r, clock, 1)
+        flags.append(r.device_stamps)
+    assert [f.capture_ns for f in frames] == caps[0].exposures[:20]
+    assert r.counts["stamp_fallbacks"] == 5 and r.counts["untimed"] == 0
+    assert flags[9] is True and not any(flags[10:15]) and all(flags[15:])
+    assert len(errors) == 1 and "wrist_left: unusable device timestamp" in errors[0]
+    assert "after the frame was received" in errors[0] and "stamped on receive minus the transfer delay" in errors[0]
+
+
+def test_uvc_without_buffer_timestamps_is_untimed_and_reported() -> None:
+    """A driver that never gives buffer stamps (POS_MSEC 0) under timing.stamp 'device': nothing to fall back
+    on, so frames are dropped as untimed and the reason is reported once (never a silent receive stamp)."""
+    clock = FakeClock()
+    errors: list[str] = []
+    r, _ = uvc_reader(clock, None, errors)
+    for _ in range(10):
+        assert r.poll() is None
+    assert r.counts["untimed"] == 10 and r.counts["frames"] == 0 and r.device_stamps is False
+    assert len(errors) == 1 and "carries no device timestamp" in errors[0] and "timing.stamp 'receive'" in errors[0]

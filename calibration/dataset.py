@@ -14,10 +14,12 @@
       head: {stereo: head}
 
 ``shots.jsonl``: one JSON object per line, ``{"images": {"<camera>": "relative/path.png", ...}, "joints":
-{"<joint>": rad, ...}}``; images of one shot are taken at the same time with the robot standing still
-(``write_shot`` writes one; a live capture tool that records shots from the cameras and ``state/robot`` does not
-exist yet: services/drivers/cameras/README.md, "Not done"). Images are stored as the
-camera delivered them, RGB in PNG.
+{"<joint>": rad, ...}, "capture_ns": {"<camera>": ns, ...}, "state_ns": ns}``; images of one shot are taken at
+the same time with the robot standing still; ``capture_ns`` (each image's capture time) and ``state_ns`` (the
+capture time of the robot state the joints come from) are on the robot clock, optional. Images are stored as
+the camera delivered them, RGB in PNG, ``<camera>/<index:04d>.png``. ``write_shot`` writes one and never
+replaces an existing image; the live capture tool (``python -m services.drivers.cameras.capture``: the cameras
+through the driver's sources, joints from ``state/robot``) writes shots with it.
 """
 
 from __future__ import annotations
@@ -79,7 +81,9 @@ class DatasetSpec(_Model):
 
 class Shot(_Model):
     images: dict[str, str]
-    joints: dict[str, float] = Field(default_factory=dict)
+    joints: dict[str, float] = Field(default_factory=dict, description="joint positions (rad) during the shot")
+    capture_ns: dict[str, int] = Field(default_factory=dict, description="per camera: capture time (robot clock, ns)")
+    state_ns: int | None = Field(default=None, description="capture time of the joints' robot state (robot clock, ns)")
 
 
 class Dataset:
@@ -118,17 +122,33 @@ class Dataset:
         return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
 
 
-def write_shot(root: str | Path, index: int, images: dict[str, np.ndarray], joints: dict[str, float]) -> Shot:
-    """Store one shot (RGB images as PNG) and append it to ``shots.jsonl``."""
+def write_shot(
+    root: str | Path,
+    index: int,
+    images: dict[str, np.ndarray],
+    joints: dict[str, float],
+    *,
+    capture_ns: dict[str, int] | None = None,
+    state_ns: int | None = None,
+) -> Shot:
+    """Store one shot (RGB images as PNG) and append it to ``shots.jsonl``. An image file of this index that
+    already exists is never replaced (ConfigError, nothing written)."""
     root = Path(root)
-    rel = {}
+    rel = {cam: f"{cam}/{index:04d}.png" for cam in images}
+    taken = [p for p in rel.values() if (root / p).exists()]
+    if taken:
+        raise ConfigError(f"dataset {str(root)!r}: shot {index} would overwrite {taken}; nothing written")
     for cam, img in images.items():
         (root / cam).mkdir(parents=True, exist_ok=True)
-        path = f"{cam}/{index:04d}.png"
-        if not cv2.imwrite(str(root / path), cv2.cvtColor(img, cv2.COLOR_RGB2BGR)):
-            raise ConfigError(f"cannot write {root / path}")
-        rel[cam] = path
-    shot = Shot(images=rel, joints=joints)
+        if not cv2.imwrite(str(root / rel[cam]), cv2.cvtColor(img, cv2.COLOR_RGB2BGR)):
+            raise ConfigError(f"cannot write {root / rel[cam]}")
+    shot = Shot(images=rel, joints=joints, capture_ns=capture_ns or {}, state_ns=state_ns)
     with (root / "shots.jsonl").open("a") as f:
         f.write(shot.model_dump_json() + "\n")
     return shot
+
+
+def next_index(shots: list[Shot]) -> int:
+    """The index after every numbered image of ``shots`` (``<camera>/<index>.png``), so appending never reuses one."""
+    nums = [int(Path(p).stem) for sh in shots for p in sh.images.values() if Path(p).stem.isdigit()]
+    return max(nums, default=len(shots) - 1) + 1

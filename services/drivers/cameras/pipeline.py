@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from common.calibration import CalibrationFile
+from common.calibration import CalibrationFile, CameraTiming
 from common.errors import ConfigError, options
 from common.geometry import T_to_pose7
 from common.schemas import CameraFrame, RobotState
@@ -59,6 +59,69 @@ def default_source_factory(cfg: CamerasConfig, now_ns: Callable[[], int]) -> Sou
         return UvcCamera(name, src, rate_hz=cfg.rate_hz, now_ns=now_ns)
 
     return make
+
+
+def pair_roles(sync: str) -> tuple[Role, Role]:
+    """Trigger roles of a stereo pair's (left, right) camera: hardware sync = the left triggers the right."""
+    return ("primary", "secondary") if sync == "hardware" else ("software", "software")
+
+
+def make_reader(
+    cfg: CamerasConfig,
+    source: FrameSource,
+    timing: CameraTiming,
+    *,
+    now_ns: Callable[[], int],
+    on_error: Callable[[str], None],
+) -> CameraReader:
+    """A reader of ``source`` timed by ``timing``, with the config's timeouts (the driver's and the tools')."""
+    if timing.stamp == "device" and not source.has_device_clock:
+        raise ConfigError(
+            f"camera {source.name}: timing.stamp is 'device' but {type(source).__name__} has no device clock"
+        )
+    return CameraReader(
+        source,
+        FrameTimer(timing, DeviceClock() if timing.stamp == "device" else None),
+        now_ns=now_ns,
+        read_timeout_s=cfg.read_timeout_s,
+        stall_s=cfg.stall_s,
+        reconnect_s=cfg.reconnect_s,
+        clock_sync_s=cfg.clock_sync_s,
+        on_error=on_error,
+    )
+
+
+class SoftwareTrigger:
+    """A thread sending TriggerSoftware to every open ``software``-role reader's source at ``rate_hz``."""
+
+    def __init__(self, readers: list[CameraReader], rate_hz: float) -> None:
+        self.readers = readers
+        self.period = 1.0 / rate_hz
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="cam-trigger", daemon=True)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def _run(self) -> None:
+        period = self.period
+        nxt = time.monotonic()
+        while not self._stop.is_set():
+            nxt += period
+            for r in self.readers:
+                if r.state == "open":
+                    try:
+                        r.source.trigger()
+                    except Exception as e:
+                        log.warning("software trigger failed", extra={"camera": r.name, "error": str(e)})
+            delay = nxt - time.monotonic()
+            if delay < -period:
+                nxt = time.monotonic()
+            self._stop.wait(max(0.0, delay))
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(2.0)
 
 
 @dataclass
@@ -108,6 +171,7 @@ class CameraPipeline:
         self._side: dict[str, tuple[str, int]] = {}  # physical camera -> (output, 0 left | 1 right | -1 mono)
         self._threads: list[ReaderThread] = []
         self._workers: list[threading.Thread] = []
+        self._trigger: SoftwareTrigger | None = None
         self._stop = threading.Event()
         self._poses_lock = threading.Lock()
         st = cfg.stereo
@@ -133,9 +197,7 @@ class CameraPipeline:
                 )
                 needs_right = out.need_depth
                 cams = [(pair.left, 0), *([(pair.right, 1)] if needs_right else [])]
-                roles: dict[int, Role] = (
-                    {0: "primary", 1: "secondary"} if st.sync == "hardware" else {0: "software", 1: "software"}
-                )
+                roles: dict[int, Role] = dict(enumerate(pair_roles(st.sync)))
                 if not needs_right:
                     roles = {0: "free_run"}
                 if needs_right:
@@ -177,20 +239,7 @@ class CameraPipeline:
                 "python -m services.drivers.cameras.latency"
             )
         source = factory(cam, src_cfg, role)
-        if timing.stamp == "device" and not source.has_device_clock:
-            raise ConfigError(f"camera {cam}: timing.stamp is 'device' but {type(source).__name__} has no device clock")
-        clock = DeviceClock() if timing.stamp == "device" else None
-        c = self.cfg
-        self.readers[cam] = CameraReader(
-            source,
-            FrameTimer(timing, clock),
-            now_ns=self.now_ns,
-            read_timeout_s=c.read_timeout_s,
-            stall_s=c.stall_s,
-            reconnect_s=c.reconnect_s,
-            clock_sync_s=c.clock_sync_s,
-            on_error=self.on_error,
-        )
+        self.readers[cam] = make_reader(self.cfg, source, timing, now_ns=self.now_ns, on_error=self.on_error)
         self._side[cam] = (output, side)
 
     # ------------------------------------------------------------------------------------------ inputs
@@ -289,22 +338,6 @@ class CameraPipeline:
                 stats.published += 1
                 stats.latency_ms.add((self.now_ns() - item[0].capture_ns) / 1e6)
 
-    def _trigger(self) -> None:
-        period = 1.0 / self.cfg.rate_hz
-        nxt = time.monotonic()
-        while not self._stop.is_set():
-            nxt += period
-            for r in self._software:
-                if r.state == "open":
-                    try:
-                        r.source.trigger()
-                    except Exception as e:
-                        log.warning("software trigger failed", extra={"camera": r.name, "error": str(e)})
-            delay = nxt - time.monotonic()
-            if delay < -period:
-                nxt = time.monotonic()
-            self._stop.wait(max(0.0, delay))
-
     # ------------------------------------------------------------------------------------------ lifecycle
     def start(self) -> None:
         for r in self.readers.values():
@@ -316,12 +349,13 @@ class CameraPipeline:
             self._workers.append(w)
             w.start()
         if self._software:
-            w = threading.Thread(target=self._trigger, name="cam-trigger", daemon=True)
-            self._workers.append(w)
-            w.start()
+            self._trigger = SoftwareTrigger(self._software, self.cfg.rate_hz)
+            self._trigger.start()
 
     def stop(self) -> None:
         self._stop.set()
+        if self._trigger is not None:
+            self._trigger.stop()
         for t in self._threads:
             t.stop()
         for w in self._workers:

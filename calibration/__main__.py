@@ -4,6 +4,8 @@
     python -m calibration solve DATASET --out calib/rby1.yaml [--mjcf model.xml] [--set limits.max_rms_px=0.4]
     python -m calibration check calib/rby1.yaml
 
+A dataset is recorded live with ``python -m services.drivers.cameras.capture`` (next to the camera driver: it
+opens the cameras and ``state/robot``, which this library must not); ``calibration.dataset`` is the format.
 ``solve`` writes nothing when a fit violates the limits (exit code 1, each problem listed) and keeps the latency
 measurements of an existing file at ``--out``. The last stdout line is a JSON summary.
 """

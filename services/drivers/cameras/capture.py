@@ -416,9 +416,9 @@ class CaptureSession:
             res = ShotResult()
             for c in late:
                 r = self.readers[c]
-                state = f"{r.state}" + (f": {r.last_error}" if r.last_error else "")
+                how = f"{r.state}" + (f": {r.last_error}" if r.last_error else "")
                 res.reasons.append(
-                    f"camera {c} delivered no frame within {lim.frame_timeout_s} s (reader {state}; "
+                    f"camera {c} delivered no frame within {lim.frame_timeout_s} s (reader {how}; "
                     f"untimed frames {r.counts['untimed']})"
                 )
             self.refused += 1

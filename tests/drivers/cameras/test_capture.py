@@ -320,6 +320,9 @@ def test_capture_then_solve_recovers_the_head_pair(port: int, tmp_path: Path) ->
             }
         )
     )
+    # the test's state publisher is a thread of this process: reader, detection and rendering threads hold the
+    # GIL for tens of ms on 2 busy cores (66 ms gaps seen), which the robot driver's own process never shares
+    lim = LIM.model_copy(update={"max_state_gap_ms": 250.0})
     q_still = (0.3, -0.1)
     motion = {"dq": (0.0, 0.0)}
     keys, out = _Keys(), _Out()
@@ -339,7 +342,7 @@ def test_capture_then_solve_recovers_the_head_pair(port: int, tmp_path: Path) ->
         def capture() -> None:
             try:
                 w = ShotWriter(root, None, append=False)
-                result.update(capture_live(cfg, w, ["head_left", "head_right"], LIM, source_factory=factory,
+                result.update(capture_live(cfg, w, ["head_left", "head_right"], lim, source_factory=factory,
                                            keys=keys, out=out))  # type: ignore[arg-type]  # fmt: skip
             except Exception as e:
                 result["error"] = e
@@ -349,21 +352,25 @@ def test_capture_then_solve_recovers_the_head_pair(port: int, tmp_path: Path) ->
             t.start()
         try:
             time.sleep(1.5)  # the still window needs 0.5 s of states; the cameras open
-            for i in range(len(views)):
-                switch.append((clock.now_ns(), i))
-                time.sleep(0.1)
+
+            def press() -> str:
                 n = len(out.shots())
                 keys.q.put("")
                 deadline = time.monotonic() + 30
                 while len(out.shots()) == n and time.monotonic() < deadline and "error" not in result:
                     time.sleep(0.02)
+                return out.shots()[-1] if len(out.shots()) > n else "no answer"
+
+            for i in range(len(views)):
+                switch.append((clock.now_ns(), i))
+                time.sleep(0.1)
+                for _ in range(5):  # a loaded machine may starve the publisher: wait past the gap, press again
+                    if "written" in press():
+                        break
+                    time.sleep(lim.still_s + 0.1)
             motion["dq"] = (0.0, 0.2)  # the neck moves: refused
             time.sleep(0.2)
-            n = len(out.shots())
-            keys.q.put("")
-            deadline = time.monotonic() + 30
-            while len(out.shots()) == n and time.monotonic() < deadline:
-                time.sleep(0.02)
+            press()
             keys.q.put("q")
             threads[1].join(30)
         finally:
@@ -375,7 +382,7 @@ def test_capture_then_solve_recovers_the_head_pair(port: int, tmp_path: Path) ->
     shots = out.shots()
     assert "robot moving: joint head_1 at +0.2000 rad/s" in shots[-1], shots[-1]
     written = [s for s in shots if "written" in s]
-    assert len(written) >= 17, out.lines
+    assert len(written) == len(views), [s for s in out.lines if "written" not in s]  # every view, <= 5 tries
     assert result["written"] == len(written) and result["refused"] == len(shots) - len(written)
     ds = Dataset(root)
     assert len(ds.shots) == len(written)

@@ -7,12 +7,16 @@ values built in code are cast. Float arrays must be finite unless ``finite=False
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Annotated, Any
 
 import numpy as np
 from pydantic import GetCoreSchemaHandler, ValidationInfo
 from pydantic_core import PydanticCustomError, core_schema
+
+_MIN = np.minimum.reduce
+_MAX = np.maximum.reduce
 
 
 @dataclass(frozen=True)
@@ -22,6 +26,10 @@ class ArraySpec:
     finite: bool = True
     unit_quat: bool = False  # last axis holds a 7-vector pose (x y z qw qx qy qz) whose quaternion is unit
 
+    def __post_init__(self) -> None:
+        # parsed once: ``validate`` runs for every array of every message off the wire
+        object.__setattr__(self, "_allowed", tuple(np.dtype(d) for d in self.dtype.split("|")))
+
     def __get_pydantic_core_schema__(self, source: Any, handler: GetCoreSchemaHandler) -> core_schema.CoreSchema:
         return core_schema.with_info_plain_validator_function(
             self.validate,
@@ -29,7 +37,7 @@ class ArraySpec:
         )
 
     def validate(self, value: Any, info: ValidationInfo) -> np.ndarray:
-        allowed = [np.dtype(d) for d in self.dtype.split("|")]
+        allowed: tuple[np.dtype[Any], ...] = self._allowed  # type: ignore[attr-defined]
         want = allowed[0]
         wire = bool(info.context and info.context.get("wire"))
         if isinstance(value, np.ndarray):
@@ -67,16 +75,18 @@ class ArraySpec:
                     "expected shape {want}, got {got}",
                     {"want": want_shape, "got": str(value.shape)},
                 )
-        # min and max are NaN if any element is, +-inf if any is: two reductions, no (N,) bool temporary
+        # min and max are NaN if any element is, +-inf if any is: two reductions, no (N,) bool temporary (the ufunc
+        # methods directly: ndarray.min/max add a Python wrapper per call, most arrays here are small)
         if (
             self.finite
             and want.kind == "f"
             and value.size
-            and not (np.isfinite(value.min()) and np.isfinite(value.max()))
+            and not (math.isfinite(_MIN(value, axis=None)) and math.isfinite(_MAX(value, axis=None)))
         ):
             raise PydanticCustomError("array_finite", "contains NaN or inf", {})
         if self.unit_quat:
-            n = np.linalg.norm(value[..., 3:7], axis=-1)
+            q = value[..., 3:7]
+            n = np.sqrt(np.add.reduce(q * q, axis=-1))  # what np.linalg.norm(q, axis=-1) computes
             if value.size and np.any(np.abs(n - 1.0) > 1e-3):
                 raise PydanticCustomError(
                     "pose_quat",

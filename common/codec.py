@@ -51,11 +51,25 @@ def _default(obj: Any) -> Any:
     raise TypeError(f"cannot encode {type(obj).__name__}")
 
 
+_DTYPES: dict[str, np.dtype[Any]] = {}  # parsed dtype strings of accepted arrays (a few: '<f8', '|u1', ...)
+
+
+def _dtype(name: Any) -> np.dtype[Any]:
+    if isinstance(name, str):
+        dt = _DTYPES.get(name)
+        if dt is not None:
+            return dt
+    dt = np.dtype(name)
+    if isinstance(name, str) and len(_DTYPES) < 64 and dt.kind in _KINDS and dt.byteorder != ">":
+        _DTYPES[name] = dt
+    return dt
+
+
 def _object_hook(d: dict[str, Any]) -> Any:
     if _ND not in d:
         return d
     try:
-        dtype = np.dtype(d[_ND])
+        dtype = _dtype(d[_ND])
         shape = tuple(int(s) for s in d["shape"])
         data = d["data"]
     except (KeyError, TypeError, ValueError) as e:
@@ -66,7 +80,9 @@ def _object_hook(d: dict[str, Any]) -> Any:
         raise DecodeError(f"invalid array shape {shape}")
     if not isinstance(data, (bytes, bytearray, memoryview)):
         raise DecodeError("array data must be binary")
-    n = int(np.prod(shape, dtype=np.int64)) * dtype.itemsize
+    n = dtype.itemsize
+    for s in shape:
+        n *= s
     if len(data) != n:
         raise DecodeError(f"truncated array: shape {shape} {dtype} needs {n} bytes, got {len(data)}")
     return np.frombuffer(data, dtype=dtype).reshape(shape)

@@ -26,6 +26,9 @@ class Window:
     def pct(self, q: float) -> float:
         return float(np.percentile(np.fromiter(self._d, float), q)) if self._d else float("nan")
 
+    def mean(self) -> float:
+        return float(np.fromiter(self._d, float).mean()) if self._d else float("nan")
+
     def summary(self, prefix: str) -> dict[str, float]:
         if not self._d:
             return {}

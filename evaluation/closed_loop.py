@@ -89,8 +89,10 @@ class EvalSpec(BaseModel):
     out_dir: Path = Field(default=Path("eval_out"))
     base_config: Path = Field(default=REPO / "deploy" / "lockstep.yaml", description="deployment to start from")
     port: int | None = Field(default=None, description="router port; None = a free one")
-    cameras: Literal["full", "small"] = Field(
-        default="full", description="small: 128/96 px cameras (tests; the expert reads no images)"
+    cameras: Literal["auto", "full", "small"] = Field(
+        default="auto",
+        description="small: 128/96 px cameras (the expert reads no images: its episodes are the same bit for bit, "
+        "at about a third less CPU); auto: small for the expert unless the episodes are recorded (mcap), else full",
     )
     mcap: bool = Field(default=False, description="record every episode to <out_dir>/episode_<k>.mcap")
     startup_timeout_s: float = Field(default=300.0, gt=0)
@@ -105,6 +107,13 @@ class EvalSpec(BaseModel):
         if self.policy_config is not None and self.policy_config not in PRESETS:
             raise ValueError(f"unknown policy_config {self.policy_config!r}; valid: {', '.join(PRESETS)}")
         return self
+
+    @property
+    def camera_set(self) -> Literal["full", "small"]:
+        """``cameras`` with ``auto`` resolved: what the run renders."""
+        if self.cameras != "auto":
+            return self.cameras
+        return "small" if self.policy == "expert" and not self.mcap else "full"
 
     @property
     def timeout(self) -> float:
@@ -127,7 +136,7 @@ def deployment(spec: EvalSpec, port: int) -> dict[str, Any]:
     sim["seed"] = spec.first_seed
     sim["joints"] = {**sim.get("joints", {}), "initial_posture": "reach"}
     sim["lockstep_participants"] = sorted({*sim.get("lockstep_participants", ["wbc"]), "exec_bridge", PARTICIPANT})
-    if spec.cameras == "small":
+    if spec.camera_set == "small":
         sim["cameras"] = {
             "head": {"width": 128, "height": 128, "streams": ["rgb", "pointmap"]},
             "wrist_left": {"width": 96, "height": 96},
@@ -405,7 +414,7 @@ async def run_episodes(spec: EvalSpec, config: Path, session: zenoh.Session, t_l
         if ep is not None and ep.recorder is not None:
             _stop_recorder(ep.recorder)
     total = time.monotonic() - t_eval
-    spec_json = json.loads(spec.model_dump_json()) | {"timeout_s": spec.timeout}
+    spec_json = json.loads(spec.model_dump_json()) | {"timeout_s": spec.timeout, "cameras": spec.camera_set}
     if _head_pose_policy(spec):
         spec_json["head_mode"] = "pose"  # WbcConfig.head_task.enabled
     rep = EvalReport(spec_json, results, startup_s, total, resets)

@@ -32,7 +32,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--timeout", type=float, default=None, help="sim seconds per episode (default: the task's)")
     ap.add_argument("--out", type=Path, default=None, help="output folder (default eval_out/<policy>_<scene>)")
     ap.add_argument("--config", type=Path, default=None, help="base lockstep deployment (default deploy/lockstep.yaml)")
-    ap.add_argument("--cameras", choices=("full", "small"), default="full")
+    ap.add_argument(
+        "--cameras",
+        choices=("auto", "full", "small"),
+        default="auto",
+        help="small: 128/96 px (the expert reads no images); auto (default): small for the expert without --mcap",
+    )
     ap.add_argument("--mcap", action="store_true", help="record every episode to an MCAP file")
     ap.add_argument("--rrd", action="store_true", help="also a rerun .rrd per episode (implies --mcap; viz extra)")
     ap.add_argument("--set", action="append", default=[], metavar="SVC:KEY=VALUE", help="service overrides")

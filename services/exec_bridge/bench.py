@@ -1,14 +1,18 @@
 """Bridge benchmarks (``make bench-bridge``), one JSON object per line.
 
 1. ``bridge_transport``: request-to-reply time of a full observation (two 224x224 wrist RGB, 512x512 head RGB, a
-   32x32 head pointmap, proprioception; 2 steps) answered by a zero-time backend, on localhost through the router.
-   ``ours`` is the streaming design: each policy input is streamed to the server as it is captured (a
-   ``PolicyFrame`` per input and step, outside the timed span, as the bridge does when a frame arrives) and the
-   timed request names its frames and carries only proprioception and poses. The baseline, in the same run, is
-   openpi-style: websocket + openpi-client's msgpack-numpy codec, the whole observation in one binary frame per
-   request and per reply. Both include encoding, transport and decoding on both sides.
-2. ``bridge_transport_inline``: the same with the frames inside each request (our inline design, the bridge's
-   fallback), against the same baseline numbers.
+   32x32 head pointmap, proprioception; 2 steps) answered by a zero-time backend on localhost. ``ours`` is the
+   streaming design over a direct link: each policy input is streamed to the server as it is captured (a
+   ``PolicyFrame`` per input and step, outside the timed span, as the bridge does when a frame arrives), the
+   timed request names its frames and carries only proprioception and poses, and bridge and policy server are
+   zenoh peers connected to each other (the server listens on its own endpoint) as well as to the router. The
+   baseline, in the same run, is openpi-style: websocket + openpi-client's msgpack-numpy codec, the whole
+   observation in one binary frame per request and per reply. Both include encoding, transport and decoding on
+   both sides.
+2. ``bridge_transport_routed``: the streaming design through the router (the multi-host / mTLS deployment).
+   ``bridge_transport_inline``: the frames inside each request, through the router (our inline design, the
+   bridge's fallback). All three designs run interleaved request by request against one server, with the same
+   baseline numbers.
 3. ``bridge_link``: streamed vs inline through a bandwidth-capped link (``netfault`` proxy between the bridge side
    and the router, zenoh shared memory off everywhere so every byte crosses it), same run. Frames arrive at the
    cameras' cadence (two steps 50 ms apart) and the request follows the newest one after a random phase in
@@ -124,12 +128,16 @@ def _wait_port(port: int, timeout: float = 30.0) -> None:
 
 
 @contextlib.contextmanager
-def _pipeline(port: int, shm: bool) -> Iterator[None]:
-    """A router and the real policy server (``hold`` backend, the bench's obs_spec) on ``port``."""
+def _pipeline(port: int, shm: bool, direct_port: int | None = None) -> Iterator[None]:
+    """A router and the real policy server (``hold`` backend, the bench's obs_spec) on ``port``. With
+    ``direct_port`` the server is a zenoh peer that also listens there (a bridge on the same host or LAN connects
+    to it directly, ``deploy/lockstep.yaml``); it stays connected to the router for everyone else."""
     spec = json.dumps(SPEC)
     shm_set = [] if shm else ["--set", "zenoh.shared_memory=false"]
     router = ["-m", "deploy.router", "--set", f"listen=tcp/127.0.0.1:{port}", "--set", "log_level=warning"]
     server = ["-m", "services.policy_server", "--set", f"zenoh.connect=['tcp/127.0.0.1:{port}']"]
+    if direct_port is not None:
+        server += ["--set", "zenoh.mode=peer", "--set", f"zenoh.listen=['tcp/127.0.0.1:{direct_port}']"]
     server += ["--set", "backend.name=hold", "--set", f"backend.options={{obs_spec: {spec}}}"]
     server += ["--set", "log_level=warning", "--set", "frame_wait_ms=1000", "--set", "max_request_hz=100000", *shm_set]
     with _proc(router + ([] if shm else ["--set", "shared_memory=false"])):
@@ -141,25 +149,30 @@ def _pipeline(port: int, shm: bool) -> Iterator[None]:
 class _Client:
     """The bridge side: publishers for requests and streamed frames, a reply subscriber."""
 
-    def __init__(self, port: int, shm: bool = True) -> None:
+    def __init__(self, port: int, shm: bool = True, direct_port: int | None = None, client: str = "bench") -> None:
         import zenoh
 
         self.zenoh = zenoh
         self.keys = Keys("rby1")
+        self.client = client
         zc = ZenohConfig(mode="client", connect=[f"tcp/127.0.0.1:{port}"], shared_memory=shm)
+        if direct_port is not None:  # a peer: the router for everything, the server's own endpoint for the server
+            zc = ZenohConfig(
+                mode="peer", connect=[f"tcp/127.0.0.1:{port}", f"tcp/127.0.0.1:{direct_port}"], shared_memory=shm
+            )
         self.s = zenoh.open(zenoh_config(zc))
         self.got = threading.Event()
         self.box: list[ActionChunk] = []
-        self.sub = self.s.declare_subscriber(self.keys.policy_actions("bench"), self._on_reply)
+        self.sub = self.s.declare_subscriber(self.keys.policy_actions(client), self._on_reply)
         self.pub = self.s.declare_publisher(
-            self.keys.policy_obs("bench"),
+            self.keys.policy_obs(client),
             congestion_control=zenoh.CongestionControl.BLOCK,
             priority=zenoh.Priority.INTERACTIVE_HIGH,
         )
         # the bridge streams with drop congestion (QOS[POLICY_FRAMES]); the bench must not lose a frame it times
         self.frame_pubs = {
             name: self.s.declare_publisher(
-                self.keys.policy_frames("bench", name),
+                self.keys.policy_frames(client, name),
                 congestion_control=zenoh.CongestionControl.BLOCK,  # the bench must not lose frames to time them
                 priority=zenoh.Priority.DATA_HIGH,
             )
@@ -203,29 +216,41 @@ class _Client:
 
 
 def bench_ours(n: int, warmup: int, port: int) -> tuple[dict[str, list[float]], dict[str, int], list[float]]:
-    """Streamed and inline on one pipeline, interleaved per request (both see the same machine state)."""
-    with _pipeline(port, shm=True):
+    """Streamed over a direct peer link (ours), streamed through the router and inline through the router, on
+    one pipeline, interleaved per request (all see the same machine state)."""
+    direct = port + 50
+    with _pipeline(port, shm=True, direct_port=direct):
         c = _Client(port)
+        d = _Client(port, direct_port=direct, client="direct")
         try:
             c.wait_server()
-            out: dict[str, list[float]] = {"streamed": [], "inline": []}
+            d.wait_server()
+            out: dict[str, list[float]] = {"direct": [], "streamed": [], "inline": []}
             sizes = {}
             for i in range(n + warmup):
-                obs = full_obs(2 * i)
+                obs = full_obs(3 * i)
                 frames, req = streamed(obs)
+                dobs = full_obs(3 * i + 2).model_copy(update={"client_id": "direct"})
+                dframes, dreq = streamed(dobs)
                 c.stream(frames)
+                d.stream(dframes)
                 time.sleep(0.003)  # the request tick comes after the frame arrived (off the critical path)
+                dt_d = d.request(dreq)
                 dt_s = c.request(req)
-                dt_i = c.request(full_obs(2 * i + 1))
+                dt_i = c.request(full_obs(3 * i + 1))
                 if i >= warmup:
+                    out["direct"].append(dt_d)
                     out["streamed"].append(dt_s)
                     out["inline"].append(dt_i)
             sizes = {"streamed": len(codec.encode(req)), "inline": len(codec.encode(obs))}
             sizes["frames"] = sum(len(codec.encode(f)) for f in frames)
-            srv = {k: float(np.median([b.timings_ms.get(k, np.nan) for b in c.box[-n:]])) for k in c.box[-1].timings_ms}
-            print(json.dumps({"server_timings_p50_ms": srv}), file=sys.stderr)
+            for name, cl in (("direct", d), ("router", c)):
+                boxes = [b for b in cl.box[-n:] if b.timings_ms.get("frames_wait_ms") is not None]
+                srv = {k: float(np.median([b.timings_ms.get(k, np.nan) for b in boxes])) for k in boxes[-1].timings_ms}
+                print(json.dumps({f"server_timings_p50_ms_{name}_streamed": srv}), file=sys.stderr)
             return out, sizes, c.put_ms[warmup * len(frames) :]
         finally:
+            d.close()
             c.close()
 
 
@@ -561,13 +586,30 @@ def main(argv: list[str] | None = None) -> None:
             _transport_row(
                 "bridge_transport",
                 args.n,
+                ours["direct"],
+                base,
+                sizes["streamed"],
+                "streamed over a direct peer link: policy inputs streamed as captured (untimed), the request names "
+                "them; bridge side a zenoh peer connected to the router and to the policy_server(hold)'s own "
+                "endpoint, which is a peer too",
+                bsize,
+                stream_extra,
+            )
+        ),
+        flush=True,
+    )
+    print(
+        json.dumps(
+            _transport_row(
+                "bridge_transport_routed",
+                args.n,
                 ours["streamed"],
                 base,
                 sizes["streamed"],
                 "streamed: policy inputs streamed as captured (untimed), the request names them; zenoh via "
                 "deploy.router -> policy_server(hold)",
                 bsize,
-                stream_extra,
+                {},
             )
         ),
         flush=True,

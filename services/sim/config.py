@@ -273,6 +273,11 @@ class SimConfig(ServiceConfig):
     lockstep_participants: list[str] = Field(
         default_factory=lambda: ["wbc"], description="services whose ClockAck the sim waits for at every tick"
     )
+    lockstep_command_participants: list[str] = Field(
+        default_factory=lambda: ["wbc"],
+        description="participants that publish the RobotCommand: physics waits for their ack only; the other "
+        "participants' acks are awaited after physics, before the next Clock (they work on the tick meanwhile)",
+    )
     lockstep_republish_s: float = Field(
         default=0.5, gt=0, description="re-publish the pending tick (and its inputs) this often while waiting"
     )

@@ -71,9 +71,16 @@ class ContactMonitor:
     times since the reset a robot-furniture contact began (a control step with one after one without);
     ``collision_steps``: control steps with one."""
 
-    def __init__(self, robot: frozenset[int], furniture: frozenset[int]) -> None:
+    def __init__(self, robot: frozenset[int], furniture: frozenset[int], ngeom: int | None = None) -> None:
         self.robot = robot
         self.furniture = furniture
+        # per-geom lookup tables: ``update`` classifies a step's contacts with array indexing instead of a Python
+        # loop over them (up to ~40 % of a physics step with the arms in contact)
+        n = 1 + max([*robot, *furniture, -1]) if ngeom is None else ngeom
+        self._robot = np.zeros(n, dtype=bool)
+        self._robot[list(robot)] = True
+        self._furn = np.zeros(n, dtype=bool)
+        self._furn[list(furniture)] = True
         self.reset()
 
     def reset(self) -> None:
@@ -86,17 +93,23 @@ class ContactMonitor:
         self.last_pair: tuple[int, int] | None = None
 
     def update(self, data: mujoco.MjData) -> None:
-        for c in data.contact[: data.ncon]:
-            g1, g2 = int(c.geom1), int(c.geom2)
-            r1, r2 = g1 in self.robot, g2 in self.robot
-            if r1 == r2:
-                continue  # robot-robot (never: no self-contacts) or scene-scene
-            other = g2 if r1 else g1
-            if other in self.furniture:
-                self._furniture = True
-                self.last_pair = (g1, g2)
-            else:
-                self._object = True
+        n = data.ncon
+        if n == 0:
+            return
+        g = data.contact.geom[:n]
+        g1, g2 = g[:, 0], g[:, 1]
+        r1, r2 = self._robot[g1], self._robot[g2]
+        mixed = r1 != r2  # robot-robot (never: no self-contacts) and scene-scene contacts are ignored
+        if not mixed.any():
+            return
+        other = np.where(r1, g2, g1)
+        furn = mixed & self._furn[other]
+        if furn.any():
+            self._furniture = True
+            i = int(np.flatnonzero(furn)[-1])  # the last such contact, as the loop over contacts kept
+            self.last_pair = (int(g1[i]), int(g2[i]))
+        if (mixed & ~furn).any():
+            self._object = True
 
     def end_step(self) -> None:
         if self._furniture:
@@ -147,7 +160,7 @@ class SimPlant:
         self.scene.bind_state(self.model)
         robot = set(int(b) for b in self.idx.robot_bodies)
         self._robot_geoms = frozenset(g for g in range(self.model.ngeom) if int(self.model.geom_bodyid[g]) in robot)
-        self.contacts = ContactMonitor(self._robot_geoms, self.scene.furniture_geoms)
+        self.contacts = ContactMonitor(self._robot_geoms, self.scene.furniture_geoms, self.model.ngeom)
         self.limits = self._limits(cfg)
         self.physics_dt_ns = round(cfg.physics_dt * 1e9)
         self.control_dt_ns = cfg.substeps * self.physics_dt_ns

@@ -6,25 +6,34 @@ lockstep, the Clock (``keys.clock``); subscribes to RobotCommand (``keys.robot_c
 (``keys.sim_reset``) and, in lockstep, ClockAck (``keys.clock_ack_any``). The plant lives on one worker
 thread (it owns the GL context); the event loop only publishes and waits.
 
-Lockstep (``clock: lockstep``), at each control step ``k`` with time ``t_k``:
-  (a) publish RobotState stamped ``t_k`` and every camera frame whose delivery time is ``<= t_k``;
-  (b) publish ``Clock(t_ns=t_k, step=k, seqs={key: last seq})`` for the state key and every camera key;
-  (c) wait for ``ClockAck(step=k)`` from every service in ``lockstep_participants``; every
-      ``lockstep_republish_s`` of waiting, re-publish the last message of every key in ``seqs`` and then the
-      same Clock (a participant that subscribed late catches up; participants dedupe by step and seq); after
-      ``lockstep_timeout_s`` (``lockstep_startup_timeout_s`` for step 0, the handshake every participant
-      acknowledges without acting, see ``common.clock.LockstepTicker``) fail with ``TopicTimeout`` naming the
-      silent participants;
+Lockstep (``clock: lockstep``), at each control step ``k`` with time ``t_k`` (the plant is called on the event
+loop itself: nothing else runs meanwhile, and two thread hops per step are saved):
+  (a) publish RobotState stamped ``t_k``;
+  (b) publish ``Clock(t_ns=t_k, step=k, seqs={key: last seq})`` for the state key and every camera key, naming
+      the SceneObjects and camera frames of this tick too, which are published right after it (a participant's
+      catch-up waits for what the Clock names; the WBC, which needs only the state, starts at once);
+  (c) wait for ``ClockAck(step=k)`` from the services in ``lockstep_participants`` that publish the
+      RobotCommand (``lockstep_command_participants``: the WBC); every ``lockstep_republish_s`` of waiting,
+      re-publish the last message of every key in ``seqs`` and then the same Clock (a participant that
+      subscribed late catches up; participants dedupe by step and seq); after ``lockstep_timeout_s``
+      (``lockstep_startup_timeout_s`` for step 0, the handshake every participant acknowledges without acting,
+      see ``common.clock.LockstepTicker``; step 0 waits for every participant) fail with ``TopicTimeout`` naming
+      the silent participants;
   (d) take the newest RobotCommand received (a participant publishes its command for ``t_k`` before it acks;
       a command stamped otherwise is still applied and counted as ``lockstep_stamp_mismatch``);
       commands are read from a zenoh FIFO channel, not a callback: zenoh-python runs every callback subscriber
       on its own thread, so a callback could hand the tick's ack to the loop before the command sent ahead of
       it (measured: 1 in 10 ticks), while a channel already holds the command when the ack callback runs;
   (e) step physics ``control_dt`` (``control_dt / physics_dt`` substeps);
-  (f) apply the newest SimReset received (read from a FIFO channel like the commands, so one a participant
+  (f) wait for the other participants' ``ClockAck(step=k)`` as in (c) (the bridge, an evaluation: they work on
+      tick ``k`` while physics runs; nothing they publish is read before this point: their targets are named by
+      the next Clock, their resets read in (g));
+  (g) apply the newest SimReset received (read from a FIFO channel like the commands, so one a participant
       published before its ack is always here): a new episode (``SimLoop.new_episode``) whose first tick is
       step k+1, with ``Clock.episode`` incremented. A reset that does not advance the episode is rejected
       (counted ``resets_rejected``).
+Health metrics ``lockstep_<phase>_ms_{p50,mean}`` split a step's wall time: tick (state, captures, frames due),
+publish (a, b), acks (c), physics (d, e), rest (f, g), step (all).
 
 Wall mode (``clock: wall``): sim time starts at ``time.monotonic_ns()`` and each step waits for the wall clock
 to reach it; if the sim falls more than ``realtime_max_lag_s`` behind it skips ahead (counted as
@@ -49,6 +58,7 @@ from common.keys import Stream
 from common.schemas import CameraFrame, ClockAck, Message, RobotCommand, RobotState, SceneObjects, SceneStatus, SimReset
 from common.schemas import Clock as ClockMsg
 from common.service import Inbox, Outbox, Runtime
+from common.stats import Window
 from services.sim.config import SimConfig
 from services.sim.loop import SimLoop, TickOutput
 from services.sim.plant import SimPlant
@@ -91,6 +101,7 @@ class SimService:
         if self.lockstep:
             rt.subscribe("clock_ack", k.clock_ack_any, ClockAck, Stream.CLOCK_ACK, on_message=self._on_ack)
         self._rtf_window: deque[tuple[int, int]] = deque(maxlen=200)
+        self._phase = {n: Window(500) for n in ("tick", "publish", "acks", "physics", "rest", "step")}
         rt.add_health_metrics(self._metrics)
 
     # ------------------------------------------------------------------------------------------ set-up
@@ -156,6 +167,10 @@ class SimService:
     def _publish(self, tick: TickOutput) -> None:
         if tick.state is not None:
             self._put(self._state_out, tick.state)
+        self._publish_rest(tick)
+
+    def _publish_rest(self, tick: TickOutput) -> None:
+        """Everything of a tick but the RobotState (lockstep: sent after the Clock, which names it)."""
         if tick.objects is not None:
             self._put(self._objects_out, tick.objects)
         for kind, frame in tick.frames:
@@ -178,6 +193,17 @@ class SimService:
                 )
         for cam, ms in tick.render_ms.items():
             self.rt.metrics[f"render_ms_{cam}"] = round(ms, 3)
+
+    def _planned_seqs(self, tick: TickOutput) -> dict[str, int]:
+        """The seqs ``_publish_rest`` is about to send (lockstep: the Clock names them before they go out)."""
+        out: dict[str, int] = {}
+        if tick.objects is not None:
+            out[self._objects_out.key] = tick.objects.seq
+        for kind, frame in tick.frames:
+            o = self._cam_out[(frame.camera_id, kind)]
+            if o.matched:
+                out[o.key] = max(frame.seq, out.get(o.key, -1))
+        return out
 
     def _seqs(self) -> dict[str, int]:
         """Last seq per key published before this tick: the sim's own streams, and what each participant
@@ -246,7 +272,10 @@ class SimService:
             self.rt.count("resets_rejected")
             log.warning("reset rejected", extra={"episode": r.episode, "current": self.loop.episode})
             return
-        await self._in_plant(self.loop.new_episode, r.episode, r.seed)
+        if self.lockstep:
+            self.loop.new_episode(r.episode, r.seed)  # on the loop, like every lockstep step (_run_lockstep)
+        else:
+            await self._in_plant(self.loop.new_episode, r.episode, r.seed)
         self.clock.set(self.loop.t_ns)
         self.rt.count("resets")
         log.info("new episode", extra={"episode": r.episode, "seed": r.seed, "t_ns": self.loop.t_ns})
@@ -260,10 +289,8 @@ class SimService:
                 self._ack_seqs[key] = seq
         self._ack_event.set()
 
-    async def _wait_acks(self, clock: ClockMsg) -> None:
-        need = set(self.cfg.lockstep_participants)
-        if not need:
-            return
+    async def _wait_acks(self, clock: ClockMsg, need: set[str], *, forget: bool = True) -> None:
+        """Wait for ``need``'s acks of ``clock``; ``forget``: then drop the ack bookkeeping up to its step."""
         # Step 0 is the handshake (common.clock.LockstepTicker): participants may still be loading models.
         timeout_s = self.cfg.lockstep_startup_timeout_s if clock.step == 0 else self.cfg.lockstep_timeout_s
         deadline = time.monotonic() + timeout_s
@@ -282,8 +309,9 @@ class SimService:
                 await asyncio.wait_for(self._ack_event.wait(), min(left, self.cfg.lockstep_republish_s))
             except TimeoutError:
                 self._republish(clock)
-        for s in [s for s in self._acks if s <= clock.step]:
-            del self._acks[s]
+        if forget and self._acks:
+            for s in [s for s in self._acks if s <= clock.step]:
+                del self._acks[s]
 
     # ------------------------------------------------------------------------------------------ loops
     async def run(self) -> None:
@@ -301,18 +329,40 @@ class SimService:
         self._rtf_window.append((self.plant.steps * self.plant.control_dt_ns, time.monotonic_ns()))
 
     async def _run_lockstep(self) -> None:
+        """Control steps (a)-(g) of the module docstring."""
         assert self.loop is not None and self._clock_out is not None
+        loop = self.loop
+        gate = set(self.cfg.lockstep_participants) & set(self.cfg.lockstep_command_participants)
+        rest = set(self.cfg.lockstep_participants) - gate
+        ph = self._phase
+        pc = time.perf_counter
         while True:
-            tick = await self._in_plant(self.loop.tick)
+            t0 = pc()
+            tick = loop.tick()
+            t1 = pc()
             self._step = tick.step
-            self._publish(tick)
-            clock = ClockMsg(t_ns=tick.t_ns, step=tick.step, seqs=self._seqs(), episode=self.loop.episode)
+            if tick.state is not None:
+                self._put(self._state_out, tick.state)
+            seqs = self._seqs() | self._planned_seqs(tick)
+            clock = ClockMsg(t_ns=tick.t_ns, step=tick.step, seqs=seqs, episode=loop.episode)
             self._clock_out.put(clock)
-            await self._wait_acks(clock)
+            self._publish_rest(tick)
+            t2 = pc()
+            await self._wait_acks(clock, gate if tick.step > 0 else gate | rest, forget=False)
+            t3 = pc()
             cmd = self._newest_command(tick.t_ns)
-            await self._in_plant(self.loop.advance, cmd)
+            loop.advance(cmd)
+            t4 = pc()
+            await self._wait_acks(clock, rest)
             await self._apply_reset()
             self._after_step()
+            t5 = pc()
+            ph["tick"].add((t1 - t0) * 1e3)
+            ph["publish"].add((t2 - t1) * 1e3)
+            ph["acks"].add((t3 - t2) * 1e3)
+            ph["physics"].add((t4 - t3) * 1e3)
+            ph["rest"].add((t5 - t4) * 1e3)
+            ph["step"].add((t5 - t0) * 1e3)
 
     async def _run_wall(self) -> None:
         assert self.loop is not None and self.plant is not None
@@ -338,6 +388,10 @@ class SimService:
         out: dict[str, float] = {}
         if len(w) >= 2 and w[-1][1] > w[0][1]:
             out["rtf"] = round((w[-1][0] - w[0][0]) / (w[-1][1] - w[0][1]), 3)
+        for name, win in self._phase.items():
+            if len(win):
+                out[f"lockstep_{name}_ms_p50"] = round(win.pct(50), 3)
+                out[f"lockstep_{name}_ms_mean"] = round(win.mean(), 3)
         if self.loop is not None:
             out.update({f"render_ms_p50_{c}": round(v, 3) for c, v in self.loop.render_p50_ms().items()})
             out["steps"] = float(self.loop.step)

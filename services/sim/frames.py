@@ -105,6 +105,7 @@ class CameraSchedule:
     rng: np.random.Generator
     next_capture_ns: int = 0
     captures: int = 0
+    first_seq: int = 0  # seq of the first capture: a new episode's schedule continues the last one's seqs
     last_deliver_ns: int = 0
     queue: deque[PendingFrame] = field(default_factory=deque)
 
@@ -129,8 +130,13 @@ class CameraSchedule:
         deliver = max(capture_ns + self.delay_ns(), self.last_deliver_ns)
         self.last_deliver_ns = deliver
         for cam_id, k in kinds.items():
-            self.queue.append(PendingFrame(deliver, capture_ns, self.captures, capture, self.camera, cam_id, k))
+            self.queue.append(PendingFrame(deliver, capture_ns, self.next_seq, capture, self.camera, cam_id, k))
         self.captures += 1
+
+    @property
+    def next_seq(self) -> int:
+        """The seq of the next capture. Seqs never go back within a run (consumers dedupe and wait by seq)."""
+        return self.first_seq + self.captures
 
     def pop_due(self, t_ns: int) -> list[PendingFrame]:
         out = []

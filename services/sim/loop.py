@@ -73,12 +73,16 @@ class SimLoop:
         self._next_status_ns = p.t_ns
         self.last_success: bool | None = None
         self._initial = _snapshot(p.initial_state)
+        old = getattr(self, "schedules", {})
         self.schedules: dict[str, CameraSchedule] = {}
         for i, cam in enumerate(CAPTURE_CAMERAS):
             c = getattr(self.cfg.cameras, cam)
             if c.enabled:
                 rng = np.random.default_rng([p.seed, 2 + i])
-                self.schedules[cam] = CameraSchedule(cam, c, p.t_ns, rng)
+                # Fresh timing and noise from the seed, but seqs continue: a subscriber's lockstep catch-up waits
+                # for the seq the Clock names and would not wait for a restarted (lower) one.
+                first = old[cam].next_seq if cam in old else 0
+                self.schedules[cam] = CameraSchedule(cam, c, p.t_ns, rng, first_seq=first)
 
     def new_episode(self, episode: int, seed: int) -> None:
         """Reset the plant for episode ``episode`` (between ``advance`` and the next ``tick``)."""

@@ -241,6 +241,7 @@ class WholeBodyController:
         self._solver_kwargs: dict[str, Any] = (
             {"primal_tol": tol} if cfg.solver == "daqp" else {"eps_abs": tol, "compute_preconditioner": False}
         )
+        self._seq = 0  # RobotCommand.seq: monotonic for the controller's life (a reset does not restart it)
         self.reset()
 
     # ------------------------------------------------------------------------------------------ setup
@@ -452,7 +453,6 @@ class WholeBodyController:
         self._prev_goal: HandEye | None = None
         self._unchecked: WbcTarget | None = None
         self._head_active = False
-        self._seq = 0
         self._state_index: dict[tuple[str, ...], _StateIndex] = {}
         self.q_nominal: F64 | None = None
         self._frozen_q0 = np.zeros(len(self._frozen_body))

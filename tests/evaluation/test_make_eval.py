@@ -74,3 +74,21 @@ def test_make_eval_runs_two_short_expert_episodes_and_writes_the_report(tmp_path
         mcap = Path(e["mcap"])
         assert mcap.stat().st_size > 10_000 and mcap.with_suffix(".rrd").stat().st_size > 10_000
         assert str(mcap.with_suffix(".rrd")) in summary["rrd"]
+    # Episode 2 (seed 1, after a reset) is the episode seed 1 gives alone in a fresh pipeline: the reset leaves
+    # nothing behind and nothing in it depends on wall-clock timing (camera seqs restarted per episode once, so the
+    # bridge's lockstep catch-up did not wait for episode 2's frames and identical runs differed).
+    alone = tmp_path / "alone"
+    solo_args = ["--episodes", "1", "--first-seed", "1", "--timeout", "4", "--cameras", "small"]
+    q = subprocess.run(
+        [sys.executable, "-m", "tools.evaluate", "--scene", "laundry", *solo_args, "--out", str(alone)],
+        cwd=REPO,
+        env=env(),
+        capture_output=True,
+        text=True,
+        timeout=900,
+        check=False,
+    )
+    assert q.returncode == 0, q.stderr[-4000:]
+    solo = json.loads((alone / "results.json").read_text())["episodes"][0]
+    same = ("seed", "sim_s", "collisions", "tracking_mm_p50", "tracking_mm_p95", "tracking_mm_max", "tracking_samples")
+    assert {k: solo[k] for k in same} == {k: eps[1][k] for k in same}

@@ -4,6 +4,8 @@ robot-furniture contact count."""
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -60,6 +62,30 @@ def test_reset_starts_the_next_episode_at_a_whole_second_like_a_fresh_sim() -> N
     np.testing.assert_array_equal(loop.plant.data.qpos, fresh.plant.data.qpos)
     with pytest.raises(ValueError, match="does not follow"):
         loop.new_episode(1, seed=3)
+
+
+def test_camera_seqs_never_go_back_across_a_reset() -> None:
+    """Timing and noise restart with the episode, seqs do not: a lockstep participant's catch-up waits for the seq
+    the Clock names (``Inbox.last_seq`` is the highest ever seen), so a restarted seq would not be waited for and
+    the frame would reach the bridge at a wall-clock-dependent tick (episode 2+ of ``make eval`` differed between
+    identical runs)."""
+    loop = _loop(cameras=True)
+    seqs: dict[tuple[str, str], list[int]] = {}
+
+    def collect(steps: int) -> None:
+        for _ in range(steps):
+            for kind, f in loop.tick().frames:
+                seqs.setdefault((f.camera_id, kind), []).append(f.seq)
+            loop.advance(None)
+
+    collect(60)
+    before = {k: v[-1] for k, v in seqs.items()}
+    loop.new_episode(1, seed=5)
+    collect(30)
+    assert before
+    for k, v in seqs.items():
+        assert all(b > a for a, b in itertools.pairwise(v)), (k, v)
+        assert v[-1] > before[k], k
 
 
 def test_driving_into_the_table_counts_one_collision_per_contact() -> None:

@@ -93,13 +93,14 @@ def run_profile(profile: str, scene: str, seconds: float, encode: bool, mjcf: st
     if encode:
         result["encode_ms_per_step"] = _pct(encode_ms)
     if profile == "light":
-        result["sgbm_ms"] = _sgbm_ms(plant)
+        result["sgbm_ms"] = plant.on_render_thread(lambda: _sgbm_ms(plant))
     plant.close()
     return result
 
 
 def _sgbm_ms(plant: SimPlant, n: int = 5) -> dict[str, float]:
-    """Right-image render + SGBM matching on the head pair (what ``stereo.depth_source: sgbm`` adds)."""
+    """Right-image render + SGBM matching on the head pair (what ``stereo.depth_source: sgbm`` adds); call it on
+    the plant's render thread (the GL context lives there)."""
     h = plant.cfg.cameras.head
     r = plant.renderer
     left = r.render(plant.data, "head", h.width, h.height).rgb

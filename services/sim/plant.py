@@ -30,8 +30,10 @@ import logging
 import math
 import threading
 import time
+from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import TypeVar
 
 import mujoco
 import numpy as np
@@ -56,6 +58,8 @@ from services.sim.model import HEAD_LEFT_CAM, HEAD_RIGHT_CAM, RobotIndex, build_
 from services.sim.render_profile import DecimationReport, apply_render_profile
 from simscene import Scene, StartPose, make_scene
 from tasks.scene_state import ROBOT_BASE, ROBOT_HEAD, ROBOT_TCP_LEFT, ROBOT_TCP_RIGHT, SceneState, Verdict
+
+T = TypeVar("T")
 
 log = logging.getLogger("hommi.sim.plant")
 
@@ -448,10 +452,14 @@ class SimPlant:
     # ------------------------------------------------------------------------------------------ cameras
     @property
     def renderer(self) -> CameraRenderer:
-        """The GL renderer; only used on the render thread (``_in_render``)."""
+        """The GL renderer; only used on the render thread (``on_render_thread``: its GL context is current there)."""
         if self._renderer is None:
             self._renderer = CameraRenderer(self.model, self.cfg.render_profile)
         return self._renderer
+
+    def on_render_thread(self, fn: Callable[[], T]) -> T:
+        """Run ``fn`` on the render thread and return its result (tools that use ``renderer`` directly)."""
+        return self._render_pool.submit(fn).result()
 
     def render_size(self, camera: str) -> tuple[int, int]:
         """(width, height) a camera is rendered at (the calibrated view's content rows, or the config's size)."""

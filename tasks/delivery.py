@@ -18,13 +18,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from common.geometry import make_T, point_ahead, pose7_to_T
-from common.robot_model import HEAD_FORWARD_AXIS
+from common.geometry import make_T, pose7_to_T
 from tasks.hands import Hands, clear_back
 from tasks.navigation import PathCache, Rect, base_clear, route
-from tasks.plan import HandEyePlan, Keyframe, Limits, PlanBuilder
+from tasks.plan import HandEyePlan, Limits, PlanBuilder, start_keyframe
 from tasks.pose2 import Pose2, wrap
-from tasks.scene_state import ROBOT_BASE, ROBOT_HEAD, ROBOT_TCP_LEFT, ROBOT_TCP_RIGHT, SceneState, Verdict
+from tasks.scene_state import ROBOT_TCP_LEFT, ROBOT_TCP_RIGHT, SceneState, Verdict
 
 NAME = "delivery"
 ROOM_HALF = 3.0
@@ -140,15 +139,13 @@ LIMITS = Limits(base_mps=0.2, base_radps=0.35)
 def expert_plan(initial: SceneState, t0_ns: int, limits: Limits | None = None) -> HandEyePlan:
     """The whole episode's hand-eye motion from the scene as it was at the episode's start."""
     lim = limits or LIMITS
-    base0 = Pose2.from_pose7(initial.pose(ROBOT_BASE))
+    start = start_keyframe(initial, OPEN_W + 0.02)
     stand = Pose2.from_pose7(initial.pose("stand"))
     trolley = Pose2.from_pose7(initial.pose("trolley"))
     box_pose = initial.pose("box")
     box = Pose2.from_pose7(box_pose)
     obstacles = _obstacles(stand, trolley)
-    hands = Hands.from_start(base0, pose7_to_T(initial.pose(ROBOT_TCP_LEFT)), pose7_to_T(initial.pose(ROBOT_TCP_RIGHT)))
-    gaze0 = point_ahead(initial.pose(ROBOT_HEAD), HEAD_FORWARD_AXIS)
-    start = Keyframe(0.0, base0, hands.left, hands.right, gaze0, np.full(2, OPEN_W + 0.02), "start")
+    hands = Hands(start.left, start.right)
     b = PlanBuilder(t0_ns, start, lim)
 
     # Grasp: the flaps' midpoint, yawed like the box (its flaps run along its x axis).

@@ -23,13 +23,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from common.geometry import make_T, point_ahead, pose7_to_T
-from common.robot_model import HEAD_FORWARD_AXIS
+from common.geometry import make_T, pose7_to_T
 from tasks.hands import Hands, clear_back
 from tasks.navigation import PathCache, Rect, base_clear, route, route_cost
-from tasks.plan import HandEyePlan, Keyframe, Limits, PlanBuilder
+from tasks.plan import HandEyePlan, Limits, PlanBuilder, start_keyframe
 from tasks.pose2 import Pose2, wrap
-from tasks.scene_state import ROBOT_BASE, ROBOT_HEAD, ROBOT_TCP_LEFT, ROBOT_TCP_RIGHT, SceneState, Verdict
+from tasks.scene_state import SceneState, Verdict
 
 NAME = "laundry"
 TABLE_HALF = (0.4, 0.6)
@@ -127,15 +126,13 @@ def expert_plan(initial: SceneState, t0_ns: int, limits: Limits | None = None) -
     both hands at their start offsets from a virtual base wherever it can (``Hands``): then that virtual base
     is where the real base goes, and its footprint can be planned clear of the furniture."""
     lim = limits or Limits()
-    base0 = Pose2.from_pose7(initial.pose(ROBOT_BASE))
+    start = start_keyframe(initial, OPEN_W + 0.02)
     table = Pose2.from_pose7(initial.pose("table"))
     bin_ = Pose2.from_pose7(initial.pose("bin"))
     cloth_pose = initial.pose("cloth")
     cloth = Pose2.from_pose7(cloth_pose)
     obstacles = _obstacles(table, bin_)
-    hands = Hands.from_start(base0, pose7_to_T(initial.pose(ROBOT_TCP_LEFT)), pose7_to_T(initial.pose(ROBOT_TCP_RIGHT)))
-    gaze0 = point_ahead(initial.pose(ROBOT_HEAD), HEAD_FORWARD_AXIS)
-    start = Keyframe(0.0, base0, hands.left, hands.right, gaze0, np.full(2, OPEN_W + 0.02), "start")
+    hands = Hands(start.left, start.right)
     b = PlanBuilder(t0_ns, start, lim)
 
     # Grasp frame: the folds' midpoint, yawed like the cloth (within GRASP_MAX_YAW of the table's yaw).

@@ -19,8 +19,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from common import action_layout as al
-from common.geometry import make_T, mat_to_quat, quat_angle, quat_to_mat, rot_z, slerp
+from common.geometry import make_T, mat_to_quat, point_ahead, pose7_to_T, quat_angle, quat_to_mat, rot_z, slerp
+from common.robot_model import HEAD_FORWARD_AXIS
 from tasks.pose2 import Pose2
+from tasks.scene_state import ROBOT_BASE, ROBOT_HEAD, ROBOT_TCP_LEFT, ROBOT_TCP_RIGHT, SceneState
 
 F64 = NDArray[np.float64]
 #: Peak / mean speed of a minimum-jerk segment.
@@ -139,6 +141,23 @@ def segment_duration(
         d_width / lim.width_mps,
     )
     return max(lim.min_segment_s, MIN_JERK_PEAK * need)
+
+
+def start_keyframe(initial: SceneState, open_width: float) -> Keyframe:
+    """An expert plan's first keyframe (t = 0, phase ``start``), from the scene as it was at the episode's start:
+    the robot's base, both TCPs in that base's frame (the nominal posture: ``tasks.hands.Hands(k.left,
+    k.right)``), the gaze point straight ahead of the head and both grippers at ``open_width``."""
+    base0 = Pose2.from_pose7(initial.pose(ROBOT_BASE))
+    T_inv = base0.inv_T()
+    return Keyframe(
+        0.0,
+        base0,
+        T_inv @ pose7_to_T(initial.pose(ROBOT_TCP_LEFT)),
+        T_inv @ pose7_to_T(initial.pose(ROBOT_TCP_RIGHT)),
+        point_ahead(initial.pose(ROBOT_HEAD), HEAD_FORWARD_AXIS),
+        np.full(2, float(open_width)),
+        "start",
+    )
 
 
 class PlanBuilder:

@@ -16,7 +16,7 @@ from common.geometry import T_to_pose7, make_T, rot_z
 from tasks import TASKS, get_task
 from tasks import laundry as ld
 from tasks.navigation import Rect, base_clear, path_clear, poses_clear, route
-from tasks.plan import MIN_JERK_PEAK, Keyframe, Limits, PlanBuilder, min_jerk
+from tasks.plan import MIN_JERK_PEAK, Keyframe, Limits, PlanBuilder, min_jerk, start_keyframe
 from tasks.pose2 import Pose2
 from tasks.scene_state import ROBOT_BASE, ROBOT_HEAD, ROBOT_TCP_LEFT, ROBOT_TCP_RIGHT, SceneState
 
@@ -81,6 +81,20 @@ def test_plan_segments_respect_the_speed_limits_and_turn_with_the_base() -> None
     assert speed.max() <= lim.base_mps + 0.7 * lim.base_radps + 1e-6
     np.testing.assert_allclose(T_l[-1], Pose2(1.0, 0.5, 1.2).T() @ _reach(1.0), atol=1e-9)
     assert plan.phase_at(int(1e9)) == "turn"
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_every_expert_plan_starts_with_the_start_keyframe(task: str) -> None:
+    st = initial_state(task, 3)
+    k = start_keyframe(st, 0.09)
+    assert k.t_s == 0.0 and k.phase == "start" and k.base == Pose2.from_pose7(st.pose(ROBOT_BASE))
+    np.testing.assert_allclose(k.left, _reach(1.0), atol=1e-9)  # the TCPs in the start base's frame
+    np.testing.assert_allclose(k.right, _reach(-1.0), atol=1e-9)
+    np.testing.assert_allclose(k.widths, [0.09, 0.09])
+    first = get_task(task).expert_plan(st, 0).keyframes[0]
+    assert first.base == k.base and first.phase == "start"
+    np.testing.assert_allclose(first.left, k.left)
+    np.testing.assert_allclose(first.look_at, k.look_at)
 
 
 def test_poses_clear_agrees_with_the_geometry() -> None:

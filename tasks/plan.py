@@ -4,7 +4,12 @@ gripper widths, sampled as the 23-D wire actions (``common.action_layout``, odom
 Between keyframes every quantity follows a minimum-jerk profile (zero velocity and acceleration at both ends):
 the base pose (x, y, yaw) and each hand pose in the base frame separately, so a carried object turns with the
 base on an arc instead of cutting the corner. Segment durations come from the distances and the speed limits
-(``Limits``): the minimum-jerk peak speed is 1.875 x the mean, so a segment lasts at least 1.875 d / v_max.
+(``Limits``): the minimum-jerk peak speed is 1.875 x the mean, so a segment lasts at least 1.875 d / v_max, and
+its peak acceleration 5.77 d / T^2, so a base move lasts at least sqrt(5.77 d / a_max). The
+hands' speed in the odometry frame (base motion, turn x lever arm and arm motion together) is bounded as well
+(``Limits.hand_world_mps``): the WBC clamps each 10 Hz target to 5 cm from the current hand command
+(``services.wbc.target_step``), so a plan faster than 0.5 m/s at a hand is not tracked, and each hand is clamped
+separately: the hands fall behind on different chords and pull apart a carried object.
 
 This is the motion that a body and two hands make; who realises it (the WBC on the robot, free-floating grippers
 and a head camera for a simulated human) is not this module's business. Nothing here reads a clock.
@@ -27,6 +32,8 @@ from tasks.scene_state import ROBOT_BASE, ROBOT_HEAD, ROBOT_TCP_LEFT, ROBOT_TCP_
 F64 = NDArray[np.float64]
 #: Peak / mean speed of a minimum-jerk segment.
 MIN_JERK_PEAK = 1.875
+#: Peak acceleration of a minimum-jerk segment of length d and duration T, in units of d / T^2 (10 / sqrt(3)).
+MIN_JERK_PEAK_ACC = 10.0 / np.sqrt(3.0)
 
 
 def min_jerk(s: F64) -> F64:
@@ -41,8 +48,15 @@ class Limits:
 
     hand_mps: float = 0.25  #: TCP speed relative to the base (m/s)
     hand_radps: float = 1.0  #: TCP rotation speed relative to the base (rad/s)
+    #: TCP speed in the odometry frame (m/s): below the WBC's incremental target bound (5 cm per 100 ms target)
+    hand_world_mps: float = 0.4
     base_mps: float = 0.4  #: base translation (m/s)
     base_radps: float = 0.6  #: base rotation (rad/s)
+    #: base acceleration (m/s^2, rad/s^2): half the RB-Y1M base's (common.robot_model: 1 m/s^2, 2 rad/s^2), so
+    #: the WBC's base keeps up with the virtual base (a short minimum-jerk move at full speed accelerates at
+    #: 1.64 v^2 / d: 1.5 m/s^2 for 17 cm at 0.4 m/s, and a base that cannot follow leaves the arms to reach)
+    base_mps2: float = 0.5
+    base_radps2: float = 1.0
     gaze_mps: float = 1.5  #: gaze point (m/s)
     width_mps: float = 0.1  #: gripper opening (m/s)
     min_segment_s: float = 0.4
@@ -90,6 +104,14 @@ class HandEyePlan:
             out[i] = self._at(float(ti))
         return out
 
+    def base_at(self, t: float) -> Pose2:
+        """The virtual base at ``t`` s from the plan's start."""
+        ks = self.keyframes
+        for a, b in itertools.pairwise(ks):
+            if a.t_s <= t <= b.t_s:
+                return a.base.interp(b.base, float(min_jerk(np.array((t - a.t_s) / max(b.t_s - a.t_s, 1e-9)))))
+        return ks[0].base if t < ks[0].t_s else ks[-1].base
+
     def _at(self, t: float) -> F64:
         ks = self.keyframes
         if t <= ks[0].t_s:
@@ -130,6 +152,7 @@ def segment_duration(
         quat_angle(mat_to_quat(a.left[:3, :3]), mat_to_quat(b_left[:3, :3])),
         quat_angle(mat_to_quat(a.right[:3, :3]), mat_to_quat(b_right[:3, :3])),
     )
+    d_world = _world_hand_path_rate(a, b_base, b_left, b_right)
     d_look = float(np.linalg.norm(look - a.look_at))
     d_width = float(np.max(np.abs(widths - a.widths)))
     need = max(
@@ -137,10 +160,28 @@ def segment_duration(
         d_yaw / lim.base_radps,
         d_hand / lim.hand_mps,
         d_rot / lim.hand_radps,
+        d_world / lim.hand_world_mps,
         d_look / lim.gaze_mps,
         d_width / lim.width_mps,
     )
-    return max(lim.min_segment_s, MIN_JERK_PEAK * need)
+    need_acc = max(d_base / lim.base_mps2, d_yaw / lim.base_radps2)
+    return max(lim.min_segment_s, MIN_JERK_PEAK * need, float(np.sqrt(MIN_JERK_PEAK_ACC * need_acc)))
+
+
+#: Samples of a segment's path for the hands' odometry-frame speed.
+_PATH_SAMPLES = 24
+
+
+def _world_hand_path_rate(a: Keyframe, b_base: Pose2, b_left: F64, b_right: F64) -> float:
+    """max |dp/ds| (m per unit path parameter) of either TCP in the odometry frame along the segment from ``a``
+    (base on its straight line and shortest turn, hands interpolated in the base frame, as ``_row`` samples it):
+    with a minimum-jerk s(t) over T the hand's peak speed is at most this x 1.875 / T."""
+    s = np.linspace(0.0, 1.0, _PATH_SAMPLES + 1)
+    rate = 0.0
+    for T_a, T_b in ((a.left, b_left), (a.right, b_right)):
+        pts = np.array([(a.base.interp(b_base, float(si)).T() @ _interp_T(T_a, T_b, float(si)))[:3, 3] for si in s])
+        rate = max(rate, float(np.max(np.linalg.norm(np.diff(pts, axis=0), axis=1))) * _PATH_SAMPLES)
+    return rate
 
 
 def start_keyframe(initial: SceneState, open_width: float) -> Keyframe:

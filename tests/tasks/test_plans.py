@@ -140,8 +140,13 @@ def test_every_seed_has_a_clear_plan_that_starts_at_the_robot(task: str) -> None
         np.testing.assert_allclose(T_l[:3, 3], st.pose(ROBOT_TCP_LEFT)[:3], atol=1e-9)
         phases = [k.phase for k in plan.keyframes]
         assert "grasp" in phases and ("release" in phases), phases
-        # 10 ms samples: TCP speed within the limits (hands relative to the base plus the base's own motion)
+        # 20 ms samples: both TCPs' odometry-frame speed within Limits.hand_world_mps (below the WBC's 5 cm per
+        # 100 ms target bound), and the base's acceleration within Limits.base_mps2 (what the base can follow)
         t = np.arange(0, int(plan.duration_s * 1e9), 20_000_000)
-        T = al.unpack(plan.sample(t))[0]
-        v = np.linalg.norm(np.diff(T[:, :3, 3], axis=0), axis=1) / 0.02
-        assert v.max() < 0.8, (seed, v.max())
+        rows = plan.sample(t)
+        for T in al.unpack(rows)[:2]:
+            v = np.linalg.norm(np.diff(T[:, :3, 3], axis=0), axis=1) / 0.02
+            assert v.max() < Limits().hand_world_mps * 1.01, (seed, v.max())
+        base = np.array([[*plan.base_at(ti)] for ti in (t - plan.t0_ns) / 1e9])
+        acc = np.linalg.norm(np.diff(base[:, :2], 2, axis=0), axis=1) / 0.02**2
+        assert acc.max() < Limits().base_mps2 * 1.02, (seed, acc.max())

@@ -91,6 +91,12 @@ def success(state: SceneState) -> Verdict:
 GRASP_MAX_YAW = 0.25
 #: The TCP (between the fingertips) sits this far below the fold's top when pinching.
 PINCH_DEPTH = 0.025
+#: The pinch's centre along the fold (cloth x): toward the fold's inner end, 1 cm + the finger pad's half width
+#: (1.6 cm) inside it. The cloth's centre of mass lies 6.6 cm ahead of the pinch line instead of 9 cm at the
+#: fold's middle (its gravity moment makes the pinch creep: the cloth tilts about the fingers' axis over a long
+#: carry, ~0.3 rad in 50 s), and the pinch has 7.4 cm of fold behind it instead of 5 cm for the slide along the
+#: fold that driving forward causes (seed 18 lost the left fold after 5 cm from the fold's middle).
+PINCH_X = FOLD_X + FOLD_HALF[0] - 0.026
 OPEN_W, CLOSED_W = 0.075, 0.0
 LIFT = 0.15
 #: Clearance (m) of the base footprint from furniture during the whole plan.
@@ -98,9 +104,16 @@ MARGIN = 0.10
 #: Clearance of the base footprint from the table while grasping (the hands reach over it).
 MARGIN_GRASP = 0.06
 BACK_OFF = 0.35
-DROP_MAX_SKEW = 0.3  # rad: the cloth's long side within this of the bin's long side
+DROP_MAX_SKEW = 0.3  # rad: the robot faces within this of the bin's y axis (the cloth's long side along the bin's)
+#: The dropped cloth's footprint (its yaw as carried) stays this far inside the bin's inner walls on each side: a
+#: 30 x 40 cm cloth skewed by 0.3 rad in the 50 x 40 cm bin is 40.5 cm wide and lands on the rim.
+DROP_FIT_MARGIN = 0.005
 BIN_CLEARANCE = 0.05  # the base keeps this from the bin (lower than the base top: never drive over it)
 DROP_TCP_Z = BIN_H + 0.17
+#: Carrying the cloth by its folds: gentler than the default limits. Driving forward at 0.3-0.4 m/s the pinches
+#: creep along the folds (~1 cm/s; at rest and driving backward they hold), and a long carry (seed 18: 40 s around
+#: the bin) slid one fold 5 cm out of its pinch; at 0.25 m/s it slides ~2 cm in 50 s.
+CARRY_LIMITS = Limits(base_mps=0.25, base_radps=0.45)
 
 
 def _obstacles(table: Pose2, bin_: Pose2) -> list[Rect]:
@@ -110,11 +123,12 @@ def _obstacles(table: Pose2, bin_: Pose2) -> list[Rect]:
     ]
 
 
-def fold_points(cloth: Pose2, z_top: float) -> tuple[np.ndarray, np.ndarray]:
-    """World positions of the left and right folds' top centre (left = the cloth's +y)."""
+def fold_points(cloth: Pose2, z_top: float, x: float = FOLD_X) -> tuple[np.ndarray, np.ndarray]:
+    """World positions of the left and right folds' top at cloth x ``x`` (default: the folds' centre; left = the
+    cloth's +y)."""
     out = []
     for sy in (1.0, -1.0):
-        xy = cloth.point(FOLD_X, sy * FOLD_Y)
+        xy = cloth.point(x, sy * FOLD_Y)
         out.append(np.array([xy[0], xy[1], z_top]))
     return out[0], out[1]
 
@@ -137,7 +151,7 @@ def expert_plan(initial: SceneState, t0_ns: int, limits: Limits | None = None) -
 
     # Grasp frame: the folds' midpoint, yawed like the cloth (within GRASP_MAX_YAW of the table's yaw).
     z_top = float(cloth_pose[2]) + CLOTH_HALF[2] + 2 * FOLD_HALF[2]
-    fold_l, fold_r = fold_points(cloth, z_top)
+    fold_l, fold_r = fold_points(cloth, z_top, PINCH_X)
     yaw = table.yaw + float(np.clip(wrap(cloth.yaw - table.yaw), -GRASP_MAX_YAW, GRASP_MAX_YAW))
     mid = 0.5 * (fold_l + fold_r)
     grasp_base = hands.base_for(mid, yaw)
@@ -165,15 +179,17 @@ def expert_plan(initial: SceneState, t0_ns: int, limits: Limits | None = None) -
     bin_centre = np.array([bin_.x, bin_.y, BIN_H * 0.6])
     b.move("search", look_at=bin_centre, min_s=0.8)
     back = grasp_base.compose(Pose2(-BACK_OFF, 0.0, 0.0))
-    b.move("carry", base=back)
+    b.move("carry", base=back, limits=CARRY_LIMITS)
     # The cloth centre relative to the carried hands (base frame), to place it over the bin.
     rel_cloth = grasp_base.inv_T() @ np.append(cloth_centre, 1.0)
     hands_mid = 0.5 * (lift_l[:3, 3] + lift_r[:3, 3])
     cloth_ahead = float(rel_cloth[0] - hands_mid[0])
     cache: PathCache = {}
-    drop_base = _drop_base(bin_, back, obstacles, hands_mid[0] + cloth_ahead, float(rel_cloth[1]), cache)
+    drop_base = _drop_base(
+        bin_, back, obstacles, hands_mid[0] + cloth_ahead, float(rel_cloth[1]), wrap(cloth.yaw - yaw), cache
+    )
     for p in route(back, drop_base, obstacles, MARGIN, cache)[1:]:
-        b.move("carry", base=p)
+        b.move("carry", base=p, limits=CARRY_LIMITS)
 
     # Place: lower the cloth into the bin (its centre over the bin's centre), open, retreat.
     place_l, place_r = lift_l.copy(), lift_r.copy()
@@ -190,17 +206,34 @@ def expert_plan(initial: SceneState, t0_ns: int, limits: Limits | None = None) -
     return b.build()
 
 
+def cloth_fits(rel_yaw: float, margin: float = DROP_FIT_MARGIN) -> bool:
+    """Does the cloth's footprint, yawed by ``rel_yaw`` in the bin's frame and centred, lie ``margin`` inside the
+    bin's inner walls?"""
+    c, s = abs(math.cos(rel_yaw)), abs(math.sin(rel_yaw))
+    hx, hy = CLOTH_HALF[0], CLOTH_HALF[1]
+    return c * hx + s * hy <= BIN_INNER_HALF[0] - margin and s * hx + c * hy <= BIN_INNER_HALF[1] - margin
+
+
 def _drop_base(
-    bin_: Pose2, frm: Pose2, obstacles: list[Rect], cloth_x: float, cloth_y: float, cache: PathCache
+    bin_: Pose2,
+    frm: Pose2,
+    obstacles: list[Rect],
+    cloth_x: float,
+    cloth_y: float,
+    cloth_yaw: float,
+    cache: PathCache,
 ) -> Pose2:
-    """A base pose that holds the carried cloth's centre (``cloth_x``, ``cloth_y`` in the base frame) over the
-    bin's centre with the cloth's long side along the bin's long side (the robot faces along the bin's y axis,
-    within DROP_MAX_SKEW), clear of table and bin and reachable on a clear route from ``frm``; the first such in
-    order of travel and turning."""
+    """A base pose that holds the carried cloth's centre (``cloth_x``, ``cloth_y`` in the base frame, yawed by
+    ``cloth_yaw`` there) over the bin's centre with the cloth's long side along the bin's long side (the robot
+    faces along the bin's y axis, within DROP_MAX_SKEW) and its footprint inside the bin's (``cloth_fits``),
+    clear of table and bin and reachable on a clear route from ``frm``; the first such in order of travel and
+    turning."""
     candidates = []
     for side in (math.pi / 2, -math.pi / 2):
-        for skew in np.linspace(-DROP_MAX_SKEW, DROP_MAX_SKEW, 5):
+        for skew in np.linspace(-DROP_MAX_SKEW, DROP_MAX_SKEW, 13):
             a = bin_.yaw + side + float(skew)
+            if not cloth_fits(wrap(a + cloth_yaw - bin_.yaw)):
+                continue
             c, s = math.cos(a), math.sin(a)
             pose = Pose2(bin_.x - (c * cloth_x - s * cloth_y), bin_.y - (s * cloth_x + c * cloth_y), wrap(a))
             cost = math.hypot(pose.x - frm.x, pose.y - frm.y) + 0.5 * abs(wrap(a - frm.yaw)) + 0.5 * abs(float(skew))

@@ -21,3 +21,23 @@ def test_the_expert_solves_the_scene_in_physics(scene: str) -> None:
     # outside contact (evaluation.closed_loop.in_contact) = the approach before the first touch and any free-hand
     # phase: 33-54 targets at 10 Hz for seed 0 of the three scenes
     assert len(run.track_mm) >= 25 and float(np.percentile(run.track_mm, 95)) < 10.0
+
+
+@pytest.mark.parametrize(
+    ("scene", "seed"),
+    [
+        # turning while driving to the bin outran the WBC's 5 cm target step: the hands fell behind, pulled apart
+        # and pried the pinches open (tasks.plan: Limits.hand_world_mps)
+        ("laundry", 13),
+        # the unfold's short base steps outran the base's acceleration: the base lagged, then lurched forward and
+        # yawed, dragging the mat 5 mm off the table's edge (seed 11) / pulling the knobs out of the pinches (seed
+        # 17) (tasks.plan: Limits.hand_world_mps and Limits.base_mps2)
+        ("tablescape", 11),
+        ("tablescape", 17),
+    ],
+)
+def test_seeds_that_failed_once_stay_solved(scene: str, seed: int) -> None:
+    run = run_expert(scene, seed=seed)
+    assert run.success, (run.detail, run.phases)
+    assert run.collisions == 0 and run.collision_steps == 0
+    assert float(np.percentile(run.track_mm, 95)) < 10.0

@@ -16,7 +16,7 @@ from common.geometry import T_to_pose7, make_T, rot_z
 from tasks import TASKS, get_task
 from tasks import laundry as ld
 from tasks.navigation import Rect, base_clear, path_clear, poses_clear, route
-from tasks.plan import MIN_JERK_PEAK, Keyframe, Limits, PlanBuilder, min_jerk
+from tasks.plan import MIN_JERK_PEAK, Keyframe, Limits, PlanBuilder, min_jerk, start_keyframe
 from tasks.pose2 import Pose2
 from tasks.scene_state import ROBOT_BASE, ROBOT_HEAD, ROBOT_TCP_LEFT, ROBOT_TCP_RIGHT, SceneState
 
@@ -83,6 +83,20 @@ def test_plan_segments_respect_the_speed_limits_and_turn_with_the_base() -> None
     assert plan.phase_at(int(1e9)) == "turn"
 
 
+@pytest.mark.parametrize("task", TASKS)
+def test_every_expert_plan_starts_with_the_start_keyframe(task: str) -> None:
+    st = initial_state(task, 3)
+    k = start_keyframe(st, 0.09)
+    assert k.t_s == 0.0 and k.phase == "start" and k.base == Pose2.from_pose7(st.pose(ROBOT_BASE))
+    np.testing.assert_allclose(k.left, _reach(1.0), atol=1e-9)  # the TCPs in the start base's frame
+    np.testing.assert_allclose(k.right, _reach(-1.0), atol=1e-9)
+    np.testing.assert_allclose(k.widths, [0.09, 0.09])
+    first = get_task(task).expert_plan(st, 0).keyframes[0]
+    assert first.base == k.base and first.phase == "start"
+    np.testing.assert_allclose(first.left, k.left)
+    np.testing.assert_allclose(first.look_at, k.look_at)
+
+
 def test_poses_clear_agrees_with_the_geometry() -> None:
     table = Rect(Pose2(1.0, 0.0, 0.0), 0.4, 0.6)
     # base front at x + 0.35: clear iff it stays margin short of the table's near edge at x = 0.6
@@ -126,8 +140,13 @@ def test_every_seed_has_a_clear_plan_that_starts_at_the_robot(task: str) -> None
         np.testing.assert_allclose(T_l[:3, 3], st.pose(ROBOT_TCP_LEFT)[:3], atol=1e-9)
         phases = [k.phase for k in plan.keyframes]
         assert "grasp" in phases and ("release" in phases), phases
-        # 10 ms samples: TCP speed within the limits (hands relative to the base plus the base's own motion)
+        # 20 ms samples: both TCPs' odometry-frame speed within Limits.hand_world_mps (below the WBC's 5 cm per
+        # 100 ms target bound), and the base's acceleration within Limits.base_mps2 (what the base can follow)
         t = np.arange(0, int(plan.duration_s * 1e9), 20_000_000)
-        T = al.unpack(plan.sample(t))[0]
-        v = np.linalg.norm(np.diff(T[:, :3, 3], axis=0), axis=1) / 0.02
-        assert v.max() < 0.8, (seed, v.max())
+        rows = plan.sample(t)
+        for T in al.unpack(rows)[:2]:
+            v = np.linalg.norm(np.diff(T[:, :3, 3], axis=0), axis=1) / 0.02
+            assert v.max() < Limits().hand_world_mps * 1.01, (seed, v.max())
+        base = np.array([[*plan.base_at(ti)] for ti in (t - plan.t0_ns) / 1e9])
+        acc = np.linalg.norm(np.diff(base[:, :2], 2, axis=0), axis=1) / 0.02**2
+        assert acc.max() < Limits().base_mps2 * 1.02, (seed, acc.max())

@@ -86,6 +86,14 @@ def encode_frames(frames: np.ndarray, kind: FrameKind, codec: numcodecs.abc.Code
     return EncodedFrames(dict(codec.get_config()), tuple(int(x) for x in a.shape[1:]), STORED_DTYPE[kind], chunks)
 
 
+def encode_rgb_frame(frame: np.ndarray, codec: numcodecs.abc.Codec) -> bytes:
+    """One (H, W, 3) uint8 frame -> its chunk: the bytes ``encode_frames`` stores for it (frame-by-frame
+    compression where a task decodes one frame at a time)."""
+    if frame.ndim != 3 or frame.shape[-1] != 3 or frame.dtype != np.uint8:
+        raise FrameCodecError(f"rgb frame: shape {frame.shape} {frame.dtype}, expected (H, W, 3) uint8")
+    return bytes(codec.encode(np.ascontiguousarray(frame)))
+
+
 def decode_chunk(codec: numcodecs.abc.Codec | None, raw: bytes, shape: Sequence[int], dtype: Any) -> np.ndarray:
     """One stored chunk -> its frame ``shape``; ``FrameCodecError`` when it does not decode to that."""
     try:
@@ -112,4 +120,5 @@ __all__ = [
     "codec_for",
     "decode_chunk",
     "encode_frames",
+    "encode_rgb_frame",
 ]

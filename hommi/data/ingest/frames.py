@@ -1,36 +1,45 @@
-"""Decode (and compress) one chunk of steps of an episode, in the ingest's worker processes.
+"""An episode's frames as pool tasks: one camera's video segment, or a run of head pointmaps, per task.
 
 Every camera's frames at the plan's per-step frame indices, letterboxed like the authors
 (``video.letterbox_geometry``; resize in the decoder), and the head pointmaps from depth. Each distinct frame
 is produced once: a step that shows the same video (or depth) frame as the step before refers to it through
 the dataset's frame index (``Steps.frame_index``), so a dropped video frame or a repeated depth frame costs no
-decode, no encode and no storage. With ``codec`` the frames are compressed here, with the dataset's codec
-(``frame_codec.EncodedFrames``), so the single writer process only stores bytes and the ingest scales with the
-workers; without it the writer compresses them (``IngestConfig.encode_in = "writer"``, the benchmark's
-baseline). The process CPU time of each stage comes back with the frames (``make bench-ingest``).
+decode, no encode and no storage.
+
+Tasks (``frame_tasks``) are per camera, not per step range: a video task is a run of whole keyframe intervals
+(GOPs) of one video, so it seeks to its own first keyframe and no frame is decoded twice (a step range cut
+through the three videos' GOPs at once re-decodes, per video and chunk, the frames from the keyframe before
+the cut: half a GOP on average), and the three videos' tasks are small enough to keep every worker busy to
+the end of a short episode. Each task decodes, resizes (libswscale, in the decoder call), pads and, with
+``codec``, compresses frame by frame with the dataset's codec (``frame_codec.EncodedFrames``), so only
+compressed bytes cross to the single writer process; without it the frames come back as arrays and the writer
+compresses them (``IngestConfig.encode_in = "writer"``, the benchmark's baseline). The writer reassembles the
+tasks' frames in step order (``Assembler``). The process CPU time of each stage comes back with the frames
+(``make bench-ingest``).
 """
 
 from __future__ import annotations
 
+import itertools
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from hommi.data.frame_codec import POINTMAP_CODEC, EncodedFrames, ImageCodec, encode_frames
+from hommi.data.frame_codec import (
+    POINTMAP_CODEC,
+    EncodedFrames,
+    FrameKind,
+    ImageCodec,
+    encode_frames,
+    encode_rgb_frame,
+)
 from hommi.data.ingest.head_geometry import intrinsics, pointmap_square
 from hommi.data.ingest.human import StreamPlan
+from hommi.data.input_error import InputError
 from hommi.data.iphone import video
 
-
-@dataclass
-class Chunk:
-    """One chunk's new frames (arrays, or compressed), their frame index, and the CPU seconds per stage."""
-
-    rgb: dict[str, np.ndarray | EncodedFrames]
-    pointmaps: dict[str, np.ndarray | EncodedFrames]
-    frame_index: dict[str, np.ndarray]  # 'rgb/<cam>', 'pointmap/head' -> (b-a,) episode-local frame numbers
-    cpu_s: dict[str, float] = field(default_factory=dict)
+Frames = np.ndarray | EncodedFrames
 
 
 def frame_numbers(source_for_step: np.ndarray) -> np.ndarray:
@@ -42,60 +51,239 @@ def frame_numbers(source_for_step: np.ndarray) -> np.ndarray:
     return np.r_[0, np.cumsum(np.diff(src) != 0)].astype(np.int64) if src.size else src
 
 
-def new_frames(source_for_step: np.ndarray, a: int, b: int) -> tuple[np.ndarray, np.ndarray]:
-    """(episode-local frame numbers of steps [a, b), the source frames of the numbers first shown in them,
-    increasing): the frames earlier chunks showed are not produced again."""
+def distinct_sources(source_for_step: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(per-step episode-local frame numbers, the source frame of each number, increasing)."""
     src = np.asarray(source_for_step, dtype=np.int64)
     numbers = frame_numbers(src)
-    first = int(numbers[a - 1]) + 1 if a > 0 else 0
-    new = np.arange(first, int(numbers[b - 1]) + 1)
-    return numbers[a:b], src[np.searchsorted(numbers, new)]
+    return numbers, src[np.searchsorted(numbers, np.arange(int(numbers[-1]) + 1 if src.size else 0))]
 
 
-def render_chunk(
-    streams: list[StreamPlan], a: int, b: int, pointmap_res: int, threads: int, codec: ImageCodec | None = None
-) -> Chunk:
-    """Steps ``a..b-1``: rgb {camera: (M, S, S, 3) uint8} and pointmaps {'head': (M', P, P, 3) float16} of the
-    frames first shown in them (compressed with ``codec`` and the pointmap codec when given)."""
-    out = Chunk({}, {}, {}, {"decode": 0.0, "pointmap": 0.0, "encode": 0.0})
-    rgb_codec = codec.make() if codec is not None else None
+@dataclass(frozen=True)
+class FrameTask:
+    """Frames ``first .. first + len(sources) - 1`` (episode-local numbers) of one key: the video frames (or
+    depth frames) ``sources``, in order."""
+
+    kind: FrameKind
+    camera: str
+    first: int
+    sources: np.ndarray
+    start_step: int  # the first step that shows one of them (the order tasks are submitted in)
+
+    @property
+    def key(self) -> str:
+        return f"{self.kind}/{self.camera}"
+
+
+def gop_runs(info: video.VideoInfo, sources: np.ndarray, min_frames: int, max_frames: int) -> list[tuple[int, int]]:
+    """Split the increasing source frames into [i, j) runs of whole keyframe intervals (GOPs), each of at least
+    ``min_frames`` decoded frames (from the run's keyframe to its last wanted frame) where the video allows, so
+    no frame is decoded by two runs. A GOP with more than ``max_frames`` wanted frames (a video with almost no
+    keyframes) is cut into pieces of ``max_frames``, each decoded from the keyframe (bounded memory)."""
+    if not sources.size:
+        return []
+    key_idx = np.searchsorted(info.pts, info.key_pts)  # presentation index of each keyframe
+    if not key_idx.size or key_idx[0] != 0:
+        key_idx = np.r_[0, key_idx]  # decode_range decodes from the start without seeking
+    gop = np.searchsorted(key_idx, sources, side="right") - 1  # the keyframe each wanted frame is decoded from
+    bounds = [*np.flatnonzero(np.r_[True, np.diff(gop) != 0]).tolist(), int(sources.size)]
+    runs: list[tuple[int, int]] = []
+    i = 0
+    for a, b in itertools.pairwise(bounds):
+        if b - a > max_frames:  # one long GOP
+            if a > i:
+                runs.append((i, a))
+            runs += [(k, min(b, k + max_frames)) for k in range(a, b, max_frames)]
+            i = b
+        elif int(sources[b - 1]) - int(key_idx[gop[i]]) + 1 >= min_frames or b - i >= max_frames:
+            runs.append((i, b))
+            i = b
+    if i < sources.size:
+        runs.append((i, int(sources.size)))
+    return runs
+
+
+def frame_tasks(
+    streams: list[StreamPlan], task_frames: int, max_frames: int, covered: dict[str, int] | None = None
+) -> list[FrameTask]:
+    """Every distinct frame of the episode as tasks of about ``task_frames`` frames (videos: whole GOPs, at
+    most ``max_frames``), in the order the writer needs them (by the first step that shows them). ``covered``:
+    camera -> the video frames ``0 .. covered - 1`` that tasks already submitted produce (``speculative_runs``),
+    left out."""
+    tasks: list[FrameTask] = []
     for s in streams:
-        t0 = time.process_time()
-        numbers, want = new_frames(s.frame_for_step, a, b)
-        cw, ch, left, top = video.letterbox_geometry(s.video.width, s.video.height, s.res)
-        frames = np.zeros((len(want), s.res, s.res, 3), dtype=np.uint8)
-        if want.size:
-            slot = {int(v): j for j, v in enumerate(want)}
-            for i, img in video.decode_range(s.video, int(want[0]), int(want[-1]), size=(cw, ch), threads=threads):
-                j = slot.get(i)
-                if j is not None:
-                    frames[j, top : top + ch, left : left + cw] = img
-        out.frame_index[f"rgb/{s.camera}"] = numbers
-        t1 = time.process_time()
-        out.cpu_s["decode"] += t1 - t0
-        out.rgb[s.camera] = frames if rgb_codec is None else encode_frames(frames, "rgb", rgb_codec)
-        out.cpu_s["encode"] += time.process_time() - t1
-        if (
-            s.depth_path is not None
-            and s.depth_hw is not None
-            and s.depth_for_step is not None
-            and s.K_depth is not None
-        ):
-            t2 = time.process_time()
-            h, w = s.depth_hw
-            depth = np.memmap(s.depth_path, dtype="<f2", mode="r").reshape(-1, h, w)
-            K = intrinsics(s.K_depth, w, h)
-            dnum, dwant = new_frames(s.depth_for_step, a, b)
-            pm = np.empty((dwant.size, pointmap_res, pointmap_res, 3), dtype=np.float16)
-            for j, d in enumerate(dwant):
-                pm[j] = pointmap_square(np.asarray(depth[int(d)]), K, pointmap_res)
-            del depth
-            out.frame_index["pointmap/head"] = dnum
-            t3 = time.process_time()
-            out.cpu_s["pointmap"] += t3 - t2
-            out.pointmaps["head"] = pm if codec is None else encode_frames(pm, "pointmap", POINTMAP_CODEC)
-            out.cpu_s["encode"] += time.process_time() - t3
-    return out
+        numbers, src = distinct_sources(s.frame_for_step)
+        i0 = int(np.searchsorted(src, (covered or {}).get(s.camera, 0)))
+        for i, j in gop_runs(s.video, src[i0:], task_frames, max_frames):
+            tasks.append(
+                FrameTask("rgb", s.camera, i0 + i, src[i0 + i : i0 + j], int(np.searchsorted(numbers, i0 + i)))
+            )
+        if s.depth_for_step is not None:
+            dnum, dsrc = distinct_sources(s.depth_for_step)
+            for i in range(0, dsrc.size, task_frames):
+                first_step = int(np.searchsorted(dnum, i))
+                tasks.append(FrameTask("pointmap", s.camera, i, dsrc[i : i + task_frames], first_step))
+    order = {s.camera: k for k, s in enumerate(streams)}
+    tasks.sort(key=lambda t: (t.start_step, t.kind == "pointmap", order[t.camera]))
+    return tasks
 
 
-__all__ = ["Chunk", "frame_numbers", "new_frames", "render_chunk"]
+@dataclass
+class TaskResult:
+    key: str
+    first: int
+    frames: Frames
+    cpu_s: dict[str, float] = field(default_factory=dict)
+
+
+def render_task(
+    task: FrameTask, stream: StreamPlan, pointmap_res: int, threads: int, codec: ImageCodec | None = None
+) -> TaskResult:
+    """One task's frames: rgb (M, S, S, 3) uint8 or pointmaps (M, P, P, 3) float16, compressed with ``codec``
+    (and the pointmap codec) when given."""
+    if task.kind == "rgb":
+        return _render_video(task, stream, threads, codec)
+    return _render_pointmaps(task, stream, pointmap_res, codec is not None)
+
+
+def _render_video(task: FrameTask, s: StreamPlan, threads: int, codec: ImageCodec | None) -> TaskResult:
+    cpu = {"decode": 0.0, "encode": 0.0}
+    t0 = time.process_time()
+    want = task.sources
+    cw, ch, left, top = video.letterbox_geometry(s.video.width, s.video.height, s.res)
+    canvas = np.zeros((s.res, s.res, 3), dtype=np.uint8)  # the black bars stay black: only the content changes
+    c = codec.make() if codec is not None else None
+    chunks: list[bytes] = []
+    frames = np.zeros((want.size, s.res, s.res, 3), dtype=np.uint8) if c is None else None
+    j = 0
+    enc = 0.0
+    for i, img in video.decode_range(s.video, int(want[0]), int(want[-1]), size=(cw, ch), threads=threads):
+        if i != want[j]:
+            continue  # a frame no step shows (between two steps, or before the episode's first)
+        if c is not None:
+            canvas[top : top + ch, left : left + cw] = img
+            e0 = time.process_time()
+            chunks.append(encode_rgb_frame(canvas, c))
+            enc += time.process_time() - e0
+        else:
+            frames[j, top : top + ch, left : left + cw] = img  # type: ignore[index]
+        j += 1
+        if j == want.size:
+            break
+    if j != want.size:  # a frame whose decoded presentation time is not the demuxed one
+        raise InputError(s.video.path, f"frame {int(want[j])} was not among the decoded frames")
+    cpu["decode"] = time.process_time() - t0 - enc
+    cpu["encode"] = enc
+    if c is None:
+        return TaskResult(task.key, task.first, frames, cpu)  # type: ignore[arg-type]
+    out = EncodedFrames(dict(c.get_config()), (s.res, s.res, 3), "uint8", tuple(chunks))
+    return TaskResult(task.key, task.first, out, cpu)
+
+
+def _render_pointmaps(task: FrameTask, s: StreamPlan, res: int, compress: bool) -> TaskResult:
+    if s.depth_path is None or s.depth_hw is None or s.K_depth is None:
+        raise ValueError(f"{task.key}: the stream has no depth")
+    t0 = time.process_time()
+    h, w = s.depth_hw
+    depth = np.memmap(s.depth_path, dtype="<f2", mode="r").reshape(-1, h, w)
+    K = intrinsics(s.K_depth, w, h)
+    pm = np.empty((task.sources.size, res, res, 3), dtype=np.float16)
+    for j, d in enumerate(task.sources):
+        pm[j] = pointmap_square(np.asarray(depth[int(d)]), K, res)
+    del depth
+    t1 = time.process_time()
+    out: Frames = encode_frames(pm, "pointmap", POINTMAP_CODEC) if compress else pm
+    return TaskResult(task.key, task.first, out, {"pointmap": t1 - t0, "encode": time.process_time() - t1})
+
+
+def _take(parts: list[Frames], n: int, template: Frames) -> tuple[Frames, list[Frames]]:
+    """The first ``n`` frames of the consecutive ``parts`` as one block (none: ``template[0:0]``), and what is
+    left of them."""
+    if n == 0:
+        return _slice(template, 0, 0), parts
+    got: list[Frames] = []
+    while n > 0:
+        p = parts[0]
+        if len(p) <= n:
+            got.append(parts.pop(0))
+            n -= len(p)
+        else:
+            got.append(_slice(p, 0, n))
+            parts[0] = _slice(p, n, len(p))
+            n = 0
+    if len(got) == 1:
+        return got[0], parts
+    if isinstance(got[0], EncodedFrames):
+        e = got[0]
+        return EncodedFrames(e.codec, e.frame_shape, e.dtype, tuple(c for g in got for c in g.chunks)), parts  # type: ignore[union-attr]
+    return np.concatenate(got, axis=0), parts  # type: ignore[arg-type]
+
+
+def _slice(p: Frames, a: int, b: int) -> Frames:
+    if isinstance(p, EncodedFrames):
+        return EncodedFrames(p.codec, p.frame_shape, p.dtype, p.chunks[a:b])
+    return p[a:b]
+
+
+class Assembler:
+    """Collects the tasks' frames (in any order) and hands out step ranges whose frames have all arrived:
+    ``ready_steps()`` -> the first step not yet coverable, ``take(a, b)`` -> ({key: the frames first shown in
+    steps a..b-1}, {key: their frame index})."""
+
+    def __init__(self, streams: list[StreamPlan]) -> None:
+        self.numbers: dict[str, np.ndarray] = {}
+        for s in streams:
+            self.numbers[f"rgb/{s.camera}"] = frame_numbers(s.frame_for_step)
+            if s.depth_for_step is not None:
+                self.numbers[f"pointmap/{s.camera}"] = frame_numbers(s.depth_for_step)
+        self.n = min(v.size for v in self.numbers.values())
+        self._pending: dict[str, dict[int, Frames]] = {k: {} for k in self.numbers}
+        self._ready: dict[str, list[Frames]] = {k: [] for k in self.numbers}
+        self._arrived = dict.fromkeys(self.numbers, 0)  # frames received as a contiguous prefix
+        self._given = dict.fromkeys(self.numbers, 0)  # frames handed out by take()
+        self._template: dict[str, Frames] = {}
+
+    def add(self, r: TaskResult) -> None:
+        pend = self._pending[r.key]
+        pend[r.first] = r.frames
+        empty = _slice(r.frames, 0, 0)
+        self._template[r.key] = empty.copy() if isinstance(empty, np.ndarray) else empty  # no view of the frames
+        while self._arrived[r.key] in pend:
+            f = pend.pop(self._arrived[r.key])
+            self._ready[r.key].append(f)
+            self._arrived[r.key] += len(f)
+
+    def ready_steps(self) -> int:
+        """Steps [0, b) have every frame they show."""
+        return min(int(np.searchsorted(v, self._arrived[k], side="left")) for k, v in self.numbers.items())
+
+    def take(self, a: int, b: int) -> tuple[dict[str, Frames], dict[str, np.ndarray]]:
+        frames: dict[str, Frames] = {}
+        index: dict[str, np.ndarray] = {}
+        for k, v in self.numbers.items():
+            n_new = int(v[b - 1]) + 1 - self._given[k]
+            frames[k], self._ready[k] = _take(self._ready[k], n_new, self._template[k])
+            self._given[k] += n_new
+            index[k] = v[a:b]
+        return frames, index
+
+    def given(self, key: str) -> int:
+        """Frames of ``key`` handed out by ``take`` so far."""
+        return self._given[key]
+
+    def held_frames(self) -> int:
+        """Frames received and not yet handed out (the memory the look-ahead costs)."""
+        return sum(self._arrived[k] - self._given[k] for k in self.numbers) + sum(
+            len(f) for p in self._pending.values() for f in p.values()
+        )
+
+
+__all__ = [
+    "Assembler",
+    "FrameTask",
+    "TaskResult",
+    "distinct_sources",
+    "frame_numbers",
+    "frame_tasks",
+    "gop_runs",
+    "render_task",
+]

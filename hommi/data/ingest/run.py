@@ -21,7 +21,7 @@ import multiprocessing as mp
 import os
 import time
 from collections import deque
-from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -33,7 +33,7 @@ from hommi.data import conventions as cv
 from hommi.data.episode import DatasetError, EpisodeMeta, Steps
 from hommi.data.frame_codec import ImageCodec
 from hommi.data.ingest.config import IngestConfig
-from hommi.data.ingest.frames import Chunk, render_chunk
+from hommi.data.ingest.frames import Assembler, Frames, TaskResult, frame_tasks, render_task
 from hommi.data.ingest.human import EpisodePlan, demo_inputs, input_fingerprint, plan_demonstration
 from hommi.data.input_error import InputError
 from hommi.data.iphone.discover import discover
@@ -46,7 +46,7 @@ Status = Literal["written", "replaced", "skipped", "rejected", "error", "stale"]
 CHANGED = "its inputs or the config changed since it was written: re-ingested, replacing it"
 KEPT = "the episode already in the dataset (from older inputs or config) was kept"
 REMOVED = "the episode already in the dataset (from older inputs or config) was removed"
-MAX_CHUNK_S = 10.0
+MAX_CHUNK_S = 10.0  # a task never holds more frames of one camera than this many seconds (bounded memory)
 
 
 @dataclass
@@ -105,7 +105,9 @@ def plan_steps(plan: EpisodePlan) -> Steps:
     )
 
 
-def _slice(s: Steps, a: int, b: int, chunk: Chunk) -> Steps:
+def _slice(s: Steps, a: int, b: int, frames: dict[str, Frames], index: dict[str, np.ndarray]) -> Steps:
+    rgb = {k.split("/", 1)[1]: v for k, v in frames.items() if k.startswith("rgb/")}
+    pointmaps = {k.split("/", 1)[1]: v for k, v in frames.items() if k.startswith("pointmap/")}
     return Steps(
         timestamps_ns=s.timestamps_ns[a:b],
         T_left=s.T_left[a:b],
@@ -114,24 +116,10 @@ def _slice(s: Steps, a: int, b: int, chunk: Chunk) -> Steps:
         widths=s.widths[a:b],
         look_at=None if s.look_at is None else s.look_at[a:b],
         T_head=None if s.T_head is None else s.T_head[a:b],
-        rgb=chunk.rgb,
-        pointmaps=chunk.pointmaps,
-        frame_index=chunk.frame_index,
+        rgb=rgb,  # type: ignore[arg-type]
+        pointmaps=pointmaps,  # type: ignore[arg-type]
+        frame_index=index,
     )
-
-
-def chunk_bounds(plan: EpisodePlan, cfg: IngestConfig) -> list[tuple[int, int]]:
-    """Chunks of at least ``chunk_s`` and three keyframe intervals of the sparsest video (seek cost)."""
-    n = plan.t.size
-    gop = 1
-    for s in plan.streams:
-        if s.video.key_pts.size > 1:
-            gop = max(gop, int(np.median(np.diff(s.video.key_pts)) * s.video.time_base * cfg.fps))
-        elif s.video.key_pts.size <= 1:
-            gop = max(gop, n)
-    # bounded memory: a video with (almost) no keyframes re-decodes from its last keyframe per chunk instead
-    size = min(max(int(cfg.chunk_s * cfg.fps), 3 * gop), int(MAX_CHUNK_S * cfg.fps))
-    return [(a, min(n, a + size)) for a in range(0, n, size)]
 
 
 def meta_for(plan: EpisodePlan, cfg: IngestConfig, origin: str = "human") -> EpisodeMeta:
@@ -175,49 +163,72 @@ def write_plan(
     replace: bool = False,
     cpu_s: dict[str, float] | None = None,
 ) -> int:
-    """Decode (and, with ``encode_in="workers"``, compress) chunks in the pool and append them in order
-    (``replace``: the episode replaces the dataset's episode of that name); returns its steps. ``cpu_s``
-    accumulates the process CPU seconds per stage (decode, pointmap, encode in the workers; write: the
-    appends in this process, which include the compression with ``encode_in="writer"``)."""
+    """Produce the episode's frames as pool tasks (``frames.frame_tasks``: per camera, whole GOPs, decoded,
+    resized and, with ``encode_in="workers"``, compressed in the task) and append the steps in order as soon
+    as every frame they show has arrived (``replace``: the episode replaces the dataset's episode of that
+    name); returns its steps. At most ``2 * workers + 2`` tasks are in flight or waiting to be appended
+    (bounded memory). ``cpu_s`` accumulates the process CPU seconds per stage (decode, pointmap, encode in
+    the workers; write: the appends in this process, which include the compression with
+    ``encode_in="writer"``)."""
     low = plan_steps(plan)
-    bounds = chunk_bounds(plan, cfg)
+    n = plan.t.size
+    task_frames = max(1, round(cfg.chunk_s * cfg.fps))
+    tasks = frame_tasks(plan.streams, task_frames, max(task_frames, round(MAX_CHUNK_S * cfg.fps)))
+    stream = {s.camera: s for s in plan.streams}
     threads = _threads(cfg)
     codec = ImageCodec(cfg.image_codec) if cfg.encode_in == "workers" else None
     cpu = cpu_s if cpu_s is not None else {}
-    inflight: deque[Future] = deque()
-    it = iter(bounds)
+    asm = Assembler(plan.streams)
+    ahead = max(2 * _workers(cfg) + 2, len(asm.numbers) + 2)  # > one task per key covering the next step
+    queue = iter(tasks)
+    pending: set[Future] = set()
+    unappended: list[tuple[str, int]] = []  # (key, end) of results received and not wholly appended
+
+    def add(r: TaskResult) -> None:
+        asm.add(r)
+        unappended.append((r.key, r.first + len(r.frames)))
+        for k, v in r.cpu_s.items():
+            cpu[k] = cpu.get(k, 0.0) + v
 
     def submit() -> bool:
-        ab = next(it, None)
-        if ab is None:
+        t = next(queue, None)
+        if t is None:
             return False
-        args = (plan.streams, ab[0], ab[1], plan.pointmap_res, threads, codec)
+        args = (t, stream[t.camera], plan.pointmap_res, threads, codec)
         if pool is None:
-            f: Future = Future()
-            f.set_result(render_chunk(*args))
+            add(render_task(*args))
         else:
-            f = pool.submit(render_chunk, *args)
-        f.ab = ab  # type: ignore[attr-defined]
-        inflight.append(f)
+            pending.add(pool.submit(render_task, *args))
         return True
 
-    for _ in range(_workers(cfg) + 1):
-        if not submit():
-            break
-    with writer.open_episode(meta_for(plan, cfg), replace=replace) as app:
-        while inflight:
-            f = inflight.popleft()
-            chunk: Chunk = f.result()
-            a, b = f.ab  # type: ignore[attr-defined]
-            submit()
-            for k, v in chunk.cpu_s.items():
-                cpu[k] = cpu.get(k, 0.0) + v
-            t0 = time.process_time()
-            app.append(_slice(low, a, b, chunk))
-            cpu["write"] = cpu.get("write", 0.0) + time.process_time() - t0
-            if bar is not None:
-                bar.update(b - a)
-    return plan.t.size
+    a = 0
+    try:
+        with writer.open_episode(meta_for(plan, cfg), replace=replace) as app:
+            while a < n:
+                while len(pending) + len(unappended) < ahead and submit():
+                    if pool is None:
+                        break  # inline: one task, then append what it completed
+                if pending:
+                    done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                    for f in done:
+                        pending.discard(f)
+                        add(f.result())
+                b = asm.ready_steps()
+                if b > a:
+                    t0 = time.process_time()
+                    frames, index = asm.take(a, b)
+                    app.append(_slice(low, a, b, frames, index))
+                    cpu["write"] = cpu.get("write", 0.0) + time.process_time() - t0
+                    if bar is not None:
+                        bar.update(b - a)
+                    a = b
+                    unappended[:] = [(k, e) for k, e in unappended if asm.given(k) < e]
+                elif not pending and not submit():
+                    raise RuntimeError(f"{plan.name}: frames for step {a} were never produced (a bug)")
+    finally:
+        for f in pending:
+            f.cancel()  # an error: the queued tasks of this episode are not run
+    return n
 
 
 def _pool(cfg: IngestConfig) -> ProcessPoolExecutor | None:

@@ -31,19 +31,20 @@ def _edit(p: Path, fn) -> None:
     p.write_text(json.dumps(d))
 
 
-def _one_error(src: Path, out: Path) -> str:
-    res = ingest(src, out, CFG, progress=False)
+def _one_error(src: Path, out: Path, cfg: IngestConfig = CFG) -> str:
+    res = ingest(src, out, cfg, progress=False)
     assert [e.status for e in res.episodes] == ["error"], [(e.status, e.reasons) for e in res.episodes]
     assert not out.exists() or Dataset(out).n_episodes == 0  # nothing half-written
     return res.episodes[0].reasons[0]
 
 
-def test_truncated_video(copy_src, tmp_path: Path) -> None:
+@pytest.mark.parametrize("workers", [1, 2])  # 2: its frames are being decoded while the plan runs
+def test_truncated_video(copy_src, tmp_path: Path, workers: int) -> None:
     src = copy_src()
     v = next(src.rglob("*_demonstration_right_rgb.mp4"))
     data = v.read_bytes()
     v.write_bytes(data[: len(data) // 2])
-    msg = _one_error(src, tmp_path / "o.zarr")
+    msg = _one_error(src, tmp_path / "o.zarr", IngestConfig(workers=workers))
     assert v.name in msg and ("cannot be read" in msg or "truncated" in msg), msg
 
 
@@ -127,15 +128,18 @@ def test_tracking_jump_rejected(copy_src, tmp_path: Path) -> None:
     assert e.status == "rejected" and any("right: tracking jump (speed)" in r for r in e.reasons), e.reasons
 
 
-def test_depth_gap_rejected(copy_src, tmp_path: Path) -> None:
+@pytest.mark.parametrize("workers", [1, 2])  # 2: its frames are being decoded while the plan runs
+def test_depth_gap_rejected(copy_src, tmp_path: Path, workers: int) -> None:
     src = copy_src()
     _edit(
         _json(src, "head"),
         lambda d: d.__setitem__("depthFrameIsRepeat", [i % 2 == 1 for i in range(len(d["depthTimes"]))]),
     )
-    res = ingest(src, tmp_path / "o.zarr", CFG, progress=False)
+    out = tmp_path / "o.zarr"
+    res = ingest(src, out, IngestConfig(workers=workers), progress=False)
     e = res.episodes[0]
     assert e.status == "rejected" and any("head: depth repeats" in r for r in e.reasons), e.reasons
+    assert not out.exists()
 
 
 def test_rerun_skips_and_changed_inputs_replace_the_episode(ingested, session_src, tmp_path: Path) -> None:

@@ -3,6 +3,8 @@ correspondence). Stated tolerances: the paper measured ARKit at 5 mm / 0.8 deg; 
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -139,3 +141,33 @@ def test_compressing_in_the_workers_stores_the_same_bytes(ingested, session_src:
         np.testing.assert_array_equal(np.asarray(a.steps.rgb[cam]), np.asarray(b.steps.rgb[cam]))
     np.testing.assert_array_equal(np.asarray(a.steps.pointmaps["head"]), np.asarray(b.steps.pointmaps["head"]))
     np.testing.assert_array_equal(a.steps.T_left, b.steps.T_left)
+
+
+def test_task_split_and_speculation_store_the_same_files(ingested, session_src: syn.SessionTruth, tmp_path) -> None:
+    """Many small frame tasks finishing in any order, some started before the plan (2 workers, chunk_s 0.25),
+    write the same files, byte for byte, as the session fixture (2 workers, chunk_s 2) and one process that
+    compresses in the writer; only the run settings in the episode's ingest_config differ."""
+    import json
+
+    from hommi.data.ingest.config import RUN_FIELDS, IngestConfig
+    from hommi.data.ingest.run import ingest
+
+    _, ref = ingested
+    outs = []
+    for cfg in (IngestConfig(workers=2, chunk_s=0.25), IngestConfig(workers=1, encode_in="writer", chunk_s=0.5)):
+        out = tmp_path / f"w{cfg.workers}.zarr"
+        assert [e.status for e in ingest(session_src.root, out, cfg, progress=False).episodes] == ["written"]
+        outs.append(out)
+
+    def files(root: Path) -> dict[str, bytes]:
+        got = {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+        attrs = json.loads(got.pop(".zattrs"))
+        for e in attrs["episodes"]:
+            for k in RUN_FIELDS:
+                e["ingest_config"].pop(k, None)
+        return got | {".zattrs": json.dumps(attrs, sort_keys=True).encode()}
+
+    want = files(ref)
+    assert len(want) > 100
+    for out in outs:
+        assert files(out) == want

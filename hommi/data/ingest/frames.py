@@ -127,6 +127,38 @@ def frame_tasks(
     return tasks
 
 
+def speculative_runs(videos: dict[str, video.VideoInfo], task_frames: int, max_frames: int) -> list[FrameTask]:
+    """Every frame of each video as GOP runs (``gop_runs``), interleaved in time (each video's first run, then
+    each one's second, ...): what can be decoded before the plan says which frames the steps show
+    (``sources`` are video frame indices, ``first`` is meaningless until ``select`` maps them)."""
+    per = {
+        cam: [
+            FrameTask("rgb", cam, 0, np.arange(i, j, dtype=np.int64), 0)
+            for i, j in gop_runs(info, np.arange(info.n_frames, dtype=np.int64), task_frames, max_frames)
+        ]
+        for cam, info in videos.items()
+    }
+    rounds = max((len(ts) for ts in per.values()), default=0)
+    return [ts[k] for k in range(rounds) for ts in per.values() if k < len(ts)]
+
+
+def select(r: TaskResult, sources: np.ndarray, stream_sources: np.ndarray) -> TaskResult | None:
+    """A speculative task's result (every video frame of ``sources``, contiguous) cut to the frames the steps
+    show (``stream_sources``: the stream's distinct source frames, increasing), numbered like the episode;
+    None when no step shows any of them."""
+    s0, s1 = int(sources[0]), int(sources[-1])
+    i, j = np.searchsorted(stream_sources, [s0, s1 + 1])
+    if j <= i:
+        return None
+    keep = stream_sources[i:j] - s0
+    f = r.frames
+    if isinstance(f, EncodedFrames):
+        f = EncodedFrames(f.codec, f.frame_shape, f.dtype, tuple(f.chunks[int(k)] for k in keep))
+    else:
+        f = f[keep]
+    return TaskResult(r.key, int(i), f, r.cpu_s)
+
+
 @dataclass
 class TaskResult:
     key: str
@@ -286,4 +318,6 @@ __all__ = [
     "frame_tasks",
     "gop_runs",
     "render_task",
+    "select",
+    "speculative_runs",
 ]

@@ -23,6 +23,7 @@ import time
 from collections import deque
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
+from multiprocessing import forkserver
 from pathlib import Path
 from typing import Literal
 
@@ -33,11 +34,29 @@ from hommi.data import conventions as cv
 from hommi.data.episode import DatasetError, EpisodeMeta, Steps
 from hommi.data.frame_codec import ImageCodec
 from hommi.data.ingest.config import IngestConfig
-from hommi.data.ingest.frames import Assembler, Frames, TaskResult, frame_tasks, render_task
-from hommi.data.ingest.human import EpisodePlan, demo_inputs, input_fingerprint, plan_demonstration
+from hommi.data.ingest.frames import (
+    Assembler,
+    Frames,
+    FrameTask,
+    TaskResult,
+    distinct_sources,
+    frame_tasks,
+    render_task,
+    select,
+    speculative_runs,
+)
+from hommi.data.ingest.human import (
+    CAMERAS,
+    EpisodePlan,
+    StreamPlan,
+    demo_inputs,
+    input_fingerprint,
+    plan_demonstration,
+)
 from hommi.data.input_error import InputError
-from hommi.data.iphone.discover import discover
-from hommi.data.iphone.layout import SIMULATION_KEY
+from hommi.data.iphone import video
+from hommi.data.iphone.discover import Demonstration, discover
+from hommi.data.iphone.layout import SIMULATION_KEY, recording_files
 from hommi.data.store import Dataset, DatasetWriter, is_zip, read_json_attrs
 
 log = logging.getLogger("hommi.data.ingest")
@@ -153,6 +172,79 @@ def _opt_float(v: object) -> float | None:
     return None if v is None else float(v)  # type: ignore[arg-type]
 
 
+def _task_frames(cfg: IngestConfig) -> tuple[int, int]:
+    """(frames per task, at most), from ``chunk_s`` and ``MAX_CHUNK_S``."""
+    n = max(1, round(cfg.chunk_s * cfg.fps))
+    return n, max(n, round(MAX_CHUNK_S * cfg.fps))
+
+
+@dataclass
+class Speculation:
+    """Main-video tasks started while the episode's plan was still running (``speculate``): every frame of
+    whole GOPs from each video's start (which of them the steps show is in the plan)."""
+
+    videos: dict[str, video.VideoInfo]
+    futures: list[tuple[FrameTask, Future]] = field(default_factory=list)
+
+    def covered(self) -> dict[str, int]:
+        """camera -> the video frames 0 .. n-1 these tasks produce."""
+        out: dict[str, int] = {}
+        for t, _ in self.futures:
+            out[t.camera] = max(out.get(t.camera, 0), int(t.sources[-1]) + 1)
+        return out
+
+    def matches(self, plan: EpisodePlan) -> bool:
+        """The plan read the same videos (frame counts and keyframes) as the probe these tasks were cut from."""
+        return all(
+            s.camera in self.videos
+            and np.array_equal(self.videos[s.camera].pts, s.video.pts)
+            and np.array_equal(self.videos[s.camera].key_pts, s.video.key_pts)
+            for s in plan.streams
+        )
+
+    def cancel(self) -> None:
+        for _, f in self.futures:
+            f.cancel()  # the ones already running finish in the pool; their frames are dropped
+
+
+def speculate(
+    d: Demonstration, cfg: IngestConfig, pool: ProcessPoolExecutor | None, plan: Future | None
+) -> Speculation | None:
+    """While ``d``'s plan runs in one worker, keep the other workers decoding its main videos from the start:
+    whole GOPs, interleaved across the videos (``frames.speculative_runs``), at most ``2 * workers + 2`` tasks
+    (their memory, and the work lost when QA rejects the episode). None without a pool of >= 2 workers, when
+    the plan is already done, or when a video cannot be probed (the plan reports it)."""
+    w = _workers(cfg)
+    if pool is None or plan is None or w < 2 or plan.done():
+        return None
+    videos: dict[str, video.VideoInfo] = {}
+    for side, cam in CAMERAS.items():
+        if side not in d.sides:
+            return None
+        try:
+            videos[cam] = video.probe(recording_files(d.sides[side])["rgb"])
+        except InputError:
+            return None
+    task_frames, max_frames = _task_frames(cfg)
+    todo = iter(speculative_runs(videos, task_frames, max_frames))
+    codec = ImageCodec(cfg.image_codec) if cfg.encode_in == "workers" else None
+    no_steps = np.zeros(0, dtype=np.int64)
+    res = {cam: cfg.head_res if cam == "head" else cfg.wrist_res for cam in videos}
+    spec = Speculation(videos)
+    while not plan.done():
+        running = [f for _, f in spec.futures if not f.done()]
+        while len(running) < w and len(spec.futures) < 2 * w + 2:  # the idle workers, and one queued
+            t = next(todo, None)
+            if t is None:
+                break
+            stream = StreamPlan(t.camera, videos[t.camera], no_steps, res[t.camera])
+            f = pool.submit(render_task, t, stream, cfg.pointmap_res, _threads(cfg), codec)
+            spec.futures.append((t, f))
+            running.append(f)
+        wait([plan, *running], return_when=FIRST_COMPLETED)
+    return spec
+
+
 def write_plan(
     writer: DatasetWriter,
     plan: EpisodePlan,
@@ -162,18 +254,22 @@ def write_plan(
     *,
     replace: bool = False,
     cpu_s: dict[str, float] | None = None,
+    spec: Speculation | None = None,
 ) -> int:
     """Produce the episode's frames as pool tasks (``frames.frame_tasks``: per camera, whole GOPs, decoded,
     resized and, with ``encode_in="workers"``, compressed in the task) and append the steps in order as soon
     as every frame they show has arrived (``replace``: the episode replaces the dataset's episode of that
     name); returns its steps. At most ``2 * workers + 2`` tasks are in flight or waiting to be appended
-    (bounded memory). ``cpu_s`` accumulates the process CPU seconds per stage (decode, pointmap, encode in
-    the workers; write: the appends in this process, which include the compression with
-    ``encode_in="writer"``)."""
+    (bounded memory). ``spec``: tasks started before the plan was known (``speculate``); the frames of theirs
+    that steps show are used, the rest dropped. ``cpu_s`` accumulates the process CPU seconds per stage
+    (decode, pointmap, encode in the workers; write: the appends in this process, which include the
+    compression with ``encode_in="writer"``)."""
     low = plan_steps(plan)
     n = plan.t.size
-    task_frames = max(1, round(cfg.chunk_s * cfg.fps))
-    tasks = frame_tasks(plan.streams, task_frames, max(task_frames, round(MAX_CHUNK_S * cfg.fps)))
+    if spec is not None and not spec.matches(plan):
+        spec.cancel()
+        spec = None
+    tasks = frame_tasks(plan.streams, *_task_frames(cfg), covered=spec.covered() if spec is not None else None)
     stream = {s.camera: s for s in plan.streams}
     threads = _threads(cfg)
     codec = ImageCodec(cfg.image_codec) if cfg.encode_in == "workers" else None
@@ -183,12 +279,18 @@ def write_plan(
     queue = iter(tasks)
     pending: set[Future] = set()
     unappended: list[tuple[str, int]] = []  # (key, end) of results received and not wholly appended
+    speculative: dict[Future, FrameTask] = {}
+    if spec is not None:
+        shown = {s.camera: distinct_sources(s.frame_for_step)[1] for s in plan.streams}
+        speculative = {f: t for t, f in spec.futures}
+        pending.update(speculative)
 
-    def add(r: TaskResult) -> None:
-        asm.add(r)
-        unappended.append((r.key, r.first + len(r.frames)))
-        for k, v in r.cpu_s.items():
+    def add(r: TaskResult | None, cpu_s: dict[str, float]) -> None:
+        for k, v in cpu_s.items():
             cpu[k] = cpu.get(k, 0.0) + v
+        if r is not None:
+            asm.add(r)
+            unappended.append((r.key, r.first + len(r.frames)))
 
     def submit() -> bool:
         t = next(queue, None)
@@ -196,7 +298,8 @@ def write_plan(
             return False
         args = (t, stream[t.camera], plan.pointmap_res, threads, codec)
         if pool is None:
-            add(render_task(*args))
+            r = render_task(*args)
+            add(r, r.cpu_s)
         else:
             pending.add(pool.submit(render_task, *args))
         return True
@@ -212,7 +315,9 @@ def write_plan(
                     done, _ = wait(pending, return_when=FIRST_COMPLETED)
                     for f in done:
                         pending.discard(f)
-                        add(f.result())
+                        r = f.result()
+                        t = speculative.pop(f, None)
+                        add(r if t is None else select(r, t.sources, shown[t.camera]), r.cpu_s)
                 b = asm.ready_steps()
                 if b > a:
                     t0 = time.process_time()
@@ -231,11 +336,31 @@ def write_plan(
     return n
 
 
+#: What a worker runs: imported once in the forkserver (~0.6 CPU-s: scipy, cv2, av, zarr codecs), not per worker
+WORKER_MODULES = ["hommi.data.ingest.human", "hommi.data.ingest.frames"]
+
+
+def mp_context() -> mp.context.BaseContext:
+    """The workers' start method: forkserver with ``WORKER_MODULES`` preloaded, so each pool's workers start
+    as forks of a process that has imported them (a pool per ingest call, the benchmark's several, costs no
+    imports after the first). The preload applies if the forkserver is not running yet."""
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(WORKER_MODULES)
+    return ctx
+
+
+def _start_forkserver(cfg: IngestConfig) -> None:
+    """Start the forkserver (it imports ``WORKER_MODULES``) while this process discovers and fingerprints."""
+    if _workers(cfg) > 1:
+        mp_context()
+        forkserver.ensure_running()
+
+
 def _pool(cfg: IngestConfig) -> ProcessPoolExecutor | None:
     w = _workers(cfg)
     if w <= 1:
         return None
-    return ProcessPoolExecutor(max_workers=w, mp_context=mp.get_context("forkserver"))
+    return ProcessPoolExecutor(max_workers=w, mp_context=mp_context())
 
 
 def ingest(
@@ -251,6 +376,7 @@ def ingest(
     if out.resolve().is_relative_to(src.resolve()):
         raise ValueError(f"{out}: the dataset must not be written inside the source folder {src}")
     t0 = time.perf_counter()
+    _start_forkserver(cfg)
     disc = discover(src)
     existing = existing_episodes(out)
     results: list[EpisodeResult] = []
@@ -313,20 +439,27 @@ def ingest(
                 submit_plan()
                 t1 = time.perf_counter()
                 kept = [KEPT] if d.prefix in changed else []
+                spec = speculate(d, cfg, pool, f)  # the idle workers decode while the plan runs
                 try:
                     plan = f.result() if f is not None else plan_demonstration(d, cfg, root=src)
                 except (InputError, DatasetError) as e:
+                    if spec is not None:
+                        spec.cancel()
                     results.append(EpisodeResult(d.prefix, "error", [str(e), *kept], seconds=time.perf_counter() - t1))
                     log.error("%s", e)
                     pbar.update(1)
                     continue
                 except Exception as e:  # a bug or an unforeseen input: reported with the demo, the others go on
+                    if spec is not None:
+                        spec.cancel()
                     msg = f"{d.prefix}: unexpected {type(e).__name__}: {e}"
                     results.append(EpisodeResult(d.prefix, "error", [msg, *kept], seconds=time.perf_counter() - t1))
                     log.exception("%s", msg)
                     pbar.update(1)
                     continue
                 if not plan.accepted:
+                    if spec is not None:
+                        spec.cancel()
                     removed = []
                     if d.prefix in changed:
                         open_writer().delete_episode(d.prefix)
@@ -342,7 +475,9 @@ def ingest(
                     continue
                 cpu = {"plan": plan.cpu_s}
                 try:
-                    n = write_plan(open_writer(), plan, cfg, pool, bar, replace=d.prefix in changed, cpu_s=cpu)
+                    n = write_plan(
+                        open_writer(), plan, cfg, pool, bar, replace=d.prefix in changed, cpu_s=cpu, spec=spec
+                    )
                 except (InputError, DatasetError) as e:
                     results.append(
                         EpisodeResult(d.prefix, "error", [str(e), *kept], plan, seconds=time.perf_counter() - t1)

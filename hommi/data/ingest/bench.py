@@ -7,15 +7,17 @@ Two JSON lines per worker count (``--workers``, default 1 and the CPU count), on
 "realtime_factor" (recording s / ingest wall s),
 "decode_only_realtime_factor" (recording s / wall s to decode the three main videos, one process per video,
 ``workers`` at a time, no conversion), "ratio" (ingest / decode-only), "frames_per_s" (main-video frames ingested
-per wall second), "episode_s", ...}``. The recording is written with x264 ``superfast`` (CABAC, no
-B-frames). Goal: ratio >= 0.8, and ingest >= 1x real time on 4 cores.
+per wall second), "episode_s", "ingest_cpu_s" (the stages' process CPU s, every process), "decode_only_cpu_s",
+"cpu_ratio" (decode-only CPU / ingest CPU: the ratio a schedule that kept every core busy in both would reach),
+"cores_busy" / "decode_only_cores_busy" (CPU s / wall s), "loadavg_1m" (the machine's load before the
+decode-only run: other processes' share of the cores), ...}``. The recording is written with x264 ``superfast``
+(CABAC, no B-frames). Goal: ratio >= 0.8, and ingest >= 1x real time on 4 cores.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing as mp
 import os
 import shutil
 import tempfile
@@ -26,11 +28,12 @@ from pathlib import Path
 import av
 
 from hommi.data.ingest.config import IngestConfig
-from hommi.data.ingest.run import ingest
+from hommi.data.ingest.run import ingest, mp_context
 from hommi.data.iphone import synthetic as syn
 
 
-def _decode_all(path: str, threads: int) -> int:
+def _decode_all(path: str, threads: int) -> tuple[int, float]:
+    t0 = time.process_time()
     n = 0
     with av.open(path) as c:
         s = c.streams.video[0]
@@ -39,14 +42,15 @@ def _decode_all(path: str, threads: int) -> int:
             s.thread_count = threads
         for _ in c.decode(s):
             n += 1
-    return n
+    return n, time.process_time() - t0
 
 
-def decode_only(paths: list[str], workers: int, threads: int) -> tuple[float, int]:
+def decode_only(paths: list[str], workers: int, threads: int) -> tuple[float, int, float]:
+    """(wall s, frames, CPU s of the decoding processes) to decode ``paths``, one process per video."""
     t0 = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("forkserver")) as pool:
-        n = sum(pool.map(_decode_all, paths, [threads] * len(paths)))
-    return time.perf_counter() - t0, n
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp_context()) as pool:
+        got = list(pool.map(_decode_all, paths, [threads] * len(paths)))
+    return time.perf_counter() - t0, sum(n for n, _ in got), sum(c for _, c in got)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -73,7 +77,8 @@ def main(argv: list[str] | None = None) -> int:
         mb = sum(Path(p).stat().st_size for p in videos) / 1e6
         for w in counts:
             threads = max(1, cpus // w)
-            dec_s, n_dec = decode_only(videos, w, threads)
+            load = os.getloadavg()[0]
+            dec_s, n_dec, dec_cpu = decode_only(videos, w, threads)
             wall: dict[str, float] = {}
             for mode in ("writer", "workers"):  # the single-writer compression first: the same-run baseline
                 cfg = IngestConfig(workers=w, encode_in=mode)
@@ -86,6 +91,7 @@ def main(argv: list[str] | None = None) -> int:
                 if e.status != "written":
                     raise SystemExit(f"bench recording was not written: {e.status} {e.reasons}")
                 dur = e.steps / cfg.fps
+                ing_cpu = sum(e.cpu_s.values())
                 row = {
                     "bench": "ingest",
                     "workers": w,
@@ -105,6 +111,12 @@ def main(argv: list[str] | None = None) -> int:
                     "decode_wall_s": round(dec_s, 2),
                     "episode_s": round(e.seconds, 2),
                     "cpu_s": {k: round(v, 2) for k, v in e.cpu_s.items()},
+                    "ingest_cpu_s": round(ing_cpu, 2),
+                    "decode_only_cpu_s": round(dec_cpu, 2),
+                    "cpu_ratio": round(dec_cpu / ing_cpu, 3),
+                    "cores_busy": round(ing_cpu / ing_s, 2),
+                    "decode_only_cores_busy": round(dec_cpu / dec_s, 2),
+                    "loadavg_1m": round(load, 2),
                     "generate_s": round(gen_s, 1),
                 }
                 print(json.dumps(row), flush=True)

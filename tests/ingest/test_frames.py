@@ -18,6 +18,7 @@ from hommi.data.ingest.frames import (
     gop_runs,
     select,
     speculative_runs,
+    task_cost_ms,
 )
 from hommi.data.ingest.human import StreamPlan
 from hommi.data.iphone.video import VideoInfo
@@ -94,6 +95,12 @@ def test_tasks_cover_every_shown_frame_once_and_reassemble_in_any_order() -> Non
     streams = _streams()
     tasks = frame_tasks(streams, 12, 40)
     assert [t.start_step for t in tasks] == sorted(t.start_step for t in tasks)
+    ordered = frame_tasks(streams, 12, 40, tail=4)  # the last 4: largest first
+    assert [(t.key, t.first) for t in ordered[:-4]] == [(t.key, t.first) for t in tasks[:-4]]
+    cams = {s.camera: s for s in streams}
+    costs = [task_cost_ms(t, cams[t.camera]) for t in ordered[-4:]]
+    assert costs == sorted(costs, reverse=True)
+    assert sorted((t.key, t.first) for t in ordered) == sorted((t.key, t.first) for t in tasks)
     results = [_result(t.key, t.first, t.sources) for t in tasks]
     want = {}
     for s in streams:

@@ -110,8 +110,9 @@ class IngestConfig(_Section):
     chunk_s: float = Field(
         default=2.0,
         gt=0,
-        description="frames are decoded in chunks of at least this many seconds "
-        "(and 3 keyframe intervals) per pool task",
+        description="frames per pool task (s of frames): one camera's whole keyframe intervals adding up to at "
+        "least this (a task decodes from its own keyframe, so no frame is decoded twice), or this many head "
+        "pointmaps",
     )
     look_at_rule: Literal["ray", "authors"] = Field(
         default="ray",

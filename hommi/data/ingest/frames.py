@@ -102,13 +102,33 @@ def gop_runs(info: video.VideoInfo, sources: np.ndarray, min_frames: int, max_fr
     return runs
 
 
+#: Rough CPU ms per frame (notes-data.md section 9, 1920x1440 source): decoding, resize + JPEG of a 512^2 / 224^2
+#: frame, a 256^2 pointmap + Blosc. Only the order of the last tasks depends on them.
+COST_MS = {"decode": 11.0, "rgb_512": 2.5, "rgb_224": 1.1, "pointmap": 6.5}
+
+
+def task_cost_ms(t: FrameTask, s: StreamPlan) -> float:
+    """Estimated CPU ms of a task: decoded frames (from its keyframe) and frames produced."""
+    if t.kind == "pointmap":
+        return COST_MS["pointmap"] * t.sources.size
+    k = np.searchsorted(s.video.key_pts, s.video.pts[int(t.sources[0])], side="right") - 1
+    key = int(np.searchsorted(s.video.pts, s.video.key_pts[k])) if k >= 0 else 0
+    per = COST_MS["rgb_224"] + (COST_MS["rgb_512"] - COST_MS["rgb_224"]) * min(1.0, (s.res / 512) ** 2)
+    return COST_MS["decode"] * (int(t.sources[-1]) - key + 1) + per * t.sources.size
+
+
 def frame_tasks(
-    streams: list[StreamPlan], task_frames: int, max_frames: int, covered: dict[str, int] | None = None
+    streams: list[StreamPlan],
+    task_frames: int,
+    max_frames: int,
+    covered: dict[str, int] | None = None,
+    tail: int = 0,
 ) -> list[FrameTask]:
     """Every distinct frame of the episode as tasks of about ``task_frames`` frames (videos: whole GOPs, at
-    most ``max_frames``), in the order the writer needs them (by the first step that shows them). ``covered``:
-    camera -> the video frames ``0 .. covered - 1`` that tasks already submitted produce (``speculative_runs``),
-    left out."""
+    most ``max_frames``; pointmaps, which need no seek: half that, small fillers for the end), in the order the
+    writer needs them (by the first step that shows them), except the last ``tail``: largest first, so the
+    workers finish together (``task_cost_ms``). ``covered``: camera -> the video frames ``0 .. covered - 1``
+    that tasks already submitted produce (``speculative_runs``), left out."""
     tasks: list[FrameTask] = []
     for s in streams:
         numbers, src = distinct_sources(s.frame_for_step)
@@ -119,11 +139,16 @@ def frame_tasks(
             )
         if s.depth_for_step is not None:
             dnum, dsrc = distinct_sources(s.depth_for_step)
-            for i in range(0, dsrc.size, task_frames):
+            step = max(1, task_frames // 2)
+            for i in range(0, dsrc.size, step):
                 first_step = int(np.searchsorted(dnum, i))
-                tasks.append(FrameTask("pointmap", s.camera, i, dsrc[i : i + task_frames], first_step))
+                tasks.append(FrameTask("pointmap", s.camera, i, dsrc[i : i + step], first_step))
     order = {s.camera: k for k, s in enumerate(streams)}
+    by_cam = {s.camera: s for s in streams}
     tasks.sort(key=lambda t: (t.start_step, t.kind == "pointmap", order[t.camera]))
+    if tail > 1:
+        cut = max(0, len(tasks) - tail)
+        tasks[cut:] = sorted(tasks[cut:], key=lambda t: -task_cost_ms(t, by_cam[t.camera]))
     return tasks
 
 

@@ -269,13 +269,14 @@ def write_plan(
     if spec is not None and not spec.matches(plan):
         spec.cancel()
         spec = None
-    tasks = frame_tasks(plan.streams, *_task_frames(cfg), covered=spec.covered() if spec is not None else None)
+    asm = Assembler(plan.streams)
+    ahead = max(2 * _workers(cfg) + 2, len(asm.numbers) + 2)  # > one task per key covering the next step
+    covered = spec.covered() if spec is not None else None
+    tasks = frame_tasks(plan.streams, *_task_frames(cfg), covered=covered, tail=ahead if pool is not None else 0)
     stream = {s.camera: s for s in plan.streams}
     threads = _threads(cfg)
     codec = ImageCodec(cfg.image_codec) if cfg.encode_in == "workers" else None
     cpu = cpu_s if cpu_s is not None else {}
-    asm = Assembler(plan.streams)
-    ahead = max(2 * _workers(cfg) + 2, len(asm.numbers) + 2)  # > one task per key covering the next step
     queue = iter(tasks)
     pending: set[Future] = set()
     unappended: list[tuple[str, int]] = []  # (key, end) of results received and not wholly appended

@@ -21,8 +21,9 @@ import multiprocessing as mp
 import os
 import time
 from collections import deque
-from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
+from multiprocessing import forkserver
 from pathlib import Path
 from typing import Literal
 
@@ -33,11 +34,29 @@ from hommi.data import conventions as cv
 from hommi.data.episode import DatasetError, EpisodeMeta, Steps
 from hommi.data.frame_codec import ImageCodec
 from hommi.data.ingest.config import IngestConfig
-from hommi.data.ingest.frames import Chunk, render_chunk
-from hommi.data.ingest.human import EpisodePlan, demo_inputs, input_fingerprint, plan_demonstration
+from hommi.data.ingest.frames import (
+    Assembler,
+    Frames,
+    FrameTask,
+    TaskResult,
+    distinct_sources,
+    frame_tasks,
+    render_task,
+    select,
+    speculative_runs,
+)
+from hommi.data.ingest.human import (
+    CAMERAS,
+    EpisodePlan,
+    StreamPlan,
+    demo_inputs,
+    input_fingerprint,
+    plan_demonstration,
+)
 from hommi.data.input_error import InputError
-from hommi.data.iphone.discover import discover
-from hommi.data.iphone.layout import SIMULATION_KEY
+from hommi.data.iphone import video
+from hommi.data.iphone.discover import Demonstration, discover
+from hommi.data.iphone.layout import SIMULATION_KEY, recording_files
 from hommi.data.store import Dataset, DatasetWriter, is_zip, read_json_attrs
 
 log = logging.getLogger("hommi.data.ingest")
@@ -46,7 +65,7 @@ Status = Literal["written", "replaced", "skipped", "rejected", "error", "stale"]
 CHANGED = "its inputs or the config changed since it was written: re-ingested, replacing it"
 KEPT = "the episode already in the dataset (from older inputs or config) was kept"
 REMOVED = "the episode already in the dataset (from older inputs or config) was removed"
-MAX_CHUNK_S = 10.0
+MAX_CHUNK_S = 10.0  # a task never holds more frames of one camera than this many seconds (bounded memory)
 
 
 @dataclass
@@ -105,7 +124,9 @@ def plan_steps(plan: EpisodePlan) -> Steps:
     )
 
 
-def _slice(s: Steps, a: int, b: int, chunk: Chunk) -> Steps:
+def _slice(s: Steps, a: int, b: int, frames: dict[str, Frames], index: dict[str, np.ndarray]) -> Steps:
+    rgb = {k.split("/", 1)[1]: v for k, v in frames.items() if k.startswith("rgb/")}
+    pointmaps = {k.split("/", 1)[1]: v for k, v in frames.items() if k.startswith("pointmap/")}
     return Steps(
         timestamps_ns=s.timestamps_ns[a:b],
         T_left=s.T_left[a:b],
@@ -114,24 +135,10 @@ def _slice(s: Steps, a: int, b: int, chunk: Chunk) -> Steps:
         widths=s.widths[a:b],
         look_at=None if s.look_at is None else s.look_at[a:b],
         T_head=None if s.T_head is None else s.T_head[a:b],
-        rgb=chunk.rgb,
-        pointmaps=chunk.pointmaps,
-        frame_index=chunk.frame_index,
+        rgb=rgb,  # type: ignore[arg-type]
+        pointmaps=pointmaps,  # type: ignore[arg-type]
+        frame_index=index,
     )
-
-
-def chunk_bounds(plan: EpisodePlan, cfg: IngestConfig) -> list[tuple[int, int]]:
-    """Chunks of at least ``chunk_s`` and three keyframe intervals of the sparsest video (seek cost)."""
-    n = plan.t.size
-    gop = 1
-    for s in plan.streams:
-        if s.video.key_pts.size > 1:
-            gop = max(gop, int(np.median(np.diff(s.video.key_pts)) * s.video.time_base * cfg.fps))
-        elif s.video.key_pts.size <= 1:
-            gop = max(gop, n)
-    # bounded memory: a video with (almost) no keyframes re-decodes from its last keyframe per chunk instead
-    size = min(max(int(cfg.chunk_s * cfg.fps), 3 * gop), int(MAX_CHUNK_S * cfg.fps))
-    return [(a, min(n, a + size)) for a in range(0, n, size)]
 
 
 def meta_for(plan: EpisodePlan, cfg: IngestConfig, origin: str = "human") -> EpisodeMeta:
@@ -165,6 +172,79 @@ def _opt_float(v: object) -> float | None:
     return None if v is None else float(v)  # type: ignore[arg-type]
 
 
+def _task_frames(cfg: IngestConfig) -> tuple[int, int]:
+    """(frames per task, at most), from ``chunk_s`` and ``MAX_CHUNK_S``."""
+    n = max(1, round(cfg.chunk_s * cfg.fps))
+    return n, max(n, round(MAX_CHUNK_S * cfg.fps))
+
+
+@dataclass
+class Speculation:
+    """Main-video tasks started while the episode's plan was still running (``speculate``): every frame of
+    whole GOPs from each video's start (which of them the steps show is in the plan)."""
+
+    videos: dict[str, video.VideoInfo]
+    futures: list[tuple[FrameTask, Future]] = field(default_factory=list)
+
+    def covered(self) -> dict[str, int]:
+        """camera -> the video frames 0 .. n-1 these tasks produce."""
+        out: dict[str, int] = {}
+        for t, _ in self.futures:
+            out[t.camera] = max(out.get(t.camera, 0), int(t.sources[-1]) + 1)
+        return out
+
+    def matches(self, plan: EpisodePlan) -> bool:
+        """The plan read the same videos (frame counts and keyframes) as the probe these tasks were cut from."""
+        return all(
+            s.camera in self.videos
+            and np.array_equal(self.videos[s.camera].pts, s.video.pts)
+            and np.array_equal(self.videos[s.camera].key_pts, s.video.key_pts)
+            for s in plan.streams
+        )
+
+    def cancel(self) -> None:
+        for _, f in self.futures:
+            f.cancel()  # the ones already running finish in the pool; their frames are dropped
+
+
+def speculate(
+    d: Demonstration, cfg: IngestConfig, pool: ProcessPoolExecutor | None, plan: Future | None
+) -> Speculation | None:
+    """While ``d``'s plan runs in one worker, keep the other workers decoding its main videos from the start:
+    whole GOPs, interleaved across the videos (``frames.speculative_runs``), at most ``2 * workers + 2`` tasks
+    (their memory, and the work lost when QA rejects the episode). None without a pool of >= 2 workers, when
+    the plan is already done, or when a video cannot be probed (the plan reports it)."""
+    w = _workers(cfg)
+    if pool is None or plan is None or w < 2 or plan.done():
+        return None
+    videos: dict[str, video.VideoInfo] = {}
+    for side, cam in CAMERAS.items():
+        if side not in d.sides:
+            return None
+        try:
+            videos[cam] = video.probe(recording_files(d.sides[side])["rgb"])
+        except InputError:
+            return None
+    task_frames, max_frames = _task_frames(cfg)
+    todo = iter(speculative_runs(videos, task_frames, max_frames))
+    codec = ImageCodec(cfg.image_codec) if cfg.encode_in == "workers" else None
+    no_steps = np.zeros(0, dtype=np.int64)
+    res = {cam: cfg.head_res if cam == "head" else cfg.wrist_res for cam in videos}
+    spec = Speculation(videos)
+    while not plan.done():
+        running = [f for _, f in spec.futures if not f.done()]
+        while len(running) < w and len(spec.futures) < 2 * w + 2:  # the idle workers, and one queued
+            t = next(todo, None)
+            if t is None:
+                break
+            stream = StreamPlan(t.camera, videos[t.camera], no_steps, res[t.camera])
+            f = pool.submit(render_task, t, stream, cfg.pointmap_res, _threads(cfg), codec)
+            spec.futures.append((t, f))
+            running.append(f)
+        wait([plan, *running], return_when=FIRST_COMPLETED)
+    return spec
+
+
 def write_plan(
     writer: DatasetWriter,
     plan: EpisodePlan,
@@ -174,57 +254,114 @@ def write_plan(
     *,
     replace: bool = False,
     cpu_s: dict[str, float] | None = None,
+    spec: Speculation | None = None,
 ) -> int:
-    """Decode (and, with ``encode_in="workers"``, compress) chunks in the pool and append them in order
-    (``replace``: the episode replaces the dataset's episode of that name); returns its steps. ``cpu_s``
-    accumulates the process CPU seconds per stage (decode, pointmap, encode in the workers; write: the
-    appends in this process, which include the compression with ``encode_in="writer"``)."""
+    """Produce the episode's frames as pool tasks (``frames.frame_tasks``: per camera, whole GOPs, decoded,
+    resized and, with ``encode_in="workers"``, compressed in the task) and append the steps in order as soon
+    as every frame they show has arrived (``replace``: the episode replaces the dataset's episode of that
+    name); returns its steps. At most ``2 * workers + 2`` tasks are in flight or waiting to be appended
+    (bounded memory). ``spec``: tasks started before the plan was known (``speculate``); the frames of theirs
+    that steps show are used, the rest dropped. ``cpu_s`` accumulates the process CPU seconds per stage
+    (decode, pointmap, encode in the workers; write: the appends in this process, which include the
+    compression with ``encode_in="writer"``)."""
     low = plan_steps(plan)
-    bounds = chunk_bounds(plan, cfg)
+    n = plan.t.size
+    if spec is not None and not spec.matches(plan):
+        spec.cancel()
+        spec = None
+    asm = Assembler(plan.streams)
+    ahead = max(2 * _workers(cfg) + 2, len(asm.numbers) + 2)  # > one task per key covering the next step
+    covered = spec.covered() if spec is not None else None
+    tasks = frame_tasks(plan.streams, *_task_frames(cfg), covered=covered, tail=ahead if pool is not None else 0)
+    stream = {s.camera: s for s in plan.streams}
     threads = _threads(cfg)
     codec = ImageCodec(cfg.image_codec) if cfg.encode_in == "workers" else None
     cpu = cpu_s if cpu_s is not None else {}
-    inflight: deque[Future] = deque()
-    it = iter(bounds)
+    queue = iter(tasks)
+    pending: set[Future] = set()
+    unappended: list[tuple[str, int]] = []  # (key, end) of results received and not wholly appended
+    speculative: dict[Future, FrameTask] = {}
+    if spec is not None:
+        shown = {s.camera: distinct_sources(s.frame_for_step)[1] for s in plan.streams}
+        speculative = {f: t for t, f in spec.futures}
+        pending.update(speculative)
+
+    def add(r: TaskResult | None, cpu_s: dict[str, float]) -> None:
+        for k, v in cpu_s.items():
+            cpu[k] = cpu.get(k, 0.0) + v
+        if r is not None:
+            asm.add(r)
+            unappended.append((r.key, r.first + len(r.frames)))
 
     def submit() -> bool:
-        ab = next(it, None)
-        if ab is None:
+        t = next(queue, None)
+        if t is None:
             return False
-        args = (plan.streams, ab[0], ab[1], plan.pointmap_res, threads, codec)
+        args = (t, stream[t.camera], plan.pointmap_res, threads, codec)
         if pool is None:
-            f: Future = Future()
-            f.set_result(render_chunk(*args))
+            r = render_task(*args)
+            add(r, r.cpu_s)
         else:
-            f = pool.submit(render_chunk, *args)
-        f.ab = ab  # type: ignore[attr-defined]
-        inflight.append(f)
+            pending.add(pool.submit(render_task, *args))
         return True
 
-    for _ in range(_workers(cfg) + 1):
-        if not submit():
-            break
-    with writer.open_episode(meta_for(plan, cfg), replace=replace) as app:
-        while inflight:
-            f = inflight.popleft()
-            chunk: Chunk = f.result()
-            a, b = f.ab  # type: ignore[attr-defined]
-            submit()
-            for k, v in chunk.cpu_s.items():
-                cpu[k] = cpu.get(k, 0.0) + v
-            t0 = time.process_time()
-            app.append(_slice(low, a, b, chunk))
-            cpu["write"] = cpu.get("write", 0.0) + time.process_time() - t0
-            if bar is not None:
-                bar.update(b - a)
-    return plan.t.size
+    a = 0
+    try:
+        with writer.open_episode(meta_for(plan, cfg), replace=replace) as app:
+            while a < n:
+                while len(pending) + len(unappended) < ahead and submit():
+                    if pool is None:
+                        break  # inline: one task, then append what it completed
+                if pending:
+                    done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                    for f in done:
+                        pending.discard(f)
+                        r = f.result()
+                        t = speculative.pop(f, None)
+                        add(r if t is None else select(r, t.sources, shown[t.camera]), r.cpu_s)
+                b = asm.ready_steps()
+                if b > a:
+                    t0 = time.process_time()
+                    frames, index = asm.take(a, b)
+                    app.append(_slice(low, a, b, frames, index))
+                    cpu["write"] = cpu.get("write", 0.0) + time.process_time() - t0
+                    if bar is not None:
+                        bar.update(b - a)
+                    a = b
+                    unappended[:] = [(k, e) for k, e in unappended if asm.given(k) < e]
+                elif not pending and not submit():
+                    raise RuntimeError(f"{plan.name}: frames for step {a} were never produced (a bug)")
+    finally:
+        for f in pending:
+            f.cancel()  # an error: the queued tasks of this episode are not run
+    return n
+
+
+#: What a worker runs: imported once in the forkserver (~0.6 CPU-s: scipy, cv2, av, zarr codecs), not per worker
+WORKER_MODULES = ["hommi.data.ingest.human", "hommi.data.ingest.frames"]
+
+
+def mp_context() -> mp.context.BaseContext:
+    """The workers' start method: forkserver with ``WORKER_MODULES`` preloaded, so each pool's workers start
+    as forks of a process that has imported them (a pool per ingest call, the benchmark's several, costs no
+    imports after the first). The preload applies if the forkserver is not running yet."""
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(WORKER_MODULES)
+    return ctx
+
+
+def _start_forkserver(cfg: IngestConfig) -> None:
+    """Start the forkserver (it imports ``WORKER_MODULES``) while this process discovers and fingerprints."""
+    if _workers(cfg) > 1:
+        mp_context()
+        forkserver.ensure_running()
 
 
 def _pool(cfg: IngestConfig) -> ProcessPoolExecutor | None:
     w = _workers(cfg)
     if w <= 1:
         return None
-    return ProcessPoolExecutor(max_workers=w, mp_context=mp.get_context("forkserver"))
+    return ProcessPoolExecutor(max_workers=w, mp_context=mp_context())
 
 
 def ingest(
@@ -240,6 +377,7 @@ def ingest(
     if out.resolve().is_relative_to(src.resolve()):
         raise ValueError(f"{out}: the dataset must not be written inside the source folder {src}")
     t0 = time.perf_counter()
+    _start_forkserver(cfg)
     disc = discover(src)
     existing = existing_episodes(out)
     results: list[EpisodeResult] = []
@@ -302,20 +440,27 @@ def ingest(
                 submit_plan()
                 t1 = time.perf_counter()
                 kept = [KEPT] if d.prefix in changed else []
+                spec = speculate(d, cfg, pool, f)  # the idle workers decode while the plan runs
                 try:
                     plan = f.result() if f is not None else plan_demonstration(d, cfg, root=src)
                 except (InputError, DatasetError) as e:
+                    if spec is not None:
+                        spec.cancel()
                     results.append(EpisodeResult(d.prefix, "error", [str(e), *kept], seconds=time.perf_counter() - t1))
                     log.error("%s", e)
                     pbar.update(1)
                     continue
                 except Exception as e:  # a bug or an unforeseen input: reported with the demo, the others go on
+                    if spec is not None:
+                        spec.cancel()
                     msg = f"{d.prefix}: unexpected {type(e).__name__}: {e}"
                     results.append(EpisodeResult(d.prefix, "error", [msg, *kept], seconds=time.perf_counter() - t1))
                     log.exception("%s", msg)
                     pbar.update(1)
                     continue
                 if not plan.accepted:
+                    if spec is not None:
+                        spec.cancel()
                     removed = []
                     if d.prefix in changed:
                         open_writer().delete_episode(d.prefix)
@@ -331,7 +476,9 @@ def ingest(
                     continue
                 cpu = {"plan": plan.cpu_s}
                 try:
-                    n = write_plan(open_writer(), plan, cfg, pool, bar, replace=d.prefix in changed, cpu_s=cpu)
+                    n = write_plan(
+                        open_writer(), plan, cfg, pool, bar, replace=d.prefix in changed, cpu_s=cpu, spec=spec
+                    )
                 except (InputError, DatasetError) as e:
                     results.append(
                         EpisodeResult(d.prefix, "error", [str(e), *kept], plan, seconds=time.perf_counter() - t1)

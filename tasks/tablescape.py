@@ -29,9 +29,9 @@ import numpy as np
 
 from common.geometry import make_T, pose7_to_T
 from tasks.hands import Hands, clear_back
-from tasks.navigation import Rect
+from tasks.navigation import Rect, path_clear
 from tasks.plan import HandEyePlan, Limits, PlanBuilder, start_keyframe
-from tasks.pose2 import Pose2
+from tasks.pose2 import Pose2, wrap
 from tasks.scene_state import ROBOT_TCP_LEFT, ROBOT_TCP_RIGHT, SceneState, Verdict
 
 NAME = "tablescape"
@@ -131,6 +131,37 @@ RELEASE_ANGLE = math.radians(115.0)
 ARC_STEPS = 6
 
 
+#: A base displacement with at most this sideways component (m, in the start base's frame) is driven directly.
+APPROACH_MAX_SLIDE = 0.03
+#: A displacement that would need a larger turn toward it (rad) is driven directly as well: a mostly sideways
+#: displacement (little forward travel) is shorter to slide than to turn for.
+APPROACH_MAX_TURN = math.radians(60.0)
+
+
+def _approach_legs(start: Pose2, goal: Pose2, obstacles: list[Rect]) -> list[Pose2]:
+    """The approach as a human walks it: turn toward the grasp pose, drive straight (forward or backward,
+    whichever turns less), turn to the grasp yaw. Driven directly (one segment that slides and drives at once),
+    the tablescape WBC's base (current-posture weights 5000, CoM-over-base coupling mostly forward) follows the
+    forward part but leaves most of the sideways part to the arms: for seed 7 (14 cm forward, 10 cm sideways)
+    the base ended 8 cm beside the plan, the hands' targets 5.5 cm inward of their nominal offsets, the left
+    upper arm at the chest proxy's d_safe, and the collision guard slowed the arms through the grasp descent
+    (28 mm tracking p95). With the turn first the drive leg carries the base all the way (the WBC realises
+    little of the turns themselves; the arms take them). Direct when the slide is small, when the turn would be
+    large (a mostly sideways move) or when a leg is not clear of the table."""
+    d = start.local(goal.x, goal.y)
+    if abs(float(d[1])) <= APPROACH_MAX_SLIDE:
+        return [goal]
+    heading = math.atan2(goal.y - start.y, goal.x - start.x)
+    if abs(wrap(heading - start.yaw)) > math.pi / 2:
+        heading = wrap(heading + math.pi)  # drive backward
+    if abs(wrap(heading - start.yaw)) > APPROACH_MAX_TURN:
+        return [goal]
+    legs = [Pose2(start.x, start.y, heading), Pose2(goal.x, goal.y, heading), goal]
+    if all(path_clear(a, b, obstacles, MARGIN_GRASP) for a, b in zip([start, *legs[:-1]], legs, strict=True)):
+        return legs
+    return [goal]
+
+
 def expert_plan(initial: SceneState, t0_ns: int, limits: Limits | None = None) -> HandEyePlan:
     """The whole episode's hand-eye motion from the scene as it was at the episode's start."""
     lim = limits or Limits()
@@ -159,7 +190,8 @@ def expert_plan(initial: SceneState, t0_ns: int, limits: Limits | None = None) -
         out[:3, 3] += d * T[:3, 2]
         return out
 
-    b.move("approach", base=grasp_base, look_at=mid)
+    for leg in _approach_legs(b.last.base, grasp_base, obstacles):
+        b.move("approach", base=leg, look_at=mid)
     grip_l, grip_r = tcp(knobs[0], R_l), tcp(knobs[1], R_r)
     b.move("approach", world_left=above(grip_l, 0.1), world_right=above(grip_r, 0.1), widths=(OPEN_W, OPEN_W))
     b.move("grasp", world_left=grip_l, world_right=grip_r)

@@ -34,6 +34,11 @@ def test_the_expert_solves_the_scene_in_physics(scene: str) -> None:
         # 17) (tasks.plan: Limits.hand_world_mps and Limits.base_mps2)
         ("tablescape", 11),
         ("tablescape", 17),
+        # the approach slid the base 10 cm sideways while driving 14 cm forward: the WBC's base followed the
+        # forward part only, the hands reached 5.5 cm inward, the left upper arm met the chest proxy and the
+        # collision guard slowed the arms through the grasp descent (28 mm p95); now it turns, drives, turns
+        # (tasks.tablescape._approach_legs)
+        ("tablescape", 7),
     ],
 )
 def test_seeds_that_failed_once_stay_solved(scene: str, seed: int) -> None:

@@ -189,22 +189,20 @@ async def run(rt: Runtime, cfg: ExecBridgeConfig) -> None:
             # Lockstep: the reply is due at sent + latency; wait for it so the run is deterministic.
             fl = bridge.in_flight
             if rt.clock.lockstep and fl is not None and now >= fl.sent_ns + lat_ns and bridge.alive:
-                # wait for the reply, but not past a liveliness change (a server gone mid-request). Only the reply
-                # that answers the in-flight request ends the wait: a late one (the last request of the episode
-                # before a reset, answered after it) or a forged one is counted and the wait goes on, else the
-                # real reply would land at a wall-clock-dependent later tick.
+                # Wait for the reply, but not past a liveliness change (a server gone mid-request flushes the
+                # request). Only what changes the request's fate ends the wait, never a wall-clock accident: a late
+                # reply (the last request of the episode before a reset, answered after it) or a forged one is
+                # counted and the wait goes on, and so does a liveliness event that changes nothing (a repeated
+                # "alive"); otherwise the real reply would land at a wall-clock-dependent later tick.
                 deadline = loop.time() + cfg.lockstep_reply_timeout_s
-                while bridge.in_flight is fl:
-                    try:
+                while bridge.in_flight is fl and bridge.alive:
+                    with contextlib.suppress(TopicTimeout):
                         bridge.on_reply(await replies.get(timeout=0.01), now)
-                    except TopicTimeout:
-                        if not live_events.empty():
-                            break
-                    if bridge.in_flight is fl and loop.time() >= deadline:
+                    while not live_events.empty():
+                        await handle_live(live_events.get_nowait(), now)
+                    if bridge.in_flight is fl and bridge.alive and loop.time() >= deadline:
                         rt.count("lockstep_reply_timeouts")
                         break
-                while not live_events.empty():
-                    await handle_live(live_events.get_nowait(), now)
             if not rt.clock.lockstep or fl is None or now >= fl.sent_ns + lat_ns:
                 while (chunk := replies.take()) is not None:
                     bridge.on_reply(chunk, now)

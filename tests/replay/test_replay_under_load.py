@@ -11,6 +11,7 @@ import subprocess
 import sys
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -48,5 +49,16 @@ def test_golden_and_replay_are_bit_identical_with_every_core_busy(tmp_path: Path
         xg, xr = getattr(g, name), getattr(r, name)
         common = set(xg) & set(xr)
         assert len(common) >= 0.95 * len(xg), name
-        assert all(xg[k][1] == xr[k][1] for k in common), f"{name} differ golden vs replay under load"
+        differ = sorted(k for k in common if xg[k][1] != xr[k][1])
+        assert not differ, f"{name} differ golden vs replay under load: {_first_difference(xg, xr, differ)}"
     assert_identical_commands("golden vs replay under load", g, r)
+
+
+def _first_difference(xg: dict[Any, Any], xr: dict[Any, Any], differ: list[Any]) -> str:
+    """Which messages differ and, for the first, each differing field (golden | replay): what CI prints, so a rare
+    failure can be read without the run's files."""
+    k = differ[0]
+    a, b = xg[k][0], xr[k][0]
+    names = [f for f in type(a).model_fields if repr(getattr(a, f)) != repr(getattr(b, f))]
+    fields = "; ".join(f"{f}: {getattr(a, f)!r:.300} | {getattr(b, f)!r:.300}" for f in names)
+    return f"{len(differ)} of {len(xg)} (keys {differ[:5]}); first {k}: {fields}"

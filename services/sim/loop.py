@@ -65,6 +65,7 @@ class SimLoop:
         for cam in CAPTURE_CAMERAS:
             if getattr(self.cfg.cameras, cam).enabled:
                 self.render_history[cam] = deque(maxlen=200)
+        self.schedules: dict[str, CameraSchedule] = {}
         self._start_episode()
 
     def _start_episode(self) -> None:
@@ -73,8 +74,8 @@ class SimLoop:
         self._next_status_ns = p.t_ns
         self.last_success: bool | None = None
         self._initial = _snapshot(p.initial_state)
-        old = getattr(self, "schedules", {})
-        self.schedules: dict[str, CameraSchedule] = {}
+        old = self.schedules
+        self.schedules = {}
         for i, cam in enumerate(CAPTURE_CAMERAS):
             c = getattr(self.cfg.cameras, cam)
             if c.enabled:

@@ -139,7 +139,12 @@ class SimService:
         so skipping on it made a lockstep run depend on timing (a remote bridge's first request saw a missing
         frame in one run and not in another)."""
         out = self._cam_out.get((cam, kind))
-        return out is not None and (self.lockstep or out.matched)
+        return out is not None and self._sends(out)
+
+    def _sends(self, out: Outbox[Any]) -> bool:
+        """Whether a camera publisher's frames go out: in lockstep always (see ``_wanted``), in real time only
+        while it is matched. Rendering, sending and the Clock's naming of a frame all use this one rule."""
+        return self.lockstep or out.matched
 
     def _camera_streams(self) -> dict[str, tuple[str, ...]]:
         assert self.plant is not None and self.loop is not None
@@ -175,7 +180,7 @@ class SimService:
             self._put(self._objects_out, tick.objects)
         for kind, frame in tick.frames:
             out = self._cam_out[(frame.camera_id, kind)]
-            if out.matched:  # a stream nobody listens to (e.g. head depth) is neither encoded nor sent
+            if self._sends(out):  # real time: a stream nobody listens to (e.g. head depth) is neither encoded nor sent
                 self._put(out, frame)
             else:
                 self.rt.count(f"frames_unsubscribed_{frame.camera_id}_{kind}")
@@ -201,7 +206,7 @@ class SimService:
             out[self._objects_out.key] = tick.objects.seq
         for kind, frame in tick.frames:
             o = self._cam_out[(frame.camera_id, kind)]
-            if o.matched:
+            if self._sends(o):
                 out[o.key] = max(frame.seq, out.get(o.key, -1))
         return out
 

@@ -64,19 +64,22 @@ class Participant:
     done: asyncio.Event = field(default_factory=asyncio.Event)
 
 
-def fake_wbc(record: Participant, ticks: int) -> object:
+def fake_wbc(record: Participant, ticks: int, cameras: bool = True) -> object:
+    """``cameras=False``: subscribes to no camera stream (as the WBC itself does)."""
+
     async def main(rt: Runtime, cfg: ServiceConfig) -> None:
         k = rt.keys
         state = rt.subscribe("state", k.robot_state, RobotState, Stream.STATE)
         rt.subscribe("clock_spy", k.clock, Clock, Stream.CLOCK, on_message=record.clocks.append)
         rt.subscribe("objects", k.sim_objects, SceneObjects, Stream.SIM_OBJECTS)  # privileged, in Clock.seqs too
-        for kind in ("rgb", "depth"):
+        for kind in ("rgb", "depth") if cameras else ():
             rt.subscribe(
                 f"head_{kind}", k.camera("head", kind), CameraFrame, Stream.CAMERA, on_message=record.frames.append
             )
-        rt.subscribe(
-            "wrist_rgb", k.camera("wrist_left", "rgb"), CameraFrame, Stream.CAMERA, on_message=record.frames.append
-        )
+        if cameras:
+            rt.subscribe(
+                "wrist_rgb", k.camera("wrist_left", "rgb"), CameraFrame, Stream.CAMERA, on_message=record.frames.append
+            )
         out = rt.publisher("command", k.robot_command, RobotCommand, Stream.COMMAND)
         q0 = None
         async for tick in rt.clock.ticker(STEP_NS):
@@ -169,6 +172,27 @@ async def test_lockstep_service_runs_are_bit_identical(port: int) -> None:
         for f in ("q", "dq", "base_pose", "base_velocity", "ee_left", "ee_right", "gripper_widths"):
             np.testing.assert_array_equal(getattr(x, f), getattr(y, f))
     assert a[-1].base_pose[0] != a[0].base_pose[0]  # it moved
+
+
+async def test_lockstep_sends_and_names_frames_nobody_subscribes_to(port: int) -> None:
+    """In lockstep every configured stream is rendered, sent and named in the Clock whether or not zenoh reports
+    a subscriber yet: matching is reported on zenoh's (wall-clock) schedule, so skipping on it made the frames a
+    late subscriber sees, and the Clock's seqs, depend on load. A failed run of the replay-under-load test had this
+    shape (issue 10)."""
+    rec = Participant()
+    with router(port):
+        async with running("sim", _sim_cfg(port), sim_run, clock_master=True) as sim_rt:
+            wcfg = ServiceConfig(clock="lockstep", zenoh=client_config(port), lockstep_timeout_s=20.0)
+            async with running("wbc", wcfg, fake_wbc(rec, 12, cameras=False)):  # type: ignore[arg-type]
+                await asyncio.wait_for(rec.done.wait(), 60)
+            counters = dict(sim_rt.counters)
+    keys = sim_rt.keys
+    cams = [keys.camera("head", "rgb"), keys.camera("head", "depth"), keys.camera("wrist_left", "rgb")]
+    named = {key: sorted({c.seqs[key] for c in rec.clocks if key in c.seqs}) for key in cams}
+    for key in cams:
+        assert len(named[key]) >= 2, (key, named)  # captured every 50 ms: seqs 0, 1 (and on) in 120 ms of sim time
+        assert named[key] == list(range(len(named[key]))), (key, named[key])
+    assert not any(k.startswith("frames_unsubscribed") for k in counters), counters
 
 
 async def test_late_participant_catches_up_from_the_republished_tick(port: int) -> None:

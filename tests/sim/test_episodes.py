@@ -5,6 +5,7 @@ robot-furniture contact count."""
 from __future__ import annotations
 
 import itertools
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -18,10 +19,23 @@ from tests.sim.conftest import command, sim_config
 OFF = CameraConfig(enabled=False)
 
 
+_open: list[SimPlant] = []
+
+
+@pytest.fixture(autouse=True)
+def _close_plants() -> Iterator[None]:
+    """Close every plant a test made: a renderer left to garbage collection is closed from the wrong thread."""
+    yield
+    while _open:
+        _open.pop().close()
+
+
 def _loop(scene: str = "laundry", seed: int = 0, cameras: bool = False) -> SimLoop:
     cams = None if cameras else CamerasConfig(head=OFF, wrist_left=OFF, wrist_right=OFF)
     cfg = sim_config(scene=scene, seed=seed, **({} if cams is None else {"cameras": cams}))
-    return SimLoop(SimPlant(cfg))
+    plant = SimPlant(cfg)
+    _open.append(plant)
+    return SimLoop(plant)
 
 
 def test_every_state_comes_with_the_privileged_scene_objects() -> None:

@@ -114,6 +114,10 @@ class Inbox(Generic[M]):
     ``latest``: one slot, a newer message replaces an unread one (counted as dropped).
     ``fifo``: a queue of ``depth``; overflow drops the oldest (counted).
     Undecodable or invalid payloads are counted as rejected and never reach the service.
+
+    ``on_thread``: ``on_message`` runs on zenoh's callback thread right after decoding and validation, without the
+    hop into the event loop (a request path that hands work straight to a worker thread). The callback must be
+    thread-safe and must not touch asyncio objects; such an inbox buffers nothing (``get`` is not for it).
     """
 
     def __init__(
@@ -125,7 +129,10 @@ class Inbox(Generic[M]):
         qos: QoS,
         on_message: Callable[[M], None] | None = None,
         seq_of: Callable[[M], int] | None = None,
+        on_thread: bool = False,
     ) -> None:
+        if on_thread and on_message is None:
+            raise ConfigError(f"inbox {name!r}: on_thread needs an on_message callback")
         self.rt = rt
         self.name = name
         self.key = key
@@ -143,6 +150,7 @@ class Inbox(Generic[M]):
         self._buffer = on_message is None
         self._event = asyncio.Event()
         self._on_message = on_message
+        self._on_thread = on_thread
         self._latest: M | None = None
 
     # zenoh callback thread ---------------------------------------------------------------------------
@@ -158,8 +166,30 @@ class Inbox(Generic[M]):
         except Exception as e:  # a bug in validation must not kill zenoh's thread
             loop.call_soon_threadsafe(self._reject, f"unexpected {type(e).__name__}: {e}")
             return
+        if self._on_thread:
+            self._deliver_here(msg)
+            return
         with contextlib.suppress(RuntimeError):  # loop closed between the check and the call
             loop.call_soon_threadsafe(self._deliver, msg)
+
+    def _deliver_here(self, msg: M) -> None:
+        """``on_thread``: deliver on this (zenoh callback) thread; one thread per subscriber, so the plain counters
+        below have one writer."""
+        self.received += 1
+        self.last_rx_ns = self.rt.clock.now_ns()
+        self._latest = msg
+        self.last_seq = max(self.last_seq, self._seq_of(msg))
+        try:
+            assert self._on_message is not None
+            self._on_message(msg)
+        except Exception as e:  # a bug in the service's callback must not kill zenoh's thread
+            with contextlib.suppress(RuntimeError):
+                self.rt.loop.call_soon_threadsafe(
+                    self.rt.error, f"{self.name}: callback failed: {type(e).__name__}: {e}"
+                )
+        if self.rt.cfg.clock == "lockstep":  # lockstep catch-up waits on seqs (event loop)
+            with contextlib.suppress(RuntimeError):
+                self.rt.loop.call_soon_threadsafe(self.rt._notify_seq)
 
     # event-loop thread -------------------------------------------------------------------------------
     def _reject(self, err: str) -> None:
@@ -313,6 +343,7 @@ class Runtime:
         self._seq_event = asyncio.Event()
         self._extra_health: list[Callable[[], dict[str, float]]] = []
         self._acked_step = -1
+        self._count_lock = threading.Lock()  # counters are bumped from worker and callback threads too
         self.clock: Clock
         self.clock_master = clock_master
         if clock_master:
@@ -346,10 +377,11 @@ class Runtime:
         on_message: Callable[[M], None] | None = None,
         seq_of: Callable[[M], int] | None = None,
         qos: QoS | None = None,
+        on_thread: bool = False,
     ) -> Inbox[M]:
         if name in self.inboxes:
             raise ConfigError(f"inbox {name!r} declared twice")
-        inbox: Inbox[M] = Inbox(self, name, key, schema, qos or self.qos[stream], on_message, seq_of)
+        inbox: Inbox[M] = Inbox(self, name, key, schema, qos or self.qos[stream], on_message, seq_of, on_thread)
         self._subs.append(self.session.declare_subscriber(key, inbox._callback))
         self.inboxes[name] = inbox
         return inbox
@@ -391,7 +423,9 @@ class Runtime:
 
     # ------------------------------------------------------------------------------------------ health
     def count(self, name: str, n: int = 1) -> None:
-        self.counters[name] = self.counters.get(name, 0) + n
+        """Bump a health counter (any thread)."""
+        with self._count_lock:
+            self.counters[name] = self.counters.get(name, 0) + n
 
     def error(self, text: str) -> None:
         """Record a service error (shows in health, fails ``make up``)."""
@@ -417,10 +451,14 @@ class Runtime:
             uptime_s=time.monotonic() - self.started_mono,
             t_ns=self.clock.now_ns(),
             streams={n: ib.health() for n, ib in list(self.inboxes.items())},
-            counters=dict(self.counters),
+            counters=self._counters_copy(),
             metrics=metrics,
             errors=list(self.errors),
         )
+
+    def _counters_copy(self) -> dict[str, int]:
+        with self._count_lock:
+            return dict(self.counters)
 
     def _on_health_query(self, query: zenoh.Query) -> None:
         # Runs on a zenoh thread and reads plain counters, so it answers even while the loop is busy.
@@ -565,6 +603,17 @@ def exit_now(rc: int) -> NoReturn:
     with contextlib.suppress(Exception):
         sys.stderr.flush()
     os._exit(rc)
+
+
+def freeze_gc() -> None:
+    """After start-up (imports, models built, warm-up done): collect once, then move every surviving object to
+    the permanent generation (``gc.freeze``), so that later full collections scan only what the service allocates
+    while it runs instead of every module, model and schema loaded at start-up (a full collection then is a
+    latency spike on the request path). Thresholds stay Python's."""
+    import gc
+
+    gc.collect()
+    gc.freeze()
 
 
 def thread_name() -> str:

@@ -173,3 +173,26 @@ async def test_a_frame_that_never_arrives_is_a_clear_missing_frames_reply() -> N
             assert r.status == "missing_frames" and r.actions.shape[0] == 0 and waited >= 0.14
             assert "rgb/head seq [8] never arrived (the server holds 7..7)" in r.error
             assert b.calls == []  # the backend never saw it
+
+
+def test_store_hands_windows_as_views_that_later_frames_never_overwrite() -> None:
+    from services.policy_server.frames import BLOCK
+
+    st = FrameStore(SPEC, max_frames=64, steps=2)
+    held = []
+    for s in range(3 * BLOCK + 1):  # across block boundaries: every consecutive pair is still one view
+        assert st.add(pf(s)) is None
+        if s >= 1:
+            obs = streamed(s, [s - 1, s])
+            w = st.fill(obs, st.take(obs)).rgb["head"]
+            assert w[:, 0, 0, 0].tolist() == [s - 1, s] and w.base is not None and not w.flags.writeable
+            held.append((s, w))
+    for s in range(3 * BLOCK + 1, 6 * BLOCK):  # many more frames: a view taken earlier keeps its pixels
+        st.add(pf(s))
+    assert all(w[:, 0, 0, 0].tolist() == [s - 1, s] for s, w in held)
+    # evenly spaced arrivals are a strided view; frames in another order are stacked (a copy), same pixels
+    obs = streamed(99, [6 * BLOCK - 5, 6 * BLOCK - 3])
+    assert st.fill(obs, st.take(obs)).rgb["head"][:, 0, 0, 0].tolist() == [6 * BLOCK - 5, 6 * BLOCK - 3]
+    obs = streamed(100, [6 * BLOCK - 1, 6 * BLOCK - 2])
+    w = st.fill(obs, st.take(obs)).rgb["head"]
+    assert w[:, 0, 0, 0].tolist() == [6 * BLOCK - 1, 6 * BLOCK - 2] and not w.flags.writeable

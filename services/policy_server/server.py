@@ -34,7 +34,7 @@ from common.action_layout import ACTION_DIM
 from common.errors import HommiError
 from common.keys import Stream
 from common.schemas import ActionChunk, ObservationWindow, PolicyFrame, PolicyMeta
-from common.service import Outbox, Runtime, freeze_gc, reply_with
+from common.service import GcPauses, Outbox, Runtime, freeze_gc, reply_with
 from common.stats import Window
 from services.policy_server.backend import PolicyBackend, make_backend
 from services.policy_server.config import PolicyServerConfig
@@ -398,6 +398,7 @@ async def run(rt: Runtime, cfg: PolicyServerConfig) -> None:
             await loop.run_in_executor(server.pool, backend.warmup)
             rt.metrics["warmup_s"] = time.monotonic() - t0
         freeze_gc()
+        rt.add_health_metrics(GcPauses().metrics)
         ready = True
         rt.state = "ready"
         rt.declare_live()

@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import gc
 import logging
 import os
 import signal
@@ -180,8 +181,7 @@ class Inbox(Generic[M]):
         self._latest = msg
         self.last_seq = max(self.last_seq, self._seq_of(msg))
         try:
-            assert self._on_message is not None
-            self._on_message(msg)
+            self._on_message(msg)  # type: ignore[misc]  # on_thread requires it (checked in __init__)
         except Exception as e:  # a bug in the service's callback must not kill zenoh's thread
             with contextlib.suppress(RuntimeError):
                 self.rt.loop.call_soon_threadsafe(
@@ -611,8 +611,6 @@ def freeze_gc() -> None:
     while it runs instead of every module, model and schema loaded at start-up (measured on the 2-core VM under
     load ~10: a full collection of ~72k start-up objects took 57 ms, after ``freeze`` 0.003 ms). Thresholds stay
     Python's."""
-    import gc
-
     gc.collect()
     gc.freeze()
 
@@ -622,8 +620,6 @@ class GcPauses:
     the longest pause, so a latency spike can be told from a GC pause."""
 
     def __init__(self) -> None:
-        import gc
-
         self.counts = [0, 0, 0]
         self.max_ms = 0.0
         self.total_ms = 0.0

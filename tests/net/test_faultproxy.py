@@ -89,7 +89,9 @@ def test_latency_with_jitter_stays_in_bounds_and_keeps_byte_order(sink: Sink) ->
             arrivals.append(t)
         pos += len(d)
     lat = [(a - s) * 1e3 for a, (s, _) in zip(arrivals, sent, strict=True)]
-    assert min(lat) >= 29.0 and max(lat) < 150.0  # upper bound loose: a loaded 2-core machine
+    # never early; the upper bound only catches a proxy that holds data back (a receiver thread on a loaded
+    # 2-core machine woke 170 ms late once at load 10: the proxy's own accounting above bounds the delay it adds)
+    assert min(lat) >= 29.0 and max(lat) < 1000.0
     assert max(lat) - min(lat) > 15.0  # the jitter is really there
 
 

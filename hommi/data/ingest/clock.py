@@ -31,8 +31,8 @@ class OffsetEstimate:
         }
 
 
-def _velocity(t: np.ndarray, p: np.ndarray, grid: np.ndarray) -> np.ndarray:
-    v = np.gradient(p, t, axis=0)
+def _at(t: np.ndarray, v: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """(len(grid), 3) velocities ``v`` (at times ``t``) interpolated at ``grid``."""
     return np.stack([np.interp(grid, t, v[:, k]) for k in range(3)], axis=-1)
 
 
@@ -46,19 +46,23 @@ def estimate_offset(
     max_lag_s: float,
     step_s: float = 0.001,
 ) -> tuple[float, float]:
-    """(offset_s, peak correlation) of a phone's positions ``p`` (n, 3) at its times ``t`` against the reference."""
+    """(offset_s, peak correlation) of a phone's positions ``p`` (n, 3) at its times ``t`` against the reference.
+    The phone's velocity (``np.gradient`` over its whole track) is computed once and only interpolated per lag
+    (it does not depend on the lag: the same numbers as differentiating at every lag, ~500x less work)."""
     start = max(t_ref[0], t[0]) + max_lag_s
     end = min(start + window_s, min(t_ref[-1], t[-1]) - max_lag_s)
     if end - start < 0.5:
         return 0.0, 0.0
     grid = np.arange(start, end, 1.0 / 240.0)
-    a = _velocity(t_ref, p_ref, grid)
+    a = _at(t_ref, np.gradient(p_ref, t_ref, axis=0), grid)
     a = a - a.mean(axis=0)
     na = np.linalg.norm(a)
     lags = np.arange(-max_lag_s, max_lag_s + step_s / 2, step_s)
+    v = np.gradient(p, t, axis=0)
+    every = _at(t, v, (grid[None, :] + lags[:, None]).ravel()).reshape(lags.size, grid.size, 3)  # one interp
     scores = np.empty(lags.size)
-    for i, lag in enumerate(lags):
-        b = _velocity(t, p, grid + lag)
+    for i in range(lags.size):
+        b = every[i]
         b = b - b.mean(axis=0)
         nb = np.linalg.norm(b)
         scores[i] = float(np.sum(a * b) / (na * nb)) if na > 0 and nb > 0 else 0.0

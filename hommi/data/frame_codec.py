@@ -10,11 +10,13 @@ Numpy + numcodecs/imagecodecs only (no zarr): worker processes import it.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import contextlib
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
 import numcodecs
+import numcodecs.blosc
 import numpy as np
 from imagecodecs.numcodecs import Jpeg, Jpegxl, register_codecs
 
@@ -37,12 +39,29 @@ class ImageCodec:
         return Jpegxl(level=self.quality, lossless=False, numthreads=1)
 
 
-POINTMAP_CODEC = numcodecs.Blosc(cname="zstd", clevel=5, shuffle=numcodecs.Blosc.BITSHUFFLE)
+#: Pointmaps: Blosc zstd + bitshuffle, one level per dataset (its ``pointmap_codec`` attribute, ``store``). New
+#: datasets get ``POINTMAP_CLEVEL``; datasets written before the setting existed (and the authors') store
+#: ``LEGACY_POINTMAP_CLEVEL`` and keep it when appended to. Readers take the codec from each array's metadata,
+#: so every level reads the same (the compression is lossless: the decoded float16 maps are identical).
+POINTMAP_CLEVEL = 2
+LEGACY_POINTMAP_CLEVEL = 5
 
 
-def codec_for(kind: FrameKind, image_codec: ImageCodec) -> numcodecs.abc.Codec:
-    """The codec a dataset written with ``image_codec`` uses for frames of ``kind``."""
-    return image_codec.make() if kind == "rgb" else POINTMAP_CODEC
+def pointmap_codec(clevel: int = POINTMAP_CLEVEL) -> numcodecs.Blosc:
+    """The pointmap codec at ``clevel`` (1-9: zstd's speed / size trade-off)."""
+    if not 1 <= int(clevel) <= 9:
+        raise ValueError(f"pointmap Blosc zstd level {clevel} is not in 1..9")
+    return numcodecs.Blosc(cname="zstd", clevel=int(clevel), shuffle=numcodecs.Blosc.BITSHUFFLE)
+
+
+POINTMAP_CODEC = pointmap_codec()  # what a new dataset stores unless asked for another level
+
+
+def codec_for(
+    kind: FrameKind, image_codec: ImageCodec, pointmap: numcodecs.abc.Codec = POINTMAP_CODEC
+) -> numcodecs.abc.Codec:
+    """The codec a dataset written with ``image_codec`` (and ``pointmap``) uses for frames of ``kind``."""
+    return image_codec.make() if kind == "rgb" else pointmap
 
 
 @dataclass(frozen=True)
@@ -82,8 +101,28 @@ def encode_frames(frames: np.ndarray, kind: FrameKind, codec: numcodecs.abc.Code
             raise FrameCodecError(
                 f"pointmap frames: {int(bad.sum())} hold NaN or inf (first {int(np.flatnonzero(bad)[0])})"
             )
-    chunks = tuple(bytes(codec.encode(np.ascontiguousarray(f))) for f in a)
+    with _deterministic(codec):
+        chunks = tuple(bytes(codec.encode(np.ascontiguousarray(f))) for f in a)
     return EncodedFrames(dict(codec.get_config()), tuple(int(x) for x in a.shape[1:]), STORED_DTYPE[kind], chunks)
+
+
+@contextlib.contextmanager
+def _deterministic(codec: numcodecs.abc.Codec) -> Iterator[None]:
+    """Blosc through its contextual API (a fresh compression context per call, one thread), not the global
+    threaded one: that reuses its zstd contexts across calls, and at zstd levels 1-3 the bytes then depend on
+    what the thread compressed before (measured: the same maps compressed in another order give other bytes;
+    levels 4-5 happened not to), so the dataset would differ with the task split and the worker count. The
+    contextual path is deterministic at every level, and keeps Blosc's threads off the pool's cores.
+    ``numcodecs.blosc.use_threads`` is numcodecs' process-wide switch: restored on exit."""
+    if not isinstance(codec, numcodecs.Blosc):
+        yield
+        return
+    old = numcodecs.blosc.use_threads
+    numcodecs.blosc.use_threads = False
+    try:
+        yield
+    finally:
+        numcodecs.blosc.use_threads = old
 
 
 def encode_rgb_frame(frame: np.ndarray, codec: numcodecs.abc.Codec) -> bytes:
@@ -111,6 +150,8 @@ def decode_chunk(codec: numcodecs.abc.Codec | None, raw: bytes, shape: Sequence[
 
 
 __all__ = [
+    "LEGACY_POINTMAP_CLEVEL",
+    "POINTMAP_CLEVEL",
     "POINTMAP_CODEC",
     "STORED_DTYPE",
     "EncodedFrames",
@@ -121,4 +162,5 @@ __all__ = [
     "decode_chunk",
     "encode_frames",
     "encode_rgb_frame",
+    "pointmap_codec",
 ]

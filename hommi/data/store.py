@@ -4,7 +4,8 @@ Layout, format version 2 (``DatasetWriter``; a directory ``*.zarr`` or a single 
 
     .zattrs                 {"format": "hommi-replay-buffer", "format_version": 2, "step_rate_hz": 60.0,
                              "n_rows": R, "frame_rows": {"rgb_head": F, ...}, "keys": {...},
-                             "n_episodes": E, "episodes": [EpisodeMeta...], "ranges": [[start, end], ...]}
+                             "n_episodes": E, "episodes": [EpisodeMeta...], "ranges": [[start, end], ...],
+                             "pointmap_codec": {"id": "blosc", "cname": "zstd", "clevel": 2, ...}}
     data/timestamp_ns       (R,)        int64
     data/tcp_left_pose7     (R, 7)      float64  x y z qw qx qy qz (``common.geometry`` pose7), robot TCP axes
     data/tcp_right_pose7    (R, 7)      float64
@@ -13,7 +14,7 @@ Layout, format version 2 (``DatasetWriter``; a directory ``*.zarr`` or a single 
     data/gripper_widths     (R, 2)      float64  [left, right] (m)
     data/look_at            (R, 3)      float64  optional: world frame (m)
     data/rgb_<camera>       (F,H,W,3)   uint8    stored frames, chunks (1,H,W,3), JPEG (``imagecodecs_jpeg``)
-    data/pointmap_head      (F,h,w,3)   float16  chunks (1,h,w,3), Blosc zstd-5 bitshuffle, camera frame
+    data/pointmap_head      (F,h,w,3)   float16  chunks (1,h,w,3), Blosc zstd (its level) bitshuffle, camera frame
     index/<frame key>       (R,)        int64    row of ``data/<frame key>`` shown at each step
 
 Episode ``e`` is the step rows ``ranges[e]``; its frames are ``data/<key>[index/<key>[start:end]]``. Rows and
@@ -40,10 +41,18 @@ interval must match it within 5 %.
 **Image codec.** JPEG q95 by default (``frame_codec.ImageCodec``): ~0.2 ms to encode a 224^2 frame against
 ~15 ms for the authors' JPEG-XL q99 (notes-data.md section 9), which is what keeps the ingest near the
 video-decode rate; JPEG also decodes ~5x faster in the loader. JPEG-XL (lossy, ``numthreads=1``) is available
-for writing and is always readable (the authors' files). **zarr 2.18** (not 3): the authors' format, and
-measured here 1.5-2.4x faster random frame reads (224^2 JPEG 0.46 vs 1.1 ms, 512^2 f16 Blosc 1.6 vs 2.9 ms,
-low-dim row 0.04 vs 0.22 ms); zarr 3 reads and writes the same v2 files (round trip tested), so a later move
-is a reader change.
+for writing and is always readable (the authors' files).
+
+**Pointmap codec.** Blosc zstd bitshuffle at one level per dataset, recorded in the root attribute
+``pointmap_codec`` when the dataset is created (``DatasetWriter(pointmap_codec=...)``; default
+``frame_codec.POINTMAP_CLEVEL``). A dataset written before the attribute existed stores zstd-5 (its pointmap
+arrays say so; the attribute is added at its next commit). A writer that names no codec uses the dataset's;
+one that names another fails on open (one zarr array has one codec; mixing levels would need a copy into a
+new dataset). Reading never depends on it: each array's metadata names its codec.
+
+**zarr 2.18** (not 3): the authors' format, and measured here 1.5-2.4x faster random frame reads (224^2 JPEG
+0.46 vs 1.1 ms, 512^2 f16 Blosc 1.6 vs 2.9 ms, low-dim row 0.04 vs 0.22 ms); zarr 3 reads and writes the same
+v2 files (round trip tested), so a later move is a reader change.
 
 ``Dataset`` reads both this layout and the authors' ``dataset.zarr.zip`` (``hommi.data.layouts``), validates
 keys, shapes, dtypes, finiteness and the frame index on open (naming the episode and key), keeps the low-dim
@@ -64,6 +73,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
+import numcodecs
 import numpy as np
 import zarr
 
@@ -85,6 +95,7 @@ READABLE_VERSIONS = (1, 2)
 STEP_RATE_TOLERANCE = 0.05
 LOWDIM_CHUNK_BYTES = 1 << 20
 INDEX_GROUP = "index"
+POINTMAP_CODEC_ATTR = "pointmap_codec"
 
 #: Low-dim keys: on-disk name -> (Steps field, trailing shape, dtype, required)
 LOWDIM: dict[str, tuple[str, tuple[int, ...], str, bool]] = {
@@ -255,6 +266,8 @@ class DatasetWriter:
 
     ``step_rate_hz`` is required to create a dataset and must equal the existing one otherwise. The first
     committed episode fixes the keys (cameras, optional fields) and frame shapes; later episodes must match.
+    ``pointmap_codec``: the pointmaps' codec of a new dataset (default ``POINTMAP_CODEC``); an existing
+    dataset keeps its own (``dataset_pointmap_codec``), and naming another is a ``DatasetError``.
     Use as a context manager: ``commit()`` on a clean exit, ``abort()`` on an exception.
     """
 
@@ -264,22 +277,26 @@ class DatasetWriter:
         *,
         step_rate_hz: float | None = None,
         image_codec: ImageCodec | None = None,
+        pointmap_codec: numcodecs.abc.Codec | None = None,
         overwrite: bool = False,
         dataset_info: Mapping[str, Any] | None = None,
     ) -> None:
         self.path = Path(path)
         self.codec = image_codec or ImageCodec()
+        self.pointmap_codec: numcodecs.abc.Codec = POINTMAP_CODEC
         self._lock = _Lock(Path(str(self.path) + ".lock"))
         self._lock.acquire()
         try:
-            self._open(step_rate_hz, overwrite, dict(dataset_info or {}))
+            self._open(step_rate_hz, overwrite, dict(dataset_info or {}), pointmap_codec)
         except BaseException:
             self._lock.release()
             raise
 
     # ------------------------------------------------------------------------------------------ setup
 
-    def _open(self, step_rate_hz: float | None, overwrite: bool, info: dict[str, Any]) -> None:
+    def _open(
+        self, step_rate_hz: float | None, overwrite: bool, info: dict[str, Any], pointmap: numcodecs.abc.Codec | None
+    ) -> None:
         if overwrite and self.path.exists():
             if self.path.is_dir():
                 shutil.rmtree(self.path)
@@ -316,6 +333,7 @@ class DatasetWriter:
                 "episodes": [],
                 "ranges": [],
                 "info": info,
+                POINTMAP_CODEC_ATTR: dict((pointmap or POINTMAP_CODEC).get_config()),
             }
             self.root.require_group("data")
             self.root.require_group("meta")
@@ -330,6 +348,7 @@ class DatasetWriter:
                 f"dataset {str(self.path)!r} has step_rate_hz {attrs['step_rate_hz']}, writer asked for {step_rate_hz}"
             )
         self.root.require_group(INDEX_GROUP)
+        self.pointmap_codec = self._pointmap_codec(attrs, pointmap)
         self.step_rate_hz = float(attrs["step_rate_hz"])
         self._keys: dict[str, dict[str, Any]] = dict(attrs["keys"])
         if attrs["format_version"] == 1:
@@ -350,6 +369,23 @@ class DatasetWriter:
         self._current: EpisodeAppender | None = None
         self._current_start = self._n
         self._current_frames = dict(self._nf)
+
+    def _pointmap_codec(self, attrs: dict[str, Any], asked: numcodecs.abc.Codec | None) -> numcodecs.abc.Codec:
+        """The dataset's pointmap codec (recorded in ``attrs`` for the next commit), ``asked`` when it has
+        none yet; a ``DatasetError`` when ``asked`` differs from the dataset's."""
+        have = stored_pointmap_codec(self.root, attrs)
+        if have is None:
+            codec = asked or POINTMAP_CODEC
+        else:
+            if asked is not None and dict(asked.get_config()) != have:
+                raise DatasetError(
+                    f"dataset {str(self.path)!r} stores its pointmaps as {describe_codec(have)}, the writer was asked "
+                    f"for {describe_codec(asked.get_config())}: a dataset has one pointmap codec (append with its "
+                    "own, or write a new dataset)"
+                )
+            codec = numcodecs.get_codec(dict(have))
+        attrs[POINTMAP_CODEC_ATTR] = dict(codec.get_config())
+        return codec
 
     def _open_v1(self, attrs: dict[str, Any]) -> None:
         """A version-1 dataset: contiguous episodes, one frame per step. Its index arrays (the identity) are
@@ -445,7 +481,7 @@ class DatasetWriter:
         if key.startswith(RGB_PREFIX):
             chunks, comp = (1, *tail), self.codec.make()
         elif key.startswith(POINTMAP_PREFIX):
-            chunks, comp = (1, *tail), POINTMAP_CODEC
+            chunks, comp = (1, *tail), self.pointmap_codec
         else:
             row = max(1, int(np.prod(tail, dtype=np.int64)) * dtype.itemsize)
             chunks, comp = (max(1, LOWDIM_CHUNK_BYTES // row), *tail), None
@@ -871,6 +907,47 @@ def zlib_error() -> type[Exception]:
     return zlib.error
 
 
+def describe_codec(config: Mapping[str, Any]) -> str:
+    """'Blosc zstd-5 (bitshuffle)' for a Blosc config, else the config."""
+    if config.get("id") == "blosc":
+        shuffle = {0: "no shuffle", 1: "shuffle", 2: "bitshuffle"}.get(int(config.get("shuffle", 0)), "?")
+        return f"Blosc {config.get('cname')}-{config.get('clevel')} ({shuffle})"
+    return json.dumps(dict(config), sort_keys=True)
+
+
+def stored_pointmap_codec(root: zarr.Group, attrs: Mapping[str, Any]) -> dict[str, Any] | None:
+    """The codec config a dataset's pointmaps are stored with: its ``pointmap_codec`` attribute, else (a
+    dataset written before the attribute) the committed pointmap arrays' codec (the writers of then: zstd-5);
+    None when it has neither (no pointmaps yet: the next writer chooses)."""
+    if POINTMAP_CODEC_ATTR in attrs:
+        return dict(attrs[POINTMAP_CODEC_ATTR])
+    found: dict[str, dict[str, Any]] = {}
+    data = root.get("data", None)
+    for key in attrs.get("keys", {}):
+        if key.startswith(POINTMAP_PREFIX) and data is not None and key in data:
+            comp = data[key].compressor
+            found[key] = dict(comp.get_config()) if comp is not None else {"id": None}
+    if len({json.dumps(v, sort_keys=True) for v in found.values()}) > 1:
+        raise DatasetError(f"the pointmap arrays use different codecs: {found}")
+    return next(iter(found.values()), None)
+
+
+def dataset_pointmap_codec(path: str | Path) -> dict[str, Any] | None:
+    """``stored_pointmap_codec`` of the dataset at ``path`` (None when there is none yet), read-only, without
+    validating it: what a writer appending to it will use."""
+    ds_path = Path(path)
+    if not ds_path.exists():
+        return None
+    store: Any = zarr.ZipStore(str(ds_path), mode="r") if is_zip(ds_path) else zarr.DirectoryStore(str(ds_path))
+    try:
+        root = zarr.open_group(store=store, mode="r")
+        return stored_pointmap_codec(root, dict(root.attrs.asdict()))
+    except zarr.errors.GroupNotFoundError:  # type: ignore[attr-defined]
+        return None
+    finally:
+        store.close()
+
+
 def read_json_attrs(path: str | Path) -> dict[str, Any]:
     """The root attributes of a dataset, without validating it (tools)."""
     ds_path = Path(path)
@@ -885,12 +962,16 @@ __all__ = [
     "FORMAT_VERSION",
     "INDEX_GROUP",
     "LOWDIM",
+    "POINTMAP_CODEC_ATTR",
     "Dataset",
     "DatasetWriter",
     "EpisodeAppender",
     "EpisodeInfo",
+    "dataset_pointmap_codec",
+    "describe_codec",
     "frame_key",
     "is_frame_key",
     "read_json_attrs",
     "steps_to_columns",
+    "stored_pointmap_codec",
 ]

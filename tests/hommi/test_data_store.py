@@ -614,3 +614,69 @@ def test_encoded_frames_are_checked(tmp_path: Path) -> None:
             encode_frames(pm, "pointmap", POINTMAP_CODEC)
         app.append(_encoded(ep))  # nothing of the refused chunks was kept
     assert len(Dataset(path)) == 6 and Dataset(path).n_frames("rgb", "head") == 6
+
+
+# --------------------------------------------------------------------------------------------- pointmap codec
+
+
+def _pointmap_compressor(path: Path) -> dict:
+    return dict(zarr.open_group(str(path), mode="r")["data/pointmap_head"].compressor.get_config())
+
+
+def test_the_pointmap_level_is_the_datasets_own(tmp_path: Path) -> None:
+    """A new dataset records its pointmap codec (default or asked for); an append that names none uses it, one
+    that names another fails on open and leaves the dataset as it was; every level reads the same maps."""
+    from hommi.data.frame_codec import POINTMAP_CLEVEL, pointmap_codec
+    from hommi.data.store import POINTMAP_CODEC_ATTR, dataset_pointmap_codec
+
+    default, fast = tmp_path / "d.zarr", tmp_path / "fast.zarr"
+    write(default, [small(0)])
+    write(fast, [small(0)], pointmap_codec=pointmap_codec(1))
+    assert read_json_attrs(default)[POINTMAP_CODEC_ATTR]["clevel"] == POINTMAP_CLEVEL == 2
+    assert _pointmap_compressor(default) == read_json_attrs(default)[POINTMAP_CODEC_ATTR]
+    assert _pointmap_compressor(fast)["clevel"] == 1 == dataset_pointmap_codec(fast)["clevel"]  # type: ignore[index]
+    write(fast, [small(1)])  # names none: the dataset's level 1
+    assert _pointmap_compressor(fast)["clevel"] == 1 and Dataset(fast).n_episodes == 2
+    with pytest.raises(
+        DatasetError, match=r"stores its pointmaps as Blosc zstd-1 \(bitshuffle\).*asked for Blosc zstd-4"
+    ):
+        DatasetWriter(fast, pointmap_codec=pointmap_codec(4))
+    assert Dataset(fast).n_episodes == 2
+    a, b = Dataset(default).episode(0).steps, Dataset(fast).episode(0).steps
+    np.testing.assert_array_equal(a.pointmaps["head"], b.pointmaps["head"])
+
+
+@pytest.mark.parametrize("name", ["old.zarr", "old.zarr.zip"])
+def test_datasets_written_before_the_setting_keep_zstd_5(tmp_path: Path, name: str) -> None:
+    """A dataset from before the ``pointmap_codec`` attribute (zstd-5 arrays, no attribute) reads as before;
+    an append without a level keeps zstd-5 and records it; asking for another level fails clearly."""
+    from hommi.data.frame_codec import LEGACY_POINTMAP_CLEVEL, pointmap_codec
+    from hommi.data.store import POINTMAP_CODEC_ATTR, dataset_pointmap_codec
+
+    stage = tmp_path / "stage.zarr"
+    write(stage, [small(0)], pointmap_codec=pointmap_codec(LEGACY_POINTMAP_CLEVEL))
+    root = zarr.open_group(str(stage), mode="a")
+    attrs = dict(root.attrs.asdict())
+    del attrs[POINTMAP_CODEC_ATTR]
+    root.attrs.put(attrs)
+    path = tmp_path / name
+    if name.endswith(".zip"):
+        with zipfile.ZipFile(path, "w") as zf:
+            for f in sorted(stage.rglob("*")):
+                if f.is_file():
+                    zf.write(f, f.relative_to(stage).as_posix())
+    else:
+        stage.rename(path)
+    assert POINTMAP_CODEC_ATTR not in read_json_attrs(path)
+    assert dataset_pointmap_codec(path)["clevel"] == 5  # type: ignore[index]
+    before = Dataset(path).episode(0).steps.pointmaps["head"]
+    np.testing.assert_array_equal(before, small(0).steps.pointmaps["head"].astype(np.float32))
+    with pytest.raises(DatasetError, match="zstd-5"):
+        DatasetWriter(path, pointmap_codec=pointmap_codec(3))
+    write(path, [small(1)])
+    assert read_json_attrs(path)[POINTMAP_CODEC_ATTR]["clevel"] == 5
+    ds = Dataset(path)
+    np.testing.assert_array_equal(ds.episode(0).steps.pointmaps["head"], before)
+    np.testing.assert_array_equal(
+        ds.episode(1).steps.pointmaps["head"], small(1).steps.pointmaps["head"].astype(np.float32)
+    )

@@ -251,3 +251,34 @@ def test_names_and_layout() -> None:
     assert format_time(t) == "2026-04-30T00:41:19.500Z" and parse_times([format_time(t)], "x")[0] == t
     with pytest.raises(ValueError, match="time zone"):
         parse_times(["2026-04-30T00:41:19.500"], "poseTimes")
+
+
+def test_the_pointmap_level_is_a_setting_of_the_dataset(ingested, session_src, tmp_path: Path) -> None:
+    """pointmap_clevel: a new dataset takes it (recorded in its attributes and the episode's config, not in the
+    fingerprint); a re-run with it unset or equal skips; a re-run asking for another level fails before any
+    work, naming both, and leaves the dataset as it was; the maps decode the same at every level."""
+    import shutil
+
+    import zarr
+
+    from hommi.data.episode import DatasetError
+
+    fast = tmp_path / "fast.zarr"
+    res = ingest(session_src.root, fast, IngestConfig(workers=1, pointmap_clevel=1), progress=False)
+    assert [e.status for e in res.episodes] == ["written"]
+    assert read_json_attrs(fast)["pointmap_codec"]["clevel"] == 1
+    assert zarr.open_group(str(fast), mode="r")["data/pointmap_head"].compressor.clevel == 1
+    ref = Dataset(ingested[1])
+    assert read_json_attrs(ingested[1])["pointmap_codec"]["clevel"] == 2  # the default for a new dataset
+    ds = Dataset(fast)
+    assert ds.episodes[0].meta.ingest_config["pointmap_clevel"] == 1
+    assert ds.episodes[0].meta.ingest_fingerprint == ref.episodes[0].meta.ingest_fingerprint
+    np.testing.assert_array_equal(ds.episode(0).steps.pointmaps["head"], ref.episode(0).steps.pointmaps["head"])
+    for cfg in (IngestConfig(workers=1), IngestConfig(workers=1, pointmap_clevel=1)):
+        assert [e.status for e in ingest(session_src.root, fast, cfg, progress=False).episodes] == ["skipped"]
+    out = tmp_path / "ds.zarr"
+    shutil.copytree(ingested[1], out)
+    files = sorted(p.relative_to(out) for p in out.rglob("*"))
+    with pytest.raises(DatasetError, match=r"Blosc zstd-2 \(bitshuffle\).*pointmap_clevel 5"):
+        ingest(session_src.root, out, IngestConfig(workers=2, pointmap_clevel=5), progress=False)
+    assert sorted(p.relative_to(out) for p in out.rglob("*")) == files

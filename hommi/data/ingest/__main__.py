@@ -1,7 +1,8 @@
 """``python -m hommi.data.ingest SRC OUT``: iPhUMI export folder (or a robot run's ``.mcap``) -> dataset, plus a
 session report. Exit status 0 when every demonstration was written, replaced (its inputs or the config changed),
 skipped or rejected by QA; 1 when any had an input error (named with its file in the report and on stderr) or is
-stale (changed, with ``--keep-changed``)."""
+stale (changed, with ``--keep-changed``); 2 when the dataset cannot be written at all (named on stderr: e.g. asked
+for a pointmap level other than the dataset's, or another process is writing it)."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from pathlib import Path
 
 import yaml
 
+from hommi.data.episode import DatasetError
 from hommi.data.ingest.config import IngestConfig
 from hommi.data.ingest.report import write_report
 from hommi.data.ingest.run import ingest
@@ -59,7 +61,11 @@ def main(argv: list[str] | None = None) -> int:
     if a.print_config:
         print(json.dumps(cfg.model_dump(mode="json"), indent=2))
         return 0
-    res = ingest(a.src, a.out, cfg, progress=not a.quiet)
+    try:
+        res = ingest(a.src, a.out, cfg, progress=not a.quiet)
+    except DatasetError as e:  # the dataset as a whole: its pointmap level, another writer holding it
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     report = write_report(res, a.report or Path(f"{a.out}.report"), plots=not a.no_plots)
     summary = {
         "dataset": str(a.out),

@@ -10,8 +10,10 @@ Two JSON lines per worker count (``--workers``, default 1 and the CPU count), on
 per wall second), "episode_s", "ingest_cpu_s" (the stages' process CPU s, every process), "decode_only_cpu_s",
 "cpu_ratio" (decode-only CPU / ingest CPU: the ratio a schedule that kept every core busy in both would reach),
 "cores_busy" / "decode_only_cores_busy" (CPU s / wall s), "loadavg_1m" (the machine's load before the
-decode-only run: other processes' share of the cores), ...}``. The recording is written with x264 ``superfast``
-(CABAC, no B-frames). Goal: ratio >= 0.8, and ingest >= 1x real time on 4 cores.
+decode-only run: other processes' share of the cores), "pointmap_clevel" (the dataset's Blosc zstd level,
+``--pointmap-clevel``), "dataset_mb" / "pointmap_mb" (stored bytes: all / the head pointmaps), ...}``. The
+recording is written with x264 ``superfast`` (CABAC, no B-frames). Goal: ratio >= 0.8, and ingest >= 1x real
+time on 4 cores.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ import av
 from hommi.data.ingest.config import IngestConfig
 from hommi.data.ingest.run import ingest, mp_context
 from hommi.data.iphone import synthetic as syn
+from hommi.data.store import POINTMAP_CODEC_ATTR, read_json_attrs
 
 
 def _decode_all(path: str, threads: int) -> tuple[int, float]:
@@ -43,6 +46,10 @@ def _decode_all(path: str, threads: int) -> tuple[int, float]:
         for _ in c.decode(s):
             n += 1
     return n, time.process_time() - t0
+
+
+def _mb(path: Path) -> float:
+    return sum(f.stat().st_size for f in path.rglob("*") if f.is_file()) / 1e6
 
 
 def decode_only(paths: list[str], workers: int, threads: int) -> tuple[float, int, float]:
@@ -61,6 +68,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--size", type=int, nargs=2, default=(1920, 1440), metavar=("W", "H"))
     ap.add_argument("--keep", type=Path, help="keep the recording and datasets here")
+    ap.add_argument(
+        "--pointmap-clevel",
+        type=int,
+        default=None,
+        help="the datasets' pointmap Blosc zstd level (default: the config's)",
+    )
     a = ap.parse_args(argv)
     cpus = os.cpu_count() or 1
     counts = a.workers or sorted({1, cpus})
@@ -81,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
             dec_s, n_dec, dec_cpu = decode_only(videos, w, threads)
             wall: dict[str, float] = {}
             for mode in ("writer", "workers"):  # the single-writer compression first: the same-run baseline
-                cfg = IngestConfig(workers=w, encode_in=mode)
+                cfg = IngestConfig(workers=w, encode_in=mode, pointmap_clevel=a.pointmap_clevel)
                 out = tmp / f"ds_w{w}_{mode}.zarr"
                 shutil.rmtree(out, ignore_errors=True)
                 t1 = time.perf_counter()
@@ -91,6 +104,7 @@ def main(argv: list[str] | None = None) -> int:
                 if e.status != "written":
                     raise SystemExit(f"bench recording was not written: {e.status} {e.reasons}")
                 dur = e.steps / cfg.fps
+                level = read_json_attrs(out)[POINTMAP_CODEC_ATTR]["clevel"]
                 ing_cpu = sum(e.cpu_s.values())
                 row = {
                     "bench": "ingest",
@@ -117,6 +131,9 @@ def main(argv: list[str] | None = None) -> int:
                     "cores_busy": round(ing_cpu / ing_s, 2),
                     "decode_only_cores_busy": round(dec_cpu / dec_s, 2),
                     "loadavg_1m": round(load, 2),
+                    "pointmap_clevel": level,
+                    "dataset_mb": round(_mb(out), 2),
+                    "pointmap_mb": round(_mb(out / "data" / "pointmap_head"), 2),
                     "generate_s": round(gen_s, 1),
                 }
                 print(json.dumps(row), flush=True)

@@ -91,6 +91,8 @@ class ClockConfig(_Section):
 
 #: How the ingest runs, not what it writes: left out of the fingerprint.
 RUN_FIELDS = ("workers", "decode_threads", "chunk_s", "encode_in", "replace_changed")
+#: A setting of the whole dataset, not of an episode: left out of the fingerprint (``pointmap_clevel``).
+DATASET_FIELDS = ("pointmap_clevel",)
 
 
 class IngestConfig(_Section):
@@ -167,6 +169,15 @@ class IngestConfig(_Section):
         default="jpeg",
         description="codec for the stored RGB (JPEG q95: 0.16 ms per 224^2 frame; the authors' JPEG-XL costs ~15 ms)",
     )
+    pointmap_clevel: int | None = Field(
+        default=None,
+        ge=1,
+        le=9,
+        description="Blosc zstd level of the stored head pointmaps (lossless: every level decodes to the same maps), "
+        "a setting of the dataset (its pointmap_codec attribute): unset = the dataset's own, or 2 for a new dataset "
+        "(~1/4 of zstd-5's CPU for 14 % larger maps, hommi/data/ingest/README.md); a level other than an existing "
+        "dataset's is an error. Not in the fingerprint: one dataset holds one level",
+    )
     qa: QaConfig = Field(default_factory=QaConfig)
     clock: ClockConfig = Field(default_factory=ClockConfig)
 
@@ -190,12 +201,11 @@ class IngestConfig(_Section):
         return MOUNTS[self.mount_default]
 
     def fingerprint(self) -> str:
-        """sha256 of the canonical JSON of everything that changes the output (not workers, threads, chunking,
-        where frames are compressed, what to do with changed episodes)."""
-        d = self.model_dump(
-            mode="json", exclude={"workers", "decode_threads", "chunk_s", "replace_changed", "encode_in"}
-        )
+        """sha256 of the canonical JSON of everything that changes an episode (not workers, threads, chunking,
+        where frames are compressed, what to do with changed episodes: ``RUN_FIELDS``; nor the dataset's
+        pointmap level, ``DATASET_FIELDS``: lossless, and fixed per dataset)."""
+        d = self.model_dump(mode="json", exclude={*RUN_FIELDS, *DATASET_FIELDS})
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
 
 
-__all__ = ["ClockConfig", "IngestConfig", "QaConfig"]
+__all__ = ["DATASET_FIELDS", "RUN_FIELDS", "ClockConfig", "IngestConfig", "QaConfig"]

@@ -27,12 +27,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hommi.data.frame_codec import (
-    POINTMAP_CODEC,
+    POINTMAP_CLEVEL,
     EncodedFrames,
     FrameKind,
     ImageCodec,
     encode_frames,
     encode_rgb_frame,
+    pointmap_codec,
 )
 from hommi.data.ingest.head_geometry import intrinsics, pointmap_square
 from hommi.data.ingest.human import StreamPlan
@@ -103,8 +104,9 @@ def gop_runs(info: video.VideoInfo, sources: np.ndarray, min_frames: int, max_fr
 
 
 #: Rough CPU ms per frame (notes-data.md section 9, 1920x1440 source): decoding, resize + JPEG of a 512^2 / 224^2
-#: frame, a 256^2 pointmap + Blosc. Only the order of the last tasks depends on them.
-COST_MS = {"decode": 11.0, "rgb_512": 2.5, "rgb_224": 1.1, "pointmap": 6.5}
+#: frame, a 256^2 pointmap + Blosc (zstd-2: ~1.2 ms; zstd-5 datasets ~5.4). Only the order of the last tasks
+#: depends on them.
+COST_MS = {"decode": 11.0, "rgb_512": 2.5, "rgb_224": 1.1, "pointmap": 2.0}
 
 
 def task_cost_ms(t: FrameTask, s: StreamPlan) -> float:
@@ -193,13 +195,18 @@ class TaskResult:
 
 
 def render_task(
-    task: FrameTask, stream: StreamPlan, pointmap_res: int, threads: int, codec: ImageCodec | None = None
+    task: FrameTask,
+    stream: StreamPlan,
+    pointmap_res: int,
+    threads: int,
+    codec: ImageCodec | None = None,
+    pointmap_clevel: int = POINTMAP_CLEVEL,
 ) -> TaskResult:
     """One task's frames: rgb (M, S, S, 3) uint8 or pointmaps (M, P, P, 3) float16, compressed with ``codec``
-    (and the pointmap codec) when given."""
+    (and the pointmap codec at the dataset's ``pointmap_clevel``) when given."""
     if task.kind == "rgb":
         return _render_video(task, stream, threads, codec)
-    return _render_pointmaps(task, stream, pointmap_res, codec is not None)
+    return _render_pointmaps(task, stream, pointmap_res, pointmap_clevel if codec is not None else None)
 
 
 def _render_video(task: FrameTask, s: StreamPlan, threads: int, codec: ImageCodec | None) -> TaskResult:
@@ -236,7 +243,7 @@ def _render_video(task: FrameTask, s: StreamPlan, threads: int, codec: ImageCode
     return TaskResult(task.key, task.first, out, cpu)
 
 
-def _render_pointmaps(task: FrameTask, s: StreamPlan, res: int, compress: bool) -> TaskResult:
+def _render_pointmaps(task: FrameTask, s: StreamPlan, res: int, clevel: int | None) -> TaskResult:
     if s.depth_path is None or s.depth_hw is None or s.K_depth is None:
         raise ValueError(f"{task.key}: the stream has no depth")
     t0 = time.process_time()
@@ -248,7 +255,7 @@ def _render_pointmaps(task: FrameTask, s: StreamPlan, res: int, compress: bool) 
         pm[j] = pointmap_square(np.asarray(depth[int(d)]), K, res)
     del depth
     t1 = time.process_time()
-    out: Frames = encode_frames(pm, "pointmap", POINTMAP_CODEC) if compress else pm
+    out: Frames = encode_frames(pm, "pointmap", pointmap_codec(clevel)) if clevel is not None else pm
     return TaskResult(task.key, task.first, out, {"pointmap": t1 - t0, "encode": time.process_time() - t1})
 
 

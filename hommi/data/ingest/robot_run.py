@@ -31,7 +31,7 @@ from common.pointmap import depth_to_pointmap
 from common.robot_model import HEAD_FORWARD_AXIS
 from common.schemas import CameraFrame, RobotState, SceneStatus, WbcTarget
 from hommi.data.episode import EpisodeMeta, SourceFile, Steps
-from hommi.data.frame_codec import ImageCodec
+from hommi.data.frame_codec import ImageCodec, pointmap_codec
 from hommi.data.ingest import align
 from hommi.data.ingest.config import IngestConfig
 from hommi.data.ingest.human import _sha256
@@ -176,7 +176,12 @@ def ingest_mcap(src: Path, out: Path, cfg: IngestConfig, *, progress: bool = Tru
     i = 0
     bar = tqdm(total=n, unit="step", desc=name, disable=not progress)
     with (
-        DatasetWriter(out, step_rate_hz=cfg.fps, image_codec=ImageCodec(cfg.image_codec)) as w,
+        DatasetWriter(
+            out,
+            step_rate_hz=cfg.fps,
+            image_codec=ImageCodec(cfg.image_codec),
+            pointmap_codec=pointmap_codec(cfg.pointmap_clevel) if cfg.pointmap_clevel else None,
+        ) as w,
         w.open_episode(meta, replace=replace) as app,
     ):
 

@@ -10,6 +10,9 @@
   left as it was (and reported). Each written episode is committed on its own (directory datasets), so a killed
   ingest leaves every finished episode and nothing of the one in progress.
 - Never writes into the source folder.
+- The pointmaps' Blosc level is the dataset's (``IngestConfig.pointmap_clevel``, ``resolve_pointmap_clevel``):
+  unset, an existing dataset's own; a level other than its own fails before any work. It is not in the
+  fingerprint (one dataset holds one level, and it is lossless), so it never makes an episode re-ingest.
 - Rejected (QA) and failed (input error) demonstrations are listed in the result and the report with reasons.
 """
 
@@ -32,7 +35,7 @@ from tqdm import tqdm
 
 from hommi.data import conventions as cv
 from hommi.data.episode import DatasetError, EpisodeMeta, Steps
-from hommi.data.frame_codec import ImageCodec
+from hommi.data.frame_codec import POINTMAP_CLEVEL, ImageCodec, pointmap_codec
 from hommi.data.ingest.config import IngestConfig
 from hommi.data.ingest.frames import (
     Assembler,
@@ -57,7 +60,14 @@ from hommi.data.input_error import InputError
 from hommi.data.iphone import video
 from hommi.data.iphone.discover import Demonstration, discover
 from hommi.data.iphone.layout import SIMULATION_KEY, recording_files
-from hommi.data.store import Dataset, DatasetWriter, is_zip, read_json_attrs
+from hommi.data.store import (
+    Dataset,
+    DatasetWriter,
+    dataset_pointmap_codec,
+    describe_codec,
+    is_zip,
+    read_json_attrs,
+)
 
 log = logging.getLogger("hommi.data.ingest")
 
@@ -109,6 +119,24 @@ def existing_episodes(out: Path) -> dict[str, str]:
         return {}  # no dataset yet, or every episode was removed
     ds = Dataset(out)
     return {e.meta.name: e.meta.ingest_fingerprint for e in ds.episodes}
+
+
+def resolve_pointmap_clevel(out: Path, cfg: IngestConfig) -> IngestConfig:
+    """``cfg`` with the pointmap level the dataset ``out`` is written with: an existing dataset's own (the
+    config's, when set, must equal it: a ``DatasetError`` otherwise), else the config's or ``POINTMAP_CLEVEL``."""
+    have = dataset_pointmap_codec(out)
+    if have is None:
+        return cfg.model_copy(update={"pointmap_clevel": cfg.pointmap_clevel or POINTMAP_CLEVEL})
+    own = have.get("clevel")
+    level = cfg.pointmap_clevel or own
+    if not isinstance(level, int) or not 1 <= level <= 9 or dict(pointmap_codec(level).get_config()) != have:
+        asked = f"pointmap_clevel {cfg.pointmap_clevel}" if cfg.pointmap_clevel else "Blosc zstd (bitshuffle)"
+        raise DatasetError(
+            f"dataset {str(out)!r} stores its pointmaps as {describe_codec(have)}, the ingest was asked for "
+            f"{asked}: a dataset has one pointmap codec (leave pointmap_clevel unset to use the dataset's, or "
+            "ingest into a new dataset)"
+        )
+    return cfg.model_copy(update={"pointmap_clevel": level})
 
 
 def plan_steps(plan: EpisodePlan) -> Steps:
@@ -276,6 +304,7 @@ def write_plan(
     stream = {s.camera: s for s in plan.streams}
     threads = _threads(cfg)
     codec = ImageCodec(cfg.image_codec) if cfg.encode_in == "workers" else None
+    clevel = int(writer.pointmap_codec.get_config().get("clevel", POINTMAP_CLEVEL))  # the dataset's (checked there)
     cpu = cpu_s if cpu_s is not None else {}
     queue = iter(tasks)
     pending: set[Future] = set()
@@ -297,7 +326,7 @@ def write_plan(
         t = next(queue, None)
         if t is None:
             return False
-        args = (t, stream[t.camera], plan.pointmap_res, threads, codec)
+        args = (t, stream[t.camera], plan.pointmap_res, threads, codec, clevel)
         if pool is None:
             r = render_task(*args)
             add(r, r.cpu_s)
@@ -370,6 +399,7 @@ def ingest(
     """Ingest every demonstration under ``src`` (an export folder) or one robot run (``.mcap``) into ``out``."""
     cfg = cfg or IngestConfig()
     src, out = Path(src), Path(out)
+    cfg = resolve_pointmap_clevel(out, cfg)  # before any work: a level the dataset cannot hold fails here
     if src.suffix == ".mcap":
         from hommi.data.ingest.robot_run import ingest_mcap
 
@@ -431,7 +461,12 @@ def ingest(
                 nonlocal writer
                 if writer is None:
                     writer = stack.enter_context(
-                        DatasetWriter(out, step_rate_hz=cfg.fps, image_codec=ImageCodec(cfg.image_codec))
+                        DatasetWriter(
+                            out,
+                            step_rate_hz=cfg.fps,
+                            image_codec=ImageCodec(cfg.image_codec),
+                            pointmap_codec=pointmap_codec(cfg.pointmap_clevel or POINTMAP_CLEVEL),
+                        )
                     )
                 return writer
 
@@ -508,5 +543,6 @@ __all__ = [
     "existing_episodes",
     "ingest",
     "plan_steps",
+    "resolve_pointmap_clevel",
     "write_plan",
 ]

@@ -932,6 +932,29 @@ def stored_pointmap_codec(root: zarr.Group, attrs: Mapping[str, Any]) -> dict[st
     return next(iter(found.values()), None)
 
 
+def dataset_frame_codecs(path: str | Path, prefix: str) -> dict[str, dict[str, Any]]:
+    """key -> codec config of the dataset's committed frame arrays whose key starts with ``prefix`` (e.g.
+    ``RGB_PREFIX``), read-only; {} when there is no dataset yet. What a writer appending frames to those keys
+    stores them with, whatever it was asked for: a caller checks its own codec against it before any work."""
+    ds_path = Path(path)
+    if not ds_path.exists():
+        return {}
+    store: Any = zarr.ZipStore(str(ds_path), mode="r") if is_zip(ds_path) else zarr.DirectoryStore(str(ds_path))
+    try:
+        root = zarr.open_group(store=store, mode="r")
+        data = root.get("data", None)
+        out: dict[str, dict[str, Any]] = {}
+        for key in dict(root.attrs.asdict()).get("keys", {}):
+            if key.startswith(prefix) and data is not None and key in data:
+                comp = data[key].compressor
+                out[key] = dict(comp.get_config()) if comp is not None else {"id": None}
+        return out
+    except zarr.errors.GroupNotFoundError:  # type: ignore[attr-defined]
+        return {}
+    finally:
+        store.close()
+
+
 def dataset_pointmap_codec(path: str | Path) -> dict[str, Any] | None:
     """``stored_pointmap_codec`` of the dataset at ``path`` (None when there is none yet), read-only, without
     validating it: what a writer appending to it will use."""
@@ -967,6 +990,7 @@ __all__ = [
     "DatasetWriter",
     "EpisodeAppender",
     "EpisodeInfo",
+    "dataset_frame_codecs",
     "dataset_pointmap_codec",
     "describe_codec",
     "frame_key",

@@ -282,3 +282,23 @@ def test_the_pointmap_level_is_a_setting_of_the_dataset(ingested, session_src, t
     with pytest.raises(DatasetError, match=r"Blosc zstd-2 \(bitshuffle\).*pointmap_clevel 5"):
         ingest(session_src.root, out, IngestConfig(workers=2, pointmap_clevel=5), progress=False)
     assert sorted(p.relative_to(out) for p in out.rglob("*")) == files
+
+
+@pytest.mark.parametrize("encode_in", ["workers", "writer"])
+def test_another_rgb_codec_than_the_dataset_s_fails_before_any_work(
+    ingested, session_src, tmp_path: Path, encode_in: str
+) -> None:
+    """A dataset has one RGB codec: asking to append JPEG-XL to a JPEG dataset fails before any work, naming both,
+    and leaves the dataset as it was (it used to fail after encoding every frame in workers mode, and the writer
+    mode silently stored the dataset's codec instead)."""
+    import shutil
+
+    from hommi.data.episode import DatasetError
+
+    out = tmp_path / "ds.zarr"
+    shutil.copytree(ingested[1], out)
+    files = {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    cfg = IngestConfig(workers=2, image_codec="jpegxl", encode_in=encode_in)  # type: ignore[arg-type]
+    with pytest.raises(DatasetError, match=r"imagecodecs_jpeg.*rgb_.*image_codec 'jpegxl'.*imagecodecs_jpegxl"):
+        ingest(session_src.root, out, cfg, progress=False)
+    assert {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()} == files

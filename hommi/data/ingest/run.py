@@ -61,8 +61,10 @@ from hommi.data.iphone import video
 from hommi.data.iphone.discover import Demonstration, discover
 from hommi.data.iphone.layout import SIMULATION_KEY, recording_files
 from hommi.data.store import (
+    RGB_PREFIX,
     Dataset,
     DatasetWriter,
+    dataset_frame_codecs,
     dataset_pointmap_codec,
     describe_codec,
     is_zip,
@@ -137,6 +139,23 @@ def resolve_pointmap_clevel(out: Path, cfg: IngestConfig) -> IngestConfig:
             "ingest into a new dataset)"
         )
     return cfg.model_copy(update={"pointmap_clevel": level})
+
+
+def check_image_codec(out: Path, cfg: IngestConfig) -> None:
+    """Before any work: the RGB codec asked for (``cfg.image_codec``, JPEG q95 or JPEG-XL) must be the one the
+    existing dataset ``out`` stores its RGB with (one zarr array has one codec). Without this check a mismatch
+    failed only after every frame was encoded (workers) or the dataset's codec was used instead (writer)."""
+    want = dict(ImageCodec(cfg.image_codec).make().get_config())
+    have = dataset_frame_codecs(out, RGB_PREFIX)
+    other = {k: c for k, c in have.items() if c != want}
+    if other:
+        key, codec = next(iter(other.items()))
+        raise DatasetError(
+            f"dataset {str(out)!r} stores its RGB as {describe_codec(codec)} ({key}"
+            f"{f' and {len(other) - 1} more' if len(other) > 1 else ''}), the ingest was asked for image_codec "
+            f"{cfg.image_codec!r} ({describe_codec(want)}): a dataset has one RGB codec (set image_codec to the "
+            "dataset's, or ingest into a new dataset)"
+        )
 
 
 def plan_steps(plan: EpisodePlan) -> Steps:
@@ -400,6 +419,7 @@ def ingest(
     cfg = cfg or IngestConfig()
     src, out = Path(src), Path(out)
     cfg = resolve_pointmap_clevel(out, cfg)  # before any work: a level the dataset cannot hold fails here
+    check_image_codec(out, cfg)  # likewise the RGB codec
     if src.suffix == ".mcap":
         from hommi.data.ingest.robot_run import ingest_mcap
 
@@ -540,6 +560,7 @@ def ingest(
 __all__ = [
     "EpisodeResult",
     "SessionResult",
+    "check_image_codec",
     "existing_episodes",
     "ingest",
     "plan_steps",

@@ -20,6 +20,11 @@ from mcap.records import Channel, Footer, Metadata
 from mcap.records import Message as McapMessage
 from mcap.stream_reader import StreamReader
 
+try:
+    from zstandard import ZstdError  # a zstd chunk whose frame checksum does not match (recording.writer)
+except ImportError:  # without zstandard no zstd chunk is read at all
+    ZstdError = McapError  # type: ignore[assignment, misc]
+
 from common.errors import HommiError
 from recording.compact import FORMAT, MESSAGE_ENCODING, Restorer
 
@@ -156,7 +161,7 @@ class RecordingReader:
                     raise RecordingError(f"{str(self.path)!r} is too short to be an MCAP file") from e
                 self.truncated = True
                 self.error = "the file ends inside a record (cut short)"
-            except (McapError, ValueError, RuntimeError) as e:  # corrupt chunk (CRC, decompression, length)
+            except (McapError, ValueError, RuntimeError, ZstdError) as e:  # corrupt chunk (CRC, checksum, length)
                 self.truncated = True
                 self.error = f"corrupt record: {type(e).__name__}: {e}"
 

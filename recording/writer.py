@@ -10,6 +10,14 @@
   images as references to the camera frames recorded just before (``recording.compact``); such messages go to a
   channel of their own with message encoding ``x-hommi-compact`` and metadata ``storage`` = ``compact/1``, and
   ``recording.reader`` gives back the original bytes.
+- Chunk compression: zstd at ``zstd_level`` (default 2) with a window as large as a chunk (``chunk_bytes``, at
+  most 2^27): consecutive frames of one camera lie a frame set apart in a chunk (head RGB, depth, wrists: ~2 MB),
+  beyond zstd's default 2 MB window at levels <= 3, so the large window finds the repeats between them. Measured on
+  a ``make up`` recording (services/recorder/bench.py ``record_zstd``): level 2 + the chunk-wide window writes
+  ~20 % fewer bytes than the library default (level 3, default window) at ~60 % of its CPU. Each zstd frame carries
+  its content checksum (XXH64, checked on every decompression), and MCAP's chunk CRC (zlib CRC-32 of the
+  uncompressed chunk, 6 % of the recorder's CPU, never checked by ``recording.reader``) is then left out (0 = not
+  computed, in the MCAP spec); with ``lz4`` or ``none`` it is written as before.
 - Chunks end when they hold ``chunk_bytes`` or are ``chunk_max_s`` old; each one is written and the file flushed
   (optionally fsynced) at once, so a killed recorder loses at most the chunk in progress and a file cut short reads
   back up to its last whole chunk (``recording.reader``).
@@ -19,12 +27,14 @@ from __future__ import annotations
 
 import contextlib
 import os
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import BinaryIO, Literal
 
+import mcap.writer as mcap_writer
 from mcap.well_known import MessageEncoding
 from mcap.writer import CompressionType, Writer
 
@@ -37,6 +47,60 @@ PROFILE = "hommi"
 _COMPRESSION = {"none": CompressionType.NONE, "lz4": CompressionType.LZ4, "zstd": CompressionType.ZSTD}
 #: MCAP's per-chunk size test is ours (we finalize chunks ourselves): never let the library do it.
 _NEVER = 1 << 62
+ZSTD_LEVEL = 2  # the default chunk compression level (module docstring: measured)
+_MAX_WINDOW_LOG = 27  # 128 MiB: what zstd decoders accept without a flag (zstd's ZSTD_WINDOWLOG_LIMIT_DEFAULT)
+
+
+class _ZstdShim:
+    """Stands in for the ``zstandard`` module inside ``mcap.writer``, which compresses a chunk with
+    ``zstandard.compress(data)`` (level 3, default window, no way to pass parameters): while a ``RecordingWriter``
+    finalizes a chunk (``tuned``), its own compressor is used; any other caller gets ``zstandard.compress``."""
+
+    def __init__(self, module: object) -> None:
+        self._module = module
+        self._local = threading.local()
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self._module, name)
+
+    def compress(self, data: bytes, *args: object, **kw: object) -> bytes:
+        c = getattr(self._local, "compressor", None)
+        if c is None or args or kw:
+            return self._module.compress(data, *args, **kw)  # type: ignore[attr-defined, no-any-return]
+        return c.compress(data)  # type: ignore[no-any-return]
+
+    @contextlib.contextmanager
+    def tuned(self, compressor: object) -> Iterator[None]:
+        prev = getattr(self._local, "compressor", None)
+        self._local.compressor = compressor
+        try:
+            yield
+        finally:
+            self._local.compressor = prev
+
+
+def _zstd_shim() -> _ZstdShim | None:
+    """The shim installed in ``mcap.writer`` (once), or None where that module has no ``zstandard`` global (another
+    mcap version: chunks are then compressed with the library's default parameters)."""
+    mod = getattr(mcap_writer, "zstandard", None)
+    if mod is None:
+        return None
+    if not isinstance(mod, _ZstdShim):
+        mod = _ZstdShim(mod)
+        mcap_writer.zstandard = mod  # type: ignore[attr-defined]
+    return mod
+
+
+def zstd_compressor(level: int, chunk_bytes: int) -> object:
+    """A zstd compressor at ``level`` whose window covers a chunk of ``chunk_bytes``."""
+    import zstandard
+
+    wlog = min(_MAX_WINDOW_LOG, max(10, (max(1, chunk_bytes) - 1).bit_length()))
+    base = zstandard.ZstdCompressionParameters.from_level(level, source_size=chunk_bytes)
+    params = zstandard.ZstdCompressionParameters.from_level(
+        level, source_size=chunk_bytes, window_log=max(wlog, base.window_log), write_checksum=1
+    )
+    return zstandard.ZstdCompressor(compression_params=params)
 
 
 @dataclass(frozen=True)
@@ -59,6 +123,7 @@ class RecordingWriter:
         chunk_bytes: int = 4 << 20,
         chunk_max_s: float = 0.5,
         compression: Literal["none", "lz4", "zstd"] = "zstd",
+        zstd_level: int = ZSTD_LEVEL,
         compact: bool = True,
         fsync: bool = False,
         library: str = "hommi-recorder",
@@ -73,10 +138,25 @@ class RecordingWriter:
         self._now = now
         self._file: BinaryIO = open(self.path, "wb")  # noqa: SIM115 (closed in close())
         try:
-            self._w = Writer(self._file, chunk_size=_NEVER, compression=_COMPRESSION[compression])
+            self._w = Writer(
+                self._file,
+                chunk_size=_NEVER,
+                compression=_COMPRESSION[compression],
+                enable_crcs=not (compression == "zstd" and _zstd_shim() is not None),
+            )
         except Exception as e:  # e.g. zstd without the zstandard package
             self._file.close()
             raise ConfigError(f"compression {compression!r} is unavailable: {e}") from e
+        self._zstd: object | None = None
+        self._shim: _ZstdShim | None = None
+        if compression == "zstd":
+            self._shim = _zstd_shim()
+            if self._shim is not None:
+                try:
+                    self._zstd = zstd_compressor(zstd_level, chunk_bytes)
+                except Exception as e:  # a level zstd rejects
+                    self._file.close()
+                    raise ConfigError(f"zstd level {zstd_level} is unavailable: {e}") from e
         self._w.start(profile=PROFILE, library=library)
         self._flush_file()
         self._channels: dict[tuple[str, str, int, bool], int] = {}
@@ -144,11 +224,17 @@ class RecordingWriter:
         """Write the chunk in progress (if any) and flush the file."""
         if self._pending_since is None:
             return
-        self._w.flush()  # finalizes the chunk, writes it and its message indexes, flushes the stream
+        with self._compressing():
+            self._w.flush()  # finalizes the chunk, writes it and its message indexes, flushes the stream
         self.chunks += 1
         self._pending_bytes = 0
         self._pending_since = None
         self._flush_file()
+
+    def _compressing(self) -> contextlib.AbstractContextManager[None]:
+        if self._shim is None or self._zstd is None:
+            return contextlib.nullcontext()
+        return self._shim.tuned(self._zstd)
 
     def _flush_file(self) -> None:
         self._file.flush()
@@ -171,7 +257,8 @@ class RecordingWriter:
         try:
             if self._pending_since is not None:
                 self.chunks += 1
-            self._w.finish()
+            with self._compressing():
+                self._w.finish()
             self._flush_file()
         finally:
             with contextlib.suppress(OSError):

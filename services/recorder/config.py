@@ -36,6 +36,13 @@ class RecorderConfig(ServiceConfig):
     compression: Literal["none", "lz4", "zstd"] = Field(
         default="zstd", description="chunk compression (zstd needs the 'zstandard' package)"
     )
+    zstd_level: int = Field(
+        default=2,
+        ge=-7,
+        le=19,
+        description="zstd level (with a window as large as a chunk; recording.writer): 2 writes ~20 % less than "
+        "zstd's default 3 at ~45 % of its CPU on a make-up recording; negative = faster, larger",
+    )
     compact: bool = Field(
         default=True,
         description="store depth and pointmaps delta-coded and observation-window images as references to the "

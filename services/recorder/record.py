@@ -71,6 +71,7 @@ class Recorder:
             chunk_bytes=cfg.chunk_bytes,
             chunk_max_s=cfg.chunk_max_s,
             compression=cfg.compression,
+            zstd_level=cfg.zstd_level,
             compact=cfg.compact,
             fsync=cfg.fsync,
         )

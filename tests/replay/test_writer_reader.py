@@ -112,3 +112,67 @@ def test_not_an_mcap_file_is_a_clear_error(tmp_path: Path) -> None:
         RecordingReader(p).scan()
     with pytest.raises(RecordingError, match="does not exist"):
         RecordingReader(tmp_path / "missing.mcap")
+
+
+def _chunks(path: Path) -> list[Chunk]:
+    from mcap.stream_reader import StreamReader
+
+    with open(path, "rb") as f:
+        return [r for r in StreamReader(f, emit_chunks=True).records if isinstance(r, Chunk)]
+
+
+def test_zstd_chunks_use_the_writers_level_a_chunk_wide_window_and_a_frame_checksum(tmp_path: Path) -> None:
+    import zstandard
+
+    from recording.writer import RecordingWriter
+
+    items = lockstep_items(60)
+    # raw 600 kB payloads: a 4 MiB chunk holds 7 of them, and its window must span it (zstd's default at level 2
+    # is 2 MB, which finds no repeat between two frames of one camera a frame set apart)
+    rng = np.random.default_rng(0)
+    big = [(KEYS.robot_state, bytes(rng.integers(0, 4, 600_000, dtype=np.uint8)), i) for i in range(8)]
+    path = write(tmp_path / "z.mcap", [*items, *big], chunk_bytes=4 << 20, zstd_level=2)
+    chunks = _chunks(path)
+    assert chunks and all(c.compression == "zstd" for c in chunks)
+    for c in chunks:
+        p = zstandard.get_frame_parameters(c.data)
+        assert p.has_checksum and p.window_size >= min(4 << 20, c.uncompressed_size)
+        assert c.uncompressed_crc == 0  # MCAP's CRC is left out: the zstd frame checksum stands in for it
+    assert max(c.uncompressed_size for c in chunks) >= 4 << 20
+    back = [m.data for m in RecordingReader(path).messages()]
+    assert back == [codec.encode(m) for _, m, _ in items] + [b for _, b, _ in big]
+    # lz4 and uncompressed chunks keep MCAP's CRC
+    plain = write(tmp_path / "n.mcap", items, compression="none")
+    assert all(c.uncompressed_crc != 0 for c in _chunks(plain))
+    # the level is the writer's own: outside a RecordingWriter's chunk, zstandard.compress is the library's
+    import mcap.writer as mw
+
+    data = b"abc" * 1000
+    assert mw.zstandard.compress(data) == zstandard.compress(data)
+    # the recorder's level is validated by its config, and reaches its writer
+    from services.recorder.config import RecorderConfig
+
+    with pytest.raises(ValueError, match="zstd_level"):
+        RecorderConfig(zstd_level=99)
+    assert RecorderConfig().zstd_level == 2
+    RecordingWriter(tmp_path / "fast.mcap", zstd_level=-3).close()
+
+
+def test_a_flipped_byte_in_a_zstd_chunk_is_reported_never_returned_as_other_bytes(tmp_path: Path) -> None:
+    rng = np.random.default_rng(1)
+    payloads = [bytes(rng.integers(0, 4, 20_000, dtype=np.uint8)) for _ in range(40)]
+    from recording.writer import Received, RecordingWriter
+
+    w = RecordingWriter(tmp_path / "a.mcap", chunk_bytes=64 * 1024)
+    for i, b in enumerate(payloads):
+        w.add(Received("k", b, i))
+    w.close()
+    data = (tmp_path / "a.mcap").read_bytes()
+    c = _chunks(tmp_path / "a.mcap")[1]
+    at = data.index(c.data) + len(c.data) // 2
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(data[:at] + bytes([data[at] ^ 0x40]) + data[at + 1 :])
+    r = RecordingReader(bad)
+    back = [m.data for m in r.messages()]
+    assert r.truncated and "corrupt" in r.error
+    assert back == payloads[: len(back)] and len(back) < len(payloads)

@@ -84,7 +84,7 @@ bench-policy: venv
 	@$(PY) -m services.policy_server.bench
 
 bench-record: venv
-	@$(PY) -m services.recorder.bench
+	@MUJOCO_GL=egl $(PY) -m services.recorder.bench $(BENCH_ARGS)
 
 bench-ingest: venv
 	@$(PY) -m hommi.data.ingest.bench $(BENCH_ARGS)

@@ -13,16 +13,28 @@ baseline measured in the same run. One JSON object per line on stdout.
    its schedule (90 %) twice ends the ladder as ``limited_by: publisher`` (the recorder was not the limit). The
    baseline is a null subscriber (``--null-sink``: copies each payload out, counts bytes, writes nothing).
    Files go to the system temp directory (on this machine the root disk, page cache; ``--fsync`` is not used).
-3. ``record_deployment`` (with ``--from run.mcap``, e.g. a ``make record`` of ``make up``): the recorded traffic
-   written again through the writer with the default storage (compact + zstd) and with the old default (raw
-   payloads, no compression) as the baseline, in the same run: file MB and CPU per second of recorded time, the
-   ratios, and whether reading the compact file back gives the recorded bytes.
+3. The default deployment's stream mix. Its source: ``--from run.mcap`` (e.g. a ``make record`` of ``make up``),
+   or else a recording this bench makes first: ``deploy/lockstep.yaml`` (``deploy/sim.yaml``'s scene, cameras and
+   policy; lockstep, so every configured stream is produced at its configured rate whatever this machine's load)
+   for ``--deployment-s`` seconds of sim time, recorded by the recorder CLI. Rates are per second of robot time
+   (the messages' publish times); ``clock/**`` (lockstep only) is left out.
+
+   - ``record_deployment``: the traffic written again through the writer with the default storage (compact +
+     zstd) and with the old default (raw payloads, no compression) as the baseline, in the same run: file MB and
+     writer CPU per second of robot time, the ratios, whether reading the compact file back gives the recorded
+     bytes, and the stored MB/s per topic.
+   - ``record_zstd``: the chunks of that compact file compressed again with the default (level 2, chunk-wide
+     window), the library's old default (``zstandard.compress``: level 3, 2 MB window) and alternatives.
+   - ``record_deployment_live``: a router, the recorder CLI as a child, and this process publishing the traffic
+     at its robot-time schedule (1x): the recorder's cores (kernel CPU time, start-up excluded, drain and close
+     included; p50/p99 over 1 s windows from ``/proc``), its file's MB per second of robot time, drops.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import itertools
 import json
 import os
 import signal
@@ -37,11 +49,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 from common import codec
+from common.config import read_yaml
 from common.keys import Keys
 from common.schemas import CameraFrame, Intrinsics
-from recording.writer import Received, RecordingWriter
+from recording.writer import ZSTD_LEVEL, Received, RecordingWriter, zstd_compressor
 
 KEYS = Keys("rby1")
 CAMS = (("head", 512), ("wrist_left", 224), ("wrist_right", 224))
@@ -129,39 +143,106 @@ def bench_write(
 
 
 # ---------------------------------------------------------------------------------------------- 3. deployment mix
+_RECORD = [sys.executable, "-m", "services.recorder.record"]
+
+
+def make_deployment_recording(tmp: Path, sim_s: float) -> Path:
+    """Record ``sim_s`` seconds of ``deploy/lockstep.yaml`` on a free port with the recorder CLI (see above)."""
+    port = _free_port()
+    cfg = read_yaml(REPO / "deploy" / "lockstep.yaml")
+    cfg["common"]["zenoh"]["connect"] = [f"tcp/127.0.0.1:{port}"]
+    cfg["router"]["listen"] = [f"tcp/127.0.0.1:{port}"]
+    conf = tmp / "deployment.yaml"
+    conf.write_text(yaml.safe_dump(cfg))
+    out = tmp / "deployment.mcap"
+    env = {**_env(), "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    with _router(port):
+        rec = subprocess.Popen(
+            [*_RECORD, "--config", str(conf), "--out", str(out), "--set", "log_level=warning"],
+            cwd=REPO,
+            env=env,
+            stdout=subprocess.DEVNULL,
+        )
+        try:
+            with _session(port) as s:
+                _wait_token(s, "recorder", rec)  # type: ignore[arg-type]
+            launch = [sys.executable, "-m", "deploy.launch", "--config", str(conf), "--duration", str(sim_s)]
+            r = subprocess.run(
+                [*launch, "--external-router"],
+                check=False,
+                cwd=REPO,
+                env=env,
+                capture_output=True,
+                text=True,
+                timeout=900,
+            )
+            if r.returncode != 0:
+                raise SystemExit(f"the deployment run failed (rc {r.returncode}):\n{r.stderr[-2000:]}")
+        finally:
+            rec.send_signal(signal.SIGINT)
+            try:
+                rec.wait(60)
+            except subprocess.TimeoutExpired:
+                rec.kill()
+                rec.wait()
+    return out
+
+
+def deployment_messages(src: Path) -> tuple[list[tuple[Received, int]], float]:
+    """The recording's messages but ``clock/**`` as (sample, publish time), and its robot-time span (s): the
+    publish times of ``state/robot`` (every deployment has it), else of every message."""
+    from recording.reader import RecordingReader
+
+    clock = KEYS.clock
+    msgs = [
+        (Received(m.topic, m.data, m.log_time, "application/msgpack"), m.publish_time)
+        for m in RecordingReader(src).messages()
+        if m.topic != clock and not m.topic.startswith(clock + "/")
+    ]
+    if len(msgs) < 2:
+        raise SystemExit(f"{src}: fewer than two messages")
+    state = [t for m, t in msgs if m.key == KEYS.robot_state] or [t for _, t in msgs]
+    return msgs, (max(state) - min(state)) / 1e9
+
+
 def bench_from_file(src: Path, tmp: Path, repeats: int = 3) -> dict[str, Any]:
     from recording.reader import RecordingReader
 
-    msgs = [Received(m.topic, m.data, m.log_time, "application/msgpack") for m in RecordingReader(src).messages()]
-    if len(msgs) < 2:
-        raise SystemExit(f"{src}: fewer than two messages")
-    span_s = (max(m.receive_ns for m in msgs) - min(m.receive_ns for m in msgs)) / 1e9
+    pairs, span_s = deployment_messages(src)
+    msgs = [m for m, _ in pairs]
     payload = sum(len(m.payload) for m in msgs)
 
-    def write(compact: bool, compression: str) -> tuple[float, int]:
+    def write(compact: bool, compression: str) -> tuple[float, int, dict[str, int]]:
         out = tmp / f"dep-{compact}-{compression}.mcap"
         c0 = time.process_time()
         w = RecordingWriter(out, compact=compact, compression=compression)  # type: ignore[arg-type]
         for m in msgs:
             w.add(m)
         w.close()
-        return time.process_time() - c0, out.stat().st_size
+        return time.process_time() - c0, out.stat().st_size, {}
 
     ours, base = [], []
     for _ in range(repeats):
         base.append(write(False, "none"))
         ours.append(write(True, "zstd"))
+    stored: dict[str, int] = {}
+    hz: dict[str, int] = {}
     back = RecordingReader(tmp / "dep-True-zstd.mcap").messages()
-    identical = all(a.data == b.payload for a, b in zip(back, msgs, strict=True))
+    identical = True
+    for a, b in zip(back, msgs, strict=True):
+        identical = identical and a.data == b.payload
+        short = a.topic.removeprefix(KEYS.prefix + "/")
+        stored[short] = stored.get(short, 0) + a.stored_bytes
+        hz[short] = hz.get(short, 0) + 1
     cpu, size = float(np.median([o[0] for o in ours])), ours[-1][1]
     bcpu, bsize = float(np.median([b[0] for b in base])), base[-1][1]
     return {
         "bench": "record_deployment",
         "source": str(src),
-        "recorded_s": round(span_s, 2),
+        "robot_s": round(span_s, 2),
         "messages": len(msgs),
         "payload_mb_per_s": round(payload / MB / span_s, 1),
-        "ours": "compact + zstd (default)",
+        "ours": f"compact + zstd level {ZSTD_LEVEL}, chunk-wide window (default)",
         "ours_file_mb_per_s": round(size / MB / span_s, 2),
         "ours_writer_cores": round(cpu / span_s, 3),
         "baseline": "raw payloads, no compression (the old default)",
@@ -171,6 +252,129 @@ def bench_from_file(src: Path, tmp: Path, repeats: int = 3) -> dict[str, Any]:
         "cpu_ratio": round(cpu / bcpu, 2) if bcpu > 0 else None,
         "byte_identical": identical,
         "repeats": repeats,
+        "topic_hz": {k: round(v / span_s, 1) for k, v in sorted(hz.items())},
+        "topic_stored_mb_per_s": {
+            k: round(v / MB / span_s, 3) for k, v in sorted(stored.items(), key=lambda kv: -kv[1])
+        },
+    }
+
+
+def bench_zstd(compact_file: Path, span_s: float, repeats: int = 3) -> dict[str, Any]:
+    """The chunks of ``compact_file`` compressed again with each candidate (median CPU of ``repeats``)."""
+    import lz4.frame
+    import zstandard
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+
+    chunks: list[bytes] = []
+    with open(compact_file, "rb") as f:
+        for rec in StreamReader(f, emit_chunks=True).records:
+            if isinstance(rec, Chunk):
+                raw = rec.data
+                if rec.compression == "zstd":
+                    raw = zstandard.decompress(rec.data, max_output_size=rec.uncompressed_size)
+                elif rec.compression == "lz4":
+                    raw = lz4.frame.decompress(rec.data)
+                chunks.append(raw)
+    chunk_bytes = 4 << 20
+    cands: dict[str, Any] = {
+        f"zstd {ZSTD_LEVEL}, chunk-wide window (default)": zstd_compressor(ZSTD_LEVEL, chunk_bytes).compress,  # type: ignore[attr-defined]
+        "zstandard.compress (level 3, 2 MB window; the old default)": zstandard.compress,
+        "zstd 3, chunk-wide window": zstd_compressor(3, chunk_bytes).compress,  # type: ignore[attr-defined]
+        "zstd -3, chunk-wide window": zstd_compressor(-3, chunk_bytes).compress,  # type: ignore[attr-defined]
+        "lz4": lz4.frame.compress,
+    }
+    cpu: dict[str, list[float]] = {k: [] for k in cands}
+    size: dict[str, int] = {}
+    for _ in range(repeats):
+        for name, fn in cands.items():
+            c0 = time.process_time()
+            size[name] = sum(len(fn(c)) for c in chunks)
+            cpu[name].append(time.process_time() - c0)
+    mb_in = sum(len(c) for c in chunks) / MB
+    return {
+        "bench": "record_zstd",
+        "source": str(compact_file.name),
+        "chunks": len(chunks),
+        "chunk_input_mb_per_s": round(mb_in / span_s, 2),
+        "file_mb_per_s": {k: round(v / MB / span_s, 2) for k, v in size.items()},
+        "compress_cores": {k: round(float(np.median(v)) / span_s, 4) for k, v in cpu.items()},
+        "compress_ms_per_mb_in": {k: round(float(np.median(v)) / mb_in * 1e3, 3) for k, v in cpu.items()},
+        "repeats": repeats,
+    }
+
+
+def bench_deployment_live(
+    pairs: list[tuple[Received, int]], span_s: float, tmp: Path, sets: tuple[str, ...] = ()
+) -> dict[str, Any]:
+    """Publish the traffic at its robot-time schedule into the recorder CLI (through a router); ``sets``: extra
+    ``--set`` overrides of the recorder (e.g. ``compression=lz4``)."""
+    import zenoh
+
+    out = tmp / "live.mcap"
+    pairs = sorted(pairs, key=lambda p: p[1])
+    port = _free_port()
+    connect = f"zenoh.connect=['tcp/127.0.0.1:{port}']"
+    args = ["-m", "services.recorder.record", "--out", str(out), "--set", connect, "--set", "log_level=warning"]
+    for kv in sets:
+        args += ["--set", kv]
+    with _router(port):
+        p = subprocess.Popen([sys.executable, *args], cwd=REPO, env=_env(), stdout=subprocess.PIPE, text=True)
+        try:
+            with _session(port) as s:
+                _wait_token(s, "recorder", p)
+                pubs = {
+                    k: s.declare_publisher(k, congestion_control=zenoh.CongestionControl.BLOCK)
+                    for k in {m.key for m, _ in pairs}
+                }
+                time.sleep(0.5)  # let the declarations settle
+                c_start = _proc_cpu_s(p.pid)
+                t0, pub0 = time.monotonic(), pairs[0][1]
+                samples: list[tuple[float, float]] = [(t0, c_start)]
+                late = 0
+                for m, t in pairs:
+                    due = t0 + (t - pub0) / 1e9
+                    now = time.monotonic()
+                    if due > now:
+                        time.sleep(due - now)
+                    elif now - due > 0.1:
+                        late += 1
+                    pubs[m.key].put(m.payload)
+                    if time.monotonic() - samples[-1][0] >= 1.0:
+                        samples.append((time.monotonic(), _proc_cpu_s(p.pid)))
+                elapsed = time.monotonic() - t0
+                for pub in pubs.values():
+                    pub.undeclare()
+                time.sleep(0.3)
+            p.send_signal(signal.SIGINT)
+            _, status, ru = os.wait4(p.pid, 0)
+            p.returncode = os.waitstatus_to_exitcode(status)
+            stdout = p.stdout.read() if p.stdout else ""
+        finally:
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+    res = json.loads(stdout.strip().splitlines()[-1])
+    cpu = ru.ru_utime + ru.ru_stime - c_start
+    per_s = [(c1 - c0) / (t1 - t0) for (t0, c0), (t1, c1) in itertools.pairwise(samples) if t1 > t0]
+    size = int(res["file_bytes"])
+    if out.exists():
+        out.unlink()
+    return {
+        "bench": "record_deployment_live",
+        "recorder_sets": list(sets),
+        "robot_s": round(span_s, 2),
+        "published": len(pairs),
+        "received": int(res["received"]),
+        "written": int(res["written"]),
+        "dropped": int(res["dropped"]),
+        "publish_wall_s": round(elapsed, 2),
+        "published_late_100ms": late,
+        "file_mb_per_s": round(size / MB / span_s, 2),
+        "recorder_cores": round(cpu / elapsed, 3),
+        "recorder_cores_p50": round(float(np.percentile(per_s, 50)), 3) if per_s else None,
+        "recorder_cores_p99": round(float(np.percentile(per_s, 99)), 3) if per_s else None,
+        "load_avg_1m": round(os.getloadavg()[0], 2),
     }
 
 
@@ -376,7 +580,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--seconds", type=float, default=2.0, help="publishing time per rate trial")
     ap.add_argument("--rates", default="30,90,180,360,540,720,1080", help="frame-set rates to try (Hz), ascending")
     ap.add_argument("--skip-rate", action="store_true", help="only the write benchmark")
-    ap.add_argument("--from", dest="src", type=Path, help="also rewrite this recording (record_deployment row)")
+    ap.add_argument("--from", dest="src", type=Path, help="the deployment rows' source (default: record one)")
+    ap.add_argument("--deployment-s", type=float, default=10.0, help="sim seconds of the deployment recording")
+    ap.add_argument("--skip-deployment", action="store_true", help="no deployment rows")
     ap.add_argument("--null-sink", type=int, metavar="PORT", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.null_sink:
@@ -385,8 +591,13 @@ def main(argv: list[str] | None = None) -> None:
     sets = frame_sets(4)
     with tempfile.TemporaryDirectory(prefix="hommi-bench-record-") as d:
         tmp = Path(d)
-        if args.src is not None:
-            print(json.dumps(bench_from_file(args.src, tmp)), flush=True)
+        if not args.skip_deployment:
+            src = args.src if args.src is not None else make_deployment_recording(tmp, args.deployment_s)
+            row = bench_from_file(src, tmp)
+            print(json.dumps(row), flush=True)
+            print(json.dumps(bench_zstd(tmp / "dep-True-zstd.mcap", row["robot_s"])), flush=True)
+            pairs, span_s = deployment_messages(src)
+            print(json.dumps(bench_deployment_live(pairs, span_s, tmp)), flush=True)
         for comp in ("none", "lz4", "zstd"):
             print(json.dumps(bench_write(sets, args.mb, tmp, comp)), flush=True)
         if not args.skip_rate:

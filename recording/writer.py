@@ -10,11 +10,14 @@
   images as references to the camera frames recorded just before (``recording.compact``); such messages go to a
   channel of their own with message encoding ``x-hommi-compact`` and metadata ``storage`` = ``compact/1``, and
   ``recording.reader`` gives back the original bytes.
-- Chunk compression: zstd at ``zstd_level`` (default 2) with a window as large as a chunk (``chunk_bytes``, at
+- Chunk compression: zstd at ``zstd_level`` (default -3) with a window as large as a chunk (``chunk_bytes``, at
   most 2^27): consecutive frames of one camera lie a frame set apart in a chunk (head RGB, depth, wrists: ~2 MB),
-  beyond zstd's default 2 MB window at levels <= 3, so the large window finds the repeats between them. Measured on
-  a ``make up`` recording (services/recorder/bench.py ``record_zstd``): level 2 + the chunk-wide window writes
-  ~20 % fewer bytes than the library default (level 3, default window) at ~60 % of its CPU. Each zstd frame carries
+  beyond zstd's default 2 MB window at levels <= 3, so the large window finds the repeats between them. The
+  recorder's CPU, not the file size, is the binding goal (issue 17: <= 20 MB/s at <= 0.3 core), so the default is
+  a fast level. Measured (services/recorder/bench.py ``record_zstd``, 2 loaded cores) against the library default
+  (level 3, default window): on the default deployment's stream mix at its configured rates, -3 writes 9.7
+  instead of 7.8 MB/s at 35 % of its compression CPU (level 2: 7.8 MB/s at 55 %); on a ``make up`` recording of
+  a quieter scene 3.5 instead of 2.7 MB/s at 46 % (level 2: 2.2 MB/s at 60 %). Each zstd frame carries
   its content checksum (XXH64, checked on every decompression), and MCAP's chunk CRC (zlib CRC-32 of the
   uncompressed chunk, 6 % of the recorder's CPU, never checked by ``recording.reader``) is then left out (0 = not
   computed, in the MCAP spec); with ``lz4`` or ``none`` it is written as before.
@@ -47,7 +50,7 @@ PROFILE = "hommi"
 _COMPRESSION = {"none": CompressionType.NONE, "lz4": CompressionType.LZ4, "zstd": CompressionType.ZSTD}
 #: MCAP's per-chunk size test is ours (we finalize chunks ourselves): never let the library do it.
 _NEVER = 1 << 62
-ZSTD_LEVEL = 2  # the default chunk compression level (module docstring: measured)
+ZSTD_LEVEL = -3  # the default chunk compression level (module docstring: measured)
 _MAX_WINDOW_LOG = 27  # 128 MiB: what zstd decoders accept without a flag (zstd's ZSTD_WINDOWLOG_LIMIT_DEFAULT)
 
 

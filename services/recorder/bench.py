@@ -23,7 +23,7 @@ baseline measured in the same run. One JSON object per line on stdout.
      zstd) and with the old default (raw payloads, no compression) as the baseline, in the same run: file MB and
      writer CPU per second of robot time, the ratios, whether reading the compact file back gives the recorded
      bytes, and the stored MB/s per topic.
-   - ``record_zstd``: the chunks of that compact file compressed again with the default (level 2, chunk-wide
+   - ``record_zstd``: the chunks of that compact file compressed again with the default (level -3, chunk-wide
      window), the library's old default (``zstandard.compress``: level 3, 2 MB window) and alternatives.
    - ``record_deployment_live``: a router, the recorder CLI as a child, and this process publishing the traffic
      at its robot-time schedule (1x): the recorder's cores (kernel CPU time, start-up excluded, drain and close
@@ -281,7 +281,7 @@ def bench_zstd(compact_file: Path, span_s: float, repeats: int = 3) -> dict[str,
         f"zstd {ZSTD_LEVEL}, chunk-wide window (default)": zstd_compressor(ZSTD_LEVEL, chunk_bytes).compress,  # type: ignore[attr-defined]
         "zstandard.compress (level 3, 2 MB window; the old default)": zstandard.compress,
         "zstd 3, chunk-wide window": zstd_compressor(3, chunk_bytes).compress,  # type: ignore[attr-defined]
-        "zstd -3, chunk-wide window": zstd_compressor(-3, chunk_bytes).compress,  # type: ignore[attr-defined]
+        "zstd 2, chunk-wide window": zstd_compressor(2, chunk_bytes).compress,  # type: ignore[attr-defined]
         "lz4": lz4.frame.compress,
     }
     cpu: dict[str, list[float]] = {k: [] for k in cands}
@@ -304,6 +304,20 @@ def bench_zstd(compact_file: Path, span_s: float, repeats: int = 3) -> dict[str,
     }
 
 
+def _schedule(pairs: list[tuple[Received, int]]) -> list[tuple[Received, int]]:
+    """(sample, when to publish it) in time order: its publish time where that lies in the recording's robot-time
+    span (``state/robot``, 1 s margin), else the time of the message before it in file order (a message without a
+    stamp has its receive time as publish time, another clock than a lockstep run's sim time)."""
+    state = [t for m, t in pairs if m.key == KEYS.robot_state] or [t for _, t in pairs]
+    lo, hi = min(state) - 1_000_000_000, max(state) + 1_000_000_000
+    out, last = [], lo
+    for m, t in pairs:
+        if lo <= t <= hi:
+            last = t
+        out.append((m, last))
+    return sorted(out, key=lambda p: p[1])
+
+
 def bench_deployment_live(
     pairs: list[tuple[Received, int]], span_s: float, tmp: Path, sets: tuple[str, ...] = ()
 ) -> dict[str, Any]:
@@ -312,7 +326,7 @@ def bench_deployment_live(
     import zenoh
 
     out = tmp / "live.mcap"
-    pairs = sorted(pairs, key=lambda p: p[1])
+    pairs = _schedule(pairs)
     port = _free_port()
     connect = f"zenoh.connect=['tcp/127.0.0.1:{port}']"
     args = ["-m", "services.recorder.record", "--out", str(out), "--set", connect, "--set", "log_level=warning"]

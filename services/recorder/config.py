@@ -37,11 +37,12 @@ class RecorderConfig(ServiceConfig):
         default="zstd", description="chunk compression (zstd needs the 'zstandard' package)"
     )
     zstd_level: int = Field(
-        default=2,
+        default=-3,
         ge=-7,
         le=19,
-        description="zstd level (with a window as large as a chunk; recording.writer): 2 writes ~20 % less than "
-        "zstd's default 3 at ~45 % of its CPU on a make-up recording; negative = faster, larger",
+        description="zstd level (with a window as large as a chunk; recording.writer): -3 (fast: the recorder's "
+        "CPU is the binding goal) writes ~25 % more than zstd's default 3 at ~35 % of its CPU on the deployment's "
+        "stream mix; 2 ~ the default's size at ~55 %; higher = smaller, slower",
     )
     compact: bool = Field(
         default=True,

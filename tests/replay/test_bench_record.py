@@ -22,3 +22,15 @@ def test_deployment_rows_leave_out_the_clock_and_read_back_the_recorded_bytes(tm
     assert "clock" not in row["topic_hz"] and row["topic_hz"]["state/robot"] == pytest.approx(101, abs=1)
     z = bench.bench_zstd(tmp_path / "dep-True-zstd.mcap", row["robot_s"], repeats=1)
     assert z["chunks"] >= 1 and set(z["file_mb_per_s"]) == set(z["compress_cores"])
+
+
+def test_the_live_schedule_keeps_a_message_without_a_stamp_in_file_order() -> None:
+    from recording.writer import Received
+
+    def r(key: str) -> Received:
+        return Received(key, b"", 0)
+
+    pairs = [(r(KEYS.robot_state), 1_000), (r(KEYS.policy_meta), 9_000_000_000_000), (r(KEYS.robot_state), 2_000)]
+    sched = bench._schedule(pairs)
+    assert [t for _, t in sched] == [1_000, 1_000, 2_000]
+    assert [m.key for m, _ in sched] == [KEYS.robot_state, KEYS.policy_meta, KEYS.robot_state]

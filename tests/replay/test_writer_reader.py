@@ -154,7 +154,7 @@ def test_zstd_chunks_use_the_writers_level_a_chunk_wide_window_and_a_frame_check
 
     with pytest.raises(ValueError, match="zstd_level"):
         RecorderConfig(zstd_level=99)
-    assert RecorderConfig().zstd_level == 2
+    assert RecorderConfig().zstd_level == -3
     RecordingWriter(tmp_path / "fast.mcap", zstd_level=-3).close()
 
 

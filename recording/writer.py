@@ -29,6 +29,7 @@
 from __future__ import annotations
 
 import contextlib
+import logging
 import os
 import threading
 import time
@@ -50,6 +51,8 @@ PROFILE = "hommi"
 _COMPRESSION = {"none": CompressionType.NONE, "lz4": CompressionType.LZ4, "zstd": CompressionType.ZSTD}
 #: MCAP's per-chunk size test is ours (we finalize chunks ourselves): never let the library do it.
 _NEVER = 1 << 62
+log = logging.getLogger("hommi.recording")
+_warned_no_shim: list[bool] = []  # the warning below, once per process
 ZSTD_LEVEL = -3  # the default chunk compression level (module docstring: measured)
 _MAX_WINDOW_LOG = 27  # 128 MiB: what zstd decoders accept without a flag (zstd's ZSTD_WINDOWLOG_LIMIT_DEFAULT)
 
@@ -87,6 +90,13 @@ def _zstd_shim() -> _ZstdShim | None:
     mcap version: chunks are then compressed with the library's default parameters)."""
     mod = getattr(mcap_writer, "zstandard", None)
     if mod is None:
+        if not _warned_no_shim:
+            _warned_no_shim.append(True)
+            log.warning(
+                "this mcap version compresses chunks without a module-level zstandard: zstd_level and the chunk-wide "
+                "window do not apply, chunks use mcap's defaults (level 3, 2 MB window) and its CRC",
+                extra={"mcap_writer": getattr(mcap_writer, "__file__", "?")},
+            )
         return None
     if not isinstance(mod, _ZstdShim):
         mod = _ZstdShim(mod)

@@ -127,8 +127,11 @@ def test_web_viewer_draws_the_robot_and_the_cameras_and_follows_sim_time(tmp_pat
     config = _viz_config(tmp_path, port, grpc, web)
     out, err = tmp_path / "launch.out", tmp_path / "launch.err"
     with open(out, "wb") as fo, open(err, "wb") as fe:
+        # The pipeline runs niced: in lockstep it takes both cores as fast as it can, and a software-rendering
+        # Chromium starved of CPU stopped answering screenshots for minutes on a slower 2-core VM (a lockstep
+        # run's outcome does not depend on its speed; the browser's check does).
         p = subprocess.Popen(
-            [sys.executable, "-m", "deploy.launch", "--config", str(config), "--with", "viz"],
+            ["nice", "-n", "10", sys.executable, "-m", "deploy.launch", "--config", str(config), "--with", "viz"],
             cwd=REPO,
             env=env(),
             stdout=fo,

@@ -208,14 +208,19 @@ def _summary(
     sim_s: float,
     crashed: dict[str, int],
     task: dict[str, Any] | None = None,
+    interrupted: bool = False,
 ) -> dict[str, Any]:
+    """``interrupted``: the run was stopped by a signal (Ctrl-C, ``timeout``), which reaches the services too, so
+    a service that no longer answers has stopped, not failed (reported as such, not counted as an error)."""
     out: dict[str, Any] = {"sim_time_s": round(sim_s, 3), "services": {}, "crashed": crashed, "task": task}
+    if interrupted:
+        out["interrupted"] = True
     errors = len(crashed)
     for s in services:
         h = query_health(session, keys, s, timeout=3.0)
         if h is None:
-            out["services"][s] = {"health": "no answer"}
-            errors += 1
+            out["services"][s] = {"health": "stopped (interrupted)" if interrupted else "no answer"}
+            errors += 0 if interrupted else 1
             continue
         errors += h.counters.get("errors", 0) + (1 if h.state == "fault" else 0)
         out["services"][s] = {
@@ -339,7 +344,9 @@ def main(argv: list[str] | None = None) -> None:
             stop.wait(0.05)
         if args.duration > 0:
             sim_s = (last_ns[0] - first_ns[0]) / 1e9 if first_ns else 0.0
-            summary = _summary(session, keys, services, sim_s, launcher.crashed, watch.summary())
+            summary = _summary(
+                session, keys, services, sim_s, launcher.crashed, watch.summary(), interrupted=stop.is_set()
+            )
             summary |= cpu_summary(cpu_start[0] if cpu_start else None, launcher)
             if summary["errors"] or summary["stale_executed"]:
                 rc = 1

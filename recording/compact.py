@@ -47,6 +47,8 @@ AREA_CANDIDATES = 6  # resized window images: the newest frames of the camera tr
 _CAMERA = "CameraFrame"
 _WINDOW = "ObservationWindow"
 _POLICY_FRAME = "PolicyFrame"
+#: the schemas a ``Compactor`` may store compactly (it needs their arrays decoded); others it keeps raw
+SCHEMAS = frozenset({_CAMERA, _WINDOW, _POLICY_FRAME})
 
 
 class CompactError(HommiError):
@@ -56,11 +58,35 @@ class CompactError(HommiError):
 # ---------------------------------------------------------------------------------------------- d4 coding
 def d4_encode(words: np.ndarray) -> bytes:
     """(rows, cols) 32-bit words -> 4 byte planes of their row-wise differences (mod 2^32)."""
-    u = np.ascontiguousarray(words).view(np.uint32)
-    d = np.empty_like(u)
-    d[:, 0] = u[:, 0]
-    np.subtract(u[:, 1:], u[:, :-1], out=d[:, 1:])
-    return np.ascontiguousarray(d.view(np.uint8).reshape(-1, 4).T).tobytes()
+    block = _D4(words)
+    out = bytearray(block.nbytes)
+    block.write(memoryview(out))
+    return bytes(out)
+
+
+class _D4:
+    """The ``d4_encode`` block of ``words``, written by ``_pack`` straight into the stored message: the row-wise
+    differences go to ``scratch`` (a reused buffer of the words' shape) and the byte planes to their place in the
+    message, with no intermediate arrays or bytes (a 512x512 depth frame: 0.8 instead of 1.2-4 ms, the rest was
+    allocation; the recorder's CPU, issue 17)."""
+
+    __slots__ = ("_scratch", "_words")
+
+    def __init__(self, words: np.ndarray, scratch: np.ndarray | None = None) -> None:
+        self._words = np.ascontiguousarray(words).view(np.uint32)
+        ok = scratch is not None and scratch.shape == self._words.shape and scratch.dtype == np.uint32
+        self._scratch = scratch if ok else np.empty_like(self._words)
+
+    @property
+    def nbytes(self) -> int:
+        return 4 * self._words.size
+
+    def write(self, out: memoryview) -> None:
+        """The 4 planes into ``out`` (a writable buffer of exactly ``nbytes``)."""
+        u, d = self._words, self._scratch
+        d[:, 0] = u[:, 0]
+        np.subtract(u[:, 1:], u[:, :-1], out=d[:, 1:])
+        np.copyto(np.frombuffer(out, np.uint8).reshape(4, u.size), d.view(np.uint8).reshape(-1, 4).T)
 
 
 def d4_decode(data: bytes | memoryview, rows: int, cols: int) -> np.ndarray:
@@ -125,9 +151,16 @@ class Compactor:
         self._rgb: dict[str, deque[_Frame]] = {}  # camera id -> recent rgb8 frames (any topic)
         self._depth: dict[str, _Frame] = {}  # camera id -> the newest depth frame
         self._offset: dict[str, int] = {}  # camera id -> window frame time - capture time at the last match
+        self._scratch: dict[tuple[int, ...], np.ndarray] = {}  # d4 differences, one buffer per shape
         self.stats = CompactStats()
 
-    def store(self, topic: str, schema: str, body: dict[str, Any], payload: bytes) -> bytes | None:
+    def _d4(self, words: np.ndarray) -> _D4:
+        scratch = self._scratch.get(words.shape)
+        if scratch is None:
+            scratch = self._scratch[words.shape] = np.empty(words.shape, np.uint32)
+        return _D4(words, scratch)
+
+    def store(self, topic: str, schema: str, body: dict[str, Any], payload: bytes) -> bytearray | None:
         """The stored bytes of ``payload`` (a decoded envelope ``body`` of ``schema``), or None to keep it raw."""
         ordinal = self._ordinal.get(topic, 0)
         self._ordinal[topic] = ordinal + 1
@@ -143,7 +176,7 @@ class Compactor:
         return None
 
     # CameraFrame ---------------------------------------------------------------------------------------------
-    def _camera(self, topic: str, ordinal: int, body: dict[str, Any], payload: bytes) -> bytes | None:
+    def _camera(self, topic: str, ordinal: int, body: dict[str, Any], payload: bytes) -> bytearray | None:
         enc, cam, data = body.get("encoding"), body.get("camera_id"), body.get("data")
         if not isinstance(data, np.ndarray) or not isinstance(cam, str):
             return None
@@ -161,7 +194,7 @@ class Compactor:
         if enc == "depth32f" and data.ndim == 2:
             self._depth[cam] = frame
             self.stats.depth_d4 += 1
-            return _pack(payload, [(span, ["d4", data.shape[0], data.shape[1], d4_encode(data)])], self.stats)
+            return _pack(payload, [(span, ["d4", data.shape[0], data.shape[1], self._d4(data)])], self.stats)
         if enc == "xyz32f" and data.ndim == 3 and data.shape[2] == 3:
             h, w = data.shape[:2]
             K = _intrinsics(body)
@@ -180,13 +213,13 @@ class Compactor:
                 z = np.ascontiguousarray(data[..., 2])
                 if _same_bits(depth_to_pointmap(z, K), data):
                     self.stats.pointmap_pmz += 1
-                    return _pack(payload, [(span, ["pmz", h, w, k, d4_encode(z)])], self.stats)
+                    return _pack(payload, [(span, ["pmz", h, w, k, self._d4(z)])], self.stats)
             self.stats.pointmap_d4 += 1
-            return _pack(payload, [(span, ["d4", h, w * 3, d4_encode(data.reshape(h, w * 3))])], self.stats)
+            return _pack(payload, [(span, ["d4", h, w * 3, self._d4(data.reshape(h, w * 3))])], self.stats)
         return None
 
     # ObservationWindow ---------------------------------------------------------------------------------------
-    def _window(self, body: dict[str, Any], payload: bytes) -> bytes | None:
+    def _window(self, body: dict[str, Any], payload: bytes) -> bytearray | None:
         rgb = body.get("rgb")
         if not isinstance(rgb, dict) or not rgb:
             return None
@@ -210,7 +243,7 @@ class Compactor:
                 self.stats.input_refs += 1
         return _pack(payload, holes, self.stats) if holes else None
 
-    def _policy_frame(self, body: dict[str, Any], payload: bytes) -> bytes | None:
+    def _policy_frame(self, body: dict[str, Any], payload: bytes) -> bytearray | None:
         data, name = body.get("data"), body.get("input")
         if body.get("encoding") != "rgb8" or not isinstance(data, np.ndarray) or not isinstance(name, str):
             return None
@@ -271,20 +304,46 @@ def _data_span(payload: bytes, data: np.ndarray) -> codec.ArraySpan:
     raise DecodeError("CameraFrame without data")
 
 
-def _pack(payload: bytes, holes: list[tuple[codec.ArraySpan, list[Any]]], stats: CompactStats) -> bytes:
-    """[n, skeleton, [[offset, length, *form]...]]: the payload without the hole bytes, and each hole's recipe."""
+def _pack(payload: bytes, holes: list[tuple[codec.ArraySpan, list[Any]]], stats: CompactStats) -> bytearray:
+    """[FORMAT, n, skeleton, [[offset, length, *form]...]]: the payload without the hole bytes, and each hole's
+    recipe; exactly ``msgpack.packb`` of that list with each ``_D4`` as its bytes, but built in one buffer: the
+    skeleton's slices of the payload and the d4 planes are written into it once (no joins, no packb copy)."""
     holes = sorted(holes, key=lambda h: h[0].offset)
-    parts: list[bytes | memoryview] = []
+    pk = msgpack.Packer(use_bin_type=True, autoreset=True)
     mv = memoryview(payload)
+    skeleton = len(payload) - sum(span.nbytes for span, _ in holes)
+    pieces: list[bytes | memoryview | _D4] = [
+        pk.pack_array_header(4),
+        pk.pack(FORMAT),
+        pk.pack(len(payload)),
+        codec.bin_header(skeleton),
+    ]
     pos = 0
-    recipes = []
-    for span, form in holes:
-        parts.append(mv[pos : span.offset])
+    for span, _ in holes:
+        pieces.append(mv[pos : span.offset])
         pos = span.offset + span.nbytes
-        recipes.append([span.offset, span.nbytes, *form])
         stats.saved_bytes += span.nbytes
-    parts.append(mv[pos:])
-    return msgpack.packb([FORMAT, len(payload), b"".join(parts), recipes], use_bin_type=True)
+    pieces.append(mv[pos:])
+    pieces.append(pk.pack_array_header(len(holes)))
+    for span, form in holes:
+        recipe = [span.offset, span.nbytes, *form]
+        pieces.append(pk.pack_array_header(len(recipe)))
+        for v in recipe:
+            if isinstance(v, _D4):
+                pieces += [codec.bin_header(v.nbytes), v]
+            else:
+                pieces.append(pk.pack(v))
+    sizes = [p.nbytes if isinstance(p, _D4) else len(p) for p in pieces]
+    out = bytearray(sum(sizes))
+    view = memoryview(out)
+    at = 0
+    for p, n in zip(pieces, sizes, strict=True):
+        if isinstance(p, _D4):
+            p.write(view[at : at + n])
+        else:
+            view[at : at + n] = p
+        at += n
+    return out
 
 
 # ---------------------------------------------------------------------------------------------- reader side

@@ -2,8 +2,10 @@
 
 - Channel: topic = the zenoh key, message encoding ``msgpack``, ``schema_id`` 0; the channel metadata holds the
   envelope's schema name and version (``schema``, ``schema_version``) and the zenoh encoding. A key whose payloads
-  are not HoMMI envelopes gets ``schema`` = "" (the bytes are still recorded). A key that changes schema gets one
-  channel per (key, schema, version).
+  are not HoMMI envelopes gets ``schema`` = "" (the bytes are still recorded). Only the envelope and its scalars
+  are parsed (``codec.unpack_envelope(arrays=False)``), and the arrays too for the schemas compaction reads, so an
+  envelope whose arrays are malformed is recorded under its schema unless it is one of those. A key that changes
+  schema gets one channel per (key, schema, version).
 - Message: ``log_time`` = receive time (robot clock of the recording host), ``publish_time`` = the message's own
   capture/stamp time (``recording.stamps``), ``sequence`` = per-channel counter.
 - Compact storage (``compact=True``, the default): depth and pointmap buffers delta-coded, observation-window
@@ -31,6 +33,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import struct
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -39,6 +42,10 @@ from pathlib import Path
 from typing import BinaryIO, Literal
 
 import mcap.writer as mcap_writer
+from mcap._chunk_builder import ChunkBuilder
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
+from mcap.records import Channel, Message, MessageIndex, Schema
 from mcap.well_known import MessageEncoding
 from mcap.writer import CompressionType, Writer
 
@@ -46,6 +53,7 @@ from common import codec
 from common.errors import ConfigError, DecodeError
 from recording import stamps
 from recording.compact import FORMAT, MESSAGE_ENCODING, Compactor
+from recording.compact import SCHEMAS as COMPACT_SCHEMAS
 
 PROFILE = "hommi"
 _COMPRESSION = {"none": CompressionType.NONE, "lz4": CompressionType.LZ4, "zstd": CompressionType.ZSTD}
@@ -53,6 +61,7 @@ _COMPRESSION = {"none": CompressionType.NONE, "lz4": CompressionType.LZ4, "zstd"
 _NEVER = 1 << 62
 log = logging.getLogger("hommi.recording")
 _warned_no_shim: list[bool] = []  # the warning below, once per process
+_warned_no_builder: list[bool] = []  # and this one
 ZSTD_LEVEL = -3  # the default chunk compression level (module docstring: measured)
 _MAX_WINDOW_LOG = 27  # 128 MiB: what zstd decoders accept without a flag (zstd's ZSTD_WINDOWLOG_LIMIT_DEFAULT)
 
@@ -102,6 +111,91 @@ def _zstd_shim() -> _ZstdShim | None:
         mod = _ZstdShim(mod)
         mcap_writer.zstandard = mod  # type: ignore[attr-defined]
     return mod
+
+
+_MESSAGE = struct.Struct("<BQHIQQ")  # a Message record's head: opcode, length, channel, sequence, log, publish time
+
+
+class _ChunkBuilder:
+    """Stands in for ``mcap``'s ``ChunkBuilder`` inside its ``Writer`` (the same records, byte for byte): a message
+    record is one struct pack and one copy of the payload into a buffer kept from chunk to chunk, and the chunk is
+    handed to the compressor as a view of it, where mcap's builder makes seven writes into a ``BytesIO`` per
+    message and copies the chunk out of it (~0.03 core of the recorder at the deployment's rates, issue 17)."""
+
+    def __init__(self, capacity: int) -> None:
+        self._buf = bytearray(capacity)
+        self._pos = 0
+        self.message_indices: dict[int, MessageIndex] = {}
+        self.message_start_time = 0
+        self.message_end_time = 0
+        self.num_messages = 0
+
+    @property
+    def count(self) -> int:
+        return self._pos
+
+    def _append(self, data: bytes | bytearray | memoryview) -> None:
+        end = self._pos + len(data)
+        if end > len(self._buf):
+            grown = bytearray(max(end, 2 * len(self._buf)))
+            grown[: self._pos] = memoryview(self._buf)[: self._pos]
+            self._buf = grown
+        self._buf[self._pos : end] = data
+        self._pos = end
+
+    def _record(self, record: Channel | Schema) -> None:
+        rb = RecordBuilder()
+        record.write(rb)
+        self._append(rb.end())
+
+    def add_channel(self, channel: Channel) -> None:
+        self._record(channel)
+
+    def add_schema(self, schema: Schema) -> None:
+        self._record(schema)
+
+    def add_message(self, message: Message) -> None:
+        t = message.log_time
+        if self.num_messages == 0:
+            self.message_start_time = self.message_end_time = t
+        else:
+            self.message_start_time = min(self.message_start_time, t)
+            self.message_end_time = max(self.message_end_time, t)
+        index = self.message_indices.get(message.channel_id)
+        if index is None:
+            index = self.message_indices[message.channel_id] = MessageIndex(channel_id=message.channel_id, records=[])
+        index.records.append((t, self._pos))
+        self.num_messages += 1
+        data = message.data
+        head = _MESSAGE.pack(
+            Opcode.MESSAGE, 22 + len(data), message.channel_id, message.sequence, t, message.publish_time
+        )
+        self._append(head)
+        self._append(data)
+
+    def end(self) -> memoryview:
+        """The chunk's records: a view, valid until ``reset`` (mcap compresses or writes it before that)."""
+        return memoryview(self._buf)[: self._pos]
+
+    def reset(self) -> None:
+        self.message_indices = {}
+        self.message_start_time = self.message_end_time = 0
+        self.num_messages = 0
+        self._pos = 0
+
+
+def _install_chunk_builder(w: Writer, capacity: int) -> None:
+    """Our ``_ChunkBuilder`` in place of ``w``'s; where this mcap version keeps its builder elsewhere, the
+    library's stays (slower, the same file) and that is warned about once."""
+    if isinstance(getattr(w, "_Writer__chunk_builder", None), ChunkBuilder):
+        w._Writer__chunk_builder = _ChunkBuilder(capacity)  # type: ignore[attr-defined]
+    elif not _warned_no_builder:
+        _warned_no_builder.append(True)
+        log.warning(
+            "this mcap version's Writer keeps no ChunkBuilder where recording.writer expects it: chunks are built "
+            "by the library (the same file, more CPU)",
+            extra={"mcap_writer": getattr(mcap_writer, "__file__", "?")},
+        )
 
 
 def zstd_compressor(level: int, chunk_bytes: int) -> object:
@@ -170,6 +264,7 @@ class RecordingWriter:
                 except Exception as e:  # a level zstd rejects
                     self._file.close()
                     raise ConfigError(f"zstd level {zstd_level} is unavailable: {e}") from e
+        _install_chunk_builder(self._w, chunk_bytes + (1 << 20))
         self._w.start(profile=PROFILE, library=library)
         self._flush_file()
         self._channels: dict[tuple[str, str, int, bool], int] = {}
@@ -201,7 +296,10 @@ class RecordingWriter:
     def add(self, item: Received) -> None:
         """Append one sample to the chunk in progress (ending the chunk if it is full)."""
         try:
-            schema, version, body = codec.unpack_envelope(item.payload)
+            # the schema and the time stamp are scalars: arrays are decoded only where compaction needs them
+            schema, version, body = codec.unpack_envelope(item.payload, arrays=False)
+            if self._compactor is not None and schema in COMPACT_SCHEMAS:
+                schema, version, body = codec.unpack_envelope(item.payload)
         except DecodeError:
             schema, version, body = "", 0, {}
             self.undecodable += 1

@@ -217,3 +217,41 @@ def test_array_spans_reject_what_decode_rejects() -> None:
         codec.array_spans(codec.encode(frame)[:-7])
     with pytest.raises(DecodeError, match="envelope"):
         codec.array_spans(msgpack.packb([1, 2]))
+
+
+@pytest.mark.parametrize("name", sorted(examples()))
+def test_envelope_without_arrays_gives_the_same_scalars(name: str) -> None:
+    """``unpack_envelope(arrays=False)`` (the recorder's fast path) leaves arrays as their wire maps and gives
+    every other field as the full parse does, for small (msgpack) and big (zero-copy reader) payloads."""
+    payload = codec.encode(examples()[name])
+    schema, v, body = codec.unpack_envelope(payload)
+    schema2, v2, raw = codec.unpack_envelope(payload, arrays=False)
+    assert (schema2, v2) == (schema, v) and raw.keys() == body.keys()
+
+    def same(a: object, b: object) -> None:
+        if isinstance(a, np.ndarray):
+            assert isinstance(b, dict) and b["__nd__"] == a.dtype.str and b["shape"] == list(a.shape)
+            assert bytes(b["data"]) == a.tobytes()
+        elif isinstance(a, dict):
+            assert isinstance(b, dict) and a.keys() == b.keys()
+            for k in a:
+                same(a[k], b[k])
+        elif isinstance(a, list):
+            assert isinstance(b, list) and len(a) == len(b)
+            for x, y in zip(a, b, strict=True):
+                same(x, y)
+        else:
+            assert a == b and type(a) is type(b)
+
+    same(body, raw)
+
+
+def test_envelope_without_arrays_of_a_big_payload_and_bad_input() -> None:
+    frame = examples()["CameraFrame"].model_copy(update={"data": np.zeros((160, 160, 3), np.uint8)})
+    big = codec.encode(frame)
+    assert len(big) >= codec._ZERO_COPY_MIN
+    _, _, raw = codec.unpack_envelope(big, arrays=False)
+    assert isinstance(raw["data"]["data"], memoryview) and len(raw["data"]["data"]) == 160 * 160 * 3
+    for bad in (b"\x93\x01\x02", big[:-1], b"\xc1"):
+        with pytest.raises(DecodeError):
+            codec.unpack_envelope(bad, arrays=False)

@@ -233,3 +233,35 @@ def test_unknown_storage_format_is_a_clear_error(tmp_path: Path) -> None:
         w.finish()
     with pytest.raises(RecordingError, match="compact/9"):
         RecordingReader(p).scan()
+
+
+def test_stored_messages_are_exactly_msgpack_of_their_recipe() -> None:
+    """``_pack`` writes skeleton and d4 planes straight into one buffer: the bytes are msgpack.packb of the list
+    it stands for (the format the reader parses), for holes in any order, with and without d4 blocks."""
+    import msgpack
+
+    rng = np.random.default_rng(3)
+    d = depth(1, rng)
+    payload = codec.encode(frame("head", "depth32f", 1, d))
+    span = next(s for s in codec.array_spans(payload)[1] if s.path == ("data",))
+    other = codec.ArraySpan(("x",), np.dtype("u1"), (5,), 7, 5)  # a small hole before the big one
+    stats = compact.CompactStats()
+    block = compact._D4(d, np.full(d.shape, 7, np.uint32))  # a dirty scratch buffer must not matter
+    got = compact._pack(payload, [(span, ["d4", H, W, block]), (other, ["ref", "t", 3, "id", 0, 0, 0])], stats)
+    skeleton = payload[:7] + payload[12 : span.offset] + payload[span.offset + span.nbytes :]
+    want = msgpack.packb(
+        [
+            compact.FORMAT,
+            len(payload),
+            skeleton,
+            [[7, 5, "ref", "t", 3, "id", 0, 0, 0], [span.offset, span.nbytes, "d4", H, W, d4_encode(d)]],
+        ],
+        use_bin_type=True,
+    )
+    assert bytes(got) == want and stats.saved_bytes == span.nbytes + 5
+    assert (
+        d4_encode(d)
+        == np.ascontiguousarray(
+            np.diff(d.view(np.uint32), axis=1, prepend=np.uint32(0)).view(np.uint8).reshape(-1, 4).T
+        ).tobytes()
+    )

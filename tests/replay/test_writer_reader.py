@@ -176,3 +176,46 @@ def test_a_flipped_byte_in_a_zstd_chunk_is_reported_never_returned_as_other_byte
     back = [m.data for m in r.messages()]
     assert r.truncated and "corrupt" in r.error
     assert back == payloads[: len(back)] and len(back) < len(payloads)
+
+
+@pytest.mark.parametrize("compression", ["none", "lz4", "zstd"])
+def test_the_writers_chunk_builder_writes_the_librarys_bytes(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, compression: str
+) -> None:
+    """recording.writer builds chunks itself (one buffer, one pack per message); the file is byte for byte what
+    mcap's own ChunkBuilder writes, chunk boundaries, indexes and summary included."""
+    from recording import writer
+
+    items = lockstep_items(60)
+    ours = write(tmp_path / "ours.mcap", items, compression=compression, chunk_bytes=64 * 1024)
+    seen: list[object] = []
+    monkeypatch.setattr(writer, "_install_chunk_builder", lambda w, capacity: seen.append(w))
+    lib = write(tmp_path / "lib.mcap", items, compression=compression, chunk_bytes=64 * 1024)
+    assert seen  # the library's builder wrote lib.mcap
+    a, b = ours.read_bytes(), lib.read_bytes()
+    assert RecordingReader(ours).scan() and a == b
+    assert sum(1 for rec in make_reader(io.BytesIO(a)).iter_messages()) == len(items)
+
+
+def test_the_chunk_builder_grows_past_its_capacity_and_is_reused_after_a_chunk() -> None:
+    from mcap._chunk_builder import ChunkBuilder
+
+    from recording.writer import _ChunkBuilder
+
+    ours, lib = _ChunkBuilder(16), ChunkBuilder()  # 16 bytes: the first message already outgrows it
+    msgs = [
+        McapMessage(channel_id=1 + i % 2, log_time=100 - i % 7, data=bytes([i]) * (i * 7), publish_time=i, sequence=i)
+        for i in range(14)
+    ]
+    for part in (msgs[:6], msgs[6:]):  # two chunks: the second reuses the buffer
+        for m in part:
+            ours.add_message(m)
+            lib.add_message(m)
+        assert ours.count == lib.count and ours.num_messages == lib.num_messages == len(part)
+        assert (ours.message_start_time, ours.message_end_time) == (lib.message_start_time, lib.message_end_time)
+        assert {k: v.records for k, v in ours.message_indices.items()} == {
+            k: v.records for k, v in lib.message_indices.items()
+        }
+        assert bytes(ours.end()) == lib.end()
+        ours.reset()
+        lib.reset()

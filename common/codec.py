@@ -348,6 +348,16 @@ def unpack_envelope(payload: bytes | bytearray | memoryview, *, arrays: bool = T
     return schema, version, body
 
 
+def decode_arrays(node: Any) -> Any:
+    """A body (or part of one) from ``unpack_envelope(arrays=False)`` with its arrays decoded exactly as
+    ``unpack_envelope`` decodes them (checked, read-only views of the payload's bytes; ``DecodeError`` if not)."""
+    if isinstance(node, dict):
+        return _object_hook({k: decode_arrays(v) for k, v in node.items()})
+    if isinstance(node, list):
+        return [decode_arrays(v) for v in node]
+    return node
+
+
 def decode(payload: bytes | bytearray | memoryview, expected: type[M]) -> M:
     """Decode and validate a message of type ``expected``; raises ``DecodeError`` naming the bad field."""
     schema, version, body = unpack_envelope(payload)

@@ -299,7 +299,7 @@ class RecordingWriter:
             # the schema and the time stamp are scalars: arrays are decoded only where compaction needs them
             schema, version, body = codec.unpack_envelope(item.payload, arrays=False)
             if self._compactor is not None and schema in COMPACT_SCHEMAS:
-                schema, version, body = codec.unpack_envelope(item.payload)
+                body = codec.decode_arrays(body)
         except DecodeError:
             schema, version, body = "", 0, {}
             self.undecodable += 1

@@ -244,6 +244,22 @@ def test_envelope_without_arrays_gives_the_same_scalars(name: str) -> None:
             assert a == b and type(a) is type(b)
 
     same(body, raw)
+    arrays = codec.decode_arrays(raw)  # and decoded afterwards: what the full parse gives
+
+    def views(a: object, b: object) -> None:
+        if isinstance(a, np.ndarray):
+            assert (
+                isinstance(b, np.ndarray) and a.dtype == b.dtype and np.array_equal(a, b, equal_nan=a.dtype.kind == "f")
+            )
+            assert not b.flags.writeable
+        elif isinstance(a, dict):
+            for k in a:
+                views(a[k], b[k])  # type: ignore[index]
+        elif isinstance(a, list):
+            for x, y in zip(a, b, strict=True):  # type: ignore[call-overload]
+                views(x, y)
+
+    views(body, arrays)
 
 
 def test_envelope_without_arrays_of_a_big_payload_and_bad_input() -> None:
@@ -255,3 +271,6 @@ def test_envelope_without_arrays_of_a_big_payload_and_bad_input() -> None:
     for bad in (b"\x93\x01\x02", big[:-1], b"\xc1"):
         with pytest.raises(DecodeError):
             codec.unpack_envelope(bad, arrays=False)
+    raw["data"]["shape"] = [160, 160, 4]  # an array map that does not hold its shape: what the full parse rejects
+    with pytest.raises(DecodeError, match="truncated array"):
+        codec.decode_arrays(raw)

@@ -265,3 +265,11 @@ def test_stored_messages_are_exactly_msgpack_of_their_recipe() -> None:
             np.diff(d.view(np.uint32), axis=1, prepend=np.uint32(0)).view(np.uint8).reshape(-1, 4).T
         ).tobytes()
     )
+
+
+def test_d4_planes_are_right_where_opencv_does_not_split_into_them(monkeypatch: pytest.MonkeyPatch) -> None:
+    rng = np.random.default_rng(4)
+    f = rng.integers(0, 2**32, (9, 11), dtype=np.uint64).astype(np.uint32).view(np.float32)
+    want = d4_encode(f)
+    monkeypatch.setattr(compact.cv2, "split", lambda src, mv: [np.zeros_like(p) for p in mv])  # new arrays
+    assert d4_encode(f) == want

@@ -12,14 +12,15 @@
   images as references to the camera frames recorded just before (``recording.compact``); such messages go to a
   channel of their own with message encoding ``x-hommi-compact`` and metadata ``storage`` = ``compact/1``, and
   ``recording.reader`` gives back the original bytes.
-- Chunk compression: zstd at ``zstd_level`` (default -3) with a window as large as a chunk (``chunk_bytes``, at
+- Chunk compression: zstd at ``zstd_level`` (default -10) with a window as large as a chunk (``chunk_bytes``, at
   most 2^27): consecutive frames of one camera lie a frame set apart in a chunk (head RGB, depth, wrists: ~2 MB),
   beyond zstd's default 2 MB window at levels <= 3, so the large window finds the repeats between them. The
   recorder's CPU, not the file size, is the binding goal (issue 17: <= 20 MB/s at <= 0.3 core), so the default is
-  a fast level. Measured (services/recorder/bench.py ``record_zstd``, 2 loaded cores) against the library default
-  (level 3, default window): on the default deployment's stream mix at its configured rates, -3 writes 9.7
-  instead of 7.8 MB/s at 35 % of its compression CPU (level 2: 7.8 MB/s at 55 %); on a ``make up`` recording of
-  a quieter scene 3.5 instead of 2.7 MB/s at 46 % (level 2: 2.2 MB/s at 60 %). Each zstd frame carries
+  a fast level. Measured on the default deployment's stream mix at its configured rates (2 loaded cores): the
+  chunks compressed again (43.7 MB/s in; min of 6) at -3 give 9.7 MB/s for 0.109 core, -7 11.5 MB/s / 0.095,
+  -10 12.6 / 0.087, -20 15.0 / 0.073 (the library default, level 3 with its 2 MB window: 7.8 MB/s at ~0.24);
+  the live recorder (``record_deployment_live``, 3 alternated rounds, load 3.4-4.4) used 0.30-0.36 core at -3,
+  0.275-0.293 at -10 and 0.28 at -20, so -10 is the level that keeps it under 0.3 core. Each zstd frame carries
   its content checksum (XXH64, checked on every decompression), and MCAP's chunk CRC (zlib CRC-32 of the
   uncompressed chunk, 6 % of the recorder's CPU, never checked by ``recording.reader``) is then left out (0 = not
   computed, in the MCAP spec); with ``lz4`` or ``none`` it is written as before.
@@ -62,7 +63,7 @@ _NEVER = 1 << 62
 log = logging.getLogger("hommi.recording")
 _warned_no_shim: list[bool] = []  # the warning below, once per process
 _warned_no_builder: list[bool] = []  # and this one
-ZSTD_LEVEL = -3  # the default chunk compression level (module docstring: measured)
+ZSTD_LEVEL = -10  # the default chunk compression level (module docstring: measured)
 _MAX_WINDOW_LOG = 27  # 128 MiB: what zstd decoders accept without a flag (zstd's ZSTD_WINDOWLOG_LIMIT_DEFAULT)
 
 

@@ -23,8 +23,9 @@ baseline measured in the same run. One JSON object per line on stdout.
      zstd) and with the old default (raw payloads, no compression) as the baseline, in the same run: file MB and
      writer CPU per second of robot time, the ratios, whether reading the compact file back gives the recorded
      bytes, and the stored MB/s per topic.
-   - ``record_zstd``: the chunks of that compact file compressed again with the default (level -3, chunk-wide
-     window), the library's old default (``zstandard.compress``: level 3, 2 MB window) and alternatives.
+   - ``record_zstd``: the chunks of that compact file compressed again with the default (level -10, chunk-wide
+     window), the previous default (-3), the library's old default (``zstandard.compress``: level 3, 2 MB window)
+     and alternatives.
    - ``record_deployment_live``: a router, the recorder CLI as a child, and this process publishing the traffic
      at its robot-time schedule (1x): the recorder's cores (kernel CPU time, start-up excluded, drain and close
      included; p50/p99 over 1 s windows from ``/proc``), its file's MB per second of robot time, drops.
@@ -279,6 +280,7 @@ def bench_zstd(compact_file: Path, span_s: float, repeats: int = 3) -> dict[str,
     chunk_bytes = 4 << 20
     cands: dict[str, Any] = {
         f"zstd {ZSTD_LEVEL}, chunk-wide window (default)": zstd_compressor(ZSTD_LEVEL, chunk_bytes).compress,  # type: ignore[attr-defined]
+        "zstd -3, chunk-wide window (the previous default)": zstd_compressor(-3, chunk_bytes).compress,  # type: ignore[attr-defined]
         "zstandard.compress (level 3, 2 MB window; the old default)": zstandard.compress,
         "zstd 3, chunk-wide window": zstd_compressor(3, chunk_bytes).compress,  # type: ignore[attr-defined]
         "zstd 2, chunk-wide window": zstd_compressor(2, chunk_bytes).compress,  # type: ignore[attr-defined]

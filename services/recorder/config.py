@@ -37,12 +37,13 @@ class RecorderConfig(ServiceConfig):
         default="zstd", description="chunk compression (zstd needs the 'zstandard' package)"
     )
     zstd_level: int = Field(
-        default=-3,
-        ge=-7,
+        default=-10,
+        ge=-50,
         le=19,
-        description="zstd level (with a window as large as a chunk; recording.writer): -3 (fast: the recorder's "
-        "CPU is the binding goal) writes ~25 % more than zstd's default 3 at ~35 % of its CPU on the deployment's "
-        "stream mix; 2 ~ the default's size at ~55 %; higher = smaller, slower",
+        description="zstd level (with a window as large as a chunk; recording.writer): -10 (fast: the recorder's "
+        "CPU is the binding goal) writes 12.6 MB/s on the deployment's stream mix, -3 9.7 MB/s for ~25 % more "
+        "compression CPU (the live recorder then needs ~0.30-0.36 instead of ~0.28 core), zstd's default 3 7.8 MB/s "
+        "at ~2.8x; lower = bigger, faster",
     )
     compact: bool = Field(
         default=True,

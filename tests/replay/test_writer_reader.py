@@ -124,7 +124,7 @@ def _chunks(path: Path) -> list[Chunk]:
 def test_zstd_chunks_use_the_writers_level_a_chunk_wide_window_and_a_frame_checksum(tmp_path: Path) -> None:
     import zstandard
 
-    from recording.writer import RecordingWriter
+    from recording.writer import ZSTD_LEVEL, RecordingWriter
 
     items = lockstep_items(60)
     # raw 600 kB payloads: a 4 MiB chunk holds 7 of them, and its window must span it (zstd's default at level 2
@@ -154,8 +154,9 @@ def test_zstd_chunks_use_the_writers_level_a_chunk_wide_window_and_a_frame_check
 
     with pytest.raises(ValueError, match="zstd_level"):
         RecorderConfig(zstd_level=99)
-    assert RecorderConfig().zstd_level == -3
+    assert RecorderConfig().zstd_level == -10 == ZSTD_LEVEL
     RecordingWriter(tmp_path / "fast.mcap", zstd_level=-3).close()
+    RecordingWriter(tmp_path / "faster.mcap", zstd_level=-50).close()
 
 
 def test_a_flipped_byte_in_a_zstd_chunk_is_reported_never_returned_as_other_bytes(tmp_path: Path) -> None:

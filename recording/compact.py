@@ -74,8 +74,9 @@ class _D4:
 
     def __init__(self, words: np.ndarray, scratch: np.ndarray | None = None) -> None:
         self._words = np.ascontiguousarray(words).view(np.uint32)
-        ok = scratch is not None and scratch.shape == self._words.shape and scratch.dtype == np.uint32
-        self._scratch = scratch if ok else np.empty_like(self._words)
+        if scratch is None or scratch.shape != self._words.shape or scratch.dtype != np.uint32:
+            scratch = np.empty_like(self._words)
+        self._scratch: np.ndarray = scratch
 
     @property
     def nbytes(self) -> int:

@@ -310,7 +310,13 @@ class RecordingWriter:
         self._seq[cid] = seq + 1
         pub = stamps.publish_time(schema, body, item.receive_ns)
         data = item.payload if stored is None else stored
-        self._w.add_message(cid, log_time=item.receive_ns, data=data, publish_time=pub, sequence=seq & 0xFFFFFFFF)
+        self._w.add_message(  # mcap types data as bytes and writes any buffer (a compact message is a bytearray)
+            cid,
+            log_time=item.receive_ns,
+            data=data,  # type: ignore[arg-type]
+            publish_time=pub,
+            sequence=seq & 0xFFFFFFFF,
+        )
         n = len(data)
         self.messages += 1
         self.payload_bytes += len(item.payload)

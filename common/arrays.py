@@ -17,6 +17,9 @@ from pydantic_core import PydanticCustomError, core_schema
 
 _MIN = np.minimum.reduce
 _MAX = np.maximum.reduce
+SMALL = 64  # float arrays up to this many elements are pre-checked in plain Python (below)
+_QUAT_TOL = 1e-3
+_QUAT_FAST_TOL = _QUAT_TOL - 1e-9  # the pre-check's margin: it never accepts what the numpy check would reject
 
 
 @dataclass(frozen=True)
@@ -29,6 +32,8 @@ class ArraySpec:
     def __post_init__(self) -> None:
         # parsed once: ``validate`` runs for every array of every message off the wire
         object.__setattr__(self, "_allowed", tuple(np.dtype(d) for d in self.dtype.split("|")))
+        fixed = () if self.shape is None else tuple((i, s) for i, s in enumerate(self.shape) if s is not None)
+        object.__setattr__(self, "_fixed", fixed)
 
     def __get_pydantic_core_schema__(self, source: Any, handler: GetCoreSchemaHandler) -> core_schema.CoreSchema:
         return core_schema.with_info_plain_validator_function(
@@ -64,17 +69,15 @@ class ArraySpec:
                 value = np.asarray(value, dtype=want)
             except (TypeError, ValueError) as e:
                 raise PydanticCustomError("array_type", "not convertible to an array: {err}", {"err": str(e)}) from e
-        if self.shape is not None:
-            ok = value.ndim == len(self.shape) and all(
-                s is None or s == d for s, d in zip(self.shape, value.shape, strict=True)
+        if self.shape is not None and not self._shape_ok(value.shape):
+            want_shape = "(" + ", ".join("N" if s is None else str(s) for s in self.shape) + ")"
+            raise PydanticCustomError(
+                "array_shape",
+                "expected shape {want}, got {got}",
+                {"want": want_shape, "got": str(value.shape)},
             )
-            if not ok:
-                want_shape = "(" + ", ".join("N" if s is None else str(s) for s in self.shape) + ")"
-                raise PydanticCustomError(
-                    "array_shape",
-                    "expected shape {want}, got {got}",
-                    {"want": want_shape, "got": str(value.shape)},
-                )
+        if want.kind == "f" and (self.finite or self.unit_quat) and 0 < value.size <= SMALL and self._small_ok(value):
+            return value  # the checks below would pass
         # min and max are NaN if any element is, +-inf if any is: two reductions, no (N,) bool temporary (the ufunc
         # methods directly: ndarray.min/max add a Python wrapper per call, most arrays here are small)
         if (
@@ -87,13 +90,36 @@ class ArraySpec:
         if self.unit_quat:
             q = value[..., 3:7]
             n = np.sqrt(np.add.reduce(q * q, axis=-1))  # what np.linalg.norm(q, axis=-1) computes
-            if value.size and np.any(np.abs(n - 1.0) > 1e-3):
+            if value.size and np.any(np.abs(n - 1.0) > _QUAT_TOL):
                 raise PydanticCustomError(
                     "pose_quat",
                     "quaternion (qw qx qy qz) must have unit norm, got norm {n}",
                     {"n": float(np.max(n))},
                 )
         return value
+
+    def _shape_ok(self, shape: tuple[int, ...]) -> bool:
+        if len(shape) != len(self.shape):  # type: ignore[arg-type]  # only called with a shape
+            return False
+        return all(shape[i] == s for i, s in self._fixed)  # type: ignore[attr-defined]
+
+    def _small_ok(self, value: np.ndarray) -> bool:
+        """A plain-Python pre-check of a small float array (a handful of numpy calls on a (2, 7) pose array cost
+        more than looking at its 14 numbers): True only if the numpy checks in ``validate`` accept it too (same
+        finiteness test; the quaternion norm in float64 with a 1e-9 margin on the tolerance for the summation
+        order). False sends the array through those checks, which accept it or raise their error."""
+        if self.unit_quat:
+            if value.dtype != np.float64 or value.shape[-1] != 7:
+                return False
+            rows = value.reshape(-1, 7).tolist()
+            for r in rows:
+                if self.finite and not all(map(math.isfinite, r)):
+                    return False
+                n = math.sqrt(r[3] * r[3] + r[4] * r[4] + r[5] * r[5] + r[6] * r[6])
+                if not abs(n - 1.0) <= _QUAT_FAST_TOL:
+                    return False
+            return True
+        return all(map(math.isfinite, value.reshape(-1).tolist()))
 
 
 def Arr(dtype: str, shape: tuple[int | None, ...] | None = None, *, finite: bool = True) -> Any:

@@ -8,6 +8,7 @@ Only bool, integer and float dtypes are accepted (no object, void or complex).
 
 from __future__ import annotations
 
+import math
 import struct
 from dataclasses import dataclass
 from typing import Any, TypeVar
@@ -68,6 +69,23 @@ def _dtype(name: Any) -> np.dtype[Any]:
 def _object_hook(d: dict[str, Any]) -> Any:
     if _ND not in d:
         return d
+    # the common case first: a cached (accepted) dtype string and a list of non-negative ints
+    name, shape = d[_ND], d.get("shape")
+    dtype = _DTYPES.get(name) if type(name) is str else None
+    data = d.get("data")
+    if (
+        dtype is not None
+        and type(shape) is list
+        and len(shape) <= MAX_DIMS
+        and all(type(s) is int and s >= 0 for s in shape)
+        and isinstance(data, (bytes, memoryview))
+        and len(data) == dtype.itemsize * math.prod(shape)
+    ):
+        return np.ndarray(shape, dtype, data)  # a read-only view of the payload (np.frombuffer + reshape in one)
+    return _array_slow(d)
+
+
+def _array_slow(d: dict[str, Any]) -> Any:
     try:
         dtype = _dtype(d[_ND])
         shape = tuple(int(s) for s in d["shape"])
@@ -105,36 +123,68 @@ def _bin_header(n: int) -> bytes:
     raise ValueError(f"array of {n} bytes is too large for msgpack bin32")
 
 
+_SCALARS = frozenset({int, float, str, bool, type(None), bytes})  # packed as they are (exact types: np.float64 is not)
+_FIELD_KEYS: dict[type[BaseModel], tuple[bytes, tuple[tuple[str, bytes], ...]]] = {}  # map header, packed names
+_HEADS: dict[tuple[str, tuple[int, ...]], bytes] = {}  # packed array headers by (dtype, shape): a few per service
+_SMALL_BIN = 512  # an array buffer up to this size is joined to its header (fewer pieces; the copy is trivial)
+
+
+def _field_keys(cls: type[BaseModel]) -> tuple[bytes, tuple[tuple[str, bytes], ...]]:
+    keys = _FIELD_KEYS.get(cls)
+    if keys is None:
+        fields = cls.model_fields
+        keys = _FIELD_KEYS[cls] = (_PACKER.pack_map_header(len(fields)), tuple((k, _PACKER.pack(k)) for k in fields))
+    return keys
+
+
 def _write(obj: Any, out: list[Any], packer: msgpack.Packer) -> None:
-    """Append the msgpack encoding of ``obj`` to ``out``; array buffers are appended without copying."""
-    if isinstance(obj, BaseModel):
-        fields = type(obj).model_fields
-        out.append(packer.pack_map_header(len(fields)))
-        for k in fields:
-            out.append(packer.pack(k))
-            _write(getattr(obj, k), out, packer)
+    """Append the msgpack encoding of ``obj`` to ``out``; array buffers are appended without copying (those of
+    up to ``_SMALL_BIN`` bytes joined to their header)."""
+    t = type(obj)
+    if t in _SCALARS:
+        out.append(packer.pack(obj))
+    elif isinstance(obj, BaseModel):
+        header, keys = _field_keys(t)
+        out.append(header)
+        for k, key in keys:
+            out.append(key)
+            v = getattr(obj, k)
+            if type(v) in _SCALARS:
+                out.append(packer.pack(v))
+            else:
+                _write(v, out, packer)
     elif isinstance(obj, dict):
         out.append(packer.pack_map_header(len(obj)))
         for k, v in obj.items():
             out.append(packer.pack(k))
-            _write(v, out, packer)
+            if type(v) in _SCALARS:
+                out.append(packer.pack(v))
+            else:
+                _write(v, out, packer)
     elif isinstance(obj, (list, tuple)):
         out.append(packer.pack_array_header(len(obj)))
         for v in obj:
             _write(v, out, packer)
     elif isinstance(obj, np.ndarray):
-        nd = _default(obj)
-        data = nd["data"]
-        out += [
-            _MAP3,
-            _ND_KEY,
-            packer.pack(nd[_ND]),
-            _SHAPE_KEY,
-            packer.pack(nd["shape"]),
-            _DATA_KEY,
-            _bin_header(len(data)),
-            data,
-        ]
+        a = obj
+        if a.dtype.kind not in _KINDS:
+            _default(a)  # raises the TypeError that names the dtype
+        if a.dtype.byteorder not in "=|<" or not a.flags.c_contiguous:
+            a = np.ascontiguousarray(a, a.dtype.newbyteorder("<"))
+        key = (a.dtype.str, a.shape)
+        head = _HEADS.get(key)
+        data = memoryview(a).cast("B") if a.size else b""
+        n = len(data)
+        if head is None:
+            head = b"".join(
+                (_MAP3, _ND_KEY, packer.pack(key[0]), _SHAPE_KEY, packer.pack(list(a.shape)), _DATA_KEY, _bin_header(n))
+            )
+            if len(_HEADS) < 1024:
+                _HEADS[key] = head
+        if n <= _SMALL_BIN:
+            out.append(head + data)
+        else:
+            out += [head, data]
     elif isinstance(obj, np.generic):
         out.append(packer.pack(obj.item()))
     else:

@@ -13,6 +13,7 @@ Conventions:
 
 from __future__ import annotations
 
+import itertools
 import re
 from typing import ClassVar, Literal
 
@@ -186,12 +187,13 @@ class ObservationWindow(Message):
 
     @model_validator(mode="after")
     def _check_steps(self) -> ObservationWindow:
-        t = self.timestamps_ns.shape[0]
+        ts = self.timestamps_ns.tolist()  # a few steps: plain Python beats numpy calls here (every request)
+        t = len(ts)
         if t < 1:
             raise ValueError("timestamps_ns: at least one step is required")
-        if np.any(np.diff(self.timestamps_ns) <= 0):
+        if any(b <= a for a, b in itertools.pairwise(ts)):
             raise ValueError("timestamps_ns: must be strictly increasing")
-        if int(self.timestamps_ns[-1]) != self.anchor_ns:
+        if ts[-1] != self.anchor_ns:
             raise ValueError("anchor_ns: must equal timestamps_ns[-1]")
         for name in ("ee_left", "ee_right", "gripper_widths", "base_pose", "head_pose"):
             if getattr(self, name).shape[0] != t:
@@ -204,7 +206,7 @@ class ObservationWindow(Message):
             kind, _, cam = name.partition("/")
             if kind not in ("rgb", "pointmap") or not _ID.match(cam):
                 raise ValueError(f"frame_refs: {name!r} is not 'rgb/<camera>' or 'pointmap/<camera>'")
-            if seqs.shape[0] != t or (t and int(seqs.min()) < 0):
+            if seqs.shape[0] != t or min(seqs.tolist()) < 0:
                 raise ValueError(f"frame_refs.{name}: expected {t} seqs >= 0, got {seqs.tolist()}")
             if cam in (self.rgb if kind == "rgb" else self.pointmaps):
                 raise ValueError(f"frame_refs.{name}: the input is also inline")

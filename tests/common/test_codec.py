@@ -145,6 +145,39 @@ def test_rejects_object_and_big_endian_dtypes() -> None:
         codec.decode(_repack(env), RobotState)
 
 
+@pytest.mark.parametrize(
+    ("header", "error"),
+    [
+        ({"shape": [-1, 2], "data": b""}, r"invalid array shape"),
+        ({"shape": [1] * 9, "data": b"\x00" * 8}, r"invalid array shape"),
+        ({"shape": [2, 2], "data": b"\x00" * 24}, r"truncated array: shape \(2, 2\) float64 needs 32 bytes, got 24"),
+        ({"shape": [2, 2], "data": [0, 1]}, r"array data must be binary"),
+        ({"shape": "22", "data": b"\x00" * 16}, r"truncated array"),
+        ({"shape": [None], "data": b"\x00" * 8}, r"malformed array header"),
+        ({"data": b"\x00" * 8}, r"malformed array header"),
+        ({"shape": [1]}, r"malformed array header"),
+    ],
+)
+def test_rejects_bad_array_headers_with_a_cached_dtype(header: dict, error: str) -> None:
+    """A dtype seen before takes the decoder's fast path; every bad header still gets its error."""
+    codec.decode(codec.encode(examples()["RobotState"]), RobotState)  # '<f8' is now cached
+    assert "<f8" in codec._DTYPES
+    with pytest.raises(DecodeError, match=error):
+        codec._object_hook({"__nd__": "<f8", **header})
+
+
+def test_fast_and_slow_array_paths_agree() -> None:
+    """Shapes the fast path takes (0-d, empty, multi-dim; bools in the shape go the slow way) decode as before."""
+    codec.decode(codec.encode(examples()["RobotState"]), RobotState)
+    for shape in ([], [0], [3, 0, 2], [2, 3], [True, 2]):
+        n = 8 * int(np.prod(shape, dtype=np.int64))
+        for data in (bytes(i % 251 for i in range(n)), memoryview(bytes(n))):
+            d = {"__nd__": "<f8", "shape": shape, "data": data}
+            fast, slow = codec._object_hook(d), codec._array_slow(d)
+            assert fast.shape == slow.shape == tuple(int(s) for s in shape)
+            assert fast.dtype == slow.dtype and fast.tobytes() == slow.tobytes() and not fast.flags.writeable
+
+
 def test_rejects_extra_and_missing_fields() -> None:
     env, _ = _body("Clock")
     env["msg"]["bogus"] = 1

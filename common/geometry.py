@@ -39,6 +39,15 @@ def quat_normalize(q: F64) -> F64:
 def quat_to_mat(q: F64) -> F64:
     """Rotation matrix (..., 3, 3) from unit quaternion(s) (..., 4) in wxyz order."""
     q = quat_normalize(q)
+    if q.ndim == 1:  # one quaternion (a pose per tick or request): the same formulas on floats, ~5x cheaper
+        w, x, y, z = q.tolist()
+        return np.array(
+            [
+                [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+            ]
+        )
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     R = np.empty((*q.shape[:-1], 3, 3))
     R[..., 0, 0] = 1 - 2 * (y * y + z * z)

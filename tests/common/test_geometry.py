@@ -102,3 +102,29 @@ def test_look_at_degenerate_case_uses_world_up() -> None:
 def test_look_at_rejects_coincident_target() -> None:
     with pytest.raises(ValueError, match="coincides"):
         g.look_at_rotation(np.ones(3), np.ones(3), np.eye(3))
+
+
+def _quat_to_mat_numpy(q: np.ndarray) -> np.ndarray:
+    """The elementwise numpy formulas (the batched path) on one normalised quaternion."""
+    q = g.quat_normalize(q)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    R = np.empty((3, 3))
+    R[0] = [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)]
+    R[1] = [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)]
+    R[2] = [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]
+    return R
+
+
+def test_quat_to_mat_single_matches_numpy_formulas_bit_for_bit() -> None:
+    """One quaternion takes a float path; it must give exactly what the numpy formulas give (unnormalised input
+    too), and agree with the batched path to rounding."""
+    rng = np.random.default_rng(11)
+    qs = np.concatenate([rng.normal(size=(500, 4)), np.eye(4), -np.eye(4), rng.normal(size=(50, 4)) * 1e-6])
+    batched = g.quat_to_mat(qs)
+    for q, R in zip(qs, batched, strict=True):
+        single = g.quat_to_mat(q)
+        assert single.shape == (3, 3) and single.dtype == np.float64
+        assert np.array_equal(single, _quat_to_mat_numpy(q)), q
+        np.testing.assert_allclose(single, R, atol=1e-15)
+    with pytest.raises(ValueError, match="zero norm"):
+        g.quat_to_mat(np.zeros(4))

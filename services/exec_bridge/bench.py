@@ -11,8 +11,19 @@
    both sides.
 2. ``bridge_transport_routed``: the streaming design through the router (the multi-host / mTLS deployment).
    ``bridge_transport_inline``: the frames inside each request, through the router (our inline design, the
-   bridge's fallback). All three designs run interleaved request by request against one server, with the same
-   baseline numbers.
+   bridge's fallback).
+
+   Cadence (``bench_transport``, ``schedule``): the four designs (direct, routed, inline, websocket baseline) take
+   turns, one request period each, in a fresh random order every round, so none is always first or always
+   behind another's traffic, and each sees one bridge's load, as in a deployment. In a streamed period the
+   frames arrive as a real bridge streams them: per camera (20 Hz; head RGB and pointmap together) the newest
+   named frame arrived ``d`` before the request, ``d`` uniform in [0, 50) ms independently per camera (the 10 Hz
+   request tick has an arbitrary phase to each camera), so a request can land right behind a 786 KB frame; the
+   camera's next frame arrives ``50 - d`` after the request, so it can overlap the reply (streamed when within
+   25 ms); the older named frame is streamed 60 ms before the request (it arrived 50 + d before). Frames are
+   streamed from a camera thread while the request and its reply wait run on the caller's thread. The time is
+   from encoding the request to the caller's thread waking with the decoded reply (the websocket baseline: send
+   to decoded reply on one thread).
 3. ``bridge_link``: streamed vs inline through a bandwidth-capped link (``netfault`` proxy between the bridge side
    and the router, zenoh shared memory off everywhere so every byte crosses it), same run. Frames arrive at the
    cameras' cadence (two steps 50 ms apart) and the request follows the newest one after a random phase in
@@ -79,19 +90,23 @@ def full_obs(request_id: int) -> ObservationWindow:
 
 
 def streamed(obs: ObservationWindow) -> tuple[list[PolicyFrame], ObservationWindow]:
-    """The frames of ``obs`` as the bridge streams them (one per input and step, seq = 2 * request + step) and the
-    request that names them."""
+    """The frames of ``obs`` as the bridge streams them (one per input and step, seq ``3 * request + step``, and
+    each camera's next frame, seq ``3 * request + 2``, which the request does not name) and the request that names
+    the window's two."""
     frames, refs = [], {}
     for name in SPEC:
         kind, _, cam = name.partition("/")
         stack = (obs.rgb if kind == "rgb" else obs.pointmaps)[cam]
-        seqs = [2 * obs.request_id + j for j in range(stack.shape[0])]
+        seqs = [3 * obs.request_id + j for j in range(stack.shape[0])]
         refs[name] = np.array(seqs, dtype=np.int64)
-        for j, seq in enumerate(seqs):
-            enc = "rgb8" if kind == "rgb" else "xyz32f"
-            t = int(obs.timestamps_ns[j])
+        enc = "rgb8" if kind == "rgb" else "xyz32f"
+        for j in range(stack.shape[0] + 1):
+            t = int(obs.timestamps_ns[-1]) + (j - stack.shape[0] + 1) * int(obs.dt_ns)
+            data = stack[min(j, stack.shape[0] - 1)]
             frames.append(
-                PolicyFrame(client_id=obs.client_id, input=name, seq=seq, t_ns=t, encoding=enc, data=stack[j])
+                PolicyFrame(
+                    client_id=obs.client_id, input=name, seq=3 * obs.request_id + j, t_ns=t, encoding=enc, data=data
+                )
             )
     req = obs.model_copy(update={"rgb": {}, "pointmaps": {}, "frame_refs": refs})
     return frames, ObservationWindow.model_validate(req.model_dump(), context={"wire": True})
@@ -215,43 +230,160 @@ class _Client:
         self.s.close()
 
 
-def bench_ours(n: int, warmup: int, port: int) -> tuple[dict[str, list[float]], dict[str, int], list[float]]:
-    """Streamed over a direct peer link (ours), streamed through the router and inline through the router, on
-    one pipeline, interleaved per request (all see the same machine state)."""
+CAM_DT_S = 0.05  # the cameras' period (20 Hz)
+LEAD_S = 0.06  # a request period starts this long before its request: the older named frames are streamed then
+TAIL_S = 0.025  # a camera's next frame is streamed when it arrives up to this long after the request
+DESIGNS = ("direct", "streamed", "inline", "baseline")
+
+
+def schedule(rng: random.Random, frames: list[PolicyFrame]) -> list[tuple[float, list[PolicyFrame]]]:
+    """When, relative to the request (s), each of one request's streamed frames arrives, as a real bridge streams
+    them: ``frames`` holds three steps per input (seq ``3 r + j``: the two the request names and the camera's
+    next one). Per camera (head rgb and pointmap together) the newest named frame arrived ``d`` before the
+    request, ``d`` uniform in [0, 50) ms (the 10 Hz request tick has an arbitrary phase to each 20 Hz camera,
+    independently), so it can land right before it; the camera's next frame arrives ``50 - d`` after it, so it
+    can overlap the reply (streamed when within ``TAIL_S``); the older named frame arrived ``50 + d`` before it,
+    streamed at the period's start (``LEAD_S`` before the request), as long before the request as in reality."""
+    by_cam: dict[str, list[PolicyFrame]] = {}
+    for f in frames:
+        by_cam.setdefault(f.camera_id, []).append(f)
+    events: list[tuple[float, list[PolicyFrame]]] = []
+    for fs in by_cam.values():
+        d = rng.uniform(0.0, CAM_DT_S)
+        steps = sorted({f.seq % 3 for f in fs})
+        at = {0: -LEAD_S, 1: -d, 2: CAM_DT_S - d}
+        for j in steps:
+            if at[j] <= TAIL_S:
+                events.append((at[j], [f for f in fs if f.seq % 3 == j]))
+    events.sort(key=lambda e: e[0])
+    return events
+
+
+class _Streamer:
+    """The bridge's camera side: a thread that streams scheduled frames at their times (the request and its reply
+    wait happen on the caller's thread, as the bridge's loop does while frames arrive on callback threads)."""
+
+    def __init__(self) -> None:
+        self.cond = threading.Condition()
+        self.todo: list[tuple[float, _Client, list[PolicyFrame]]] = []
+        self.stop = False
+        self.thread = threading.Thread(target=self._run, name="bench-camera", daemon=True)
+        self.thread.start()
+
+    def submit(self, items: list[tuple[float, _Client, list[PolicyFrame]]]) -> None:
+        with self.cond:
+            self.todo = sorted(items, key=lambda x: x[0])
+            self.cond.notify()
+
+    def wait_idle(self) -> None:
+        with self.cond:
+            while self.todo:
+                self.cond.wait()
+
+    def _run(self) -> None:
+        while True:
+            with self.cond:
+                while not self.todo and not self.stop:
+                    self.cond.wait()
+                if self.stop:
+                    return
+                due, client, frames = self.todo[0]
+            left = due - time.perf_counter()
+            if left > 0:
+                time.sleep(left)
+            client.stream(frames)
+            with self.cond:
+                self.todo.pop(0)
+                self.cond.notify_all()
+
+    def close(self) -> None:
+        with self.cond:
+            self.stop = True
+            self.cond.notify_all()
+        self.thread.join(5)
+
+
+def bench_transport(
+    n: int, warmup: int, port: int, seed: int = 0
+) -> tuple[dict[str, list[float]], dict[str, int], list[float], int]:
+    """Every design on one pipeline, one request period each, in a fresh random order every round: streamed over
+    a direct peer link, streamed through the router, inline through the router (all against the one policy
+    server) and the websocket baseline (its own server). A period is one request at the real cadence
+    (``schedule``); the next one starts when its reply is in and its frames are out."""
+    from openpi_client import msgpack_numpy
+    from websockets.sync.client import connect
+
+    rng = random.Random(seed)
     direct = port + 50
-    with _pipeline(port, shm=True, direct_port=direct):
-        c = _Client(port)
-        d = _Client(port, direct_port=direct, client="direct")
-        try:
-            c.wait_server()
-            d.wait_server()
-            out: dict[str, list[float]] = {"direct": [], "streamed": [], "inline": []}
-            sizes = {}
-            for i in range(n + warmup):
-                obs = full_obs(3 * i)
-                frames, req = streamed(obs)
-                dobs = full_obs(3 * i + 2).model_copy(update={"client_id": "direct"})
-                dframes, dreq = streamed(dobs)
-                c.stream(frames)
-                d.stream(dframes)
-                time.sleep(0.003)  # the request tick comes after the frame arrived (off the critical path)
-                dt_d = d.request(dreq)
-                dt_s = c.request(req)
-                dt_i = c.request(full_obs(3 * i + 1))
-                if i >= warmup:
-                    out["direct"].append(dt_d)
-                    out["streamed"].append(dt_s)
-                    out["inline"].append(dt_i)
-            sizes = {"streamed": len(codec.encode(req)), "inline": len(codec.encode(obs))}
-            sizes["frames"] = sum(len(codec.encode(f)) for f in frames)
-            for name, cl in (("direct", d), ("router", c)):
-                boxes = [b for b in cl.box[-n:] if b.timings_ms.get("frames_wait_ms") is not None]
-                srv = {k: float(np.median([b.timings_ms.get(k, np.nan) for b in boxes])) for k in boxes[-1].timings_ms}
-                print(json.dumps({f"server_timings_p50_ms_{name}_streamed": srv}), file=sys.stderr)
-            return out, sizes, c.put_ms[warmup * len(frames) :]
-        finally:
-            d.close()
-            c.close()
+    srv = subprocess.Popen([sys.executable, "-c", BASELINE_SERVER, str(port + 1)], stdout=subprocess.PIPE, cwd=REPO)
+    try:
+        assert srv.stdout is not None and srv.stdout.readline().strip() == b"ready"
+        packer = msgpack_numpy.Packer()
+        with (
+            _pipeline(port, shm=True, direct_port=direct),
+            connect(f"ws://127.0.0.1:{port + 1}", max_size=None, compression=None) as ws,
+        ):
+            c = _Client(port)
+            d = _Client(port, direct_port=direct, client="direct")
+            cam = _Streamer()
+            try:
+                c.wait_server()
+                d.wait_server()
+                out: dict[str, list[float]] = {k: [] for k in DESIGNS}
+                rid = 0
+                for i in range(n + warmup):
+                    if i == warmup:
+                        c.put_ms.clear()
+                        d.put_ms.clear()
+                    for design in rng.sample(DESIGNS, len(DESIGNS)):
+                        rid += 1
+                        obs = full_obs(rid)
+                        t_req = time.perf_counter() + LEAD_S
+                        if design in ("direct", "streamed"):
+                            cl = d if design == "direct" else c
+                            obs = obs.model_copy(update={"client_id": cl.client})
+                            frames, req = streamed(obs)
+                            cam.submit([(t_req + at, cl, fs) for at, fs in schedule(rng, frames)])
+                            _sleep_until(t_req)
+                            dt = cl.request(req)
+                        elif design == "inline":
+                            _sleep_until(t_req)
+                            dt = c.request(obs)
+                        else:
+                            msg = _obs_dict(obs)
+                            _sleep_until(t_req)
+                            t0 = time.perf_counter()
+                            ws.send(packer.pack(msg))
+                            reply = msgpack_numpy.unpackb(ws.recv())
+                            dt = (time.perf_counter() - t0) * 1e3
+                            assert reply["request_id"] == rid
+                        cam.wait_idle()
+                        if i >= warmup:
+                            out[design].append(dt)
+                frames, req = streamed(full_obs(1))
+                sizes = {"streamed": len(codec.encode(req)), "inline": len(codec.encode(full_obs(1)))}
+                sizes["frames"] = sum(len(codec.encode(f)) for f in frames if f.seq % 3 != 2)
+                bsize = len(packer.pack(_obs_dict(full_obs(1))))
+                for name, cl in (("direct", d), ("router", c)):
+                    boxes = [b for b in cl.box[-n:] if b.timings_ms.get("frames_wait_ms") is not None]
+                    srv_t = {
+                        k: float(np.median([b.timings_ms.get(k, np.nan) for b in boxes])) for k in boxes[-1].timings_ms
+                    }
+                    print(json.dumps({f"server_timings_p50_ms_{name}_streamed": srv_t}), file=sys.stderr)
+                return out, sizes, c.put_ms + d.put_ms, bsize
+            finally:
+                cam.close()
+                d.close()
+                c.close()
+    finally:
+        srv.terminate()
+        srv.wait(5)
+
+
+def _sleep_until(t: float) -> None:
+    left = t - time.perf_counter()
+    if left > 0:
+        time.sleep(left)
 
 
 def bench_link(n: int, warmup: int, port: int, mbit: float, seed: int = 0) -> dict[str, object]:
@@ -351,32 +483,6 @@ def _obs_dict(m: ObservationWindow) -> dict[str, object]:
             "head_pose": m.head_pose,
         },
     }
-
-
-def bench_baseline(n: int, warmup: int, port: int) -> tuple[list[float], int]:
-    from openpi_client import msgpack_numpy
-    from websockets.sync.client import connect
-
-    srv = subprocess.Popen([sys.executable, "-c", BASELINE_SERVER, str(port)], stdout=subprocess.PIPE, cwd=REPO)
-    try:
-        assert srv.stdout is not None and srv.stdout.readline().strip() == b"ready"
-        packer = msgpack_numpy.Packer()
-        msgs = [_obs_dict(full_obs(i)) for i in range(n + warmup)]
-        out = []
-        with connect(f"ws://127.0.0.1:{port}", max_size=None, compression=None) as ws:
-            size = len(packer.pack(msgs[0]))
-            for i, m in enumerate(msgs):
-                t0 = time.perf_counter()
-                ws.send(packer.pack(m))
-                reply = msgpack_numpy.unpackb(ws.recv())
-                dt = (time.perf_counter() - t0) * 1e3
-                assert reply["request_id"] == i
-                if i >= warmup:
-                    out.append(dt)
-        return out, size
-    finally:
-        srv.terminate()
-        srv.wait(5)
 
 
 def bench_tick(n: int, obs_frames: str = "stream") -> dict[str, float]:
@@ -566,15 +672,16 @@ def _transport_row(
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(prog="python -m services.exec_bridge.bench")
-    ap.add_argument("-n", type=int, default=300)
-    ap.add_argument("--warmup", type=int, default=30)
+    ap.add_argument("-n", type=int, default=200, help="timed requests per design (a round of four takes ~0.4 s)")
+    ap.add_argument("--warmup", type=int, default=20)
     ap.add_argument("--port", type=int, default=17601)
     ap.add_argument("--link-mbit", type=float, default=1000.0, help="bandwidth cap of the bridge_link row (Mbit/s)")
     ap.add_argument("--link-n", type=int, default=100)
     ap.add_argument("--skip-link", action="store_true")
+    ap.add_argument("--transport-only", action="store_true", help="only the bridge_transport* rows")
     args = ap.parse_args(argv)
-    ours, sizes, put_ms = bench_ours(args.n, args.warmup, args.port)
-    base, bsize = bench_baseline(args.n, args.warmup, args.port + 1)
+    ours, sizes, put_ms, bsize = bench_transport(args.n, args.warmup, args.port)
+    base = ours["baseline"]
     p50, p99 = _pct(put_ms)
     stream_extra = {
         "stream_put_p50_ms": round(p50, 3),
@@ -629,6 +736,8 @@ def main(argv: list[str] | None = None) -> None:
         ),
         flush=True,
     )
+    if args.transport_only:
+        return
     if not args.skip_link:
         print(json.dumps(bench_link(args.link_n, 10, args.port + 2, args.link_mbit)), flush=True)
     for mode in ("stream", "inline"):

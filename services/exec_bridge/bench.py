@@ -69,10 +69,10 @@ def full_obs(request_id: int) -> ObservationWindow:
     return ObservationWindow(
         client_id="bench",
         request_id=request_id,
-        anchor_ns=10**9 + request_id,
-        deadline_ns=10**10,
+        anchor_ns=10**9 + request_id * 100_000_000,  # a 10 Hz request tick: the server keeps ~1 s of frames
+        deadline_ns=2 * 10**9 + request_id * 100_000_000,  # a 1 s budget
         dt_ns=50_000_000,
-        timestamps_ns=np.array([10**9 + request_id - 50_000_000, 10**9 + request_id]),
+        timestamps_ns=np.array([10**9 + request_id * 100_000_000 - 50_000_000, 10**9 + request_id * 100_000_000]),
         rgb={
             "wrist_left": rng.integers(0, 255, (T, 224, 224, 3), dtype=np.uint8),
             "wrist_right": rng.integers(0, 255, (T, 224, 224, 3), dtype=np.uint8),
@@ -416,8 +416,9 @@ def bench_link(n: int, warmup: int, port: int, mbit: float, seed: int = 0) -> di
                 for i in range(n + warmup):
                     obs = full_obs(2 * i)
                     frames, req = streamed(obs)
-                    half = len(frames) // 2  # step 0 of every input, then step 1 of every input
-                    order = sorted(frames, key=lambda f: f.seq)
+                    named = [f for f in frames if f.seq % 3 != 2]  # the camera's next frames are not used here
+                    half = len(named) // 2  # step 0 of every input, then step 1 of every input
+                    order = sorted(named, key=lambda f: f.seq)
                     c.stream(order[:half])
                     time.sleep(0.05)  # the cameras' next frame
                     c.stream(order[half:])

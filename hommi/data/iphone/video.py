@@ -129,6 +129,21 @@ def decode_range(
 ) -> Iterator[tuple[int, np.ndarray]]:
     """Yield ``(frame_index, image)`` for frames ``first..last`` (presentation order), seeking to the keyframe at
     or before ``first`` (frames are identified by their presentation time, so reordering is harmless)."""
+    kw: dict = {"format": fmt}
+    if size is not None:
+        kw.update(width=int(size[0]), height=int(size[1]), interpolation="AREA")
+    got = first
+    try:
+        for i, frame in decoded_range(info, first, last, threads=threads):
+            yield i, frame.to_ndarray(**kw)
+            got = i + 1
+    except (av.error.FFmpegError, OSError) as e:  # converting
+        raise InputError(info.path, f"decoding failed near frame {got}: {e}") from e
+
+
+def decoded_range(info: VideoInfo, first: int, last: int, *, threads: int = 0) -> Iterator[tuple[int, av.VideoFrame]]:
+    """``decode_range`` without the conversion: the decoder's frames (``make bench-ingest``'s decode-only side
+    decodes exactly what the ingest's tasks decode)."""
     path = Path(info.path)
     if not (0 <= first <= last < info.n_frames):
         raise InputError(path, f"frames {first}..{last} requested from a video of {info.n_frames}")
@@ -143,9 +158,6 @@ def decode_range(
                 s.thread_count = threads
             if seek_to > info.pts[0]:
                 c.seek(seek_to, stream=s, backward=True, any_frame=False)
-            kw: dict = {"format": fmt}
-            if size is not None:
-                kw.update(width=int(size[0]), height=int(size[1]), interpolation="AREA")
             for frame in c.decode(s):
                 if frame.pts is None:
                     continue
@@ -154,7 +166,7 @@ def decode_range(
                     continue
                 if i > last:
                     break
-                yield i, frame.to_ndarray(**kw)
+                yield i, frame
                 got = i + 1
                 if i == last:
                     return
@@ -180,4 +192,4 @@ def pad_into(img: np.ndarray, out: int, left: int, top: int) -> np.ndarray:
     return canvas
 
 
-__all__ = ["VideoInfo", "decode", "decode_range", "letterbox_geometry", "pad_into", "probe"]
+__all__ = ["VideoInfo", "decode", "decode_range", "decoded_range", "letterbox_geometry", "pad_into", "probe"]

@@ -41,8 +41,6 @@ from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import forkserver
 from pathlib import Path
 
-import av
-
 from hommi.data.ingest.config import IngestConfig
 from hommi.data.ingest.frames import speculative_runs
 from hommi.data.ingest.run import MAX_CHUNK_S, ingest, mp_context
@@ -53,17 +51,8 @@ from hommi.data.store import POINTMAP_CODEC_ATTR, read_json_attrs
 MODES = ("writer", "workers")  # the single-writer compression first: the same-run baseline
 
 
-def _decode_all(path: str, threads: int) -> tuple[int, float]:
-    t0 = time.process_time()
-    n = 0
-    with av.open(path) as c:
-        s = c.streams.video[0]
-        if threads > 0:
-            s.thread_type = "AUTO"
-            s.thread_count = threads
-        for _ in c.decode(s):
-            n += 1
-    return n, time.process_time() - t0
+def _decode_all(info: video.VideoInfo, threads: int) -> tuple[int, float]:
+    return _decode_run(info, 0, info.n_frames - 1, threads)
 
 
 def _decode_run(info: video.VideoInfo, first: int, last: int, threads: int) -> tuple[int, float]:
@@ -76,11 +65,12 @@ def _mb(path: Path) -> float:
     return sum(f.stat().st_size for f in path.rglob("*") if f.is_file()) / 1e6
 
 
-def decode_only(paths: list[str], workers: int, threads: int) -> tuple[float, int, float]:
-    """(wall s, frames, CPU s of the decoding processes) to decode ``paths``, one process per video."""
+def decode_only(infos: list[video.VideoInfo], workers: int, threads: int) -> tuple[float, int, float]:
+    """(wall s, frames, CPU s of the decoding processes) to decode the videos, one process per video (opened
+    and decoded as the ingest's tasks do: ``video.decoded_range``)."""
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=workers, mp_context=mp_context()) as pool:
-        got = list(pool.map(_decode_all, paths, [threads] * len(paths)))
+        got = list(pool.map(_decode_all, infos, [threads] * len(infos)))
     return time.perf_counter() - t0, sum(n for n, _ in got), sum(c for _, c in got)
 
 
@@ -141,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
         forkserver.ensure_running()  # its imports (~0.6 CPU-s) in no timed side
         for w in counts:
             threads = max(1, cpus // w)
-            rounds = [_round(k, src, tmp, w, threads, videos, infos, a.pointmap_clevel) for k in range(a.rounds)]
+            rounds = [_round(k, src, tmp, w, threads, infos, a.pointmap_clevel) for k in range(a.rounds)]
             for mode in MODES:
                 print(json.dumps(_row(rounds, mode, w, cpus, threads, a.size, mb, gen_s)), flush=True)
     finally:
@@ -156,7 +146,6 @@ def _round(
     tmp: Path,
     w: int,
     threads: int,
-    videos: list[str],
     infos: list[video.VideoInfo],
     clevel: int | None,
 ) -> dict:
@@ -165,7 +154,7 @@ def _round(
     order = ["decode", "decode_gop", *MODES]
     for step in order if k % 2 == 0 else order[::-1]:
         if step == "decode":
-            r["decode"] = decode_only(videos, w, threads)
+            r["decode"] = decode_only(infos, w, threads)
         elif step == "decode_gop":
             r["decode_gop"] = decode_only_gop(infos, w, threads, IngestConfig())
         else:

@@ -17,6 +17,21 @@ import numpy as np
 
 from hommi.data.input_error import InputError
 
+#: libswscale threads per conversion (``to_ndarray(threads=)``). PyAV's default 0 means automatic: a thread
+#: pool per converting thread, as many threads as CPUs, whose hand-offs cost CPU on a machine whose cores the
+#: pool's workers already fill (a 1920x1440 H.264 video, 240 frames, 1 decoder thread, alternated runs on the
+#: shared 2-core VM: decode + AREA resize + pad + JPEG 5.60-6.91 CPU-s with 0 vs 5.39-5.95 with 1, 1-15 % less,
+#: the same bytes). One thread: the pool's workers, not swscale, use the cores.
+SCALE_THREADS = 1
+
+#: Options for reopening a probed video (``decoded_range``). Opening an H.264 stream runs FFmpeg's
+#: ``avformat_find_stream_info``, which decodes its first 7 frames, single-threaded, to guess the decoder's
+#: reorder depth (``has_b_frames``): ~110 CPU-ms for 1920x1440, at every open, i.e. every pool task. With
+#: ``skip_frame=nonkey`` (an option of that probing decoder only; the caller's decoder is a fresh context) it
+#: decodes nothing (~1 ms), and the depth ``probe`` measured is set on the decoder instead
+#: (``VideoInfo.reorder_depth``): what the probing would have handed it, so the frames are the same.
+REOPEN_OPTIONS = {"skip_frame": "nonkey"}
+
 
 @dataclass(frozen=True)
 class VideoInfo:
@@ -31,6 +46,8 @@ class VideoInfo:
     pts: np.ndarray
     key_pts: np.ndarray
     time_base: float
+    #: the decoder's reorder depth FFmpeg's stream probing found (``has_b_frames``; ``REOPEN_OPTIONS``)
+    reorder_depth: int = 0
 
     @property
     def n_frames(self) -> int:
@@ -69,6 +86,7 @@ def probe(path: str | Path) -> VideoInfo:
                 ticks,
                 np.sort(np.asarray(keys, dtype=np.int64)),
                 float(tb or 0.0),
+                int(s.codec_context.reorder_depth),
             )
     except InputError:
         raise
@@ -107,7 +125,7 @@ def decode(
             if threads > 0:
                 s.thread_type = "AUTO"
                 s.thread_count = threads
-            kw: dict = {"format": fmt}
+            kw: dict = {"format": fmt, "threads": SCALE_THREADS}
             if size is not None:
                 kw.update(width=int(size[0]), height=int(size[1]), interpolation="AREA")
             for frame in c.decode(s):
@@ -129,7 +147,7 @@ def decode_range(
 ) -> Iterator[tuple[int, np.ndarray]]:
     """Yield ``(frame_index, image)`` for frames ``first..last`` (presentation order), seeking to the keyframe at
     or before ``first`` (frames are identified by their presentation time, so reordering is harmless)."""
-    kw: dict = {"format": fmt}
+    kw: dict = {"format": fmt, "threads": SCALE_THREADS}
     if size is not None:
         kw.update(width=int(size[0]), height=int(size[1]), interpolation="AREA")
     got = first
@@ -151,8 +169,9 @@ def decoded_range(info: VideoInfo, first: int, last: int, *, threads: int = 0) -
     seek_to = int(info.key_pts[k]) if k >= 0 else int(info.pts[0])
     got = first
     try:
-        with av.open(str(path)) as c:
+        with av.open(str(path), options=REOPEN_OPTIONS) as c:
             s = c.streams.video[0]
+            s.codec_context.reorder_depth = info.reorder_depth  # what the skipped probing decode would have set
             if threads > 0:
                 s.thread_type = "AUTO"
                 s.thread_count = threads

@@ -17,7 +17,8 @@ frame: the same-run baseline) then ``workers`` (the default):
 same against decoding in the ingest's own shape: every frame as whole-GOP tasks of ``chunk_s``, interleaved
 across the videos, on a pool of ``workers``; with 3 videos on 2 workers the per-video shape leaves a core idle
 for its last third, this one does not), "frames_per_s" (main-video frames ingested per wall second),
-"episode_s", "ingest_cpu_s" (the stages' process CPU s, every process), "decode_only_cpu_s",
+"episode_s", "ingest_cpu_s" (process CPU s of every process: the workers' stages and the whole of this
+process, "parent_cpu_s": discovery, fingerprints, probes, the pool, the writer), "decode_only_cpu_s",
 "ingest_cpu_per_recording_s" / "decode_only_cpu_per_recording_s" (CPU s per recording s: what bounds the rate
 on any number of cores), "cpu_ratio" (decode-only CPU / ingest CPU: the ratio a schedule that kept every core
 busy in both would reach; median over rounds, and "cpu_ratio_rounds"), "cores_busy" / "decode_only_cores_busy"
@@ -102,6 +103,13 @@ def main(argv: list[str] | None = None) -> int:
         "--workers", type=int, nargs="*", default=None, help="worker counts to measure (default: 1 and the CPU count)"
     )
     ap.add_argument("--rounds", type=int, default=3, help="alternated rounds per worker count (medians, spread)")
+    ap.add_argument(
+        "--encode-in",
+        nargs="+",
+        choices=MODES,
+        default=list(MODES),
+        help="ingest modes to measure (default both; without writer there is no speedup_vs_writer_encoding)",
+    )
     ap.add_argument("--size", type=int, nargs=2, default=(1920, 1440), metavar=("W", "H"))
     ap.add_argument("--keep", type=Path, help="keep the recording and datasets here")
     ap.add_argument(
@@ -131,8 +139,9 @@ def main(argv: list[str] | None = None) -> int:
         forkserver.ensure_running()  # its imports (~0.6 CPU-s) in no timed side
         for w in counts:
             threads = max(1, cpus // w)
-            rounds = [_round(k, src, tmp, w, threads, infos, a.pointmap_clevel) for k in range(a.rounds)]
-            for mode in MODES:
+            modes = [m for m in MODES if m in a.encode_in]
+            rounds = [_round(k, src, tmp, w, threads, infos, a.pointmap_clevel, modes) for k in range(a.rounds)]
+            for mode in modes:
                 print(json.dumps(_row(rounds, mode, w, cpus, threads, a.size, mb, gen_s)), flush=True)
     finally:
         if not a.keep:
@@ -148,10 +157,11 @@ def _round(
     threads: int,
     infos: list[video.VideoInfo],
     clevel: int | None,
+    modes: list[str],
 ) -> dict:
     """One round: decode-only (both shapes) and the ingest in each mode, reversed on odd rounds."""
     r: dict = {"load": os.getloadavg()[0]}
-    order = ["decode", "decode_gop", *MODES]
+    order = ["decode", "decode_gop", *modes]
     for step in order if k % 2 == 0 else order[::-1]:
         if step == "decode":
             r["decode"] = decode_only(infos, w, threads)
@@ -161,13 +171,15 @@ def _round(
             cfg = IngestConfig(workers=w, encode_in=step, pointmap_clevel=clevel)
             out = tmp / f"ds_w{w}_{step}.zarr"
             shutil.rmtree(out, ignore_errors=True)
-            t1 = time.perf_counter()
+            t1, c1 = time.perf_counter(), time.process_time()
             res = ingest(src, out, cfg, progress=False)
-            wall = time.perf_counter() - t1
+            wall, parent = time.perf_counter() - t1, time.process_time() - c1
             e = res.episodes[0]
             if e.status != "written":
                 raise SystemExit(f"bench recording was not written: {e.status} {e.reasons}")
-            r[step] = {"wall": wall, "episode": e, "out": out, "fps": cfg.fps}
+            workers = sum(v for k, v in e.cpu_s.items() if k != "write")  # "write" is this process's
+            r[step] = {"wall": wall, "episode": e, "out": out, "fps": cfg.fps, "parent": parent}
+            r[step]["cpu"] = workers + parent
     return r
 
 
@@ -179,7 +191,7 @@ def _row(
     e, out = last["episode"], last["out"]
     dur = e.steps / last["fps"]
     ing_s = [r[mode]["wall"] for r in rounds]
-    ing_cpu = [sum(r[mode]["episode"].cpu_s.values()) for r in rounds]
+    ing_cpu = [r[mode]["cpu"] for r in rounds]
     dec_s = [r["decode"][0] for r in rounds]
     dec_cpu = [r["decode"][2] for r in rounds]
     gop_s = [r["decode_gop"][0] for r in rounds]
@@ -210,7 +222,9 @@ def _row(
         "ratio_gop": round(med(ratio_gop), 3),
         "ratio_gop_min": round(min(ratio_gop), 3),
         "ratio_gop_max": round(max(ratio_gop), 3),
-        "speedup_vs_writer_encoding": round(med([r["writer"]["wall"] / r[mode]["wall"] for r in rounds]), 3),
+        "speedup_vs_writer_encoding": round(med([r["writer"]["wall"] / r[mode]["wall"] for r in rounds]), 3)
+        if "writer" in rounds[0]
+        else None,
         "frames_per_s": round(med([3 * e.steps / s for s in ing_s]), 1),
         "decode_only_frames_per_s": round(med([n_dec / s for s in dec_s]), 1),
         "ingest_wall_s": round(med(ing_s), 2),
@@ -219,6 +233,7 @@ def _row(
         "episode_s": round(med([r[mode]["episode"].seconds for r in rounds]), 2),
         "cpu_s": {k: round(med([r[mode]["episode"].cpu_s.get(k, 0.0) for r in rounds]), 2) for k in stages},
         "ingest_cpu_s": round(med(ing_cpu), 2),
+        "parent_cpu_s": round(med([r[mode]["parent"] for r in rounds]), 2),
         "decode_only_cpu_s": round(med(dec_cpu), 2),
         "decode_only_gop_cpu_s": round(med(gop_cpu), 2),
         "ingest_cpu_per_recording_s": round(med(ing_cpu) / dur, 3),

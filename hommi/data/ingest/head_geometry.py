@@ -49,7 +49,9 @@ def pointmap_square(depth: np.ndarray, K: Intrinsics, out: int) -> np.ndarray:
     padded = cv2.copyMakeBorder(
         pm, top, size - h - top, left, size - w - left, cv2.BORDER_CONSTANT, value=(0.0, 0.0, 0.0)
     )
-    return cv2.resize(padded, (out, out), interpolation=cv2.INTER_NEAREST).astype(np.float16)
+    if padded.shape[:2] != (out, out):  # 256 x 192 depth at pointmap_res 256: the padded map is the pointmap
+        padded = cv2.resize(padded, (out, out), interpolation=cv2.INTER_NEAREST)
+    return padded.astype(np.float16)
 
 
 def look_at_ray(depth: np.ndarray, K: Intrinsics, *, agree: float = 0.05) -> float:

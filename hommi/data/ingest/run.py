@@ -269,7 +269,9 @@ def speculate(
         if side not in d.sides:
             return None
         try:
-            videos[cam] = video.probe(recording_files(d.sides[side])["rgb"])
+            # no probing decode in this process (3 x ~110 CPU-ms before the first speculative task could start);
+            # these tasks reopen their video as a plain open does (the plan's probe measures the reorder depth)
+            videos[cam] = video.probe(recording_files(d.sides[side])["rgb"], measure_reorder=False)
         except InputError:
             return None
     task_frames, max_frames = _task_frames(cfg)

@@ -46,7 +46,8 @@ class VideoInfo:
     pts: np.ndarray
     key_pts: np.ndarray
     time_base: float
-    #: the decoder's reorder depth FFmpeg's stream probing found (``has_b_frames``; ``REOPEN_OPTIONS``)
+    #: the decoder's reorder depth FFmpeg's stream probing found (``has_b_frames``; ``REOPEN_OPTIONS``); -1:
+    #: not measured (``probe(measure_reorder=False)``)
     reorder_depth: int = 0
 
     @property
@@ -54,13 +55,15 @@ class VideoInfo:
         return int(self.pts_s.shape[0])
 
 
-def probe(path: str | Path) -> VideoInfo:
-    """Demux every packet (no decoding): the frame count and presentation times."""
+def probe(path: str | Path, *, measure_reorder: bool = True) -> VideoInfo:
+    """Demux every packet (no decoding): the frame count and presentation times. ``measure_reorder=False``
+    skips FFmpeg's probing decode (``REOPEN_OPTIONS``: ~1 instead of ~110 CPU-ms for 1920x1440) and leaves the
+    reorder depth unknown (``reorder_depth=-1``: a reopen then probes as a plain open does)."""
     path = Path(path)
     if not path.is_file():
         raise InputError(path, "video file is missing")
     try:
-        with av.open(str(path)) as c:
+        with av.open(str(path), options=None if measure_reorder else REOPEN_OPTIONS) as c:
             if not c.streams.video:
                 raise InputError(path, "has no video stream")
             s = c.streams.video[0]
@@ -86,7 +89,7 @@ def probe(path: str | Path) -> VideoInfo:
                 ticks,
                 np.sort(np.asarray(keys, dtype=np.int64)),
                 float(tb or 0.0),
-                int(s.codec_context.reorder_depth),
+                int(s.codec_context.reorder_depth) if measure_reorder else -1,
             )
     except InputError:
         raise
@@ -169,9 +172,10 @@ def decoded_range(info: VideoInfo, first: int, last: int, *, threads: int = 0) -
     seek_to = int(info.key_pts[k]) if k >= 0 else int(info.pts[0])
     got = first
     try:
-        with av.open(str(path), options=REOPEN_OPTIONS) as c:
+        with av.open(str(path), options=REOPEN_OPTIONS if info.reorder_depth >= 0 else None) as c:
             s = c.streams.video[0]
-            s.codec_context.reorder_depth = info.reorder_depth  # what the skipped probing decode would have set
+            if info.reorder_depth >= 0:
+                s.codec_context.reorder_depth = info.reorder_depth  # what the skipped probing decode would have set
             if threads > 0:
                 s.thread_type = "AUTO"
                 s.thread_count = threads

@@ -1,6 +1,6 @@
 """Reopening a probed video for a frame range (``video.decoded_range``, ``REOPEN_OPTIONS``: no probing decode,
-the probed reorder depth set on the decoder; or, probed without measuring it, a plain reopen) gives exactly the
-frames of a plain open and full decode, with and without B-frames (reordering), from the start and after a seek."""
+the probed reorder depth set on the decoder) gives exactly the frames of a plain open and full decode, with and
+without B-frames (reordering), from the start and after a seek."""
 
 from __future__ import annotations
 
@@ -49,15 +49,10 @@ def test_reopened_ranges_decode_the_plain_opens_frames(tmp_path: Path, bframes: 
     assert (info.reorder_depth > 0) == (bframes > 0)  # the reordering case is the one exercised
     ref = _reference(path, info)
     assert sorted(ref) == list(range(N))
-    unmeasured = video.probe(path, measure_reorder=False)  # the ingest's speculation: a plain reopen
-    assert unmeasured.reorder_depth == -1
-    np.testing.assert_array_equal(unmeasured.pts, info.pts)
-    np.testing.assert_array_equal(unmeasured.key_pts, info.key_pts)
     for first, last in [(0, N - 1), (13, 40), (37, N - 1), (25, 25)]:
-        for i_ in (info, unmeasured):
-            got = [(i, f.to_ndarray(format="rgb24")) for i, f in video.decoded_range(i_, first, last, threads=1)]
-            assert [i for i, _ in got] == list(range(first, last + 1))
-            for i, img in got:
-                np.testing.assert_array_equal(img, ref[i])
+        got = [(i, f.to_ndarray(format="rgb24")) for i, f in video.decoded_range(info, first, last, threads=1)]
+        assert [i for i, _ in got] == list(range(first, last + 1))
+        for i, img in got:
+            np.testing.assert_array_equal(img, ref[i])
         resized = list(video.decode_range(info, first, last, size=(48, 32), threads=1))
         assert [i for i, _ in resized] == list(range(first, last + 1))

@@ -269,9 +269,9 @@ def speculate(
         if side not in d.sides:
             return None
         try:
-            # no probing decode in this process (3 x ~110 CPU-ms before the first speculative task could start);
-            # these tasks reopen their video as a plain open does (the plan's probe measures the reorder depth)
-            videos[cam] = video.probe(recording_files(d.sides[side])["rgb"], measure_reorder=False)
+            # with FFmpeg's probing decode (~110 CPU-ms a video, in this otherwise idle process): the reorder
+            # depth it measures lets every speculative task reopen its video without one (``video.REOPEN_OPTIONS``)
+            videos[cam] = video.probe(recording_files(d.sides[side])["rgb"])
         except InputError:
             return None
     task_frames, max_frames = _task_frames(cfg)

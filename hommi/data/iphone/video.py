@@ -46,8 +46,7 @@ class VideoInfo:
     pts: np.ndarray
     key_pts: np.ndarray
     time_base: float
-    #: the decoder's reorder depth FFmpeg's stream probing found (``has_b_frames``; ``REOPEN_OPTIONS``); -1:
-    #: not measured (``probe(measure_reorder=False)``)
+    #: the decoder's reorder depth FFmpeg's stream probing found (``has_b_frames``; ``REOPEN_OPTIONS``)
     reorder_depth: int = 0
 
     @property
@@ -55,15 +54,14 @@ class VideoInfo:
         return int(self.pts_s.shape[0])
 
 
-def probe(path: str | Path, *, measure_reorder: bool = True) -> VideoInfo:
-    """Demux every packet (no decoding): the frame count and presentation times. ``measure_reorder=False``
-    skips FFmpeg's probing decode (``REOPEN_OPTIONS``: ~1 instead of ~110 CPU-ms for 1920x1440) and leaves the
-    reorder depth unknown (``reorder_depth=-1``: a reopen then probes as a plain open does)."""
+def probe(path: str | Path) -> VideoInfo:
+    """Demux every packet (no decoding): the frame count and presentation times; and the reorder depth FFmpeg's
+    probing decode at the open found (the one open per video that pays it: ``REOPEN_OPTIONS``)."""
     path = Path(path)
     if not path.is_file():
         raise InputError(path, "video file is missing")
     try:
-        with av.open(str(path), options=None if measure_reorder else REOPEN_OPTIONS) as c:
+        with av.open(str(path)) as c:
             if not c.streams.video:
                 raise InputError(path, "has no video stream")
             s = c.streams.video[0]
@@ -89,7 +87,7 @@ def probe(path: str | Path, *, measure_reorder: bool = True) -> VideoInfo:
                 ticks,
                 np.sort(np.asarray(keys, dtype=np.int64)),
                 float(tb or 0.0),
-                int(s.codec_context.reorder_depth) if measure_reorder else -1,
+                int(s.codec_context.reorder_depth),
             )
     except InputError:
         raise
@@ -172,10 +170,9 @@ def decoded_range(info: VideoInfo, first: int, last: int, *, threads: int = 0) -
     seek_to = int(info.key_pts[k]) if k >= 0 else int(info.pts[0])
     got = first
     try:
-        with av.open(str(path), options=REOPEN_OPTIONS if info.reorder_depth >= 0 else None) as c:
+        with av.open(str(path), options=REOPEN_OPTIONS) as c:
             s = c.streams.video[0]
-            if info.reorder_depth >= 0:
-                s.codec_context.reorder_depth = info.reorder_depth  # what the skipped probing decode would have set
+            s.codec_context.reorder_depth = info.reorder_depth  # what the skipped probing decode would have set
             if threads > 0:
                 s.thread_type = "AUTO"
                 s.thread_count = threads

@@ -269,6 +269,8 @@ def speculate(
         if side not in d.sides:
             return None
         try:
+            # with FFmpeg's probing decode (~110 CPU-ms a video, in this otherwise idle process): the reorder
+            # depth it measures lets every speculative task reopen its video without one (``video.REOPEN_OPTIONS``)
             videos[cam] = video.probe(recording_files(d.sides[side])["rgb"])
         except InputError:
             return None

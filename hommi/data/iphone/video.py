@@ -17,6 +17,21 @@ import numpy as np
 
 from hommi.data.input_error import InputError
 
+#: libswscale threads per conversion (``to_ndarray(threads=)``). PyAV's default 0 means automatic: a thread
+#: pool per converting thread, as many threads as CPUs, whose hand-offs cost CPU on a machine whose cores the
+#: pool's workers already fill (a 1920x1440 H.264 video, 240 frames, 1 decoder thread, alternated runs on the
+#: shared 2-core VM: decode + AREA resize + pad + JPEG 5.60-6.91 CPU-s with 0 vs 5.39-5.95 with 1, 1-15 % less,
+#: the same bytes). One thread: the pool's workers, not swscale, use the cores.
+SCALE_THREADS = 1
+
+#: Options for reopening a probed video (``decoded_range``). Opening an H.264 stream runs FFmpeg's
+#: ``avformat_find_stream_info``, which decodes its first 7 frames, single-threaded, to guess the decoder's
+#: reorder depth (``has_b_frames``): ~110 CPU-ms for 1920x1440, at every open, i.e. every pool task. With
+#: ``skip_frame=nonkey`` (an option of that probing decoder only; the caller's decoder is a fresh context) it
+#: decodes nothing (~1 ms), and the depth ``probe`` measured is set on the decoder instead
+#: (``VideoInfo.reorder_depth``): what the probing would have handed it, so the frames are the same.
+REOPEN_OPTIONS = {"skip_frame": "nonkey"}
+
 
 @dataclass(frozen=True)
 class VideoInfo:
@@ -31,6 +46,8 @@ class VideoInfo:
     pts: np.ndarray
     key_pts: np.ndarray
     time_base: float
+    #: the decoder's reorder depth FFmpeg's stream probing found (``has_b_frames``; ``REOPEN_OPTIONS``)
+    reorder_depth: int = 0
 
     @property
     def n_frames(self) -> int:
@@ -38,7 +55,8 @@ class VideoInfo:
 
 
 def probe(path: str | Path) -> VideoInfo:
-    """Demux every packet (no decoding): the frame count and presentation times."""
+    """Demux every packet (no decoding): the frame count and presentation times; and the reorder depth FFmpeg's
+    probing decode at the open found (the one open per video that pays it: ``REOPEN_OPTIONS``)."""
     path = Path(path)
     if not path.is_file():
         raise InputError(path, "video file is missing")
@@ -69,6 +87,7 @@ def probe(path: str | Path) -> VideoInfo:
                 ticks,
                 np.sort(np.asarray(keys, dtype=np.int64)),
                 float(tb or 0.0),
+                int(s.codec_context.reorder_depth),
             )
     except InputError:
         raise
@@ -107,7 +126,7 @@ def decode(
             if threads > 0:
                 s.thread_type = "AUTO"
                 s.thread_count = threads
-            kw: dict = {"format": fmt}
+            kw: dict = {"format": fmt, "threads": SCALE_THREADS}
             if size is not None:
                 kw.update(width=int(size[0]), height=int(size[1]), interpolation="AREA")
             for frame in c.decode(s):
@@ -129,6 +148,21 @@ def decode_range(
 ) -> Iterator[tuple[int, np.ndarray]]:
     """Yield ``(frame_index, image)`` for frames ``first..last`` (presentation order), seeking to the keyframe at
     or before ``first`` (frames are identified by their presentation time, so reordering is harmless)."""
+    kw: dict = {"format": fmt, "threads": SCALE_THREADS}
+    if size is not None:
+        kw.update(width=int(size[0]), height=int(size[1]), interpolation="AREA")
+    got = first
+    try:
+        for i, frame in decoded_range(info, first, last, threads=threads):
+            yield i, frame.to_ndarray(**kw)
+            got = i + 1
+    except (av.error.FFmpegError, OSError) as e:  # converting
+        raise InputError(info.path, f"decoding failed near frame {got}: {e}") from e
+
+
+def decoded_range(info: VideoInfo, first: int, last: int, *, threads: int = 0) -> Iterator[tuple[int, av.VideoFrame]]:
+    """``decode_range`` without the conversion: the decoder's frames (``make bench-ingest``'s decode-only side
+    decodes exactly what the ingest's tasks decode)."""
     path = Path(info.path)
     if not (0 <= first <= last < info.n_frames):
         raise InputError(path, f"frames {first}..{last} requested from a video of {info.n_frames}")
@@ -136,16 +170,14 @@ def decode_range(
     seek_to = int(info.key_pts[k]) if k >= 0 else int(info.pts[0])
     got = first
     try:
-        with av.open(str(path)) as c:
+        with av.open(str(path), options=REOPEN_OPTIONS) as c:
             s = c.streams.video[0]
+            s.codec_context.reorder_depth = info.reorder_depth  # what the skipped probing decode would have set
             if threads > 0:
                 s.thread_type = "AUTO"
                 s.thread_count = threads
             if seek_to > info.pts[0]:
                 c.seek(seek_to, stream=s, backward=True, any_frame=False)
-            kw: dict = {"format": fmt}
-            if size is not None:
-                kw.update(width=int(size[0]), height=int(size[1]), interpolation="AREA")
             for frame in c.decode(s):
                 if frame.pts is None:
                     continue
@@ -154,7 +186,7 @@ def decode_range(
                     continue
                 if i > last:
                     break
-                yield i, frame.to_ndarray(**kw)
+                yield i, frame
                 got = i + 1
                 if i == last:
                     return
@@ -180,4 +212,4 @@ def pad_into(img: np.ndarray, out: int, left: int, top: int) -> np.ndarray:
     return canvas
 
 
-__all__ = ["VideoInfo", "decode", "decode_range", "letterbox_geometry", "pad_into", "probe"]
+__all__ = ["VideoInfo", "decode", "decode_range", "decoded_range", "letterbox_geometry", "pad_into", "probe"]

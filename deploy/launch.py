@@ -235,7 +235,28 @@ def _summary(
     wbc = out["services"].get("wbc", {}).get("metrics", {})
     out["wbc_tracking"] = {k: v for k, v in wbc.items() if k.startswith("track")}
     out["errors"] = errors
+    warnings = realtime_warnings(out["services"])
+    if warnings:
+        out["warnings"] = warnings
     return out
+
+
+def realtime_warnings(services: dict[str, Any]) -> list[str]:
+    """What the summary must say when the sim could not keep real time (wall clock only: lockstep never slips).
+    A slip jumps the plant's time to the wall clock without simulating the gap, so the robot state, the cameras
+    and the commands all jump: holds, missed requests and a failed task follow, and the run says nothing about
+    the pipeline, only about this machine's speed."""
+    sim = services.get("sim", {})
+    slips = int(sim.get("counters", {}).get("realtime_slips", 0))
+    if slips == 0:
+        return []
+    rtf = sim.get("metrics", {}).get("rtf")
+    speed = f" (recent real-time factor {rtf:.2f})" if isinstance(rtf, float | int) else ""
+    return [
+        f"the sim fell behind real time {slips} times{speed}: this machine cannot simulate physics and render "
+        "the configured cameras in real time, so sim time jumped ahead; expect holds, stale states and a failed "
+        "task. Run CONFIG=deploy/lockstep.yaml (deterministic at any speed) or lighten sim.cameras"
+    ]
 
 
 def cpu_seconds(launcher: Launcher) -> dict[str, float]:
@@ -364,6 +385,8 @@ def main(argv: list[str] | None = None) -> None:
     if summary is not None:
         summary["exit_codes"] = codes
         print(json.dumps(summary), flush=True)
+        for w in summary.get("warnings", []):
+            print(f"warning: {w}", file=sys.stderr, flush=True)
     exit_now(rc)  # every child reaped, the session closed: skip the interpreter's finalisation
 
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from deploy.launch import TaskWatch
+from deploy.launch import TaskWatch, realtime_warnings
 from tests.messages import scene_objects
 
 
@@ -22,3 +22,12 @@ def test_task_summary_reports_the_first_success_of_the_current_episode() -> None
     w.on_objects(scene_objects(capture_ns=30_000_000_000, episode=1))  # a new episode starts over
     s = w.summary()
     assert s is not None and not s["success"] and s["episode"] == 1
+
+
+def test_a_sim_that_fell_behind_real_time_is_a_warning_with_its_count_and_speed() -> None:
+    assert realtime_warnings({}) == []  # no sim section (a robot deployment)
+    assert realtime_warnings({"sim": {"counters": {"realtime_slips": 0}, "metrics": {"rtf": 1.0}}}) == []
+    (w,) = realtime_warnings({"sim": {"counters": {"realtime_slips": 206}, "metrics": {"rtf": 0.793}}})
+    assert "206 times" in w and "0.79" in w and "deploy/lockstep.yaml" in w
+    (w,) = realtime_warnings({"sim": {"counters": {"realtime_slips": 3}, "metrics": {}}})  # no rtf yet
+    assert "3 times" in w and "factor" not in w

@@ -242,21 +242,33 @@ def _summary(
 
 
 def realtime_warnings(services: dict[str, Any]) -> list[str]:
-    """What the summary must say when the sim could not keep real time (wall clock only: lockstep never slips).
+    """What the summary must say when the sim could not keep real time (wall clock only: lockstep never slips
+    or drops).
     A slip jumps the plant's time to the wall clock without simulating the gap, so the robot state, the cameras
     and the commands all jump: holds, missed requests and a failed task follow, and the run says nothing about
     the pipeline, only about this machine's speed."""
     sim = services.get("sim", {})
-    slips = int(sim.get("counters", {}).get("realtime_slips", 0))
-    if slips == 0:
-        return []
-    rtf = sim.get("metrics", {}).get("rtf")
-    speed = f" (recent real-time factor {rtf:.2f})" if isinstance(rtf, float | int) else ""
-    return [
-        f"the sim fell behind real time {slips} times{speed}: this machine cannot simulate physics and render "
-        "the configured cameras in real time, so sim time jumped ahead; expect holds, stale states and a failed "
-        "task. Run CONFIG=deploy/lockstep.yaml (deterministic at any speed) or lighten sim.cameras"
-    ]
+    counters = sim.get("counters", {})
+    out = []
+    dropped = {
+        k.removeprefix("captures_dropped_"): int(v) for k, v in counters.items() if k.startswith("captures_dropped_")
+    }
+    if any(dropped.values()):
+        each = ", ".join(f"{cam} {n}" for cam, n in sorted(dropped.items()))
+        out.append(
+            f"the sim dropped camera captures its render thread could not keep up with ({each}): the cameras ran "
+            "below their configured rates (sim.realtime_drop_busy_captures)"
+        )
+    slips = int(counters.get("realtime_slips", 0))
+    if slips:
+        rtf = sim.get("metrics", {}).get("rtf")
+        speed = f" (recent real-time factor {rtf:.2f})" if isinstance(rtf, float | int) else ""
+        out.append(
+            f"the sim fell behind real time {slips} times{speed}: this machine cannot simulate physics and render "
+            "the configured cameras in real time, so sim time jumped ahead; expect holds, stale states and a failed "
+            "task. Run CONFIG=deploy/lockstep.yaml (deterministic at any speed) or lighten sim.cameras"
+        )
+    return out
 
 
 def cpu_seconds(launcher: Launcher) -> dict[str, float]:

@@ -288,6 +288,12 @@ class SimConfig(ServiceConfig):
     realtime_max_lag_s: float = Field(
         default=0.1, gt=0, description="wall mode: if the sim falls this far behind the wall clock, skip ahead"
     )
+    realtime_drop_busy_captures: bool = Field(
+        default=True,
+        description="wall mode: a camera capture that comes due while the render thread is still rendering the "
+        "previous one is dropped (counted captures_dropped_<camera>; its seq is skipped, as a camera's frame counter "
+        "runs on) instead of queueing renders that hold physics back until sim time slips; lockstep never drops",
+    )
     cache_dir: str | None = Field(
         default=None, description="decimated-mesh cache (None = <tmp>/hommi-sim-cache); never inside ../shared"
     )

@@ -133,6 +133,11 @@ class CameraSchedule:
             self.queue.append(PendingFrame(deliver, capture_ns, self.next_seq, capture, self.camera, cam_id, k))
         self.captures += 1
 
+    def skip(self) -> None:
+        """A capture that was due but is not taken (the render thread was busy): its seq is not used, as a camera's
+        frame counter runs on past a dropped frame."""
+        self.captures += 1
+
     @property
     def next_seq(self) -> int:
         """The seq of the next capture. Seqs never go back within a run (consumers dedupe and wait by seq)."""

@@ -21,7 +21,9 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Callable
+from concurrent.futures import Future
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -50,11 +52,23 @@ class TickOutput:
 class SimLoop:
     """Steps a ``SimPlant`` at the control rate and schedules its sensors."""
 
-    def __init__(self, plant: SimPlant, wanted: Callable[[str, str], bool] | None = None) -> None:
+    def __init__(
+        self,
+        plant: SimPlant,
+        wanted: Callable[[str, str], bool] | None = None,
+        *,
+        drop_busy_captures: bool = False,
+    ) -> None:
         """``wanted(camera_id, kind)``: whether a stream is published at all (the service asks zenoh whether
-        anybody subscribes); unwanted streams are not rendered or computed. None: every stream."""
+        anybody subscribes); unwanted streams are not rendered or computed. None: every stream.
+        ``drop_busy_captures`` (real time only: it makes the frames depend on the render thread's speed): captures
+        that come due while the previous capture is still being rendered are dropped, counted in ``dropped``, and
+        their seqs skipped."""
         self.plant = plant
         self.wanted = wanted
+        self.drop_busy_captures = drop_busy_captures
+        self.dropped: dict[str, int] = {}  # camera -> captures dropped because the render thread was busy
+        self._rendering: Future[Any] | None = None  # the newest capture handed to the render thread
         self.cfg = plant.cfg
         self.step = 0
         self.state_seq = 0
@@ -111,6 +125,11 @@ class SimLoop:
             self.state_seq += 1
         out = TickOutput(self.step, t, state, objects=objects)
         due = [cam for cam, sch in self.schedules.items() if sch.due(t)]
+        if due and self.drop_busy_captures and self._rendering is not None and not self._rendering.done():
+            for cam in due:
+                self.schedules[cam].skip()
+                self.dropped[cam] = self.dropped.get(cam, 0) + 1
+            due = []
         out.captured = due
         if due:
             # rendered on the plant's render thread while physics goes on; needed at delivery (latency later)
@@ -118,7 +137,7 @@ class SimLoop:
             if self.wanted is not None:
                 w = self.wanted
                 streams = {cam: {k for k in p.capture_kinds(cam)[cam] if w(cam, k)} for cam in due}
-            capture = p.capture_async(due, streams)
+            capture = self._rendering = p.capture_async(due, streams)
             for cam in due:
                 self.schedules[cam].push(t, capture, p.capture_kinds(cam))
         for sch in self.schedules.values():

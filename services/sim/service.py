@@ -113,7 +113,8 @@ class SimService:
         await self._in_plant(self.plant.warm_up)
         if not self.lockstep:
             await self._in_plant(self.plant.set_time, time.monotonic_ns())
-        self.loop = SimLoop(self.plant, wanted=self._wanted)
+        drop = not self.lockstep and self.cfg.realtime_drop_busy_captures
+        self.loop = SimLoop(self.plant, wanted=self._wanted, drop_busy_captures=drop)
         self.clock.set(self.plant.t_ns)
         for cam, kinds in self._camera_streams().items():
             for kind in kinds:
@@ -331,6 +332,9 @@ class SimService:
         self.clock.set(self.plant.t_ns)
         self.rt.counters.update(self.plant.counters)
         self.rt.counters["commands_malformed"] = self.commands.rejected
+        if self.loop is not None:
+            for cam, n in self.loop.dropped.items():
+                self.rt.counters[f"captures_dropped_{cam}"] = n
         self._rtf_window.append((self.plant.steps * self.plant.control_dt_ns, time.monotonic_ns()))
 
     async def _run_lockstep(self) -> None:

@@ -31,3 +31,11 @@ def test_a_sim_that_fell_behind_real_time_is_a_warning_with_its_count_and_speed(
     assert "206 times" in w and "0.79" in w and "deploy/lockstep.yaml" in w
     (w,) = realtime_warnings({"sim": {"counters": {"realtime_slips": 3}, "metrics": {}}})  # no rtf yet
     assert "3 times" in w and "factor" not in w
+
+
+def test_dropped_captures_are_a_warning_naming_each_camera() -> None:
+    counters = {"realtime_slips": 0, "captures_dropped_head": 12, "captures_dropped_wrist_left": 3}
+    (w,) = realtime_warnings({"sim": {"counters": counters, "metrics": {"rtf": 0.99}}})
+    assert "head 12, wrist_left 3" in w and "below their configured rates" in w
+    counters = {"realtime_slips": 0, "captures_dropped_head": 0}
+    assert realtime_warnings({"sim": {"counters": counters}}) == []

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections import defaultdict
 from collections.abc import Iterator
+from concurrent.futures import Future
 
 import numpy as np
 import pytest
@@ -167,3 +168,33 @@ def test_depth_noise_does_not_depend_on_what_else_was_rendered() -> None:
         assert b[0] == b"" and a[1:] == b[1:] and a[1] != a[2]
     finally:
         p.close()
+
+
+@pytest.mark.parametrize("drop", [True, False])
+def test_real_time_drops_the_captures_that_come_due_while_the_render_thread_is_busy(
+    timed_plant: SimPlant, drop: bool
+) -> None:
+    """``drop_busy_captures`` (the service's wall mode): a capture due while the previous one is still being
+    rendered is not taken, is counted, and its seq is skipped (a camera's frame counter runs on); without it (the
+    default, lockstep) every due capture is taken, however busy the render thread."""
+    timed_plant.reset()
+    loop = SimLoop(timed_plant, drop_busy_captures=drop)
+    busy: Future[dict] = Future()  # a capture still being rendered
+    got = defaultdict(list)
+    for k in range(30):
+        if k == 5:
+            loop._rendering = busy  # the render thread is behind from tick 5 (head due at 5 and 10, wrist at 10)
+        if k == 12:
+            busy.set_result({})  # ... to tick 12
+        for kind, f in loop.tick().frames:
+            if kind == "rgb":
+                got[f.camera_id].append((f.seq, (f.capture_ns - timed_plant.cfg.start_time_s * 1e9) / STEP_NS))
+        loop.advance(None)
+    if drop:
+        assert got["head"] == [(0, 0), (3, 15), (4, 20), (5, 25)]  # the captures at ticks 5 and 10 dropped
+        assert got["wrist_left"] == [(0, 0), (2, 20)]  # the one at tick 10 dropped
+        assert loop.dropped == {"head": 2, "wrist_left": 1}
+    else:
+        assert got["head"] == [(0, 0), (1, 5), (2, 10), (3, 15), (4, 20), (5, 25)]
+        assert got["wrist_left"] == [(0, 0), (1, 10), (2, 20)]
+        assert loop.dropped == {}

@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import math
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, TypeVar
+from typing import Any, Generic, TypeVar
 
 import msgpack
 import numpy as np
@@ -437,3 +438,64 @@ def _validate(cls: type[M], version: int, body: dict[str, Any]) -> M:
         err = e.errors()[0]
         loc = ".".join(str(p) for p in err["loc"]) or cls.SCHEMA
         raise DecodeError(f"{err['msg']} ({cls.SCHEMA} v{version}, {len(e.errors())} error(s))", field=loc) from e
+
+
+class Deferred(Generic[M]):
+    """A received message of type ``schema`` whose envelope and named scalar fields were checked on arrival
+    (``defer``) and whose full decode and validation run on first use (``get``), once: for a stream whose messages
+    are mostly never used (the bridge keeps the sim's 100 Hz SceneObjects for requests that use a few of them).
+
+    ``fields`` holds the scalar fields read on arrival, each an ``int`` >= 0 or a ``bool`` (checked, and validated
+    again by ``get``): enough to index and route a message, never a value to act on before ``get``. ``on_error``
+    is told the error of a payload that fails validation (every ``get`` of it raises that ``DecodeError``)."""
+
+    __slots__ = ("_error", "_msg", "fields", "on_error", "payload", "schema")
+
+    def __init__(
+        self,
+        payload: bytes,
+        schema: type[M],
+        fields: dict[str, int | bool],
+        on_error: Callable[[str], None] | None = None,
+    ) -> None:
+        self.payload = payload
+        self.schema = schema
+        self.fields = fields
+        self.on_error = on_error
+        self._msg: M | None = None
+        self._error: DecodeError | None = None
+
+    def get(self) -> M:
+        """The decoded, validated message (``DecodeError`` if it is not valid; ``on_error`` hears of it once)."""
+        if self._msg is not None:
+            return self._msg
+        if self._error is None:
+            try:
+                self._msg = decode(self.payload, self.schema)
+                return self._msg
+            except DecodeError as e:
+                self._error = e
+                if self.on_error is not None:
+                    self.on_error(str(e))
+        raise self._error
+
+
+def defer(payload: bytes, expected: type[M], fields: tuple[str, ...]) -> Deferred[M]:
+    """Check the envelope (schema, version) and read ``fields`` (each must be an int >= 0 or a bool); the body's
+    validation waits for ``Deferred.get``. ``DecodeError`` if the envelope or a field is wrong."""
+    schema, version, body = unpack_envelope(payload, arrays=False)
+    if schema != expected.SCHEMA:
+        raise DecodeError(f"expected schema {expected.SCHEMA!r}, got {schema!r}", field="schema")
+    if version != expected.VERSION:
+        raise DecodeError(
+            f"unknown schema version {version} for {expected.SCHEMA!r} (this build speaks v{expected.VERSION})",
+            field="v",
+        )
+    out: dict[str, int | bool] = {}
+    for f in fields:
+        v = body.get(f)
+        if not (type(v) is bool or (type(v) is int and v >= 0)):
+            got = type(v).__name__
+            raise DecodeError(f"{f}: expected an int >= 0 or a bool, got {got} ({expected.SCHEMA})", field=f)
+        out[f] = v
+    return Deferred(payload, expected, out)

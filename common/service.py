@@ -160,7 +160,7 @@ class Inbox(Generic[M]):
         if loop.is_closed():
             return
         try:
-            msg = codec.decode(sample.payload.to_bytes(), self.schema)
+            msg = self._decode(sample.payload.to_bytes())
         except DecodeError as e:
             loop.call_soon_threadsafe(self._reject, str(e))
             return
@@ -172,6 +172,9 @@ class Inbox(Generic[M]):
             return
         with contextlib.suppress(RuntimeError):  # loop closed between the check and the call
             loop.call_soon_threadsafe(self._deliver, msg)
+
+    def _decode(self, payload: bytes) -> Any:
+        return codec.decode(payload, self.schema)
 
     def _deliver_here(self, msg: M) -> None:
         """``on_thread``: deliver on this (zenoh callback) thread; one thread per subscriber, so the plain counters
@@ -257,6 +260,22 @@ class Inbox(Generic[M]):
             rejected=self.rejected,
             last_age_ms=self.age_ms(),
         )
+
+
+class DeferredInbox(Inbox[Any]):
+    """An inbox of ``codec.Deferred`` messages: on arrival only the envelope and the scalar ``fields`` are checked
+    (``codec.defer``); the full validation runs when the service first calls ``get()`` on one, and a message that
+    fails it then is counted as rejected here (``get`` runs on the event loop). For a high-rate stream whose
+    messages are mostly never used; every message that is used is validated as in an ``Inbox``."""
+
+    def __init__(self, rt: Runtime, name: str, key: str, schema: type[M], qos: QoS, fields: tuple[str, ...], **kw: Any):
+        super().__init__(rt, name, key, schema, qos, **kw)
+        self.fields = fields
+
+    def _decode(self, payload: bytes) -> codec.Deferred[Any]:
+        d = codec.defer(payload, self.schema, self.fields)
+        d.on_error = self._reject
+        return d
 
 
 class Outbox(Generic[M]):
@@ -382,6 +401,27 @@ class Runtime:
         if name in self.inboxes:
             raise ConfigError(f"inbox {name!r} declared twice")
         inbox: Inbox[M] = Inbox(self, name, key, schema, qos or self.qos[stream], on_message, seq_of, on_thread)
+        self._subs.append(self.session.declare_subscriber(key, inbox._callback))
+        self.inboxes[name] = inbox
+        return inbox
+
+    def subscribe_deferred(
+        self,
+        name: str,
+        key: str,
+        schema: type[M],
+        stream: Stream,
+        fields: tuple[str, ...],
+        *,
+        on_message: Callable[[codec.Deferred[M]], None] | None = None,
+    ) -> DeferredInbox:
+        """Like ``subscribe``, but messages arrive as ``codec.Deferred`` (``DeferredInbox``): ``fields`` (ints >= 0
+        or bools, e.g. ``("seq", "capture_ns")``) are read on arrival, the rest is validated on first use.
+        A ``seq`` field, if listed, is the inbox's seq (lockstep catch-up)."""
+        if name in self.inboxes:
+            raise ConfigError(f"inbox {name!r} declared twice")
+        seq_of = (lambda d: int(d.fields["seq"])) if "seq" in fields else (lambda d: -1)
+        inbox = DeferredInbox(self, name, key, schema, self.qos[stream], fields, on_message=on_message, seq_of=seq_of)
         self._subs.append(self.session.declare_subscriber(key, inbox._callback))
         self.inboxes[name] = inbox
         return inbox

@@ -161,16 +161,37 @@ class Launcher:
 
 
 class TaskWatch:
-    """The sim's SceneObjects stream, reduced to the task's outcome (zenoh callback thread)."""
+    """The sim's SceneObjects stream, reduced to the task's outcome (zenoh callback thread).
+
+    100 Hz in, and only a few messages decide the outcome: each one's ``episode`` and ``success`` are read on
+    arrival (``codec.defer``) and a message is validated only if it decides something (the first, a new episode,
+    the first success) or is the newest when the summary is made; an invalid one is ignored, as before."""
+
+    FIELDS = ("capture_ns", "episode", "success")
 
     def __init__(self) -> None:
         self.lock = threading.Lock()
         self.last: SceneObjects | None = None
+        self.newer: codec.Deferred[SceneObjects] | None = None  # arrived after ``last``, not validated yet
         self.first_success_ns: int | None = None
 
     def on_sample(self, sample: zenoh.Sample) -> None:
         try:
-            o = codec.decode(sample.payload.to_bytes(), SceneObjects)
+            d = codec.defer(sample.payload.to_bytes(), SceneObjects, self.FIELDS)
+        except DecodeError:
+            return
+        with self.lock:
+            last = self.last
+            decides = (
+                last is None
+                or d.fields["episode"] != last.episode
+                or (bool(d.fields["success"]) and self.first_success_ns is None)
+            )
+            if not decides:
+                self.newer = d
+                return
+        try:
+            o = d.get()
         except DecodeError:
             return
         self.on_objects(o)
@@ -182,9 +203,14 @@ class TaskWatch:
             if o.success and self.first_success_ns is None:
                 self.first_success_ns = o.capture_ns
             self.last = o
+            self.newer = None
 
     def summary(self) -> dict[str, Any] | None:
         with self.lock:
+            if self.newer is not None:
+                with contextlib.suppress(DecodeError):
+                    self.last = self.newer.get()
+                self.newer = None
             o = self.last
             if o is None:
                 return None
@@ -336,9 +362,9 @@ def main(argv: list[str] | None = None) -> None:
     cpu_start: list[tuple[float, dict[str, float]]] = []
 
     def on_state(sample: zenoh.Sample) -> None:
-        # only the capture time is needed: the envelope is parsed, the message not validated (100 Hz)
+        # only the capture time is needed: the envelope is parsed (arrays left raw), the message not validated
         try:
-            schema, _, body = codec.unpack_envelope(sample.payload.to_bytes())
+            schema, _, body = codec.unpack_envelope(sample.payload.to_bytes(), arrays=False)
         except DecodeError:
             return
         t = body.get("capture_ns")

@@ -29,7 +29,8 @@ import cv2
 import numpy as np
 
 from common import action_layout as al
-from common.errors import PolicyError
+from common.codec import Deferred
+from common.errors import DecodeError, PolicyError
 from common.geometry import T_to_pose7, make_T, mat_from_rot6d, point_ahead, pose7_to_T, rot6d_from_mat
 from common.pointmap import downsample_nearest, pointmap_at
 from common.robot_model import HEAD_FORWARD_AXIS
@@ -216,8 +217,10 @@ class ExecBridge:
     def on_state(self, st: RobotState) -> None:
         self.states.add(st)
 
-    def on_objects(self, o: SceneObjects) -> None:
-        self.objects.add(o.capture_ns, o)
+    def on_objects(self, o: Deferred[SceneObjects]) -> None:
+        """Keep the sim's privileged state by its capture time; it is validated only if a window uses it (100 Hz
+        in, a few per 10 Hz request out: ``make_request``)."""
+        self.objects.add(int(o.fields["capture_ns"]), o)
 
     def new_episode(self, episode: int, start_ns: int) -> None:
         """A sim reset: forget everything before ``start_ns`` and start without a plan (holding: waiting)."""
@@ -333,7 +336,11 @@ class ExecBridge:
                 if hit is None:
                     self.count("obs_no_privileged")
                     return None
-                privileged.append(hit[1])
+                try:
+                    privileged.append(hit[1].get())
+                except DecodeError:  # counted as rejected by its inbox; no window with a substitute
+                    self.count("obs_privileged_invalid")
+                    return None
         horizon_ns = meta.action_horizon * meta.dt_ns
         req = ObservationWindow(
             client_id=self.cfg.client_id,

@@ -10,6 +10,7 @@ from typing import Generic, TypeVar
 
 import numpy as np
 
+from common.codec import Deferred
 from common.geometry import slerp
 from common.schemas import CameraFrame, RobotState, SceneObjects
 
@@ -65,7 +66,7 @@ class TimedHistory(Generic[T]):
 
 
 FrameHistory = TimedHistory[CameraFrame]
-ObjectsHistory = TimedHistory[SceneObjects]
+ObjectsHistory = TimedHistory[Deferred[SceneObjects]]  # validated when a window uses one
 
 
 @dataclass(frozen=True)

@@ -39,6 +39,8 @@ from services.exec_bridge.config import ExecBridgeConfig
 
 log = logging.getLogger("hommi.exec_bridge")
 _KIND_KEY = {"rgb": "rgb", "pointmap": "pointmap", "depth": "depth"}
+#: What the bridge reads of each SceneObjects on arrival; the rest is validated when a window uses it.
+OBJECTS_FIELDS = ("seq", "capture_ns")
 
 
 def fetch_meta(session: zenoh.Session, key: str, timeout: float) -> PolicyMeta | None:
@@ -111,7 +113,14 @@ async def run(rt: Runtime, cfg: ExecBridgeConfig) -> None:
         )
     rt.subscribe("state", rt.keys.robot_state, RobotState, Stream.STATE, on_message=bridge.on_state)
     if cfg.privileged:
-        rt.subscribe("objects", rt.keys.sim_objects, SceneObjects, Stream.SIM_OBJECTS, on_message=bridge.on_objects)
+        rt.subscribe_deferred(
+            "objects",
+            rt.keys.sim_objects,
+            SceneObjects,
+            Stream.SIM_OBJECTS,
+            OBJECTS_FIELDS,
+            on_message=bridge.on_objects,
+        )
     replies = rt.subscribe(
         "actions",
         rt.keys.policy_actions(cfg.client_id),

@@ -307,3 +307,36 @@ def test_envelope_without_arrays_of_a_big_payload_and_bad_input() -> None:
     raw["data"]["shape"] = [160, 160, 4]  # an array map that does not hold its shape: what the full parse rejects
     with pytest.raises(DecodeError, match="truncated array"):
         codec.decode_arrays(raw)
+
+
+def test_deferred_reads_its_fields_on_arrival_and_validates_once_on_use() -> None:
+    msg = examples()["RobotState"]
+    d = codec.defer(codec.encode(msg), RobotState, ("seq", "capture_ns"))
+    assert d.fields == {"seq": msg.seq, "capture_ns": msg.capture_ns}
+    got = d.get()
+    assert _equal(got, msg) and d.get() is got
+
+
+@pytest.mark.parametrize(
+    ("payload", "fields", "error"),
+    [
+        (codec.encode, ("seq", "nope"), "nope: expected an int >= 0 or a bool, got NoneType"),
+        (lambda m: codec.encode(m.model_copy(update={"seq": -3})), ("seq",), "seq: expected an int >= 0"),
+        (lambda m: codec.encode(examples()["RobotCommand"]), ("seq",), "expected schema 'RobotState'"),
+        (lambda m: b"\x93\x01\x02\x03", ("seq",), "not a HoMMI envelope"),
+    ],
+)
+def test_defer_rejects_a_bad_envelope_or_field_at_once(payload, fields, error) -> None:  # type: ignore[no-untyped-def]
+    with pytest.raises(DecodeError, match=error):
+        codec.defer(payload(examples()["RobotState"]), RobotState, fields)
+
+
+def test_deferred_invalid_body_raises_on_every_use_and_reports_once() -> None:
+    bad = examples()["RobotState"].model_copy(update={"mode": "flying"})  # model_copy does not validate
+    d = codec.defer(codec.encode(bad), RobotState, ("seq",))
+    errors: list[str] = []
+    d.on_error = errors.append
+    for _ in range(2):
+        with pytest.raises(DecodeError, match="mode"):
+            d.get()
+    assert len(errors) == 1 and "mode" in errors[0]

@@ -5,12 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from common import codec
 from common.errors import PolicyError
 from common.geometry import quat_angle, quat_to_mat
-from common.schemas import ActionChunk, WbcTarget
+from common.schemas import ActionChunk, SceneObjects, WbcTarget
 from services.exec_bridge.bridge import ExecBridge
 from services.exec_bridge.config import CameraInput, ExecBridgeConfig
 from services.exec_bridge.schedule import ScheduledBuffer
+from services.exec_bridge.service import OBJECTS_FIELDS
 from tests.exec_bridge.synth import DT, MS, actions_line, chunk, frame_at, meta, pose_at, state_at
 from tests.messages import scene_objects
 
@@ -360,10 +362,27 @@ def test_privileged_windows_carry_the_nearest_scene_objects_and_need_them() -> N
     feed(b, now)
     assert b.make_request(now) is None and c["obs_no_privileged"] == 1
     for t in range(0, now + 1, 10 * MS):
-        b.on_objects(scene_objects(capture_ns=t))
+        b.on_objects(codec.defer(codec.encode(scene_objects(capture_ns=t)), SceneObjects, OBJECTS_FIELDS))
     req = b.make_request(now)
     assert req is not None and len(req.privileged) == req.steps
     assert [o.capture_ns for o in req.privileged] == list(req.timestamps_ns)
+
+
+def test_a_window_whose_scene_objects_fail_validation_is_not_sent() -> None:
+    """SceneObjects are validated only when a window uses them: an invalid one is then reported (its inbox counts
+    it rejected) and the window is not sent, rather than built from another message."""
+    b, c = make_bridge(privileged=True)
+    b.set_policy(True, meta(), 0)
+    now = 1_000 * MS
+    feed(b, now)
+    errors: list[str] = []
+    for t in range(0, now + 1, 10 * MS):
+        bad = scene_objects(capture_ns=t).model_copy(update={"collisions": -1})  # model_copy does not validate
+        d = codec.defer(codec.encode(bad), SceneObjects, OBJECTS_FIELDS)
+        d.on_error = errors.append
+        b.on_objects(d)
+    assert b.make_request(now) is None
+    assert c["obs_privileged_invalid"] == 1 and len(errors) == 1 and "collisions" in errors[0]
 
 
 def test_a_policy_needing_privileged_state_is_refused_without_it() -> None:

@@ -2,8 +2,18 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+from typing import Any
+
+from common import codec
+from common.schemas import SceneObjects
 from deploy.launch import TaskWatch, realtime_warnings
 from tests.messages import scene_objects
+
+
+def _sample(o: SceneObjects) -> Any:
+    payload = codec.encode(o)
+    return SimpleNamespace(payload=SimpleNamespace(to_bytes=lambda: payload))
 
 
 def test_task_summary_reports_the_first_success_of_the_current_episode() -> None:
@@ -20,6 +30,24 @@ def test_task_summary_reports_the_first_success_of_the_current_episode() -> None
     s = w.summary()
     assert s is not None and s["success"] and s["time_to_success_s"] == 25.5 and s["collisions"] == 2
     w.on_objects(scene_objects(capture_ns=30_000_000_000, episode=1))  # a new episode starts over
+    s = w.summary()
+    assert s is not None and not s["success"] and s["episode"] == 1
+
+
+def test_task_summary_off_the_wire_validates_what_decides_and_ignores_invalid_messages() -> None:
+    w = TaskWatch()
+    start = {"episode_start_ns": 1_000_000_000}
+    w.on_sample(_sample(scene_objects(capture_ns=2_000_000_000).model_copy(update=start)))
+    w.on_sample(_sample(scene_objects(capture_ns=3_000_000_000).model_copy(update={**start, "collisions": 1})))
+    s = w.summary()
+    assert s is not None and not s["success"] and s["collisions"] == 1  # the newest message, validated for it
+    bad = scene_objects(capture_ns=26_000_000_000).model_copy(update={**start, "success": True, "collisions": -1})
+    w.on_sample(_sample(bad))  # would decide (a first success) but is invalid: ignored
+    w.on_sample(_sample(bad.model_copy(update={"capture_ns": 26_500_000_000, "collisions": 2})))
+    w.on_sample(_sample(bad.model_copy(update={"capture_ns": 27_000_000_000, "collisions": 2})))
+    s = w.summary()
+    assert s is not None and s["success"] and s["time_to_success_s"] == 25.5 and s["collisions"] == 2
+    w.on_sample(_sample(scene_objects(capture_ns=30_000_000_000, episode=1)))  # a new episode starts over
     s = w.summary()
     assert s is not None and not s["success"] and s["episode"] == 1
 

@@ -110,3 +110,19 @@ def test_a_new_episode_gets_its_own_plan() -> None:
     a = b.infer(window(t, [objects("laundry", 1, t)] * 2))
     c = b.infer(window(t, [objects("laundry", 2, t, episode=2)] * 2, episode=2))
     assert not np.array_equal(a, c)
+
+
+def test_overlapping_windows_reuse_rows_bit_for_bit() -> None:
+    """Rows are memoised by robot time: a chunk made from cached rows is exactly the plan sampled afresh, for
+    windows 100 ms apart (30 shared rows), an irregular step, and going back in time."""
+    b = make_backend(BackendConfig(name="expert"))
+    assert isinstance(b, ExpertBackend)
+    first = START_NS + 100 * MS
+    o = [objects("laundry", 3, first - 50 * MS), objects("laundry", 3, first)]
+    plan = b.plan_for(o[-1], first)
+    for anchor in [first + k * 100 * MS for k in range(60)] + [first + 6_030 * MS, first + 2_000 * MS]:
+        times = anchor + np.arange(1, 33, dtype=np.int64) * 50 * MS
+        got = b.infer(window(anchor, o))
+        np.testing.assert_array_equal(got, plan.sample(times))
+        assert got.flags.writeable
+    assert len(b._rows) <= 4 * 32 + 32  # old rows are forgotten

@@ -6,8 +6,10 @@ the window: the task's whole-episode plan (``tasks.<scene>.expert_plan``) is bui
 episode's start (``SceneObjects.initial``, the same in every window of an episode) and sampled at
 ``anchor + (i+1) dt``; it starts half a second into the episode (in real time: at the first window, if the policy
 came up later than that). The plan is memoised per (scene, seed, episode, start time), so a recorded window replays
-to the same chunk, and overlapping chunks agree exactly. The same 23-D chunks as any policy go out, so the expert
-exercises the whole pipeline and is the upper bound of an evaluation.
+to the same chunk, and overlapping chunks agree exactly; so are its sampled rows, by robot time (consecutive 10 Hz
+windows share 30 of their 32 action times: each row is computed once, and a row is a pure function of its time).
+The same 23-D chunks as any policy go out, so the expert exercises the whole pipeline and is the upper bound of an
+evaluation.
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ class ExpertBackend:
             obs_spec={PRIVILEGED_INPUT: (1,)},
         )
         self._plans: dict[tuple[str, int, int, int], HandEyePlan] = {}
+        self._rows: dict[int, np.ndarray] = {}  # the current plan's actions by robot time (ns), read-only
 
     @property
     def meta(self) -> BackendMeta:
@@ -55,6 +58,7 @@ class ExpertBackend:
 
     def reset(self) -> None:
         self._plans.clear()
+        self._rows.clear()
 
     def plan_for(self, objects: SceneObjects, anchor_ns: int) -> HandEyePlan:
         """The episode's plan; it starts ``start_delay_s`` after the episode, or at the first window's anchor if
@@ -74,6 +78,7 @@ class ExpertBackend:
             except (KeyError, ValueError) as e:
                 raise PolicyError(f"expert: no plan for {objects.scene} seed {objects.seed}: {e}") from e
             self._plans = {key: plan}  # one episode at a time
+            self._rows.clear()
         return plan
 
     def infer(self, obs: ObservationWindow) -> np.ndarray:
@@ -81,7 +86,23 @@ class ExpertBackend:
             raise PolicyError("expert: the window has no privileged sim state (exec_bridge.privileged: true)")
         plan = self.plan_for(obs.privileged[-1], obs.anchor_ns)
         times = obs.anchor_ns + np.arange(1, self.opts.horizon + 1, dtype=np.int64) * self._meta.dt_ns
-        return plan.sample(times)
+        return self._sample(plan, times)
+
+    def _sample(self, plan: HandEyePlan, times: np.ndarray) -> np.ndarray:
+        """``plan.sample(times)``, each row computed once per plan (``HandEyePlan.sample`` is row by row, so a
+        cached row is bit for bit the row it would compute again)."""
+        rows = self._rows
+        ts = times.tolist()
+        missing = [t for t in ts if t not in rows]
+        if missing:
+            for t, row in zip(missing, plan.sample(np.array(missing, dtype=np.int64)), strict=True):
+                row.setflags(write=False)
+                rows[t] = row
+        out = np.stack([rows[t] for t in ts])
+        if len(rows) > 4 * len(ts):  # forget the rows before this window (windows move forward in time)
+            for t in [t for t in rows if t < ts[0]]:
+                del rows[t]
+        return out
 
 
 def make_backend(options: dict[str, object]) -> ExpertBackend:

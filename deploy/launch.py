@@ -6,7 +6,8 @@
 Order: router, then the config's ``launch.services`` (default sim, wbc, exec_bridge, policy_server; the robot
 workstation's deploy/robot.yaml lists rby1, cameras, wbc, exec_bridge). Ctrl-C (or SIGTERM) stops the services,
 then the router: SIGTERM, and SIGKILL for whatever still runs ``STOP_GRACE_S`` (1.5 s) later. With ``--duration``
-the launcher follows the robot clock on the state stream, collects every service's health, prints one JSON summary
+the launcher follows the robot clock on the state stream (with the sim on its SceneObjects, published with every
+state at the same capture time), collects every service's health, prints one JSON summary
 as the last stdout line and exits non-zero if a service errored or crashed, or the bridge executed a stale action.
 In simulation the summary's ``task`` reports the scene's success predicate (from the sim's privileged
 ``SceneObjects``): success, time to success from the episode's start, robot-furniture collisions.
@@ -24,6 +25,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -169,7 +171,9 @@ class TaskWatch:
 
     FIELDS = ("capture_ns", "episode", "success")
 
-    def __init__(self) -> None:
+    def __init__(self, on_time: Callable[[int], None] | None = None) -> None:
+        """``on_time`` hears every message's capture time (the sim's robot clock: ``main`` follows it there)."""
+        self.on_time = on_time
         self.lock = threading.Lock()
         self.last: SceneObjects | None = None
         self.newer: codec.Deferred[SceneObjects] | None = None  # arrived after ``last``, not validated yet
@@ -180,6 +184,8 @@ class TaskWatch:
             d = codec.defer(sample.payload.to_bytes(), SceneObjects, self.FIELDS)
         except DecodeError:
             return
+        if self.on_time is not None:
+            self.on_time(int(d.fields["capture_ns"]))
         with self.lock:
             last = self.last
             decides = (
@@ -370,6 +376,9 @@ def main(argv: list[str] | None = None) -> None:
         t = body.get("capture_ns")
         if schema != RobotState.SCHEMA or not isinstance(t, int):
             return
+        on_time(t)
+
+    def on_time(t: int) -> None:
         if not first_ns:
             first_ns.append(t)
             cpu_start.append((time.monotonic(), cpu_seconds(launcher)))
@@ -383,8 +392,11 @@ def main(argv: list[str] | None = None) -> None:
         # the launcher watches as the 'monitor' identity (its certificate when the deployment uses mTLS)
         zc = ZenohConfig(mode="client", connect=common.zenoh.connect, tls=common.zenoh.tls)
         session = zenoh.open(zenoh_config(zc, "monitor"))
-        sub = session.declare_subscriber(keys.robot_state, on_state)
-        watch = TaskWatch()
+        # The robot clock: the sim publishes a SceneObjects with every RobotState, at the same capture time, so with
+        # the sim the task watch follows it (one 100 Hz stream instead of two); without it, the state stream.
+        follow_objects = "sim" in services
+        watch = TaskWatch(on_time if follow_objects else None)
+        sub = None if follow_objects else session.declare_subscriber(keys.robot_state, on_state)
         task_sub = session.declare_subscriber(keys.sim_objects, watch.on_sample)
         t_start = time.monotonic()
         while not stop.is_set():
@@ -409,7 +421,8 @@ def main(argv: list[str] | None = None) -> None:
             summary |= cpu_summary(cpu_start[0] if cpu_start else None, launcher)
             if summary["errors"] or summary["stale_executed"]:
                 rc = 1
-        sub.undeclare()
+        if sub is not None:
+            sub.undeclare()
         task_sub.undeclare()
     except HommiError as e:
         print(f"error: {e}", file=sys.stderr)

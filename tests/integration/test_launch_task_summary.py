@@ -35,7 +35,8 @@ def test_task_summary_reports_the_first_success_of_the_current_episode() -> None
 
 
 def test_task_summary_off_the_wire_validates_what_decides_and_ignores_invalid_messages() -> None:
-    w = TaskWatch()
+    times: list[int] = []
+    w = TaskWatch(times.append)
     start = {"episode_start_ns": 1_000_000_000}
     w.on_sample(_sample(scene_objects(capture_ns=2_000_000_000).model_copy(update=start)))
     w.on_sample(_sample(scene_objects(capture_ns=3_000_000_000).model_copy(update={**start, "collisions": 1})))
@@ -50,6 +51,8 @@ def test_task_summary_off_the_wire_validates_what_decides_and_ignores_invalid_me
     w.on_sample(_sample(scene_objects(capture_ns=30_000_000_000, episode=1)))  # a new episode starts over
     s = w.summary()
     assert s is not None and not s["success"] and s["episode"] == 1
+    # the robot clock the launcher follows: every message's capture time, the invalid one's too (its envelope is)
+    assert times == [2_000_000_000, 3_000_000_000, 26_000_000_000, 26_500_000_000, 27_000_000_000, 30_000_000_000]
 
 
 def test_a_sim_that_fell_behind_real_time_is_a_warning_with_its_count_and_speed() -> None:

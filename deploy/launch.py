@@ -9,6 +9,8 @@ then the router: SIGTERM, and SIGKILL for whatever still runs ``STOP_GRACE_S`` (
 the launcher follows the robot clock on the state stream (with the sim on its SceneObjects, published with every
 state at the same capture time), collects every service's health, prints one JSON summary
 as the last stdout line and exits non-zero if a service errored or crashed, or the bridge executed a stale action.
+A run stopped by a signal (Ctrl-C, ``timeout``) says ``interrupted``; a service the signal stopped before the final
+query is reported from its last health answer (asked every 5 s), with that answer's sim time.
 In simulation the summary's ``task`` reports the scene's success predicate (from the sim's privileged
 ``SceneObjects``): success, time to success from the episode's start, robot-furniture collisions.
 """
@@ -35,7 +37,7 @@ from common import codec
 from common.config import ServiceConfig, ZenohConfig, load_config, read_yaml
 from common.errors import DecodeError, HommiError
 from common.keys import Keys
-from common.schemas import RobotState, SceneObjects
+from common.schemas import Health, RobotState, SceneObjects
 from common.service import exit_now, query_health, zenoh_config
 
 SERVICES = ("sim", "wbc", "exec_bridge", "policy_server")
@@ -233,6 +235,55 @@ class TaskWatch:
             }
 
 
+class HealthPoller:
+    """Every service's latest health, asked every ``every_s`` wall seconds on a thread of its own: what an
+    interrupted run's summary reports for a service the signal stopped before the final query (its counters,
+    metrics and WBC tracking up to its last answer, with that answer's sim time)."""
+
+    def __init__(
+        self, session: zenoh.Session, keys: Keys, services: list[str], sim_s: Callable[[], float], every_s: float = 5.0
+    ) -> None:
+        self.session, self.keys, self.services, self.sim_s, self.every_s = session, keys, services, sim_s, every_s
+        self.lock = threading.Lock()
+        self.last: dict[str, tuple[float, Health]] = {}
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="health-poller", daemon=True)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5.0)
+
+    def poll(self) -> None:
+        for s in self.services:
+            t = self.sim_s()
+            with contextlib.suppress(DecodeError, zenoh.ZError):
+                h = query_health(self.session, self.keys, s, timeout=1.0)
+                if h is not None:
+                    with self.lock:
+                        self.last[s] = (t, h)
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.every_s):
+            self.poll()
+
+    def snapshot(self) -> dict[str, tuple[float, Health]]:
+        with self.lock:
+            return dict(self.last)
+
+
+def _health_section(h: Health) -> dict[str, Any]:
+    return {
+        "state": h.state,
+        "counters": h.counters,
+        "streams": {k: v.model_dump() for k, v in h.streams.items()},
+        "metrics": {k: round(v, 4) for k, v in h.metrics.items()},
+        "errors": h.errors[:5],
+    }
+
+
 def _summary(
     session: zenoh.Session,
     keys: Keys,
@@ -241,9 +292,12 @@ def _summary(
     crashed: dict[str, int],
     task: dict[str, Any] | None = None,
     interrupted: bool = False,
+    last_known: dict[str, tuple[float, Health]] | None = None,
 ) -> dict[str, Any]:
     """``interrupted``: the run was stopped by a signal (Ctrl-C, ``timeout``), which reaches the services too, so
-    a service that no longer answers has stopped, not failed (reported as such, not counted as an error)."""
+    a service that no longer answers has stopped, not failed (reported as such, not counted as an error), with its
+    last answer from ``last_known`` (``HealthPoller``) where there is one: counters, metrics and errors as of
+    ``last_answer_sim_s``."""
     out: dict[str, Any] = {"sim_time_s": round(sim_s, 3), "services": {}, "crashed": crashed, "task": task}
     if interrupted:
         out["interrupted"] = True
@@ -251,17 +305,20 @@ def _summary(
     for s in services:
         h = query_health(session, keys, s, timeout=3.0)
         if h is None:
-            out["services"][s] = {"health": "stopped (interrupted)" if interrupted else "no answer"}
-            errors += 0 if interrupted else 1
-            continue
+            if not interrupted:
+                out["services"][s] = {"health": "no answer"}
+                errors += 1
+                continue
+            known = (last_known or {}).get(s)
+            if known is None:
+                out["services"][s] = {"health": "stopped (interrupted)"}
+                continue
+            t, h = known
+            out["services"][s] = {"health": "stopped (interrupted)", "last_answer_sim_s": round(t, 3)}
+            out["services"][s] |= _health_section(h)
+        else:
+            out["services"][s] = _health_section(h)
         errors += h.counters.get("errors", 0) + (1 if h.state == "fault" else 0)
-        out["services"][s] = {
-            "state": h.state,
-            "counters": h.counters,
-            "streams": {k: v.model_dump() for k, v in h.streams.items()},
-            "metrics": {k: round(v, 4) for k, v in h.metrics.items()},
-            "errors": h.errors[:5],
-        }
     bridge = out["services"].get("exec_bridge", {})
     out["stale_executed"] = int(bridge.get("counters", {}).get("stale_executed", 0)) if "counters" in bridge else 0
     wbc = out["services"].get("wbc", {}).get("metrics", {})
@@ -398,6 +455,9 @@ def main(argv: list[str] | None = None) -> None:
         watch = TaskWatch(on_time if follow_objects else None)
         sub = None if follow_objects else session.declare_subscriber(keys.robot_state, on_state)
         task_sub = session.declare_subscriber(keys.sim_objects, watch.on_sample)
+        poller = HealthPoller(session, keys, services, lambda: (last_ns[0] - first_ns[0]) / 1e9 if first_ns else 0.0)
+        if args.duration > 0:
+            poller.start()
         t_start = time.monotonic()
         while not stop.is_set():
             launcher.poll_crashes()
@@ -415,8 +475,16 @@ def main(argv: list[str] | None = None) -> None:
             stop.wait(0.05)
         if args.duration > 0:
             sim_s = (last_ns[0] - first_ns[0]) / 1e9 if first_ns else 0.0
+            poller.stop()
             summary = _summary(
-                session, keys, services, sim_s, launcher.crashed, watch.summary(), interrupted=stop.is_set()
+                session,
+                keys,
+                services,
+                sim_s,
+                launcher.crashed,
+                watch.summary(),
+                interrupted=stop.is_set(),
+                last_known=poller.snapshot(),
             )
             summary |= cpu_summary(cpu_start[0] if cpu_start else None, launcher)
             if summary["errors"] or summary["stale_executed"]:

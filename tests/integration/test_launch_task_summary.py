@@ -6,7 +6,8 @@ from types import SimpleNamespace
 from typing import Any
 
 from common import codec
-from common.schemas import SceneObjects
+from common.keys import Keys
+from common.schemas import Health, SceneObjects
 from deploy.launch import TaskWatch, realtime_warnings
 from tests.messages import scene_objects
 
@@ -70,3 +71,28 @@ def test_dropped_captures_are_a_warning_naming_each_camera() -> None:
     assert "head 12, wrist_left 3" in w and "below their configured rates" in w
     counters = {"realtime_slips": 0, "captures_dropped_head": 0}
     assert realtime_warnings({"sim": {"counters": counters}}) == []
+
+
+def _health(service: str, **kw: Any) -> Health:
+    return Health(service=service, state="ready", uptime_s=1.0, t_ns=1, **kw)
+
+
+def test_an_interrupted_summary_reports_a_stopped_service_from_its_last_answer() -> None:
+    from deploy.launch import _summary
+
+    no_answer = SimpleNamespace(get=lambda *a, **k: [])  # every service already stopped by the signal
+    keys = Keys("rby1")
+    wbc = _health(
+        "wbc", counters={"errors": 1, "ticks": 900}, metrics={"track_pos_err_mm_p95": 0.19, "solve_ms_p50": 1}
+    )
+    last_known = {"wbc": (9.0, wbc)}
+    out = _summary(no_answer, keys, ["sim", "wbc"], 10.0, {}, interrupted=True, last_known=last_known)  # type: ignore[arg-type]
+    assert out["interrupted"] is True
+    assert out["services"]["sim"] == {"health": "stopped (interrupted)"}  # never answered: nothing to report
+    w = out["services"]["wbc"]
+    assert w["health"] == "stopped (interrupted)" and w["last_answer_sim_s"] == 9.0 and w["counters"]["ticks"] == 900
+    assert out["wbc_tracking"] == {"track_pos_err_mm_p95": 0.19}
+    assert out["errors"] == 1  # an error a service reported before it stopped is still an error
+    # not interrupted: a service that does not answer is an error, whatever it said before
+    out = _summary(no_answer, keys, ["wbc"], 10.0, {}, interrupted=False, last_known=last_known)  # type: ignore[arg-type]
+    assert out["services"]["wbc"] == {"health": "no answer"} and out["errors"] == 1 and out["wbc_tracking"] == {}

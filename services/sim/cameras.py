@@ -64,17 +64,39 @@ class _Renderer(mujoco.Renderer):
     so reading both saves the second (segmentation-mode) pass ``render()`` makes for depth. The depth is
     converted exactly as ``render()`` does in depth mode (reverse-Z, float32 frustum coefficients, float64 math);
     where the two differ is only beyond ``far``-range background (``tests/sim/test_cameras.py`` checks the
-    result against the two passes bit for bit after the masking ``CameraRenderer`` applies)."""
+    result against the two passes bit for bit after the masking ``CameraRenderer`` applies).
 
-    def render_rgb_depth(self) -> tuple[np.ndarray, np.ndarray]:
+    Per frame it reads into scratch buffers of its own (one set per renderer, used on the render thread only) and
+    writes each result once, already flipped and C-contiguous, into a fresh array: ``render()`` flips in place
+    (an overlapping copy, i.e. two) and the float64 conversion allocates three full-size temporaries; a flipped
+    view would be copied again by the encoder."""
+
+    def _scratch(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        s = getattr(self, "_scratch_buffers", None)
+        if s is None:
+            h, w = self._height, self._width
+            s = (np.empty((h, w, 3), np.uint8), np.empty((h, w), np.float32), np.empty((h, w), np.float64))
+            self._scratch_buffers = s
+        return s
+
+    def _draw(self) -> None:
         if self._mjr_context is None:
             raise RuntimeError("render cannot be called after close.")
         if self._gl_context:
             self._gl_context.make_current()
-        rgb = np.empty((self._height, self._width, 3), dtype=np.uint8)
-        depth = np.empty((self._height, self._width), dtype=np.float32)
         mujoco.mjr_render(self._rect, self._scene, self._mjr_context)
-        mujoco.mjr_readPixels(rgb, depth, self._rect, self._mjr_context)
+
+    def render_rgb(self) -> np.ndarray:
+        """What ``render()`` gives in colour mode (the same pixels), with one copy instead of three."""
+        raw, _, _ = self._scratch()
+        self._draw()
+        mujoco.mjr_readPixels(raw, None, self._rect, self._mjr_context)
+        return raw[::-1].copy()  # EGL/OSMesa images come bottom row first, as render() flips
+
+    def render_rgb_depth(self) -> tuple[np.ndarray, np.ndarray]:
+        raw_rgb, raw_depth, z64 = self._scratch()
+        self._draw()
+        mujoco.mjr_readPixels(raw_rgb, raw_depth, self._rect, self._mjr_context)
         extent = self._model.stat.extent
         zfar = np.float32(self._model.vis.map.zfar * extent)
         znear = np.float32(self._model.vis.map.znear * extent)
@@ -82,8 +104,12 @@ class _Renderer(mujoco.Renderer):
         d_coef = -(np.float32(2) * zfar * znear) / (zfar - znear)
         c_coef = np.float32(-0.5) * c_coef - np.float32(0.5)
         d_coef = np.float32(-0.5) * d_coef
-        depth[:] = (d_coef / (depth.astype(np.float64) + c_coef)).astype(np.float32)
-        return np.flipud(rgb), np.flipud(depth)  # EGL/OSMesa images come bottom row first, as render() flips
+        # render()'s d_coef / (depth.astype(float64) + c_coef), cast to float32: the same float64 operations, in place
+        np.add(raw_depth, c_coef, out=z64, dtype=np.float64)
+        np.divide(d_coef, z64, out=z64, dtype=np.float64)
+        depth = np.empty(raw_depth.shape, np.float32)
+        np.copyto(depth, z64[::-1], casting="same_kind")
+        return raw_rgb[::-1].copy(), depth
 
 
 class CameraRenderer:
@@ -123,6 +149,8 @@ class CameraRenderer:
         dep = None
         if rgb and depth and self.single_pass:
             img, dep = r.render_rgb_depth()
+        elif rgb and not depth and self.single_pass:
+            img = r.render_rgb()
         else:
             if rgb:
                 r.disable_depth_rendering()

@@ -31,7 +31,7 @@ from common.schemas import CameraFrame, RobotCommand, RobotState, SceneObjects, 
 from services.sim.frames import CameraSchedule, to_messages
 from services.sim.plant import CAPTURE_CAMERAS, SimPlant
 from services.sim.scene_geometry import body_poses, scene_shapes
-from tasks.scene_state import SceneState
+from tasks.scene_state import SceneState, Verdict
 
 
 @dataclass
@@ -119,9 +119,10 @@ class SimLoop:
         t = p.t_ns
         state = None
         objects = None
+        verdict = None  # the success predicate at t, evaluated once for the SceneObjects and the SceneStatus
         if self.step % self.cfg.state_every == 0:
             state = p.state(seq=self.state_seq)
-            objects = self._objects(self.state_seq)
+            objects, verdict = self._objects(self.state_seq)
             self.state_seq += 1
         out = TickOutput(self.step, t, state, objects=objects)
         due = [cam for cam, sch in self.schedules.items() if sch.due(t)]
@@ -149,7 +150,7 @@ class SimLoop:
                     self.render_history[pending.capture_camera].append(ms)
         if t >= self._next_status_ns:
             self._next_status_ns = t + self._status_every_ns
-            ev = p.evaluate()
+            ev = p.evaluate() if verdict is None else verdict
             out.status = SceneStatus(
                 scene=p.scene.name,
                 seed=p.seed,
@@ -163,18 +164,20 @@ class SimLoop:
             self.last_success = ev.success
         return out
 
-    def _objects(self, seq: int) -> SceneObjects:
+    def _objects(self, seq: int) -> tuple[SceneObjects, Verdict]:
+        """The SceneObjects at ``t`` and the success verdict in it (one read of the scene state for both)."""
         p = self.plant
-        v = p.evaluate()
+        st = p.scene_state()
+        v = p.evaluate(st)
         c = p.contacts
-        return SceneObjects(
+        msg = SceneObjects(
             seq=seq,
             capture_ns=p.t_ns,
             scene=p.scene.name,
             seed=p.seed,
             episode=self.episode,
             episode_start_ns=self.episode_start_ns,
-            state=_snapshot(p.scene_state()),
+            state=_snapshot(st),
             initial=self._initial,
             success=v.success,
             detail=v.detail,
@@ -183,6 +186,7 @@ class SimLoop:
             furniture_contact=c.furniture_now,
             object_contact=c.object_now,
         )
+        return msg, v
 
     def advance(self, command: RobotCommand | None) -> None:
         self.plant.step(command)

@@ -124,6 +124,30 @@ class ContactMonitor:
         self._furniture = self._object = False
 
 
+def _ramp(v: list[float], target: list[float], limits: tuple[float, float]) -> list[float]:
+    """One acceleration-limited step of the base reference ``v`` (vx, vy, wz) toward ``target``: the planar part
+    moves at most ``limits[0]`` (along the difference), the yaw rate at most ``limits[1]``."""
+    dx, dy = target[0] - v[0], target[1] - v[1]
+    n = float(np.hypot(dx, dy))
+    step, wstep = limits
+    if n <= step:
+        x, y = target[0], target[1]
+    else:
+        k = step / n
+        x, y = v[0] + dx * k, v[1] + dy * k
+    dw = target[2] - v[2]
+    w = target[2] if abs(dw) <= wstep else v[2] + math.copysign(wstep, dw)
+    return [x, y, w]
+
+
+def _as_slice(index: np.ndarray) -> slice | np.ndarray:
+    """A contiguous ascending index array as the equivalent slice (a cheaper assignment), else the array."""
+    i = [int(x) for x in index]
+    if i and i == list(range(i[0], i[0] + len(i))):
+        return slice(i[0], i[0] + len(i))
+    return index
+
+
 @dataclass(frozen=True)
 class BaseReference:
     """The base's velocity reference (base frame) after the acceleration limit."""
@@ -191,6 +215,10 @@ class SimPlant:
         inertia = tune_gains(self.model, self.data, self.idx, cfg)
         self._kv = -self.model.actuator_biasprm[self.idx.joint_act, 2] + self.model.dof_damping[self.idx.dof]
         self._base_mass = float(inertia[self.idx.base_dof[0]])
+        self._yaw_qpos = int(self.idx.base_qpos[2])
+        self._base_dof_x, self._base_dof_y = int(self.idx.base_dof[0]), int(self.idx.base_dof[1])
+        self._base_act_slice = _as_slice(self.idx.base_act)
+        self._joint_act_slice = _as_slice(self.idx.joint_act)
         self.reset(self.seed)
 
     # ------------------------------------------------------------------------------------------ set-up
@@ -314,28 +342,21 @@ class SimPlant:
         d.ctrl[idx.joint_act] = self._q_ref
         d.ctrl[idx.finger_act] = idx.finger_sign * 0.5 * self._w_target
 
-    def _ramp_base(self, dt: float) -> None:
-        """Move the base reference toward the target under the acceleration limits."""
-        dv = self._v_target[:2] - self._v_ref[:2]
-        n = float(np.hypot(dv[0], dv[1]))
-        step = self.cfg.base.max_lin_acc * dt
-        self._v_ref[:2] = self._v_target[:2] if n <= step else self._v_ref[:2] + dv * (step / n)
-        dw = self._v_target[2] - self._v_ref[2]
-        wstep = self.cfg.base.max_ang_acc * dt
-        self._v_ref[2] = self._v_target[2] if abs(dw) <= wstep else self._v_ref[2] + math.copysign(wstep, dw)
+    def _ramp_steps(self, dt: float) -> tuple[float, float]:
+        """How far the base reference may move in ``dt``: (planar speed, yaw rate) under the acceleration limits."""
+        return self.cfg.base.max_lin_acc * dt, self.cfg.base.max_ang_acc * dt
 
-    def _base_feed_forward(self) -> None:
-        """Centripetal force of the reference motion, ``m (w x v)`` in the base frame: like a wheeled base's
-        kinematic velocity control, turning while translating needs no tracking error (no drift on arcs).
-        (Feeding the ramp's acceleration forward too would overshoot: the compliant arms lag the base.)"""
-        vx, vy, wz = self._v_ref
+    def _apply_feed_forward(self, vx: float, vy: float, wz: float) -> None:
+        """Centripetal force of the reference motion ``(vx, vy, wz)``, ``m (w x v)`` in the base frame: like a
+        wheeled base's kinematic velocity control, turning while translating needs no tracking error (no drift on
+        arcs). (Feeding the ramp's acceleration forward too would overshoot: the compliant arms lag the base.)"""
         fx = -self._base_mass * wz * vy
         fy = self._base_mass * wz * vx
-        yaw = self.data.qpos[self.idx.base_qpos[2]]
+        yaw = float(self.data.qpos[self._yaw_qpos])
         c, s = math.cos(yaw), math.sin(yaw)
-        dof = self.idx.base_dof
-        self.data.qfrc_applied[dof[0]] = c * fx - s * fy
-        self.data.qfrc_applied[dof[1]] = s * fx + c * fy
+        f = self.data.qfrc_applied
+        f[self._base_dof_x] = c * fx - s * fy
+        f[self._base_dof_y] = s * fx + c * fy
 
     # ------------------------------------------------------------------------------------------ stepping
     def step(self, command: RobotCommand | None = None, dt: float | None = None) -> None:
@@ -349,17 +370,24 @@ class SimPlant:
         self._write_ctrl()
         m, d, idx = self.model, self.data, self.idx
         d.qfrc_applied[idx.dof] = self._kv * self._dq_ff
-        h = self.cfg.physics_dt
         q_start = self._q_ref
         step_q = self._q_target - q_start if self.cfg.joints.interpolate else None
+        # The base reference as Python floats through the substeps (the same float64 arithmetic as on the array,
+        # without a dozen small-array operations per physics step); written back to ``_v_ref`` at the end.
+        v = self._v_ref.tolist()
+        target = self._v_target.tolist()
+        limits = self._ramp_steps(self.cfg.physics_dt)
+        ctrl, joint_act, base_act = d.ctrl, self._joint_act_slice, self._base_act_slice
+        contacts = self.contacts
         for i in range(n):
             if step_q is not None:  # reach the target at the end of the step (RB-Y1: minimum_time = period)
-                d.ctrl[idx.joint_act] = q_start + step_q * ((i + 1) / n)
-            self._ramp_base(h)
-            self._base_feed_forward()
-            d.ctrl[idx.base_act] = self._v_ref  # base-frame servos (site transmission on the base)
+                ctrl[joint_act] = q_start + step_q * ((i + 1) / n)
+            v = _ramp(v, target, limits)
+            self._apply_feed_forward(*v)
+            ctrl[base_act] = v  # base-frame servos (site transmission on the base)
             mujoco.mj_step(m, d)
-            self.contacts.update(d)
+            contacts.update(d)
+        self._v_ref[:] = v
         self._q_ref = self._q_target.copy()
         d.ctrl[idx.joint_act] = self._q_ref
         self.t_ns += n * self.physics_dt_ns
@@ -431,10 +459,13 @@ class SimPlant:
             mode="hold" if self.holding else "ok",
         )
 
-    def evaluate(self) -> Verdict:
-        """The task's success predicate on ``scene_state()`` (never succeeds without a task)."""
+    def evaluate(self, state: SceneState | None = None) -> Verdict:
+        """The task's success predicate on ``state`` (default: ``scene_state()`` now; never succeeds without a
+        task). A caller that has the scene state of this instant passes it instead of having it read again."""
         task = self.scene.task
-        return Verdict(False, {}) if task is None else task.success(self.scene_state())
+        if task is None:
+            return Verdict(False, {})
+        return task.success(self.scene_state() if state is None else state)
 
     def scene_state(self) -> SceneState:
         """The scene's state (``Scene.state``) plus the robot's base, TCP and head poses (privileged ground

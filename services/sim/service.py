@@ -33,7 +33,8 @@ loop itself: nothing else runs meanwhile, and two thread hops per step are saved
       step k+1, with ``Clock.episode`` incremented. A reset that does not advance the episode is rejected
       (counted ``resets_rejected``).
 Health metrics ``lockstep_<phase>_ms_{p50,mean}`` split a step's wall time: tick (state, captures, frames due),
-publish (a, b), acks (c), physics (d, e), rest (f, g), step (all).
+publish (a, b), acks (c), physics (d, e), rest (f, g), step (all); ``lockstep_<phase>_cpu_ms_mean`` is the event-loop
+thread's CPU time per step in each (wall minus CPU is waiting: for acks, or for the cores other threads hold).
 
 Wall mode (``clock: wall``): sim time starts at ``time.monotonic_ns()`` and each step waits for the wall clock
 to reach it; if the sim falls more than ``realtime_max_lag_s`` behind it skips ahead (counted as
@@ -102,6 +103,7 @@ class SimService:
             rt.subscribe("clock_ack", k.clock_ack_any, ClockAck, Stream.CLOCK_ACK, on_message=self._on_ack)
         self._rtf_window: deque[tuple[int, int]] = deque(maxlen=200)
         self._phase = {n: Window(500) for n in ("tick", "publish", "acks", "physics", "rest", "step")}
+        self._phase_cpu = dict.fromkeys(self._phase, 0.0)  # main-thread CPU seconds per phase since the start
         rt.add_health_metrics(self._metrics)
 
     # ------------------------------------------------------------------------------------------ set-up
@@ -344,11 +346,15 @@ class SimService:
         gate = set(self.cfg.lockstep_participants) & set(self.cfg.lockstep_command_participants)
         rest = set(self.cfg.lockstep_participants) - gate
         ph = self._phase
+        cpu = self._phase_cpu
         pc = time.perf_counter
+        tc = time.thread_time
         while True:
             t0 = pc()
+            c0 = tc()
             tick = loop.tick()
             t1 = pc()
+            c1 = tc()
             self._step = tick.step
             if tick.state is not None:
                 self._put(self._state_out, tick.state)
@@ -357,21 +363,26 @@ class SimService:
             self._clock_out.put(clock)
             self._publish_rest(tick)
             t2 = pc()
+            c2 = tc()
             await self._wait_acks(clock, gate if tick.step > 0 else gate | rest, forget=False)
             t3 = pc()
+            c3 = tc()
             cmd = self._newest_command(tick.t_ns)
             loop.advance(cmd)
             t4 = pc()
+            c4 = tc()
             await self._wait_acks(clock, rest)
             await self._apply_reset()
             self._after_step()
             t5 = pc()
-            ph["tick"].add((t1 - t0) * 1e3)
-            ph["publish"].add((t2 - t1) * 1e3)
-            ph["acks"].add((t3 - t2) * 1e3)
-            ph["physics"].add((t4 - t3) * 1e3)
-            ph["rest"].add((t5 - t4) * 1e3)
+            c5 = tc()
+            wall = (t0, t1, t2, t3, t4, t5)
+            cpus = (c0, c1, c2, c3, c4, c5)
+            for i, name in enumerate(("tick", "publish", "acks", "physics", "rest")):
+                ph[name].add((wall[i + 1] - wall[i]) * 1e3)
+                cpu[name] += cpus[i + 1] - cpus[i]
             ph["step"].add((t5 - t0) * 1e3)
+            cpu["step"] += c5 - c0
 
     async def _run_wall(self) -> None:
         assert self.loop is not None and self.plant is not None
@@ -397,6 +408,10 @@ class SimService:
         out: dict[str, float] = {}
         if len(w) >= 2 and w[-1][1] > w[0][1]:
             out["rtf"] = round((w[-1][0] - w[0][0]) / (w[-1][1] - w[0][1]), 3)
+        steps = max(self.loop.step, 1) if self.loop is not None else 1
+        for name, c in self._phase_cpu.items():
+            if c > 0:
+                out[f"lockstep_{name}_cpu_ms_mean"] = round(c * 1e3 / steps, 3)
         for name, win in self._phase.items():
             if len(win):
                 out[f"lockstep_{name}_ms_p50"] = round(win.pct(50), 3)

@@ -8,7 +8,10 @@ Prints one JSON object per line, one per profile::
     {"bench": "sim", "profile": "light", "rtf": 2.4, "render_ms": {"head": {"p50": ..., "p99": ...}, ...}, ...}
 
 The loop is the service's (``SimLoop``: state every 10 ms control step, cameras captured and queued with their
-latency), without zenoh; ``--encode`` also msgpack-encodes every message as the service would. Cameras: head
+latency), without zenoh; ``--encode`` also msgpack-encodes every message as the service would.
+``cpu_core_s_per_sim_s`` is the process's CPU time over the loop (every thread: physics, the render thread,
+llvmpipe's) per second of sim time; ``main_thread_cpu_ms_per_step`` the loop thread's alone (physics, state,
+encoding). Compare them between two builds only within one run of each, alternated, on the same load. Cameras: head
 512x512 RGB + depth, two wrists 224x224 RGB (the issue's set). ``rtf`` = sim time / wall time. ``render_ms``
 per camera is one capture (head: RGB + depth renders and the depth post-processing). The light line also times
 the SGBM stereo path on the head pair (``sgbm_ms``) since it is selectable in config.
@@ -57,6 +60,7 @@ def run_profile(profile: str, scene: str, seconds: float, encode: bool, mjcf: st
     encode_ms: list[float] = []
     frames = 0
     t0 = time.perf_counter()
+    cpu0, main0 = time.process_time(), time.thread_time()
     for _ in range(steps):
         out = loop.tick()
         for cam, ms in out.render_ms.items():
@@ -72,6 +76,7 @@ def run_profile(profile: str, scene: str, seconds: float, encode: bool, mjcf: st
         loop.advance(None)
         physics_ms.append((time.perf_counter() - tp) * 1e3)
     wall = time.perf_counter() - t0
+    cpu, main = time.process_time() - cpu0, time.thread_time() - main0
     d = plant.decimation
     result: dict[str, Any] = {
         "bench": "sim",
@@ -85,6 +90,8 @@ def run_profile(profile: str, scene: str, seconds: float, encode: bool, mjcf: st
         "render_ms": {c: _pct(v) for c, v in renders.items() if v},
         "physics_ms_per_control_step": _pct(physics_ms),
         "frames_published": frames,
+        "cpu_core_s_per_sim_s": round(cpu / (steps * cfg.control_dt), 3),
+        "main_thread_cpu_ms_per_step": round(main / steps * 1e3, 3),
         "visual_faces": d.faces_after if d.meshes else None,
         "build_s": round(build_s, 2),
         "cpus": os.cpu_count(),

@@ -222,3 +222,46 @@ def test_one_pass_rgb_and_depth_equal_the_two_passes(plant: SimPlant) -> None:
         assert (d1 > 0).mean() > 0.3  # the scene is in view
 
     plant._render_pool.submit(run).result()  # GL contexts live on the render thread
+
+
+def test_culling_geoms_out_of_view_changes_no_pixel() -> None:
+    """Leaving out the geoms a camera cannot see (``CameraRenderer(cull=True)``, the light profile's default)
+    gives the same RGB and depth bit for bit, in the laundry scene from varied robot postures, while it does
+    leave geoms out (else the test would check nothing)."""
+    from services.sim.cameras import CameraRenderer, geoms_out_of_view
+
+    p = SimPlant(sim_config(scene="laundry", cameras=small_cameras(width=96, height=72)))
+    rng = np.random.default_rng(5)
+    culled = 0
+
+    def run() -> None:
+        nonlocal culled
+        on = CameraRenderer(p.model, "light", cull=True)
+        off = CameraRenderer(p.model, "light", cull=False)
+        try:
+            for k in range(6):
+                q = p.initial_q + rng.uniform(-0.4, 0.4, p.initial_q.shape)
+                p.set_joint_positions(dict(zip(p.state().joint_names, q, strict=True)))
+                p.set_base_pose(float(rng.uniform(-0.3, 0.3)), float(rng.uniform(-0.3, 0.3)), float(k))
+                for cam in ("head", "wrist_left", "wrist_right"):
+                    w, h = p.render_size(cam)
+                    out = geoms_out_of_view(p.model, p.data, p.idx.cameras[cam], w, h)
+                    assert out is not None
+                    culled += int(out.sum())
+                    a = on.render(p.data, cam, w, h, rgb=True, depth=True, max_depth_m=8.0)
+                    b = off.render(p.data, cam, w, h, rgb=True, depth=True, max_depth_m=8.0)
+                    assert a.rgb is not None and b.rgb is not None and a.depth is not None and b.depth is not None
+                    assert a.rgb.tobytes() == b.rgb.tobytes(), (k, cam)
+                    assert a.depth.tobytes() == b.depth.tobytes(), (k, cam)
+                    assert (b.rgb != b.rgb[0, 0]).any()  # something is in view
+        finally:
+            on.close()
+            off.close()
+
+    try:
+        p.on_render_thread(run)
+    finally:
+        p.close()
+    assert culled > 100
+    with pytest.raises(ValueError, match="full profile"):
+        CameraRenderer(p.model, "full", cull=True)

@@ -5,7 +5,7 @@ Each worker count (``--workers``, default 1 and the CPU count) is measured in ``
 a round times decoding the videos alone (both shapes below) and the ingest (each ``encode_in``), back to back,
 in alternating order (odd rounds reversed), so a load that drifts during the run touches both sides alike; each
 ratio is taken within a round and the line reports the median over rounds with its spread. Before the first
-round the forkserver is started (untimed): the first pool no longer pays its imports.
+round the forkserver is started and its imports waited for (untimed): no timed pool pays them.
 
 Two JSON lines per worker count, one per ``encode_in``: ``writer`` (the single writer process compresses every
 frame: the same-run baseline) then ``workers`` (the default):
@@ -92,6 +92,16 @@ def decode_only_gop(
     return time.perf_counter() - t0, sum(n for n, _ in got), sum(c for _, c in got)
 
 
+def _warm_forkserver() -> None:
+    """Start the forkserver and wait until it has imported ``WORKER_MODULES`` (~0.6 CPU-s, ~1 s wall), so that no
+    timed side pays it: ``forkserver.ensure_running`` returns before the preload is done, and the first pool's
+    first fork waited for it (round 0's first side, decode-only: its ratio was ~10 % too high)."""
+    mp_context()
+    forkserver.ensure_running()
+    with ProcessPoolExecutor(max_workers=1, mp_context=mp_context()) as pool:
+        pool.submit(os.getpid).result()
+
+
 def _median(xs: list[float]) -> float:
     return float(statistics.median(xs))
 
@@ -135,8 +145,7 @@ def main(argv: list[str] | None = None) -> int:
         videos = sorted(str(p) for p in src.rglob("*_demonstration_*_rgb.mp4"))
         infos = [video.probe(p) for p in videos]
         mb = sum(Path(p).stat().st_size for p in videos) / 1e6
-        mp_context()
-        forkserver.ensure_running()  # its imports (~0.6 CPU-s) in no timed side
+        _warm_forkserver()
         for w in counts:
             threads = max(1, cpus // w)
             modes = [m for m in MODES if m in a.encode_in]

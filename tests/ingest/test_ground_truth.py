@@ -171,3 +171,70 @@ def test_task_split_and_speculation_store_the_same_files(ingested, session_src: 
     assert len(want) > 100
     for out in outs:
         assert files(out) == want
+
+
+def test_tail_tasks_keep_both_workers_busy(session_src: syn.SessionTruth, tmp_path, monkeypatch) -> None:
+    """Tasks run two at a time on 2 workers, to the end. Results waiting to be appended used to count against
+    the look-ahead, which let one task run at a time whenever they waited for a step-limiting task (the whole
+    tail: every result waits for the last pointmaps), and a worker that finished waited for the writer's
+    append before it got the next task. Each task here takes a fixed 60 ms (its frames computed beforehand),
+    so the schedule, not the machine, decides the overlap."""
+    import threading
+    import time
+    from collections.abc import Callable
+    from concurrent.futures import ThreadPoolExecutor
+
+    from hommi.data.frame_codec import ImageCodec, pointmap_codec
+    from hommi.data.ingest import run
+    from hommi.data.ingest.config import IngestConfig
+    from hommi.data.ingest.frames import FrameTask, TaskResult
+    from hommi.data.ingest.human import plan_demonstration
+    from hommi.data.iphone.discover import discover
+    from hommi.data.store import DatasetWriter
+
+    cfg = IngestConfig(workers=2, chunk_s=0.25)
+    plan = plan_demonstration(discover(session_src.root).demonstrations[0], cfg, root=session_src.root)
+    real = run.render_task
+    cache: dict = {}
+    spans: list[tuple[float, float]] = []
+    lock = threading.Lock()
+
+    def key(t: FrameTask) -> tuple:
+        return (t.key, t.first, t.sources.tobytes())
+
+    def precompute(t: FrameTask, *a: object) -> TaskResult:
+        r = cache[key(t)] = real(t, *a)  # type: ignore[arg-type]
+        return r
+
+    def fixed(t: FrameTask, *a: object) -> TaskResult:
+        t0 = time.perf_counter()
+        time.sleep(0.06)
+        with lock:
+            spans.append((t0, time.perf_counter()))
+        return cache[key(t)]
+
+    def write(fn: Callable[..., TaskResult], name: str) -> int:
+        monkeypatch.setattr(run, "render_task", fn)
+        with (
+            ThreadPoolExecutor(max_workers=2) as pool,
+            DatasetWriter(
+                tmp_path / name,
+                step_rate_hz=cfg.fps,
+                image_codec=ImageCodec(cfg.image_codec),
+                pointmap_codec=pointmap_codec(2),
+            ) as w,
+        ):
+            n = run.write_plan(w, plan, cfg, pool, None)  # type: ignore[arg-type]
+            w.commit()
+        return n
+
+    assert write(precompute, "a.zarr") == plan.t.size
+    assert write(fixed, "b.zarr") == plan.t.size
+    assert len(spans) > 20
+    spans.sort()
+    alone = []
+    for a, b in spans[:-1]:  # every task but the last ran while another one did, most of its time
+        other = max((min(b, d) - max(a, c) for c, d in spans if (c, d) != (a, b)), default=0.0)
+        if other < 0.5 * (b - a):
+            alone.append(round(a - spans[0][0], 3))
+    assert not alone, f"{len(alone)} of {len(spans)} tasks ran alone, starting at {alone} s"

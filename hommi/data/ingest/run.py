@@ -308,11 +308,12 @@ def write_plan(
     """Produce the episode's frames as pool tasks (``frames.frame_tasks``: per camera, whole GOPs, decoded,
     resized and, with ``encode_in="workers"``, compressed in the task) and append the steps in order as soon
     as every frame they show has arrived (``replace``: the episode replaces the dataset's episode of that
-    name); returns its steps. At most ``2 * workers + 2`` tasks are in flight or waiting to be appended
-    (bounded memory). ``spec``: tasks started before the plan was known (``speculate``); the frames of theirs
-    that steps show are used, the rest dropped. ``cpu_s`` accumulates the process CPU seconds per stage
-    (decode, pointmap, encode in the workers; write: the appends in this process, which include the
-    compression with ``encode_in="writer"``)."""
+    name); returns its steps. At most ``2 * workers`` tasks are in flight and ``2 * ahead`` results wait to
+    be appended (``ahead``: ``2 * workers + 2``, at least the keys + 2; bounded memory). ``spec``: tasks
+    started before the plan was known (``speculate``); the frames of theirs that steps show are used, the
+    rest dropped. ``cpu_s`` accumulates the process CPU
+    seconds per stage (decode, pointmap, encode in the workers; write: the appends in this process, which
+    include the compression with ``encode_in="writer"``)."""
     low = plan_steps(plan)
     n = plan.t.size
     if spec is not None and not spec.matches(plan):
@@ -328,6 +329,7 @@ def write_plan(
     clevel = int(writer.pointmap_codec.get_config().get("clevel", POINTMAP_CLEVEL))  # the dataset's (checked there)
     cpu = cpu_s if cpu_s is not None else {}
     queue = iter(tasks)
+    workers = _workers(cfg)
     pending: set[Future] = set()
     unappended: list[tuple[str, int]] = []  # (key, end) of results received and not wholly appended
     speculative: dict[Future, FrameTask] = {}
@@ -355,11 +357,20 @@ def write_plan(
             pending.add(pool.submit(render_task, *args))
         return True
 
+    def may_submit() -> bool:
+        """Every worker busy and one more task queued per worker (a worker that finishes while this process
+        appends steps finds its next task), while fewer than ``2 * ahead`` results wait to be appended. The
+        two are counted apart: about one result per key waits at any time (the keys' tasks cover different
+        step ranges, small pointmap tasks run ahead of a video's), and counting them against one bound of
+        ``ahead`` let as few as one task run at a time, the other worker idle, until the step-limiting task
+        came back (the whole tail ran that way)."""
+        return len(pending) < 2 * workers and len(unappended) < 2 * ahead
+
     a = 0
     try:
         with writer.open_episode(meta_for(plan, cfg), replace=replace) as app:
             while a < n:
-                while len(pending) + len(unappended) < ahead and submit():
+                while may_submit() and submit():
                     if pool is None:
                         break  # inline: one task, then append what it completed
                 if pending:
@@ -369,6 +380,8 @@ def write_plan(
                         r = f.result()
                         t = speculative.pop(f, None)
                         add(r if t is None else select(r, t.sources, shown[t.camera]), r.cpu_s)
+                    while may_submit() and submit():  # refilled before appending: no worker waits for the writer
+                        pass
                 b = asm.ready_steps()
                 if b > a:
                     t0 = time.process_time()

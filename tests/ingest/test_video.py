@@ -56,3 +56,10 @@ def test_reopened_ranges_decode_the_plain_opens_frames(tmp_path: Path, bframes: 
             np.testing.assert_array_equal(img, ref[i])
         resized = list(video.decode_range(info, first, last, size=(48, 32), threads=1))
         assert [i for i, _ in resized] == list(range(first, last + 1))
+        # only the wanted frames are converted: the same images as converting every frame
+        wanted = np.arange(first, last + 1)[::3]
+        some = list(video.decode_range(info, first, last, size=(48, 32), threads=1, wanted=wanted))
+        assert [i for i, _ in some] == wanted.tolist()
+        for (i, img), (k, ref_img) in zip(some, resized[::3], strict=True):
+            assert i == k
+            np.testing.assert_array_equal(img, ref_img)

@@ -220,9 +220,10 @@ def _render_video(task: FrameTask, s: StreamPlan, threads: int, codec: ImageCode
     frames = np.zeros((want.size, s.res, s.res, 3), dtype=np.uint8) if c is None else None
     j = 0
     enc = 0.0
-    for i, img in video.decode_range(s.video, int(want[0]), int(want[-1]), size=(cw, ch), threads=threads):
+    frames_in = video.decode_range(s.video, int(want[0]), int(want[-1]), size=(cw, ch), threads=threads, wanted=want)
+    for i, img in frames_in:  # only the frames a step shows are resized (not those between two steps)
         if i != want[j]:
-            continue  # a frame no step shows (between two steps, or before the episode's first)
+            raise InputError(s.video.path, f"frame {int(want[j])} was not among the decoded frames")
         if c is not None:
             canvas[top : top + ch, left : left + cw] = img
             e0 = time.process_time()

@@ -144,18 +144,32 @@ def decode(
 
 
 def decode_range(
-    info: VideoInfo, first: int, last: int, *, size: tuple[int, int] | None = None, fmt: str = "rgb24", threads: int = 0
+    info: VideoInfo,
+    first: int,
+    last: int,
+    *,
+    size: tuple[int, int] | None = None,
+    fmt: str = "rgb24",
+    threads: int = 0,
+    wanted: np.ndarray | None = None,
 ) -> Iterator[tuple[int, np.ndarray]]:
     """Yield ``(frame_index, image)`` for frames ``first..last`` (presentation order), seeking to the keyframe at
-    or before ``first`` (frames are identified by their presentation time, so reordering is harmless)."""
+    or before ``first`` (frames are identified by their presentation time, so reordering is harmless).
+    ``wanted``: only these frames (increasing, within ``first..last``) are converted and yielded; the others
+    are decoded (the stream needs them) but not resized, ~1-2 CPU-ms each at 224^2."""
     kw: dict = {"format": fmt, "threads": SCALE_THREADS}
     if size is not None:
         kw.update(width=int(size[0]), height=int(size[1]), interpolation="AREA")
+    want = None
+    if wanted is not None:
+        want = np.zeros(last - first + 1, dtype=bool)
+        want[np.asarray(wanted, dtype=np.int64) - first] = True
     got = first
     try:
         for i, frame in decoded_range(info, first, last, threads=threads):
-            yield i, frame.to_ndarray(**kw)
             got = i + 1
+            if want is None or want[i - first]:
+                yield i, frame.to_ndarray(**kw)
     except (av.error.FFmpegError, OSError) as e:  # converting
         raise InputError(info.path, f"decoding failed near frame {got}: {e}") from e
 

@@ -186,7 +186,7 @@ def _angle(qa: F64, qb: F64) -> float:
 
 
 def _yaw(quat_wxyz: F64) -> float:
-    w, x, y, z = (float(v) for v in quat_wxyz)
+    w, x, y, z = float(quat_wxyz[0]), float(quat_wxyz[1]), float(quat_wxyz[2]), float(quat_wxyz[3])
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
@@ -233,6 +233,9 @@ class WholeBodyController:
             arm = np.array([k for k, j in enumerate(BODY_JOINTS) if j.startswith(f"{side}_arm_")])
             self._arm_chains.append((site, self.ik.body_dofadr[arm], self.ik.body_qadr[arm]))
         self._brake_damping = (BRAKE_DLS_DAMPING**2) * np.eye(6)
+        self._base_dofs = tuple(int(i) for i in self.ik.base_dofadr)  # (x, y, yaw) as Python ints
+        self._base_yaw_qadr = int(self.ik.base_qadr[2])
+        self._brake_acc = (float(self.base_acc[0]), float(self.base_acc[1]))
         self._q_lower = np.full(self.ik.nq, -np.inf)
         self._q_upper = np.full(self.ik.nq, np.inf)
         self._q_lower[self.ik.body_qadr] = self.ik.body_lower
@@ -278,12 +281,14 @@ class WholeBodyController:
         self._frozen_body = np.array([BODY_JOINTS.index(j) for j in frozen], dtype=np.int64)
         constraints: list[mink.Task] = [mink.DofFreezingTask(self.model, frozen_dofs)]
         self.upright_dofs: tuple[int, ...] = ()
+        self._upright_dof_index = np.zeros(0, dtype=np.int64)
         self._upright_body = np.zeros(0, dtype=np.int64)
         if cfg.upright == "sum":
             overlap = [j for j in UPRIGHT_JOINTS if j in frozen]
             if overlap:
                 raise ModelError(f"upright 'sum' joints {overlap} are also frozen; use upright='fixed' instead")
             self.upright_dofs = tuple(self.ik.dof_of(j) for j in UPRIGHT_JOINTS)
+            self._upright_dof_index = np.array(self.upright_dofs, dtype=np.int64)
             self._upright_body = np.array([BODY_JOINTS.index(j) for j in UPRIGHT_JOINTS], dtype=np.int64)
             constraints.append(JointSumTask(self.ik.nv, list(self.upright_dofs)))
         return constraints
@@ -589,9 +594,9 @@ class WholeBodyController:
         q = np.asarray(state.q)
         bp = np.asarray(state.base_pose)
         base = np.array([bp[0], bp[1], _yaw(bp[3:7])])
-        body = q[idx.body].astype(np.float64)
-        neck = q[idx.neck].astype(np.float64) if idx.neck is not None else None
-        if not (np.all(np.isfinite(body)) and np.all(np.isfinite(base))):
+        body = q[idx.body].astype(np.float64, copy=False)  # fancy indexing already copied
+        neck = q[idx.neck].astype(np.float64, copy=False) if idx.neck is not None else None
+        if not (np.isfinite(body).all() and np.isfinite(base).all()):
             raise StateError("RobotState holds non-finite joint positions or base pose")
         return base, body, neck
 
@@ -659,8 +664,9 @@ class WholeBodyController:
     def _seed(self, state: RobotState) -> tuple[F64, F64, F64 | None]:
         """Read the state, clamp the body joints into their limits, run FK; initialise on the first call."""
         base, body_meas, neck_meas = self.read_state(state)
-        seed = np.clip(body_meas, self.ik.body_lower, self.ik.body_upper)
-        if np.any(np.abs(seed - body_meas) > self.cfg.output_tolerance):
+        # np.minimum(np.maximum(...)) is np.clip's arithmetic (NaN propagates alike) without its Python wrapper.
+        seed = np.minimum(np.maximum(body_meas, self.ik.body_lower), self.ik.body_upper)
+        if (np.abs(seed - body_meas) > self.cfg.output_tolerance).any():
             self.counters["seed_clamped"] += 1
         self.configuration.update(self.ik.q_from(base, seed, self._neck_seed(neck_meas)))
         if not self._initialized:
@@ -757,7 +763,7 @@ class WholeBodyController:
         if self.cfg.qp_assembly == "direct":
             asm = self._qp_head if head and self._qp_head is not None else self._qp
             v = asm.solve(asm.assemble(self.configuration, self.dt), self.dt, self.cfg.solver, **self._solver_kwargs)
-            return v if v is not None and np.all(np.isfinite(v)) else None
+            return v if v is not None and np.isfinite(v).all() else None
         try:
             v = mink.solve_ik(
                 self.configuration,
@@ -771,7 +777,7 @@ class WholeBodyController:
             )
         except mink.NoSolutionFound:
             return None
-        return v if np.all(np.isfinite(v)) else None
+        return v if np.isfinite(v).all() else None
 
     def _brake_nominal(self, v_base: F64) -> None:
         """C_nominal's target where the arms will be once the base has braked (``braking_nominal``).
@@ -785,17 +791,18 @@ class WholeBodyController:
         drives the acceleration-limited base bang-bang and overshoots (a growing limit cycle)."""
         target = self._nominal_q
         target[:] = self._nominal_q0
-        speed = math.hypot(float(v_base[0]), float(v_base[1]))
-        turn = float(v_base[2])
-        lin = speed / (2.0 * float(self.base_acc[0]))
-        sx, sy = float(v_base[0]) * lin, float(v_base[1]) * lin  # remaining travel, base frame
-        psi = turn * abs(turn) / (2.0 * float(self.base_acc[1]))
+        vx, vy, turn = v_base.tolist()
+        speed = math.hypot(vx, vy)
+        acc_lin, acc_ang = self._brake_acc
+        lin = speed / (2.0 * acc_lin)
+        sx, sy = vx * lin, vy * lin  # remaining travel, base frame
+        psi = turn * abs(turn) / (2.0 * acc_ang)
         if self.cfg.braking_nominal and max(abs(sx), abs(sy), abs(psi)) > BRAKE_MIN_SHIFT:
             data = self.configuration.data
-            yaw = float(data.qpos[self.ik.base_qadr[2]])
+            yaw = float(data.qpos[self._base_yaw_qadr])
             c, sn = math.cos(yaw), math.sin(yaw)
             shift = self._brake_shift  # the base's remaining travel as a tangent vector (world x, y, yaw)
-            ix, iy, iyaw = self.ik.base_dofadr
+            ix, iy, iyaw = self._base_dofs
             shift[ix] = c * sx - sn * sy
             shift[iy] = sn * sx + c * sy
             shift[iyaw] = psi
@@ -805,7 +812,7 @@ class WholeBodyController:
                 t = jac @ shift  # hand twist the braking base still causes
                 Ja = jac[:, dofs]
                 target[qadr] += Ja.T @ np.linalg.solve(Ja @ Ja.T + self._brake_damping, t)
-            np.clip(target, self._q_lower, self._q_upper, out=target)
+            np.minimum(np.maximum(target, self._q_lower, out=target), self._q_upper, out=target)  # np.clip
         self.nominal.set_target(target)
 
     def _exact_equalities(self, v: F64) -> F64:
@@ -814,10 +821,10 @@ class WholeBodyController:
         output check's slack) are left for the output check to reject."""
         tol = self.cfg.output_tolerance
         fv = v[self._frozen_dofs]
-        if np.all(np.abs(fv) <= tol):
+        if (np.abs(fv) <= tol).all():
             v[self._frozen_dofs] = 0.0
         if self.upright_dofs:
-            idx = list(self.upright_dofs)
+            idx = self._upright_dof_index
             s = float(v[idx].sum())
             if abs(s) <= tol:
                 v[idx] -= s / len(idx)
@@ -858,8 +865,10 @@ class WholeBodyController:
         q_body[self._frozen_body] = self._frozen_q0
         if self._upright_body.size:
             self._hold_upright_sum(q_body)
-        vx, vy, wz = v[self.ik.base_dofadr]
-        c, s = math.cos(base[2]), math.sin(base[2])
+        ix, iy, iyaw = self._base_dofs
+        vx, vy, wz = float(v[ix]), float(v[iy]), float(v[iyaw])
+        yaw = float(base[2])
+        c, s = math.cos(yaw), math.sin(yaw)
         base_velocity = np.array([c * vx + s * vy, -s * vx + c * vy, wz])
         data = self.configuration.data
         if self._head_active and self.ik.neck_dofadr is not None:
@@ -878,7 +887,7 @@ class WholeBodyController:
                 self._last.neck_q,
             )
             self.counters["lookat_degenerate"] += self.neck.degenerate - deg_before
-        widths = np.clip(goal.gripper_widths, 0.0, GRIPPER_WIDTH_MAX)
+        widths = np.minimum(np.maximum(goal.gripper_widths, 0.0), GRIPPER_WIDTH_MAX)  # np.clip
         return np.concatenate([q_body, neck_q]), np.concatenate([v_body, neck_dq]), base_velocity, widths
 
     def _hold_upright_sum(self, q_body: F64) -> None:

@@ -6,6 +6,7 @@ where the seed starts outside a bound, the demanded return is limited to what th
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import mink
@@ -54,13 +55,19 @@ class JointBoxLimit(Limit):
         self.upper = np.asarray(upper, dtype=np.float64)
         self.vmax = np.asarray(vmax, dtype=np.float64)
         self.gain = float(gain)
+        self._n = n
+        self._step_dt = math.nan
+        self._step = np.zeros(n)
 
     def compute_qp_inequalities(self, configuration: mink.Configuration, dt: float) -> Constraint:
         q = configuration.data.qpos[self.qadr]
-        step = self.vmax * dt
-        h = np.concatenate(
-            [np.minimum(self.gain * (self.upper - q), step), np.minimum(self.gain * (q - self.lower), step)]
-        )
+        if dt != self._step_dt:  # vmax * dt, recomputed only when dt changes
+            self._step = self.vmax * dt
+            self._step_dt = dt
+        n, step = self._n, self._step
+        h = np.empty(2 * n)
+        np.minimum(self.gain * (self.upper - q), step, out=h[:n])
+        np.minimum(self.gain * (q - self.lower), step, out=h[n:])
         return Constraint(G=self._G, h=h)
 
 
@@ -134,6 +141,10 @@ class BaseVelocityLimit(Limit):
         self._G = np.zeros((k + 2, nv))
         self._G[k, self.iyaw] = 1.0
         self._G[k + 1, self.iyaw] = -1.0
+        self._G.setflags(write=False)
+        self._G_out = self._G.copy()  # the returned rows: only the base x, y columns change per tick
+        self._nx = np.ascontiguousarray(self.normals[:, 0])
+        self._ny = np.ascontiguousarray(self.normals[:, 1])
         self.v_prev = np.zeros(3)
 
     def set_previous(self, base_velocity: F64) -> None:
@@ -143,7 +154,7 @@ class BaseVelocityLimit(Limit):
     def previous_within_bounds(self) -> F64:
         """``v_prev`` moved into the velocity bound (scaled toward 0; a no-op for any command of this limit)."""
         v = self.v_prev.copy()
-        worst = float(np.max(self.v_normals @ v[:2] / self.v_bound))
+        worst = float((self.v_normals @ v[:2] / self.v_bound).max())
         if worst > 1.0:
             v[:2] /= worst
         v[2] = min(max(v[2], -self.w_max), self.w_max)
@@ -167,13 +178,14 @@ class BaseVelocityLimit(Limit):
         return np.concatenate([lin, [up, lo]])
 
     def compute_qp_inequalities(self, configuration: mink.Configuration, dt: float) -> Constraint:
+        """The rows (``G`` is a buffer of this limit, valid until its next call) and their bounds."""
         yaw = float(configuration.data.qpos[self.iyaw])
         c, s = np.cos(yaw), np.sin(yaw)
-        G = self._G.copy()
-        n = self.normals
-        k = len(n)
-        G[:k, self.ix] = c * n[:, 0] - s * n[:, 1]  # world components of R(yaw) n
-        G[:k, self.iy] = s * n[:, 0] + c * n[:, 1]
+        G = self._G_out
+        nx, ny = self._nx, self._ny
+        k = len(nx)
+        G[:k, self.ix] = c * nx - s * ny  # world components of R(yaw) n
+        G[:k, self.iy] = s * nx + c * ny
         return Constraint(G=G, h=self.bounds(dt) * dt)
 
 
@@ -350,6 +362,7 @@ class CollisionGuard:
         self.g2 = pairs[:, 1]
         rbound = np.asarray(model.geom_rbound)
         self.reach = rbound[self.g1] + rbound[self.g2] + d_safe
+        self._reach2 = self.reach**2
         self.d_safe = float(d_safe)
         self.tol = float(tol)
         self._fromto = np.zeros(6)
@@ -357,7 +370,8 @@ class CollisionGuard:
     def close_pairs(self, data: mujoco.MjData, margin: float) -> NDArray[np.int64]:
         xpos = data.geom_xpos
         diff = xpos[self.g1] - xpos[self.g2]
-        return np.nonzero(np.einsum("ij,ij->i", diff, diff) <= (self.reach + margin) ** 2)[0]
+        reach2 = self._reach2 if margin == 0.0 else (self.reach + margin) ** 2
+        return np.nonzero(np.einsum("ij,ij->i", diff, diff) <= reach2)[0]
 
     def worsened(
         self, model: mujoco.MjModel, data_now: mujoco.MjData, data_next: mujoco.MjData

@@ -91,6 +91,12 @@ class NeckController:
         self.degenerate = 0  # look-at points at the head: inside the camera centre's sphere around the pivot
         #: Look-at points this close to the pivot (m) are degenerate: the camera centre's distance from it.
         self._inner_radius = float(np.linalg.norm(self.camera_pos)) + 1e-6
+        # Per-tick scalars, computed once (limits and camera are fixed for the controller's life).
+        self._camera = (float(self.camera_pos[0]), float(self.camera_pos[1]), float(self.camera_pos[2]))
+        self._at_pivot = not self.camera_pos.any() and self.camera_pitch == 0.0
+        self._bounds = tuple(
+            (float(limits.lower[i]), float(limits.upper[i]), float(limits.max_velocity[i]) * dt) for i in range(2)
+        )
 
     def camera_centre(self, pivot: F64, R_world_pan: F64, neck_q: F64) -> F64:
         """The camera's optical centre in the world at neck angles ``neck_q``."""
@@ -99,7 +105,7 @@ class NeckController:
     def desired(self, head_pos: F64, R_world_pan: F64, neck_q: F64, look_at: F64) -> F64:
         """Unclamped neck angles that point the camera's optical axis at ``look_at`` from its centre (``head_pos``
         is the neck pivot); the current angles if the point is degenerate."""
-        if not self.camera_pos.any() and self.camera_pitch == 0.0:
+        if self._at_pivot:
             R_cur = head_rotation(R_world_pan, neck_q)
             try:
                 R_t = look_at_rotation(head_pos, look_at, R_cur)
@@ -110,8 +116,8 @@ class NeckController:
         # In the pan frame (origin at the pivot): camera centre c(h) = Rz(h0) Ry(h1) p; the view direction
         # f = l - c(h) gives h0 = atan2(f_y, f_x), h1 = atan2(-f_z, |f_xy|) - pitch (what neck_angles_for does
         # with R_t's z axis; the roll never matters). Scalar math: this runs every tick.
-        lx, ly, lz = (float(v) for v in R_world_pan.T @ (np.asarray(look_at, dtype=np.float64) - head_pos))
-        px, py, pz = (float(v) for v in self.camera_pos)
+        lx, ly, lz = (R_world_pan.T @ (np.asarray(look_at, dtype=np.float64) - head_pos)).tolist()
+        px, py, pz = self._camera
         if math.sqrt(lx * lx + ly * ly + lz * lz) <= self._inner_radius:
             # Not outside the sphere the camera centre moves on: a camera that looks away from the pivot (as
             # mounted) cannot aim its optical axis at it (the iteration would flip between opposite directions,
@@ -139,11 +145,9 @@ class NeckController:
     def step(self, head_pos: F64, R_world_pan: F64, neck_q: F64, look_at: F64, last_cmd: F64) -> tuple[F64, F64]:
         """(position command, velocity) for this tick, moving from ``last_cmd`` (which is within limits)."""
         want = self.desired(head_pos, R_world_pan, neck_q, look_at)
-        lim = self.limits
         q = np.empty(2)
-        for i in range(2):
-            w = min(max(float(want[i]), float(lim.lower[i])), float(lim.upper[i]))
-            dmax = float(lim.max_velocity[i]) * self.dt
+        for i, (lo, hi, dmax) in enumerate(self._bounds):
+            w = min(max(float(want[i]), lo), hi)
             last = float(last_cmd[i])
-            q[i] = min(max(last + min(max(w - last, -dmax), dmax), float(lim.lower[i])), float(lim.upper[i]))
+            q[i] = min(max(last + min(max(w - last, -dmax), dmax), lo), hi)
         return q, (q - last_cmd) / self.dt

@@ -52,7 +52,7 @@ class OutputCheck:
         """() if the command is within every limit, else one description per violated limit.
         ``prev_base_velocity`` (the previous command's, base frame) enables the base acceleration check."""
         x = np.concatenate([q, dq, base_velocity, widths])
-        ok = bool(np.all((x >= self._lo) & (x <= self._hi)))
+        ok = bool(((x >= self._lo) & (x <= self._hi)).all())
         if ok and self._zero_sum.size:
             ok = abs(float(dq[self._zero_sum].sum())) <= self.tol
         if ok and self.limits.base_speed_max is not None:

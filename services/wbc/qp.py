@@ -30,7 +30,7 @@ from mink.limits import Limit
 from numpy.typing import NDArray
 
 from services.wbc.limits import BaseVelocityLimit, JointBoxLimit, SelfCollisionLimit, TorsoOverBaseLimit
-from services.wbc.tasks import NominalPostureTask
+from services.wbc.tasks import CurrentPostureTask, NominalPostureTask
 
 F64 = NDArray[np.float64]
 NO_LOWER = -1e30  # daqp's "unbounded below" (what qpsolvers passes)
@@ -90,9 +90,15 @@ class QpAssembler:
             r += k
         self._W = np.zeros((r, nv))
         self._w = np.zeros(r)
-        for t, (r0, k, posture) in zip(self.tasks, self._blocks, strict=True):
+        #: Blocks whose weighted error is a constant (C_current: zero error, gain 0), written once with the
+        #: very expression ``assemble`` evaluates for the other posture blocks, so the bits are the same.
+        self._constant: set[int] = set()
+        for i, (t, (r0, k, posture)) in enumerate(zip(self.tasks, self._blocks, strict=True)):
             if posture:
                 self._W[r0 : r0 + k] = np.asarray(t.cost, dtype=np.float64)[:, None] * np.eye(nv)
+            if isinstance(t, CurrentPostureTask) and t.lm_damping == 0.0:
+                self._w[r0 : r0 + k] = t.cost * (-t.gain * t.compute_error(None))  # type: ignore[arg-type]
+                self._constant.add(i)
         self._H = np.zeros((nv, nv))
         self._H_diag = np.einsum("ii->i", self._H)  # a writable view of H's diagonal
         self._c = np.zeros(nv)
@@ -107,7 +113,9 @@ class QpAssembler:
     def assemble(self, configuration: mink.Configuration, dt: float) -> QpMatrices:
         W, w = self._W, self._w
         mu_total = 0.0
-        for task, (r0, k, posture) in zip(self.tasks, self._blocks, strict=True):
+        for i, (task, (r0, k, posture)) in enumerate(zip(self.tasks, self._blocks, strict=True)):
+            if i in self._constant:
+                continue  # its rows of W and w never change; its LM term is lm_damping (0) x ... = 0
             if posture:  # identity Jacobian: only the weighted error changes (mink's _weighted_residual)
                 we = task.cost * (-task.gain * task.compute_error(configuration))
                 w[r0 : r0 + k] = we

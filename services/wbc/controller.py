@@ -226,7 +226,7 @@ class WholeBodyController:
             if self.head_task is not None
             else None
         )
-        self._jac = np.zeros((6, self.ik.nv))
+        self._jac = np.zeros((2, 6, self.ik.nv))  # one site Jacobian per hand (braking-aware nominal posture)
         self._brake_shift = np.zeros(self.ik.nv)  # only the base entries are ever set
         self._arm_chains: list[tuple[int, NDArray[np.int64], NDArray[np.int64]]] = []
         for site, side in ((self._site_left, "left"), (self._site_right, "right")):
@@ -806,12 +806,17 @@ class WholeBodyController:
             shift[ix] = c * sx - sn * sy
             shift[iy] = sn * sx + c * sy
             shift[iyaw] = psi
-            jac = self._jac
-            for site, dofs, qadr in self._arm_chains:
+            arms, systems, twists = [], [], []
+            for jac, (site, dofs, _) in zip(self._jac, self._arm_chains, strict=True):
                 mujoco.mj_jacSite(self.model, data, jac[:3], jac[3:], site)
-                t = jac @ shift  # hand twist the braking base still causes
                 Ja = jac[:, dofs]
-                target[qadr] += Ja.T @ np.linalg.solve(Ja @ Ja.T + self._brake_damping, t)
+                arms.append(Ja)
+                systems.append(Ja @ Ja.T + self._brake_damping)
+                twists.append(jac @ shift)  # hand twist the braking base still causes
+            # Both hands' 6x6 systems in one stacked solve (the same LAPACK gesv per system as one call each).
+            x = np.linalg.solve(np.stack(systems), np.stack(twists)[:, :, None])
+            for Ja, xh, (_, _, qadr) in zip(arms, x, self._arm_chains, strict=True):
+                target[qadr] += Ja.T @ xh[:, 0]
             np.minimum(np.maximum(target, self._q_lower, out=target), self._q_upper, out=target)  # np.clip
         self.nominal.set_target(target)
 

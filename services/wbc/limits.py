@@ -314,7 +314,7 @@ class SelfCollisionLimit(mink.CollisionAvoidanceLimit):
     def compute_qp_inequalities(self, configuration: mink.Configuration, dt: float) -> Constraint:
         model, data = self.model, configuration.data
         diff = data.geom_xpos[self._g1] - data.geom_xpos[self._g2]
-        near = np.nonzero(np.einsum("ij,ij->i", diff, diff) <= self._reach2)[0]
+        near = np.nonzero((diff * diff).sum(axis=1) <= self._reach2)[0]  # see CollisionGuard.close_pairs
         rows: list[F64] = []
         h: list[float] = []
         dmax, dmin = self.collision_detection_distance, self.minimum_distance_from_collisions
@@ -371,7 +371,10 @@ class CollisionGuard:
         xpos = data.geom_xpos
         diff = xpos[self.g1] - xpos[self.g2]
         reach2 = self._reach2 if margin == 0.0 else (self.reach + margin) ** 2
-        return np.nonzero(np.einsum("ij,ij->i", diff, diff) <= reach2)[0]
+        # (diff * diff).sum is cheaper than einsum and may differ from it in the last bit; that cannot change a
+        # result: a pair on the sphere boundary is at least d_safe (d_inf for SelfCollisionLimit) apart, which
+        # the exact distance test after the cull skips either way.
+        return np.nonzero((diff * diff).sum(axis=1) <= reach2)[0]
 
     def worsened(
         self, model: mujoco.MjModel, data_now: mujoco.MjData, data_next: mujoco.MjData

@@ -34,6 +34,7 @@ from services.wbc.tasks import CurrentPostureTask, NominalPostureTask
 
 F64 = NDArray[np.float64]
 NO_LOWER = -1e30  # daqp's "unbounded below" (what qpsolvers passes)
+C_INT = np.dtype(c_int)  # daqp's row sense type (resolved once: np.zeros(dtype=c_int) converts the ctype per call)
 
 
 @dataclass(frozen=True)
@@ -160,7 +161,7 @@ class QpAssembler:
             import daqp
 
             m, e = self._m_ineq, self._m_ineq + qp.b.shape[0]
-            sense = np.zeros(e, dtype=c_int)
+            sense = np.zeros(e, dtype=C_INT)  # fresh per call: daqp writes the active set into it
             sense[m:] = 5  # equality rows
             x, _, exitflag, _ = daqp.solve(
                 qp.H, qp.c, self._Atot[:e], self._bup[:e], self._blow[:e], sense, primal_start=None, **kwargs

@@ -253,8 +253,9 @@ class HealthPoller:
         self._thread.start()
 
     def stop(self) -> None:
+        """No more polls; a poll under way finishes on its own (not waited for: the summary and the shutdown keep
+        their timing, and ``snapshot`` takes what has arrived)."""
         self._stop.set()
-        self._thread.join(timeout=5.0)
 
     def poll(self) -> None:
         for s in self.services:

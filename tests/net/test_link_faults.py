@@ -75,13 +75,17 @@ def test_latency_with_jitter_and_offset_server_clock_change_nothing(tmp_path: Pa
             runs[name] = (summary, fp.counters(), chunk_track(rec), target_track(rec))
     base_chunks, base_targets = runs["clean"][2], runs["clean"][3]
     assert len(base_chunks) >= 25
-    for name, (summary, proxy, chunks, targets) in runs.items():
+    # the targets of the run itself: the last 0.2 s before the launcher stops are not compared, since what the
+    # bridge sends while the services stop (a hold when the policy server's token goes) depends on shutdown timing
+    end_ns = base_targets[0][1] + int((3.0 - 0.2) * 1e9)
+    for name, (summary, proxy, chunks, all_targets) in runs.items():
+        targets = [t for t in all_targets if t[1] <= end_ns]
         assert summary["stale_executed"] == 0 and summary["errors"] == 0, name
         a, b = _common_prefix(chunks, base_chunks)
         counters = {k: summary["services"][k]["counters"] for k in ("exec_bridge", "policy_server")}
         first = [(c[0], c[1]) for c in chunks[:3]], [(c[0], c[1]) for c in base_chunks[:3]]
         assert len(a) >= 25 and a == b, f"{name}: chunks differ from the clean run: first {first}, {counters}"
-        a, b = _common_prefix(targets, base_targets)
+        a, b = _common_prefix(targets, [t for t in base_targets if t[1] <= end_ns])
         assert len(a) >= 25 and a == b, f"{name}: targets differ from the clean run"
         if name != "clean":
             assert 30.0 <= proxy["delay_ms_p50"] <= 70.0 and proxy["delay_ms_max"] <= 71.0, proxy

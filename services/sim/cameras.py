@@ -25,7 +25,7 @@ from common.camera_geometry import letterbox, output_T_link_camera, rectify_pair
 from common.errors import ModelError
 from common.geometry import T_inv, T_to_pose7, make_T, mat_to_quat
 from common.schemas import Intrinsics
-from services.sim.render_profile import Profile, scene_flags
+from services.sim.render_profile import Profile, bilinear_textures, scene_flags
 
 R_MJ_TO_CV = np.diag([1.0, -1.0, -1.0])
 R_MJ_TO_CV.setflags(write=False)
@@ -79,6 +79,29 @@ class _Renderer(mujoco.Renderer):
             s = (np.empty((h, w, 3), np.uint8), np.empty((h, w), np.float32), np.empty((h, w), np.float64))
             self._scratch_buffers = s
         return s
+
+    def bilinear_textures(self) -> int:
+        """Sample every 2D texture bilinearly from its nearest mipmap level (``GL_LINEAR_MIPMAP_NEAREST``) instead
+        of the trilinear filter MuJoCo uploads it with; MuJoCo sets a texture's filter only at upload, so this
+        holds for the renderer's life. Returns the number of textures changed; raises if GL did not take it."""
+        from OpenGL import GL  # mujoco's EGL/OSMesa backends use PyOpenGL: the same library and context
+
+        if self._mjr_context is None:
+            raise RuntimeError("bilinear_textures cannot be called after close.")
+        if self._gl_context:
+            self._gl_context.make_current()
+        n = 0
+        for t in range(self._model.ntex):
+            if self._model.tex_type[t] != mujoco.mjtTexture.mjTEXTURE_2D:
+                continue
+            GL.glBindTexture(GL.GL_TEXTURE_2D, int(self._mjr_context.texture[t]))
+            GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_MIN_FILTER, GL.GL_LINEAR_MIPMAP_NEAREST)
+            got = int(GL.glGetTexParameteriv(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_MIN_FILTER))
+            if got != GL.GL_LINEAR_MIPMAP_NEAREST:
+                raise RuntimeError(f"texture {self._model.texture(t).name!r}: GL kept min filter {got:#x}")
+            n += 1
+        GL.glBindTexture(GL.GL_TEXTURE_2D, 0)
+        return n
 
     def _draw(self) -> None:
         if self._mjr_context is None:
@@ -145,10 +168,19 @@ class CameraRenderer:
     cannot reach any pixel changes none, so the images are the same bit for bit (``tests/sim/test_cameras.py``);
     only without shadows and reflections (a geom out of view can cast or mirror into it), i.e. not with the full
     profile. The geoms are left out by moving them to a hidden group for the ``update_scene`` call only, on the
-    render thread (nothing else reads ``geom_group`` once the model is built)."""
+    render thread (nothing else reads ``geom_group`` once the model is built).
+
+    ``bilinear`` (default: on with the light profile, ``render_profile.bilinear_textures``): 2D textures sampled
+    bilinearly from the nearest mipmap level instead of trilinearly (nearly the same pixels, see there)."""
 
     def __init__(
-        self, model: mujoco.MjModel, profile: Profile, *, single_pass: bool = True, cull: bool | None = None
+        self,
+        model: mujoco.MjModel,
+        profile: Profile,
+        *,
+        single_pass: bool = True,
+        cull: bool | None = None,
+        bilinear: bool | None = None,
     ) -> None:
         self.model = model
         self.profile = profile
@@ -156,6 +188,9 @@ class CameraRenderer:
         self.cull = profile == "light" if cull is None else cull
         if self.cull and profile == "full":
             raise ValueError("culling geoms out of view changes images with shadows and reflections (full profile)")
+        self.bilinear = bilinear_textures(profile) if bilinear is None else bilinear
+        if self.bilinear and profile == "full":
+            raise ValueError("the full profile renders textures as modelled (trilinear)")
         self._renderers: dict[tuple[int, int], _Renderer] = {}
 
     def _renderer(self, width: int, height: int) -> _Renderer:
@@ -165,6 +200,8 @@ class CameraRenderer:
             r = _Renderer(self.model, height=height, width=width)
             for flag, on in scene_flags(self.profile).items():
                 r.scene.flags[flag] = on
+            if self.bilinear:
+                r.bilinear_textures()
             self._renderers[key] = r
         return r
 

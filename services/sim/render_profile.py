@@ -7,7 +7,15 @@ Light profile (see ../shared/docs/notes-sim.md for the measurements behind it):
 - no MSAA, no shadows, no reflections, no skybox, no fog/haze;
 - infinite floor planes are hidden from the cameras (group 3; they still collide) and drawn instead by a purely
   visual 40 x 40 m box with the same material: Mesa's software rasteriser spends most of a frame on MuJoCo's
-  infinite-plane grid (measured: 512x512 RGB 14.7 -> 4.6 ms, 224x224 6.6 -> 2.7 ms, depth 6.6 -> 3.2 ms).
+  infinite-plane grid (measured: 512x512 RGB 14.7 -> 4.6 ms, 224x224 6.6 -> 2.7 ms, depth 6.6 -> 3.2 ms);
+- 2D textures are sampled bilinearly from the nearest mipmap level (``GL_LINEAR_MIPMAP_NEAREST``) instead of
+  MuJoCo's trilinear filter (``bilinear_textures``, set by ``cameras.CameraRenderer`` after MuJoCo's texture
+  upload). On llvmpipe textured fragments are most of the floor's cost: the laundry head frame (512x512 RGB +
+  depth) costs ~20 ms of CPU, ~7 ms of it the textured floor (an untextured floor costs ~0.6 ms), whatever the
+  texture's size (512, 128, 64 texels: same cost), channels, the specular term or the draw order; the bilinear
+  filter takes ~3.5 ms off it. It changes pixels only where the trilinear filter blends two mipmap levels: mean
+  |RGB difference| 0.13-0.19 / 255, 0.2 % of pixels by more than 8, depth identical (the numbers and the variants
+  that were measured: services/sim/README.md, "Rendering cost of the floor").
 
 Decimated vertices are given back in the mesh asset's own frame (MuJoCo re-centres meshes at compile time; the
 compiled vertices are mapped back through ``mesh_quat``/``mesh_pos``), so geoms keep their poses untouched.
@@ -57,6 +65,12 @@ def scene_flags(profile: Profile) -> dict[mujoco.mjtRndFlag, bool]:
         mujoco.mjtRndFlag.mjRND_HAZE,
     )
     return dict.fromkeys(off, False)
+
+
+def bilinear_textures(profile: Profile) -> bool:
+    """Whether the profile samples 2D textures bilinearly from the nearest mipmap level (light) instead of
+    MuJoCo's trilinear filter (full, as modelled)."""
+    return profile == "light"
 
 
 def apply_render_profile(spec: mujoco.MjSpec, profile: Profile, cache_dir: str | None = None) -> DecimationReport:

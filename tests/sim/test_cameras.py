@@ -265,3 +265,84 @@ def test_culling_geoms_out_of_view_changes_no_pixel() -> None:
     assert culled > 100
     with pytest.raises(ValueError, match="full profile"):
         CameraRenderer(p.model, "full", cull=True)
+
+
+BILINEAR_MEAN_ABS = 0.5  # mean |RGB difference| per channel vs trilinear (measured 0.13-0.19 at 512x512, laundry)
+BILINEAR_FRAC_OFF = 0.01  # pixels off by more than 8 levels in a channel (measured 0.14-0.2 %)
+FLOOR_CHECKER_RGB = ((51, 76, 102), (25, 38, 51))  # the model's floor texture (rgb1, rgb2) as texels
+
+
+def floor_mask(model: mujoco.MjModel, data: mujoco.MjData, cam: str, depth: np.ndarray, near_m: float) -> np.ndarray:
+    """Pixels whose rendered depth puts them on the floor plane (world z = 0, within 5 mm) nearer than ``near_m``."""
+    from common.pointmap import depth_to_pointmap
+    from services.sim.cameras import T_world_camera_cv
+
+    h, w = depth.shape
+    K = pinhole_intrinsics(w, h, float(model.cam_fovy[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, cam)]))
+    pts = depth_to_pointmap(depth, K)
+    T = T_world_camera_cv(data, mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, cam))
+    z = pts @ T[:3, :3].T[:, 2] + T[2, 3]
+    return (depth > 0) & (depth < near_m) & (np.abs(z) < 0.005)
+
+
+def test_bilinear_textures_keep_depth_and_nearly_every_pixel() -> None:
+    """The light profile samples textures bilinearly from the nearest mipmap level (cheaper on llvmpipe): against
+    MuJoCo's trilinear filter the depth is bit for bit the same and RGB within the stated tolerance, from varied
+    postures in the laundry scene (textured floor, table and cloth); the floor's checker is still drawn where the
+    floor is (floor pixels hold its two colours, both of them); and the filter does change pixels (else the test
+    would check nothing)."""
+    from services.sim.cameras import CameraRenderer
+
+    p = SimPlant(sim_config(scene="laundry", cameras=small_cameras(width=192, height=144)))
+    rng = np.random.default_rng(3)
+    changed = 0
+    floor_px = {0: 0, 1: 0, "other": 0}
+
+    def run() -> None:
+        nonlocal changed
+        bi = CameraRenderer(p.model, "light")
+        tri = CameraRenderer(p.model, "light", bilinear=False)
+        assert bi.bilinear and not tri.bilinear
+        try:
+            for k in range(5):
+                q = p.initial_q + rng.uniform(-0.3, 0.3, p.initial_q.shape) * (np.arange(len(p.initial_q)) >= 6)
+                p.set_joint_positions(dict(zip(p.state().joint_names, q, strict=True)))
+                p.set_base_pose(float(rng.uniform(-0.4, 0.4)), float(rng.uniform(-0.4, 0.4)), float(k))
+                w, h = p.render_size("head")
+                a = bi.render(p.data, "head", w, h, rgb=True, depth=True, max_depth_m=8.0)
+                b = tri.render(p.data, "head", w, h, rgb=True, depth=True, max_depth_m=8.0)
+                assert a.rgb is not None and b.rgb is not None and a.depth is not None and b.depth is not None
+                assert a.depth.tobytes() == b.depth.tobytes(), k
+                d = np.abs(a.rgb.astype(int) - b.rgb.astype(int))
+                assert d.mean() < BILINEAR_MEAN_ABS, (k, d.mean())
+                assert (d.max(-1) > 8).mean() < BILINEAR_FRAC_OFF, (k, (d.max(-1) > 8).mean())
+                changed += int((d > 0).sum())
+                floor = a.rgb[floor_mask(p.model, p.data, "head", a.depth, 2.5)].astype(int)
+                near = [np.abs(floor - np.array(c)).max(-1) <= 8 for c in FLOOR_CHECKER_RGB]
+                floor_px[0] += int(near[0].sum())
+                floor_px[1] += int(near[1].sum())
+                floor_px["other"] += int((~near[0] & ~near[1]).sum())
+        finally:
+            bi.close()
+            tri.close()
+
+    try:
+        p.on_render_thread(run)
+    finally:
+        p.close()
+    assert changed > 0
+    total = sum(floor_px.values())
+    assert total > 1000 and floor_px[0] > 0.1 * total and floor_px[1] > 0.1 * total, floor_px
+    assert floor_px["other"] < 0.15 * total, floor_px
+
+
+def test_full_profile_keeps_trilinear_textures() -> None:
+    from services.sim.cameras import CameraRenderer
+
+    p = SimPlant(sim_config(render_profile="full"))
+    try:
+        assert not CameraRenderer(p.model, "full").bilinear
+        with pytest.raises(ValueError, match="trilinear"):
+            CameraRenderer(p.model, "full", bilinear=True)
+    finally:
+        p.close()

@@ -2,6 +2,7 @@
 
     python -m services.sim.bench                         # light and full, laundry scene, 5 s of sim time each
     python -m services.sim.bench --profiles light --seconds 10 --scene delivery
+    python -m services.sim.bench --profiles light --floor plain   # the untextured floor option (SimConfig.floor)
 
 Prints one JSON object per line, one per profile::
 
@@ -47,9 +48,11 @@ def _pct(a: list[float]) -> dict[str, float]:
     return {"p50": round(float(np.percentile(a, 50)), 2), "p99": round(float(np.percentile(a, 99)), 2)}
 
 
-def run_profile(profile: str, scene: str, seconds: float, encode: bool, mjcf: str | None = None) -> dict[str, Any]:
+def run_profile(
+    profile: str, scene: str, seconds: float, encode: bool, mjcf: str | None = None, floor: str = "textured"
+) -> dict[str, Any]:
     t_build = time.perf_counter()
-    cfg = SimConfig(scene=scene, render_profile=profile, cameras=bench_cameras(), mjcf=mjcf)  # type: ignore[arg-type]
+    cfg = SimConfig(scene=scene, render_profile=profile, cameras=bench_cameras(), mjcf=mjcf, floor=floor)  # type: ignore[arg-type]
     plant = SimPlant(cfg)
     plant.warm_up()
     build_s = time.perf_counter() - t_build
@@ -81,6 +84,7 @@ def run_profile(profile: str, scene: str, seconds: float, encode: bool, mjcf: st
     result: dict[str, Any] = {
         "bench": "sim",
         "profile": profile,
+        "floor": floor,
         "rtf": round(steps * cfg.control_dt / wall, 3),
         "scene": scene,
         "sim_s": round(steps * cfg.control_dt, 3),
@@ -128,6 +132,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scene", default="laundry", help="scene to simulate")
     ap.add_argument("--seconds", type=float, default=5.0, help="sim seconds per profile")
     ap.add_argument("--encode", action="store_true", help="also msgpack-encode every message")
+    ap.add_argument(
+        "--floor", default="textured", choices=("textured", "plain"), help="light profile's floor (SimConfig.floor)"
+    )
     ap.add_argument("--mjcf", default=None, help=f"RB-Y1M MJCF (default ${ENV_MJCF}, else the repository's copy)")
     args = ap.parse_args(argv)
     mjcf = args.mjcf
@@ -135,7 +142,10 @@ def main(argv: list[str] | None = None) -> int:
         if profile not in ("light", "full"):
             print(f"error: unknown profile {profile!r}; valid: 'full', 'light'", file=sys.stderr)
             return 2
-        print(json.dumps(run_profile(profile, args.scene, args.seconds, args.encode, mjcf)), flush=True)
+        if args.floor != "textured" and profile != "light":
+            print(f"error: --floor {args.floor} needs the light profile", file=sys.stderr)
+            return 2
+        print(json.dumps(run_profile(profile, args.scene, args.seconds, args.encode, mjcf, args.floor)), flush=True)
     return 0
 
 

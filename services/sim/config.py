@@ -255,6 +255,13 @@ class SimConfig(ServiceConfig):
     render_profile: Literal["light", "full"] = Field(
         default="light", description="light: decimated visuals, no shadows/reflections/skybox/MSAA; full: as modelled"
     )
+    floor: Literal["textured", "plain"] = Field(
+        default="textured",
+        description="light profile: 'textured' draws the floor with its checker texture (as modelled); 'plain' with "
+        "its mean colour, no texture: ~35 % less CPU per head frame on llvmpipe, but the floor loses its checker "
+        "(nothing for stereo matching or the policy to see motion by) and is brighter (untextured lighting is "
+        "not clamped as the texture's is: ~10 % at the default neck pitch); numbers in services/sim/README.md",
+    )
     calibration: str | None = Field(
         default=None,
         description="the robot's camera calibration file (python -m calibration): camera mounts, stereo baseline "
@@ -315,6 +322,8 @@ class SimConfig(ServiceConfig):
                 f"state rate {1 / (self.state_every * self.control_dt):.1f} Hz is below 100 Hz "
                 f"(state_every={self.state_every}, control_dt={self.control_dt})"
             )
+        if self.floor != "textured" and self.render_profile != "light":
+            raise ValueError(f"floor {self.floor!r} needs render_profile 'light' (full renders the model as is)")
         for p in self.lockstep_participants:
             if not p or not all(c.islower() or c.isdigit() or c == "_" for c in p):
                 raise ValueError(f"lockstep participant {p!r} must match [a-z0-9_]+")

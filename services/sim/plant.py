@@ -173,7 +173,7 @@ class SimPlant:
         self.scene = scene if scene is not None else make_scene(cfg.scene)
         self.scene.build(spec)
         self.scene.physics_options(spec)
-        self.decimation: DecimationReport = apply_render_profile(spec, cfg.render_profile, cfg.cache_dir)
+        self.decimation: DecimationReport = apply_render_profile(spec, cfg.render_profile, cfg.cache_dir, cfg.floor)
         try:
             self.model = spec.compile()
         except Exception as e:

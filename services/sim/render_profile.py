@@ -35,7 +35,10 @@ from typing import Literal
 import mujoco
 import numpy as np
 
+from common.errors import ModelError
+
 Profile = Literal["light", "full"]
+Floor = Literal["textured", "plain"]
 log = logging.getLogger("hommi.sim.render")
 
 _ALGO = "weld6-agg7-border-v1"
@@ -73,16 +76,22 @@ def bilinear_textures(profile: Profile) -> bool:
     return profile == "light"
 
 
-def apply_render_profile(spec: mujoco.MjSpec, profile: Profile, cache_dir: str | None = None) -> DecimationReport:
-    """Edit ``spec`` for the profile (before compiling)."""
+def apply_render_profile(
+    spec: mujoco.MjSpec, profile: Profile, cache_dir: str | None = None, floor: Floor = "textured"
+) -> DecimationReport:
+    """Edit ``spec`` for the profile (before compiling). ``floor`` (light profile only): ``textured`` draws each
+    floor plane's box with the plane's material; ``plain`` with one colour, the mean of its texture (see
+    ``_plain_floor_material``)."""
     if profile == "full":
+        if floor != "textured":
+            raise ValueError(f"floor {floor!r} needs the light profile (the full profile renders the model as is)")
         return DecimationReport(0, 0, 0, 0)
     spec.visual.quality.offsamples = 0
     for light in spec.lights:
         light.castshadow = False
     for mat in spec.materials:
         mat.reflectance = 0.0
-    _replace_floor_visual(spec)
+    _replace_floor_visual(spec, floor)
     return decimate_visual_meshes(spec, _cache_path(cache_dir))
 
 
@@ -90,7 +99,7 @@ _FLOOR_VISUAL_HALF = 20.0
 _HIDDEN_GROUP = 3
 
 
-def _replace_floor_visual(spec: mujoco.MjSpec) -> None:
+def _replace_floor_visual(spec: mujoco.MjSpec, floor: Floor = "textured") -> None:
     """Hide world planes from rendering and draw each as a thin visual box (top face at the plane)."""
     for g in list(spec.worldbody.geoms):
         if g.type != mujoco.mjtGeom.mjGEOM_PLANE:
@@ -103,12 +112,33 @@ def _replace_floor_visual(spec: mujoco.MjSpec) -> None:
         v.size = np.array([half_x, half_y, 0.005])
         v.pos = np.asarray(g.pos) - np.array([0.0, 0.0, 0.005])
         v.quat = np.asarray(g.quat)
-        v.material = g.material
+        v.material = g.material if floor == "textured" else _plain_floor_material(spec, g.material)
         v.rgba = np.asarray(g.rgba)
         v.contype = 0
         v.conaffinity = 0
         v.group = 0
         g.group = _HIDDEN_GROUP
+
+
+def _plain_floor_material(spec: mujoco.MjSpec, name: str) -> str:
+    """A copy of material ``name`` without its texture, coloured with the texture's mean colour (times the
+    material's rgba). Only a builtin checker texture is supported (the model's floor: the mean of its two
+    colours; its marks, thin lines, are left out); anything else raises."""
+    mat = spec.material(name) if name else None
+    if mat is None:
+        raise ModelError(f"floor 'plain': the floor plane has no material ({name!r}) to take the colour of")
+    tex_name = mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB]
+    tex = spec.texture(tex_name) if tex_name else None
+    if tex is None or tex.builtin != mujoco.mjtBuiltin.mjBUILTIN_CHECKER:
+        raise ModelError(f"floor 'plain' needs the floor material {name!r} textured with a builtin checker")
+    plain = spec.add_material()
+    plain.name = f"{name}_plain"
+    rgb = (np.asarray(tex.rgb1) + np.asarray(tex.rgb2)) / 2.0 * np.asarray(mat.rgba)[:3]
+    plain.rgba = np.array([*rgb, mat.rgba[3]])
+    plain.specular = mat.specular
+    plain.shininess = mat.shininess
+    plain.emission = mat.emission
+    return plain.name
 
 
 def _cache_path(cache_dir: str | None) -> Path:

@@ -346,3 +346,55 @@ def test_full_profile_keeps_trilinear_textures() -> None:
             CameraRenderer(p.model, "full", bilinear=True)
     finally:
         p.close()
+
+
+def _head_images(p: SimPlant, postures: list[tuple[np.ndarray, tuple[float, float, float]]]) -> list[tuple]:
+    """Head RGB, depth and floor mask (within 2.5 m) at each (joint positions, base pose), on the render thread."""
+    from services.sim.cameras import CameraRenderer
+
+    def run() -> list[tuple]:
+        r = CameraRenderer(p.model, p.cfg.render_profile)
+        out = []
+        try:
+            for q, base in postures:
+                p.set_joint_positions(dict(zip(p.state().joint_names, q, strict=True)))
+                p.set_base_pose(*base)
+                w, h = p.render_size("head")
+                img = r.render(p.data, "head", w, h, rgb=True, depth=True, max_depth_m=8.0)
+                assert img.rgb is not None and img.depth is not None
+                out.append((img.rgb, img.depth, floor_mask(p.model, p.data, "head", img.depth, 2.5)))
+        finally:
+            r.close()
+        return out
+
+    return p.on_render_thread(run)
+
+
+def test_plain_floor_keeps_depth_and_draws_one_colour() -> None:
+    """``floor: plain`` draws the same floor box without its texture: depth bit for bit the textured floor's,
+    the floor where it was, and there in one colour (the checker's mean, lit) instead of the checker's two."""
+    cams = small_cameras(width=160, height=120)
+    textured = SimPlant(sim_config(scene="laundry", cameras=cams))
+    plain = SimPlant(sim_config(scene="laundry", cameras=cams, floor="plain"))
+    rng = np.random.default_rng(4)
+    q0 = textured.initial_q
+    postures = [
+        (q0 + rng.uniform(-0.2, 0.2, q0.shape) * (np.arange(len(q0)) >= 6), (0.1 * k, -0.1 * k, 0.7 * k))
+        for k in range(4)
+    ]
+    try:
+        a, b = _head_images(textured, postures), _head_images(plain, postures)
+    finally:
+        textured.close()
+        plain.close()
+    mean = (np.array(FLOOR_CHECKER_RGB[0]) + FLOOR_CHECKER_RGB[1]) / 2.0
+    for (rgb_t, d_t, floor_t), (rgb_p, d_p, floor_p) in zip(a, b, strict=True):
+        assert d_t.tobytes() == d_p.tobytes()
+        assert floor_t.sum() > 500 and np.array_equal(floor_t, floor_p)
+        px = rgb_p[floor_p].astype(float)
+        assert np.abs(px - np.median(px, axis=0)).max(-1).mean() < 2.0  # one colour
+        assert np.all(np.abs(np.median(px, axis=0) / mean - 1.0) < 0.35)  # the checker's mean, lit
+        for c in FLOOR_CHECKER_RGB:
+            assert (np.abs(px - np.array(c)).max(-1) <= 3).mean() < 0.01  # neither checker colour
+        checker = rgb_t[floor_t].astype(float)
+        assert np.abs(checker - np.median(checker, axis=0)).max(-1).mean() > 5.0  # where the textured one has two

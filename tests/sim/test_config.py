@@ -70,3 +70,9 @@ def test_cli_help_and_config_file(tmp_path: Path) -> None:
         [*run, "--set", "scene=kitchen"], check=False, cwd=REPO, capture_output=True, text=True, timeout=60
     )
     assert bad.returncode == 2 and "unknown scene" in bad.stderr
+
+
+def test_plain_floor_needs_the_light_profile() -> None:
+    assert SimConfig(floor="plain").floor == "plain"
+    with pytest.raises(ValueError, match="light"):
+        SimConfig(floor="plain", render_profile="full")

@@ -258,9 +258,10 @@ class SimConfig(ServiceConfig):
     floor: Literal["textured", "plain"] = Field(
         default="textured",
         description="light profile: 'textured' draws the floor with its checker texture (as modelled); 'plain' with "
-        "its mean colour, no texture: ~35 % less CPU per head frame on llvmpipe, but the floor loses its checker "
-        "(nothing for stereo matching or the policy to see motion by) and is brighter (untextured lighting is "
-        "not clamped as the texture's is: ~10 % at the default neck pitch); numbers in services/sim/README.md",
+        "its mean colour, no texture: 25-30 % less CPU per head frame than textured on llvmpipe, but the floor "
+        "loses its checker (nothing for stereo matching or the policy to see motion by) and is brighter "
+        "(untextured lighting is not clamped as the texture's is: ~10 % at the default neck pitch); numbers in "
+        "services/sim/README.md",
     )
     calibration: str | None = Field(
         default=None,

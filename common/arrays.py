@@ -34,6 +34,9 @@ class ArraySpec:
         object.__setattr__(self, "_allowed", tuple(np.dtype(d) for d in self.dtype.split("|")))
         fixed = () if self.shape is None else tuple((i, s) for i, s in enumerate(self.shape) if s is not None)
         object.__setattr__(self, "_fixed", fixed)
+        # a shape without a free axis is compared in one go (one tuple comparison instead of a loop per array)
+        exact = self.shape if self.shape is not None and None not in self.shape else None
+        object.__setattr__(self, "_exact", exact)
 
     def __get_pydantic_core_schema__(self, source: Any, handler: GetCoreSchemaHandler) -> core_schema.CoreSchema:
         return core_schema.with_info_plain_validator_function(
@@ -44,11 +47,11 @@ class ArraySpec:
     def validate(self, value: Any, info: ValidationInfo) -> np.ndarray:
         allowed: tuple[np.dtype[Any], ...] = self._allowed  # type: ignore[attr-defined]
         want = allowed[0]
-        wire = bool(info.context and info.context.get("wire"))
         if isinstance(value, np.ndarray):
             if value.dtype in allowed:
                 want = value.dtype
             else:
+                wire = bool(info.context and info.context.get("wire"))
                 if wire or len(allowed) > 1:
                     raise PydanticCustomError(
                         "array_dtype",
@@ -63,13 +66,17 @@ class ArraySpec:
                     )
                 value = value.astype(want)
         else:
-            if wire:
+            if info.context and info.context.get("wire"):
                 raise PydanticCustomError("array_type", "expected an ndarray, got {got}", {"got": type(value).__name__})
             try:
                 value = np.asarray(value, dtype=want)
             except (TypeError, ValueError) as e:
                 raise PydanticCustomError("array_type", "not convertible to an array: {err}", {"err": str(e)}) from e
-        if self.shape is not None and not self._shape_ok(value.shape):
+        exact: tuple[int, ...] | None = self._exact  # type: ignore[attr-defined]
+        bad_shape = (
+            value.shape != exact if exact is not None else self.shape is not None and not self._shape_ok(value.shape)
+        )
+        if bad_shape:
             want_shape = "(" + ", ".join("N" if s is None else str(s) for s in self.shape) + ")"
             raise PydanticCustomError(
                 "array_shape",
@@ -108,18 +115,19 @@ class ArraySpec:
         more than looking at its 14 numbers): True only if the numpy checks in ``validate`` accept it too (same
         finiteness test; the quaternion norm in float64 with a 1e-9 margin on the tolerance for the summation
         order). False sends the array through those checks, which accept it or raise their error."""
+        if self.unit_quat and (value.dtype != np.float64 or value.shape[-1] != 7):
+            return False
+        flat = value.reshape(-1).tolist()
+        # A NaN or an infinity anywhere makes the float sum NaN or infinite (a finite sum proves every element is
+        # finite; finite elements that overflow it fall through to the numpy check, which accepts them).
+        if self.finite and not math.isfinite(sum(flat)):
+            return False
         if self.unit_quat:
-            if value.dtype != np.float64 or value.shape[-1] != 7:
-                return False
-            rows = value.reshape(-1, 7).tolist()
-            for r in rows:
-                if self.finite and not all(map(math.isfinite, r)):
+            for i in range(3, len(flat), 7):
+                a, b, c, d = flat[i : i + 4]
+                if not abs(math.sqrt(a * a + b * b + c * c + d * d) - 1.0) <= _QUAT_FAST_TOL:
                     return False
-                n = math.sqrt(r[3] * r[3] + r[4] * r[4] + r[5] * r[5] + r[6] * r[6])
-                if not abs(n - 1.0) <= _QUAT_FAST_TOL:
-                    return False
-            return True
-        return all(map(math.isfinite, value.reshape(-1).tolist()))
+        return True
 
 
 def Arr(dtype: str, shape: tuple[int | None, ...] | None = None, *, finite: bool = True) -> Any:

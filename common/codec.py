@@ -68,17 +68,22 @@ def _dtype(name: Any) -> np.dtype[Any]:
 
 
 def _object_hook(d: dict[str, Any]) -> Any:
-    if _ND not in d:
-        return d
-    # the common case first: a cached (accepted) dtype string and a list of non-negative ints
-    name, shape = d[_ND], d.get("shape")
+    name = d.get(_ND)
+    if name is None:
+        return _array_slow(d) if _ND in d else d
+    # the common case first: a cached (accepted) dtype string and a list of non-negative ints (1-D without a loop)
+    shape = d.get("shape")
     dtype = _DTYPES.get(name) if type(name) is str else None
     data = d.get("data")
     if (
         dtype is not None
         and type(shape) is list
         and len(shape) <= MAX_DIMS
-        and all(type(s) is int and s >= 0 for s in shape)
+        and (
+            (type(shape[0]) is int and shape[0] >= 0)
+            if len(shape) == 1
+            else all(type(s) is int and s >= 0 for s in shape)
+        )
         and isinstance(data, (bytes, memoryview))
         and len(data) == dtype.itemsize * math.prod(shape)
     ):

@@ -6,6 +6,8 @@ from collections import deque
 
 import numpy as np
 
+_QS = (50.0, 95.0, 99.0)
+
 
 class Window:
     """Last ``size`` samples after skipping the first ``skip`` (warm-up)."""
@@ -33,9 +35,11 @@ class Window:
         if not self._d:
             return {}
         a = np.fromiter(self._d, float)
+        # one call for the three percentiles: one partition of the window instead of three (the same values)
+        p50, p95, p99 = np.percentile(a, _QS).tolist()
         return {
-            f"{prefix}_p50": float(np.percentile(a, 50)),
-            f"{prefix}_p95": float(np.percentile(a, 95)),
-            f"{prefix}_p99": float(np.percentile(a, 99)),
+            f"{prefix}_p50": p50,
+            f"{prefix}_p95": p95,
+            f"{prefix}_p99": p99,
             f"{prefix}_max": float(a.max()),
         }

@@ -51,6 +51,11 @@ def _cases() -> list[tuple[str, np.ndarray]]:
             out += [("pose", b), ("poses", np.stack([bad, b]))]
     out += [("poses", np.zeros((0, 7))), ("poses", np.tile(bad, (20, 1))), ("poses", np.tile(bad, (3, 1))[:, ::1])]
     out += [("vec", np.array([1.0, math.nan, 2.0])), ("vec", np.array([1.0, 1e308, -1e308])), ("vec", np.ones(3))]
+    # the pre-check sums the elements: finite ones whose sum overflows go to numpy (accepted); opposite infinities
+    # sum to NaN (rejected), one infinity among huge finite values of the other sign too
+    out += [("vec", np.array([1e308, 1e308, 1.0])), ("vec", np.array([math.inf, -math.inf, 1.0]))]
+    out += [("vec", np.array([-1e308, -1e308, math.inf])), ("loose", np.array([math.inf, -math.inf]))]
+    out += [("poses", np.stack([bad, bad, np.array([0.0, 0.0, 0.0, 0.0, 1.0 + 2e-3, 0.0, 0.0])]))]
     out += [("f32", np.array([[1, 2, np.inf]], np.float32)), ("f32", np.ones((30, 3), np.float32))]
     out += [("f32", np.ones((5, 3), np.float32)), ("loose", np.array([math.nan, 1.0])), ("loose", np.ones(4))]
     return out

@@ -169,13 +169,17 @@ def test_rejects_bad_array_headers_with_a_cached_dtype(header: dict, error: str)
 def test_fast_and_slow_array_paths_agree() -> None:
     """Shapes the fast path takes (0-d, empty, multi-dim; bools in the shape go the slow way) decode as before."""
     codec.decode(codec.encode(examples()["RobotState"]), RobotState)
-    for shape in ([], [0], [3, 0, 2], [2, 3], [True, 2]):
+    for shape in ([], [0], [7], [True], [3, 0, 2], [2, 3], [True, 2]):
         n = 8 * int(np.prod(shape, dtype=np.int64))
         for data in (bytes(i % 251 for i in range(n)), memoryview(bytes(n))):
             d = {"__nd__": "<f8", "shape": shape, "data": data}
             fast, slow = codec._object_hook(d), codec._array_slow(d)
             assert fast.shape == slow.shape == tuple(int(s) for s in shape)
             assert fast.dtype == slow.dtype and fast.tobytes() == slow.tobytes() and not fast.flags.writeable
+    # a null dtype name takes the slow path, as it always did
+    d = {"__nd__": None, "shape": [1], "data": bytes(8)}
+    assert codec._object_hook(d).tobytes() == codec._array_slow(d).tobytes()
+    assert codec._object_hook({"x": 1}) == {"x": 1}
 
 
 def test_rejects_extra_and_missing_fields() -> None:

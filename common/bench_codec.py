@@ -1,4 +1,6 @@
-"""Codec benchmark: pack/unpack of a 512x512x3 RGB CameraFrame (and a pointmap), vs raw ``tobytes`` baseline.
+"""Codec benchmark: pack/unpack of a 512x512x3 RGB CameraFrame (and a pointmap), vs raw ``tobytes`` baseline;
+and the small control-loop messages every tick decodes (RobotState, Clock, ClockAck, RobotCommand), decode
+vs the bare ``msgpack.unpackb`` of the same bytes (no array hook, no validation: the floor) in the same run.
 
 python -m common.bench_codec     # one JSON line per case
 """
@@ -8,10 +10,12 @@ from __future__ import annotations
 import json
 import time
 
+import msgpack
 import numpy as np
 
 from common import codec
-from common.schemas import CameraFrame, Intrinsics
+from common.robot_model import COMMAND_JOINTS
+from common.schemas import CameraFrame, Clock, ClockAck, Intrinsics, Message, RobotCommand, RobotState
 
 
 def _time(fn, n: int) -> np.ndarray:  # type: ignore[no-untyped-def]
@@ -62,5 +66,63 @@ def main(n: int = 300) -> None:
         )
 
 
+def control_messages() -> dict[str, Message]:
+    """One of each message the WBC and the bridge decode or encode every 10 ms tick (the robot's 22 joints)."""
+    rng = np.random.default_rng(0)
+    n = len(COMMAND_JOINTS)
+    pose = np.array([0.1, 0.2, 0.3, 1.0, 0.0, 0.0, 0.0])
+    keys = {"hommi/@v1/rby1/state/robot": 100, "hommi/@v1/rby1/bridge/target": 9, "hommi/@v1/rby1/robot/command": 99}
+    return {
+        "RobotState": RobotState(
+            seq=100,
+            capture_ns=10**9,
+            joint_names=COMMAND_JOINTS,
+            q=rng.random(n),
+            dq=rng.random(n),
+            base_pose=pose,
+            base_velocity=np.zeros(3),
+            ee_left=pose,
+            ee_right=pose,
+            head_pose=pose,
+            gripper_widths=np.array([0.05, 0.06]),
+        ),
+        "Clock": Clock(t_ns=10**9, step=100, seqs=keys),
+        "ClockAck": ClockAck(service="wbc", t_ns=10**9, step=100, seqs={"hommi/@v1/rby1/robot/command": 99}),
+        "RobotCommand": RobotCommand(
+            seq=99,
+            stamp_ns=10**9,
+            joint_names=COMMAND_JOINTS,
+            q=rng.random(n),
+            dq=rng.random(n),
+            base_velocity=np.zeros(3),
+            gripper_widths=np.array([0.05, 0.06]),
+        ),
+    }
+
+
+def main_control(n: int = 3000) -> None:
+    for name, msg in control_messages().items():
+        payload = codec.encode(msg)
+        cls = type(msg)
+        unpack = _time(lambda p=payload, c=cls: codec.decode(p, c), n)
+        pack = _time(lambda m=msg: codec.encode(m), n)
+        base = _time(lambda p=payload: msgpack.unpackb(p, raw=False), n)
+        print(
+            json.dumps(
+                {
+                    "bench": "codec",
+                    "case": name,
+                    "bytes": len(payload),
+                    "pack_p50_us": round(float(np.percentile(pack, 50)), 2),
+                    "unpack_p50_us": round(float(np.percentile(unpack, 50)), 2),
+                    "unpack_p99_us": round(float(np.percentile(unpack, 99)), 2),
+                    "unpackb_p50_us": round(float(np.percentile(base, 50)), 2),
+                    "unpack_vs_unpackb_p50": round(float(np.percentile(unpack, 50) / np.percentile(base, 50)), 2),
+                }
+            )
+        )
+
+
 if __name__ == "__main__":
     main()
+    main_control()

@@ -109,6 +109,14 @@ def tls_settings(z: ZenohConfig, service: str | None = None) -> dict[str, Any]:
     return {"transport/link/tls": tls, "transport/link/protocols": ["tls"]}
 
 
+def _seq_field(m: Message) -> int:
+    return int(getattr(m, "seq", -1))
+
+
+def _no_seq(m: Message) -> int:
+    return -1
+
+
 class Inbox(Generic[M]):
     """Decoded messages of one subscribed key, handed to the event loop.
 
@@ -145,7 +153,9 @@ class Inbox(Generic[M]):
         self.last_error = ""
         self.last_rx_ns: int | None = None
         self.last_seq = -1
-        self._seq_of = seq_of or (lambda m: int(getattr(m, "seq", -1)))
+        # decided once per schema: a getattr that misses on a pydantic model (Clock, ClockAck have no seq) goes
+        # through BaseModel.__getattr__ and an AttributeError, ~17 us per message on the 2-core VM
+        self._seq_of = seq_of or (_seq_field if "seq" in schema.model_fields else _no_seq)
         # With a callback the callback consumes every message; nothing is buffered (so nothing is "dropped").
         self._items: deque[M] = deque(maxlen=1 if qos.receiver == "latest" else qos.depth)
         self._buffer = on_message is None
@@ -298,6 +308,7 @@ class Outbox(Generic[M]):
         )
         self.last_seq = -1
         self._last_payload: bytes | None = None
+        self._has_seq = "seq" in schema.model_fields  # once per schema (a missing attribute costs an exception)
 
     def republish(self) -> None:
         """Send the last message again (lockstep: for a consumer that subscribed after it was sent)."""
@@ -312,9 +323,10 @@ class Outbox(Generic[M]):
         self._last_payload = payload
         self.sent += 1
         self.bytes += len(payload)
-        seq = getattr(msg, "seq", None)
-        if isinstance(seq, int):
-            self.last_seq = seq
+        if self._has_seq:
+            seq = msg.seq  # type: ignore[attr-defined]  # the schema has the field
+            if isinstance(seq, int):
+                self.last_seq = seq
         return len(payload)
 
     @property

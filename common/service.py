@@ -28,7 +28,7 @@ from typing import Any, Generic, NoReturn, TypeVar
 import zenoh
 
 from common import codec
-from common.clock import Clock, LockstepClock, WallClock
+from common.clock import Clock, LockstepClock, WallClock, wait_set
 from common.config import ServiceConfig, ZenohConfig, load_config
 from common.errors import ConfigError, DecodeError, HommiError, TopicTimeout
 from common.keys import LOCKSTEP_QOS, QOS, Keys, QoS, Stream
@@ -458,8 +458,7 @@ class Runtime:
             if left <= 0:
                 missing = {ib.key: (ib.last_seq, s) for ib, s in wanted if ib.last_seq < s}
                 raise TopicTimeout(f"lockstep inputs did not arrive: {missing}")
-            with contextlib.suppress(TimeoutError):
-                await asyncio.wait_for(self._seq_event.wait(), left)
+            await wait_set(self._seq_event, left)
 
     def _send_ack(self, msg: ClockMsg) -> None:
         if msg.step == self._acked_step:

@@ -6,7 +6,7 @@ import asyncio
 
 import pytest
 
-from common.clock import LockstepClock, WallClock
+from common.clock import LockstepClock, WallClock, wait_set
 from common.errors import TopicTimeout
 from common.schemas import Clock as ClockMsg
 
@@ -153,3 +153,24 @@ async def test_lockstep_first_tick_may_take_the_startup_timeout() -> None:
     with pytest.raises(TopicTimeout, match=r"0\.05 s"):
         await clock.next_msg()
     assert loop.time() - t0 < 0.35
+
+
+async def test_wait_set_returns_when_set_or_after_the_timeout_and_leaves_no_timer() -> None:
+    loop = asyncio.get_running_loop()
+    ev = asyncio.Event()
+    t0 = loop.time()
+    await wait_set(ev, 0.05)  # nobody sets it: back after the timeout, the event set by the timer
+    assert loop.time() - t0 >= 0.04
+    ev.clear()
+    loop.call_later(0.01, ev.set)
+    t0 = loop.time()
+    await wait_set(ev, 5.0)
+    assert ev.is_set() and loop.time() - t0 < 1.0
+    ev.clear()
+    task = asyncio.ensure_future(wait_set(ev, 0.05))
+    await asyncio.sleep(0)
+    task.cancel()
+    with pytest.raises(asyncio.CancelledError):
+        await task
+    await asyncio.sleep(0.1)
+    assert not ev.is_set()  # the cancelled wait's timer was cancelled with it

@@ -238,3 +238,39 @@ def test_tail_tasks_keep_both_workers_busy(session_src: syn.SessionTruth, tmp_pa
         if other < 0.5 * (b - a):
             alone.append(round(a - spans[0][0], 3))
     assert not alone, f"{len(alone)} of {len(spans)} tasks ran alone, starting at {alone} s"
+
+
+def test_plan_uses_the_given_main_video_probes(session_src: syn.SessionTruth, monkeypatch) -> None:
+    """The ingest probes each main video once (``run.probe_main_videos``, for the speculative tasks) and hands
+    the probes to the plan, which does not probe those videos again (each probe costs ~110 CPU-ms of FFmpeg's
+    probing decode at 1920x1440) and plans the same episode; a probe of another file is refused."""
+    import dataclasses
+
+    import pytest
+
+    from hommi.data.ingest.config import IngestConfig
+    from hommi.data.ingest.human import plan_demonstration
+    from hommi.data.ingest.run import probe_main_videos
+    from hommi.data.iphone import video
+    from hommi.data.iphone.discover import discover
+
+    cfg = IngestConfig(workers=2)
+    d = discover(session_src.root).demonstrations[0]
+    own = plan_demonstration(d, cfg, root=session_src.root)
+    probed = probe_main_videos(d)
+    assert probed is not None and set(probed) == {"left", "right", "head"}
+    real, seen = video.probe, []
+    monkeypatch.setattr(video, "probe", lambda p: seen.append(str(p)) or real(p))
+    given = plan_demonstration(d, cfg, root=session_src.root, videos=probed)
+    assert seen and not {info.path for info in probed.values()} & set(seen)  # the ultrawide videos only
+    assert given.fingerprint == own.fingerprint and given.source_files == own.source_files
+    np.testing.assert_array_equal(given.t, own.t)
+    np.testing.assert_array_equal(given.T_left, own.T_left)
+    np.testing.assert_array_equal(given.widths, own.widths)
+    for a, b in zip(given.streams, own.streams, strict=True):
+        assert dataclasses.asdict(a.video).keys() == dataclasses.asdict(b.video).keys()
+        np.testing.assert_array_equal(a.video.pts, b.video.pts)
+        assert a.video.reorder_depth == b.video.reorder_depth
+        np.testing.assert_array_equal(a.frame_for_step, b.frame_for_step)
+    with pytest.raises(ValueError, match="probe is of"):
+        plan_demonstration(d, cfg, root=session_src.root, videos={**probed, "left": probed["right"]})

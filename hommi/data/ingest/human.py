@@ -148,8 +148,15 @@ def tag_track(rec: SideRecording, time_offset_s: float = 0.0) -> tagmod.TagTrack
 # --------------------------------------------------------------------------------------------- plan
 
 
-def plan_demonstration(demo: Demonstration, cfg: IngestConfig, *, root: Path | None = None) -> EpisodePlan:
-    """Read, check and align one demonstration (``InputError`` on bad input)."""
+def plan_demonstration(
+    demo: Demonstration,
+    cfg: IngestConfig,
+    *,
+    root: Path | None = None,
+    videos: dict[str, video.VideoInfo] | None = None,
+) -> EpisodePlan:
+    """Read, check and align one demonstration (``InputError`` on bad input). ``videos``: side -> the main
+    video's ``video.probe`` where the caller has made it (``run.probe_main_videos``), not probed again."""
     cpu0 = time.process_time()
     if demo.problems:
         raise InputError(next(iter(demo.sides.values()), demo.prefix), "; ".join(demo.problems))
@@ -167,6 +174,7 @@ def plan_demonstration(demo: Demonstration, cfg: IngestConfig, *, root: Path | N
             need_depth=side == "head",
             max_gap_s=cfg.max_timestamp_gap_s,
             frame_tol_s=cfg.frame_match_tol_s,
+            rgb_video=(videos or {}).get(side),
         )
     info: dict = {"sides": {}}
     verdicts: list[qa.Verdict] = []

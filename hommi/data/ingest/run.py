@@ -254,26 +254,38 @@ class Speculation:
             f.cancel()  # the ones already running finish in the pool; their frames are dropped
 
 
-def speculate(
-    d: Demonstration, cfg: IngestConfig, pool: ProcessPoolExecutor | None, plan: Future | None
-) -> Speculation | None:
-    """While ``d``'s plan runs in one worker, keep the other workers decoding its main videos from the start:
-    whole GOPs, interleaved across the videos (``frames.speculative_runs``), at most ``2 * workers + 2`` tasks
-    (their memory, and the work lost when QA rejects the episode). None without a pool of >= 2 workers, when
-    the plan is already done, or when a video cannot be probed (the plan reports it)."""
-    w = _workers(cfg)
-    if pool is None or plan is None or w < 2 or plan.done():
-        return None
+def probe_main_videos(d: Demonstration) -> dict[str, video.VideoInfo] | None:
+    """side -> ``video.probe`` of each camera's main video, made once in this process for both the plan (which
+    then does not probe them again: ``plan_demonstration(videos=)``) and the speculative tasks cut from it
+    (``speculate``). With FFmpeg's probing decode (~110 CPU-ms a 1920x1440 video): the reorder depth it measures
+    lets every task reopen its video without one (``video.REOPEN_OPTIONS``). None when a side is missing or a
+    video cannot be probed: the plan probes it itself and reports the error."""
     videos: dict[str, video.VideoInfo] = {}
-    for side, cam in CAMERAS.items():
+    for side in CAMERAS:
         if side not in d.sides:
             return None
         try:
-            # with FFmpeg's probing decode (~110 CPU-ms a video, in this otherwise idle process): the reorder
-            # depth it measures lets every speculative task reopen its video without one (``video.REOPEN_OPTIONS``)
-            videos[cam] = video.probe(recording_files(d.sides[side])["rgb"])
+            videos[side] = video.probe(recording_files(d.sides[side])["rgb"])
         except InputError:
             return None
+    return videos
+
+
+def speculate(
+    cfg: IngestConfig,
+    pool: ProcessPoolExecutor | None,
+    plan: Future | None,
+    probed: dict[str, video.VideoInfo] | None,
+) -> Speculation | None:
+    """While a demonstration's plan runs in one worker, keep the other workers decoding its main videos
+    (``probed``: ``probe_main_videos``) from the start: whole GOPs, interleaved across the videos
+    (``frames.speculative_runs``), at most ``2 * workers + 2`` tasks (their memory, and the work lost when QA
+    rejects the episode). None without a pool of >= 2 workers, when the plan is already done, or without the
+    probes (the plan reports why)."""
+    w = _workers(cfg)
+    if pool is None or plan is None or w < 2 or plan.done() or probed is None:
+        return None
+    videos = {CAMERAS[side]: info for side, info in probed.items()}
     task_frames, max_frames = _task_frames(cfg)
     todo = iter(speculative_runs(videos, task_frames, max_frames))
     codec = ImageCodec(cfg.image_codec) if cfg.encode_in == "workers" else None
@@ -484,8 +496,11 @@ def ingest(
                 d = next(queue, None)
                 if d is None:
                     return
-                f = pool.submit(plan_demonstration, d, cfg, root=src) if pool is not None else None
-                plans.append((d, f))
+                if pool is None:
+                    plans.append((d, None, None))
+                    return
+                probed = None if d.problems else probe_main_videos(d)  # the plan's and its speculative tasks'
+                plans.append((d, pool.submit(plan_demonstration, d, cfg, root=src, videos=probed), probed))
 
             for _ in range(max(1, _workers(cfg) // 2)):
                 submit_plan()
@@ -506,11 +521,11 @@ def ingest(
                 return writer
 
             while plans:
-                d, f = plans.popleft()
+                d, f, probed = plans.popleft()
                 submit_plan()
                 t1 = time.perf_counter()
                 kept = [KEPT] if d.prefix in changed else []
-                spec = speculate(d, cfg, pool, f)  # the idle workers decode while the plan runs
+                spec = speculate(cfg, pool, f, probed)  # the idle workers decode while the plan runs
                 try:
                     plan = f.result() if f is not None else plan_demonstration(d, cfg, root=src)
                 except (InputError, DatasetError) as e:
@@ -579,6 +594,7 @@ __all__ = [
     "existing_episodes",
     "ingest",
     "plan_steps",
+    "probe_main_videos",
     "resolve_pointmap_clevel",
     "write_plan",
 ]

@@ -184,8 +184,12 @@ def read_side(
     need_depth: bool,
     max_gap_s: float = 0.5,
     frame_tol_s: float = 0.004,
+    rgb_video: video.VideoInfo | None = None,
 ) -> SideRecording:
-    """Read and check one recording. ``need_*``: the stream must be there (a missing one is an error)."""
+    """Read and check one recording. ``need_*``: the stream must be there (a missing one is an error).
+    ``rgb_video``: the main video's ``video.probe``, when the caller has already probed it (the ingest's
+    parent does, for its speculative tasks: each probe of a 1920x1440 video costs ~110 CPU-ms of FFmpeg's
+    probing decode); checked like a probe made here."""
     json_path = Path(json_path)
     name = RecordingName.parse(json_path.name[: -len(".json")])
     if name is None:
@@ -234,7 +238,9 @@ def read_side(
     if need_rgb:
         if not m.hasRGB or len(rgb_t) == 0:
             raise InputError(json_path, "has no main RGB video (hasRGB false or no rgbTimes)")
-        rec.rgb = video.probe(files["rgb"])
+        if rgb_video is not None and Path(rgb_video.path) != Path(files["rgb"]):
+            raise ValueError(f"{json_path}: the given main video probe is of {rgb_video.path}, not {files['rgb']}")
+        rec.rgb = rgb_video if rgb_video is not None else video.probe(files["rgb"])
         rec.rgb_map = map_frames(files["rgb"], rec.rgb, rgb_t, tol_s=frame_tol_s)
         _check_principal_point(files["rgb"], rec.K_main, rec.rgb)
         if name.kind == "demonstration" and len(rgb_t) == len(pose_t) and np.allclose(rgb_t, pose_t):

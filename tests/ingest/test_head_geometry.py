@@ -4,10 +4,19 @@ The numbers these tests bound are in hommi/data/ingest/README.md ("Look-at label
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from common.geometry import look_at_rotation
-from hommi.data.ingest.head_geometry import intrinsics, look_at_authors, look_at_ray, pointmap_square
+from common.pointmap import depth_to_pointmap
+from hommi.data.ingest.head_geometry import (
+    intrinsics,
+    look_at_authors,
+    look_at_ray,
+    pointmap_square,
+    to_float16,
+    valid_depth,
+)
 from hommi.data.iphone import synthetic as syn
 from hommi.data.iphone.layout import depth_intrinsics
 
@@ -78,3 +87,44 @@ def test_hole_on_the_axis() -> None:
     assert np.isnan(look_at_ray(d, K))  # no label: filled over time by the ingest, counted by QA
     zt = (np.linalg.inv(T) @ np.r_[syn.look_at_truth(T), 1])[2]
     assert abs(look_at_authors(pointmap_square(d, K, 512), 50) - zt) < 0.02  # the nearest valid ring
+
+
+def test_to_float16_is_numpys_cast_bit_for_bit() -> None:
+    """At every rounding boundary: each finite float16 value and each midpoint between neighbours, +-3 float32
+    ulps of both, the overflow edge (65520 rounds to inf), signed zeros and subnormals; and random patterns."""
+    h = np.unique(np.arange(1 << 16, dtype=np.uint32).astype(np.uint16).view(np.float16).astype(np.float32))
+    h = h[np.isfinite(h)]
+    mid = ((h[:-1].astype(np.float64) + h[1:]) / 2).astype(np.float32)
+    edge = np.array([65504, 65519.99, 65520, 65520.01, 1e6, np.inf, -np.inf, 0.0, -0.0, 1e-40], np.float32)
+    base = np.concatenate([h, mid, edge, -edge]).view(np.uint32).astype(np.int64)
+    bits = np.concatenate([base + k for k in range(-3, 4)])
+    rnd = np.random.default_rng(0).integers(0, 1 << 32, size=1 << 20, dtype=np.int64)
+    x = np.concatenate([bits[(bits >= 0) & (bits < 1 << 32)], rnd]).astype(np.uint32).view(np.float32)
+    x = x[~np.isnan(x)]
+    x = x[: x.size // 768 * 768].reshape(-1, 256, 3)
+    with np.errstate(over="ignore"):
+        want = x.astype(np.float16)
+    np.testing.assert_array_equal(to_float16(x).view(np.uint16), want.view(np.uint16))
+
+
+def test_pointmap_square_is_the_float32_letterbox_cast_bit_for_bit() -> None:
+    """The pointmap cast before padding equals padding (and resizing) in float32 and casting last, the way it
+    was written: float16 and float32 depth with holes (0, negative, NaN, inf), tiny and far values."""
+    rng = np.random.default_rng(1)
+    T = _cam([0, 0, 1.4], [0.7, -0.2, syn.TABLE_Z])
+    d, _ = syn.render_head(T, KD, 256, 192)
+    d = d + rng.normal(0, 0.002, d.shape).astype(np.float32)
+    d[rng.random(d.shape) < 0.05] = 0.0
+    d[:3, :5] = [-1.0, np.nan, np.inf, 1e-7, 3000.0]
+    for depth in (d, d.astype(np.float16)):
+        for res in (256, 384, 512):
+            f = depth.astype(np.float32)
+            ok = valid_depth(f)
+            pm = depth_to_pointmap(np.where(ok, f, 0.0).astype(np.float32), K)
+            pm[~ok] = 0.0
+            ref = cv2.copyMakeBorder(pm, 32, 32, 0, 0, cv2.BORDER_CONSTANT, value=(0.0, 0.0, 0.0))
+            if res != 256:
+                ref = cv2.resize(ref, (res, res), interpolation=cv2.INTER_NEAREST)
+            got = pointmap_square(depth, K, res)
+            assert got.dtype == np.float16 and got.shape == (res, res, 3)
+            np.testing.assert_array_equal(got.view(np.uint16), ref.astype(np.float16).view(np.uint16))

@@ -442,6 +442,10 @@ def main(argv: list[str] | None = None) -> None:
             cpu_start.append((time.monotonic(), cpu_seconds(launcher)))
         last_ns[0] = t
 
+    def sim_elapsed_s() -> float:
+        """Robot time since the first state the launcher heard (0 before it)."""
+        return (last_ns[0] - first_ns[0]) / 1e9 if first_ns else 0.0
+
     rc = 0
     summary: dict[str, Any] | None = None
     session = None
@@ -456,7 +460,7 @@ def main(argv: list[str] | None = None) -> None:
         watch = TaskWatch(on_time if follow_objects else None)
         sub = None if follow_objects else session.declare_subscriber(keys.robot_state, on_state)
         task_sub = session.declare_subscriber(keys.sim_objects, watch.on_sample)
-        poller = HealthPoller(session, keys, services, lambda: (last_ns[0] - first_ns[0]) / 1e9 if first_ns else 0.0)
+        poller = HealthPoller(session, keys, services, sim_elapsed_s)
         if args.duration > 0:
             poller.start()
         t_start = time.monotonic()
@@ -471,11 +475,11 @@ def main(argv: list[str] | None = None) -> None:
                     print("error: no robot state within the startup timeout", file=sys.stderr)
                     rc = 1
                     break
-                if first_ns and (last_ns[0] - first_ns[0]) / 1e9 >= args.duration:
+                if first_ns and sim_elapsed_s() >= args.duration:
                     break
             stop.wait(0.05)
         if args.duration > 0:
-            sim_s = (last_ns[0] - first_ns[0]) / 1e9 if first_ns else 0.0
+            sim_s = sim_elapsed_s()
             poller.stop()
             summary = _summary(
                 session,
